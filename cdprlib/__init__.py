@@ -1,0 +1,37 @@
+"""cdprlib: initial-pose self-calibration of suspended under-actuated cable-driven parallel robots.
+
+A numeric model of a CDPR with swivel pulleys (Eqs. 1-13 of [IMC19]), its static and
+forward geometrico-static problems (Eqs. 9, 14-15), and the self-calibration of the
+start pose from incremental measurements (Eqs. 16-29).
+
+The stable names used by scripts and tests:
+
+* :func:`load_robot` / :class:`Robot` - robot files (TOML) and the immutable model;
+* :func:`inverse_kinematics` - Eqs. (1)-(8), batched over poses (..., 6);
+* :func:`static_equilibria` - every equilibrium for assigned tensions, with stability;
+* :func:`solve_static` - one static solve (Eq. 9) from given starting poses;
+* :func:`solve_fgs` - the forward geometrico-static problem (Eq. 15).
+
+References
+----------
+.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
+   under-actuated cable-driven parallel robot using incremental measurements",
+   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+"""
+
+from .robot import Robot, RobotFileError, load_robot, save_robot
+from .kinematics import Kinematics, KinematicsError, inverse_kinematics
+from .statics import default_split, static_residual, tensions
+from .equilibria import Equilibrium, solve_static, static_equilibria
+from .fgs import FGSResult, solve_fgs
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Robot", "RobotFileError", "load_robot", "save_robot",
+    "Kinematics", "KinematicsError", "inverse_kinematics",
+    "default_split", "static_residual", "tensions",
+    "Equilibrium", "solve_static", "static_equilibria",
+    "FGSResult", "solve_fgs",
+    "__version__",
+]

@@ -1,0 +1,272 @@
+r"""Inverse kinematics of a CDPR with swivel pulleys, Eqs. (1)-(8), and its derivatives (23), (26), (27).
+
+For each cable i (base frame, metres):
+
+* Eq. (1): the attachment point a_i = p_P + R Pa'_i; we write a'_i = R Pa'_i (``a_rel``).
+* Eqs. (2)-(3): the swivel angle sigma_i turns the pulley about its axis k_i until the
+  pulley plane contains A_i: w_i . (a_i - d_i) = 0, with
+  u_i = cos(sigma) i_i + sin(sigma) j_i and w_i = -sin(sigma) i_i + cos(sigma) j_i.
+  Hence sigma_i = atan2(j_i . (a_i - d_i), i_i . (a_i - d_i)) and u_i . (a_i - d_i) >= 0.
+* Eqs. (4)-(7): in the pulley plane (coordinates along u_i and k_i) the pulley centre is
+  C_i = D_i + r_i u_i. The cable leaves the groove at B_i = C_i + r_i n_i, where
+  n_i = cos(psi) u_i + sin(psi) k_i, along t_i = sin(psi) u_i - cos(psi) k_i, and the
+  tangency n_i . rho_i = 0 (Eq. 7) reads (s - r) cos(psi) + h sin(psi) = r with
+  s = u_i . (a_i - d_i), h = k_i . (a_i - d_i). Writing s - r = R0 cos(alpha),
+  h = R0 sin(alpha):
+
+  .. math:: \psi = \alpha + \arccos(r / R_0), \qquad \|\rho\| = \sqrt{R_0^2 - r^2}.
+
+  The "+" root is the one with rho . t > 0 (the cable points away from the pulley). It is
+  the same root as the closed form psi = 2 atan(v + sqrt(1 - 2r/s + v^2)), v = h/s.
+* Eqs. (6), (8): the total length l_i = ||rho_i|| + r_i (pi - psi_i) (straight part plus the
+  arc from D_i to B_i).
+
+A pose is *invalid* for a cable when the model has no meaning there, and it is reported,
+never turned into a NaN silently: the swivel angle is undefined (A_i on the swivel
+axis, s = 0), A_i lies inside or on the pulley circle (R0 <= r), or the tangent point lies
+before the entry point D_i (psi >= pi: the cable would have to unwrap).
+
+First-order derivatives with respect to the pose p = [p_P, eps] (rows of length 6, the
+angle columns carry the map H of Eq. 24, because d a_i = d p_P + omega x a'_i with
+omega = H d eps):
+
+* Eq. (23): d sigma_i/dp = [w^T, (a' x w)^T H] / (u^T (a - d)),   d l_i/dp = [t^T, (a' x t)^T H]
+* Eq. (27): d psi_i/dp = [n^T, (a' x n)^T H] / ||rho||
+* Eq. (26): d t_i/dp = w_i sin(psi_i) d sigma_i/dp + n_i d psi_i/dp
+
+(-x^T ã' = (a' x x)^T, which is how the paper's -w^T ã' H reads.)
+
+References
+----------
+.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
+   under-actuated cable-driven parallel robot using incremental measurements",
+   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .rotation import angular_velocity_map, cross, rotation_matrix
+
+__all__ = [
+    "Kinematics",
+    "KinematicsError",
+    "inverse_kinematics",
+    "dsigma_dp",
+    "dl_dp",
+    "dpsi_dp",
+    "dt_dp",
+    "pose_row",
+    "INVALID_REASONS",
+]
+
+#: Codes stored in ``Kinematics.invalid_reason`` (0 means valid).
+INVALID_REASONS = {
+    0: "valid",
+    1: "the attachment point lies on the swivel axis (swivel angle undefined)",
+    2: "the attachment point lies inside the pulley circle (the cable cannot leave the pulley)",
+    3: "the cable would leave the pulley before its entry point D (wrap angle <= 0)",
+    4: "the pose is not finite",
+}
+
+
+class KinematicsError(ValueError):
+    """A pose where a cable cannot be modelled (see ``INVALID_REASONS``)."""
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Everything Eqs. (1)-(8) give at a batch of poses. Base-frame components, metres, radians.
+
+    Shapes: ``B`` stands for the batch shape of the poses, ``n`` for the number of cables.
+
+    Attributes
+    ----------
+    poses : (B, 6)   the poses [x, y, z, phi, theta, chi]
+    R : (B, 3, 3)    platform rotation, Sec. 2.1
+    H : (B, 3, 3)    angle-rate to angular-velocity map, Eq. (24)
+    a_rel : (B, n, 3)  a'_i = R Pa'_i, P->A_i in base-frame components, Eq. (1)
+    a : (B, n, 3)    attachment points A_i, Eq. (1)
+    g_rel : (B, 3)   p'_G = R Pp'_G, P->G in base-frame components, Eq. (1)
+    sigma : (B, n)   swivel angles, Eq. (3)
+    psi : (B, n)     wrap angles, Eq. (7)
+    l : (B, n)       total cable lengths, Eq. (8)
+    rho_norm : (B, n)  straight cable lengths ||rho_i||, Eq. (6)
+    rho : (B, n, 3)  cable vectors rho_i = A_i - B_i, Eq. (5)
+    u, w, n, t : (B, n, 3)  unit vectors of Eqs. (2) and (4)
+    s : (B, n)       u_i . (a_i - d_i) (the denominator of Eq. 23)
+    valid : (B, n)   False where the model is not defined (see ``INVALID_REASONS``)
+    invalid_reason : (B, n) int codes of ``INVALID_REASONS``
+    """
+
+    poses: np.ndarray
+    R: np.ndarray
+    H: np.ndarray
+    a_rel: np.ndarray
+    a: np.ndarray
+    g_rel: np.ndarray
+    sigma: np.ndarray
+    psi: np.ndarray
+    l: np.ndarray
+    rho_norm: np.ndarray
+    rho: np.ndarray
+    u: np.ndarray
+    w: np.ndarray
+    n: np.ndarray
+    t: np.ndarray
+    s: np.ndarray
+    valid: np.ndarray
+    invalid_reason: np.ndarray
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return self.poses.shape[:-1]
+
+    @property
+    def ok(self) -> np.ndarray:
+        """(B,) True where every cable is valid."""
+        return self.valid.all(axis=-1)
+
+
+def _as_poses(poses) -> np.ndarray:
+    poses = np.asarray(poses, dtype=float)
+    if poses.ndim == 0 or poses.shape[-1] != 6:
+        raise ValueError(
+            f"poses must have shape (..., 6) = [x, y, z, phi, theta, chi], got shape {poses.shape}"
+        )
+    return poses
+
+
+def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
+    """Solve Eqs. (1)-(8) for every cable at every pose.
+
+    Parameters
+    ----------
+    robot : cdprlib.robot.Robot
+    poses : array (..., 6)
+        [x, y, z] of P in the base frame (m) and [phi, theta, chi] (rad), R = Rx Ry Rz.
+    check : bool
+        If True (default), raise :class:`KinematicsError` naming the first invalid pose and
+        cable. If False, return with ``valid`` False and NaN in the invalid entries; the
+        caller must look at ``valid``.
+
+    Returns
+    -------
+    Kinematics
+    """
+    poses = _as_poses(poses)
+    finite = np.isfinite(poses).all(axis=-1)
+    eps = poses[..., 3:]
+    R = rotation_matrix(eps)
+    H = angular_velocity_map(eps)
+    # Eq. (1): a'_i = R Pa'_i, rows of attachment @ R^T.
+    a_rel = robot.attachment @ np.swapaxes(R, -1, -2)  # (B, n, 3)
+    a = poses[..., None, :3] + a_rel
+    g_rel = R @ robot.center_of_mass  # (B, 3)
+
+    v = a - robot.d  # a_i - d_i, (B, n, 3)
+    # Components of a - d in the pulley frame: vloc[..., k] = e_k . (a - d), e = i, j, k.
+    vloc = np.einsum("...nj,nkj->...nk", v, robot.frames)
+    vi, vj, h = vloc[..., 0], vloc[..., 1], vloc[..., 2]
+    sigma = np.arctan2(vj, vi)  # Eq. (3)
+    s = np.hypot(vi, vj)  # u . (a - d) >= 0
+    r = robot.radius
+    q = s - r
+    R0sq = q * q + h * h
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho_norm = np.sqrt(R0sq - r * r)
+        cs = vi / s
+        ss = vj / s
+        # psi = alpha + beta, alpha = atan2(h, s - r), beta = acos(r / R0), by angle addition:
+        cpsi = (q * r - h * rho_norm) / R0sq
+        spsi = (h * r + q * rho_norm) / R0sq
+    psi = np.arctan2(spsi, cpsi)
+    # psi in (-pi, pi]: alpha + beta > pi (tangent point before D) shows up as psi <= -pi/2
+    # with h >= 0 ... simpler: recover the sum's branch from alpha.
+    over = (h >= 0) & (q < 0) & (psi < 0)  # alpha in (pi/2, pi] and alpha + beta past pi
+    bad_axis = ~(s > 1e-12)
+    bad_inside = ~(R0sq > r * r * (1.0 + 1e-12))
+    reason = np.zeros(v.shape[:-1], dtype=np.int8)
+    if over.any() or bad_axis.any() or bad_inside.any() or not finite.all():
+        reason[over] = 3
+        reason[bad_inside] = 2
+        reason[bad_axis] = 1
+        reason[~np.broadcast_to(finite[..., None], reason.shape)] = 4
+    valid = reason == 0
+
+    fi, fj, fk = robot.frames[:, 0], robot.frames[:, 1], robot.frames[:, 2]  # (n, 3)
+    u = cs[..., None] * fi + ss[..., None] * fj  # Eq. (2)
+    w = -ss[..., None] * fi + cs[..., None] * fj
+    nvec = cpsi[..., None] * u + spsi[..., None] * fk  # Eq. (4)
+    t = spsi[..., None] * u - cpsi[..., None] * fk
+    rho = v - r[:, None] * (u + nvec)  # Eq. (5)
+    l = rho_norm + r * (np.pi - psi)  # Eq. (6)
+
+    if not valid.all():
+        if check:
+            idx = np.argwhere(~valid)[0]
+            pose_idx, cable = tuple(int(x) for x in idx[:-1]), int(idx[-1])
+            code = int(reason[tuple(idx)])
+            where = f"pose {list(poses[pose_idx])}" + (f" (index {pose_idx})" if pose_idx else "")
+            raise KinematicsError(
+                f"{where}: cable {cable + 1}: {INVALID_REASONS[code]}"
+                f" ({int((~valid).sum())} invalid cable-pose pair(s) in all)"
+            )
+        nan = ~valid
+        for arr in (sigma, psi, l, rho_norm, s):
+            arr[nan] = np.nan
+        for arr in (u, w, nvec, t, rho):
+            arr[nan] = np.nan
+
+    return Kinematics(
+        poses=poses, R=R, H=H, a_rel=a_rel, a=a, g_rel=g_rel, sigma=sigma, psi=psi, l=l,
+        rho_norm=rho_norm, rho=rho, u=u, w=w, n=nvec, t=t, s=s, valid=valid,
+        invalid_reason=reason,
+    )
+
+
+def pose_row(x: np.ndarray, a_rel: np.ndarray, H: np.ndarray) -> np.ndarray:
+    """The row [x^T, (a' x x)^T H] = x^T d a/dp, shape (..., n, 6).
+
+    This is the common shape of Eqs. (23) and (27): the derivative of x . a_i with x held
+    fixed, where d a_i/dp = [I, -ã'_i H].
+
+    Parameters
+    ----------
+    x : (B, n, 3)   base-frame vectors, one per cable
+    a_rel : (B, n, 3)  a'_i
+    H : (B, 3, 3)   Eq. (24)
+    """
+    m = cross(a_rel, x) @ H  # (a' x x)^T H, row-vector times matrix
+    return np.concatenate([x, m], axis=-1)
+
+
+def dsigma_dp(kin: Kinematics) -> np.ndarray:
+    """Eq. (23), first part: d sigma_i / dp, shape (B, n, 6) (rad per m, rad per rad)."""
+    return pose_row(kin.w, kin.a_rel, kin.H) / kin.s[..., None]
+
+
+def dl_dp(kin: Kinematics) -> np.ndarray:
+    """Eq. (23), second part: d l_i / dp = [t^T, (a' x t)^T H], shape (B, n, 6)."""
+    return pose_row(kin.t, kin.a_rel, kin.H)
+
+
+def dpsi_dp(kin: Kinematics) -> np.ndarray:
+    """Eq. (27): d psi_i / dp = [n^T, (a' x n)^T H] / ||rho_i||, shape (B, n, 6)."""
+    return pose_row(kin.n, kin.a_rel, kin.H) / kin.rho_norm[..., None]
+
+
+def dt_dp(kin: Kinematics, dsigma: np.ndarray | None = None, dpsi: np.ndarray | None = None) -> np.ndarray:
+    """Eq. (26): d t_i / dp = w_i sin(psi_i) d sigma_i/dp + n_i d psi_i/dp, shape (B, n, 3, 6).
+
+    ``dsigma`` and ``dpsi`` may be passed when already computed.
+    """
+    if dsigma is None:
+        dsigma = dsigma_dp(kin)
+    if dpsi is None:
+        dpsi = dpsi_dp(kin)
+    ws = kin.w * np.sin(kin.psi)[..., None]
+    return ws[..., :, None] * dsigma[..., None, :] + kin.n[..., :, None] * dpsi[..., None, :]

@@ -1,0 +1,168 @@
+r"""Rotations of the platform: R(eps) = Rx(phi) Ry(theta) Rz(chi) and the map H of Eq. (24).
+
+The platform orientation is described by Tait-Bryan angles eps = [phi, theta, chi]
+in the x-y-z order (Sec. 2.1 of [IMC19]):
+
+.. math::
+
+    R(\epsilon) = R_x(\phi)\,R_y(\theta)\,R_z(\chi).
+
+Differentiating, the angular velocity of the platform in the base frame is
+omega = H(eps) eps_dot, where the columns of H are the three rotation axes as seen in the
+base frame: e_x, Rx e_y and Rx Ry e_z. That is Eq. (24):
+
+.. math::
+
+    H = \begin{bmatrix} 1 & 0 & s_\theta \\ 0 & c_\phi & -s_\phi c_\theta \\
+        0 & s_\phi & c_\phi c_\theta \end{bmatrix}.
+
+H is singular at cos(theta) = 0 (gimbal lock); none of the robots studied here goes near it.
+
+Every function is batched over leading axes: ``eps`` has shape ``(..., 3)``.
+
+References
+----------
+.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
+   under-actuated cable-driven parallel robot using incremental measurements",
+   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "rotation_matrix",
+    "angular_velocity_map",
+    "skew",
+    "cross",
+    "angles_from_rotation",
+    "canonical_angles",
+    "rotation_distance",
+]
+
+
+def rotation_matrix(eps: np.ndarray) -> np.ndarray:
+    """Rotation matrix R = Rx(phi) Ry(theta) Rz(chi) (Sec. 2.1).
+
+    Parameters
+    ----------
+    eps : array (..., 3)
+        Angles [phi, theta, chi] in radians.
+
+    Returns
+    -------
+    R : array (..., 3, 3)
+        Maps platform-frame components to base-frame components: v_base = R v_platform.
+    """
+    eps = np.asarray(eps, dtype=float)
+    cf, sf = np.cos(eps[..., 0]), np.sin(eps[..., 0])
+    ct, st = np.cos(eps[..., 1]), np.sin(eps[..., 1])
+    cc, sc = np.cos(eps[..., 2]), np.sin(eps[..., 2])
+    R = np.empty(eps.shape[:-1] + (3, 3))
+    R[..., 0, 0] = ct * cc
+    R[..., 0, 1] = -ct * sc
+    R[..., 0, 2] = st
+    R[..., 1, 0] = cf * sc + sf * st * cc
+    R[..., 1, 1] = cf * cc - sf * st * sc
+    R[..., 1, 2] = -sf * ct
+    R[..., 2, 0] = sf * sc - cf * st * cc
+    R[..., 2, 1] = sf * cc + cf * st * sc
+    R[..., 2, 2] = cf * ct
+    return R
+
+
+def angular_velocity_map(eps: np.ndarray) -> np.ndarray:
+    """H of Eq. (24): omega = H(eps) d(eps)/dt, omega in the base frame.
+
+    Parameters
+    ----------
+    eps : array (..., 3)
+        Angles [phi, theta, chi] in radians.
+
+    Returns
+    -------
+    H : array (..., 3, 3)
+    """
+    eps = np.asarray(eps, dtype=float)
+    cf, sf = np.cos(eps[..., 0]), np.sin(eps[..., 0])
+    ct, st = np.cos(eps[..., 1]), np.sin(eps[..., 1])
+    H = np.zeros(eps.shape[:-1] + (3, 3))
+    H[..., 0, 0] = 1.0
+    H[..., 0, 2] = st
+    H[..., 1, 1] = cf
+    H[..., 1, 2] = -sf * ct
+    H[..., 2, 1] = sf
+    H[..., 2, 2] = cf * ct
+    return H
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrix of v, so that skew(v) @ x = v x x.
+
+    Parameters
+    ----------
+    v : array (..., 3)
+
+    Returns
+    -------
+    array (..., 3, 3)
+    """
+    v = np.asarray(v, dtype=float)
+    S = np.zeros(v.shape + (3,))
+    S[..., 0, 1] = -v[..., 2]
+    S[..., 0, 2] = v[..., 1]
+    S[..., 1, 0] = v[..., 2]
+    S[..., 1, 2] = -v[..., 0]
+    S[..., 2, 0] = -v[..., 1]
+    S[..., 2, 1] = v[..., 0]
+    return S
+
+
+def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Cross product a x b along ``axis`` (length 3), broadcasting the other axes.
+
+    Written out by components: for the small trailing axes used here this is several
+    times faster than ``np.cross``.
+    """
+    a = np.moveaxis(np.asarray(a, dtype=float), axis, 0)
+    b = np.moveaxis(np.asarray(b, dtype=float), axis, 0)
+    out = np.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+    return np.moveaxis(out, 0, axis)
+
+
+def angles_from_rotation(R: np.ndarray) -> np.ndarray:
+    """Angles [phi, theta, chi] with theta in [-pi/2, pi/2] such that R = Rx Ry Rz.
+
+    Parameters
+    ----------
+    R : array (..., 3, 3)
+
+    Returns
+    -------
+    eps : array (..., 3), phi and chi in (-pi, pi].
+    """
+    R = np.asarray(R, dtype=float)
+    theta = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
+    phi = np.arctan2(-R[..., 1, 2], R[..., 2, 2])
+    chi = np.arctan2(-R[..., 0, 1], R[..., 0, 0])
+    return np.stack([phi, theta, chi], axis=-1)
+
+
+def canonical_angles(eps: np.ndarray) -> np.ndarray:
+    """The representative of a rotation with theta in [-pi/2, pi/2], phi, chi in (-pi, pi].
+
+    Two angle triples give the same rotation iff their canonical forms agree (away from
+    gimbal lock): e.g. (phi + pi, pi - theta, chi + pi) is the same rotation as
+    (phi, theta, chi).
+    """
+    return angles_from_rotation(rotation_matrix(eps))
+
+
+def rotation_distance(eps_a: np.ndarray, eps_b: np.ndarray) -> np.ndarray:
+    """Geodesic angle (rad) between the rotations R(eps_a) and R(eps_b), shape (...)."""
+    Ra, Rb = rotation_matrix(eps_a), rotation_matrix(eps_b)
+    tr = np.einsum("...ij,...ij->...", Ra, Rb)
+    return np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
