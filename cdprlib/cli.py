@@ -66,10 +66,10 @@ def cmd_ik(args) -> int:
 
 
 def cmd_static(args) -> int:
-    from .equilibria import static_equilibria
+    from .equilibria import check_tensions, static_equilibria
 
     robot = _robot(args)
-    T = _floats(args.tension, "--tension", robot.n)
+    T = check_tensions(robot, _floats(args.tension, "--tension", robot.n))
     if args.starts < 0:
         raise CLIError("--starts must be >= 0")
     print(f"cdpr static: {args.starts} seeded starts (seed {args.seed}) ...", file=sys.stderr)

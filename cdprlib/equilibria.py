@@ -114,7 +114,8 @@ class Equilibrium:
         }
 
 
-def _check_tensions(robot, T) -> np.ndarray:
+def check_tensions(robot, T) -> np.ndarray:
+    """T as a float array (..., n), or a ValueError: wrong count, non-finite, or <= 0 N."""
     T = np.asarray(T, dtype=float)
     if T.shape[-1:] != (robot.n,):
         raise ValueError(f"expected {robot.n} tensions (one per cable), got shape {T.shape}")
@@ -148,7 +149,7 @@ def solve_static(
     StaticSolveResult; converged is False where the iteration stalled, ran out of
     iterations or left the region where the cable model is valid.
     """
-    T = _check_tensions(robot, T)
+    T = check_tensions(robot, T)
     p = np.array(guess, dtype=float)
     if p.shape[-1:] != (6,):
         raise ValueError(f"guess must have shape (..., 6), got {p.shape}")
@@ -289,7 +290,7 @@ def static_equilibria(
     list of :class:`Equilibrium`, sorted: stable under tension control first, then stable
     with locked actuators, then by potential energy (lowest first).
     """
-    T = _check_tensions(robot, T)
+    T = check_tensions(robot, T)
     if T.ndim != 1:
         raise ValueError("static_equilibria takes one tension vector of shape (n,)")
     if starts < 0:

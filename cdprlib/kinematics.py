@@ -23,8 +23,13 @@ For each cable i (base frame, metres):
 
 A pose is *invalid* for a cable when the model has no meaning there, and it is reported,
 never turned into a NaN silently: the swivel angle is undefined (A_i on the swivel
-axis, s = 0), A_i lies inside or on the pulley circle (R0 <= r), or the tangent point lies
-before the entry point D_i (psi >= pi: the cable would have to unwrap).
+axis, s = 0), or A_i lies inside or on the pulley circle (R0 <= r).
+
+The wrap angle pi - psi stays in (0, 2 pi): sigma is chosen so that s = u . (a - d) >= 0,
+i.e. A_i is on the pulley's side of the swivel axis, and the swivel axis is the tangent
+to the pulley circle at D_i; the tangent point B_i of the "+" root then never passes D_i
+(psi -> pi only as A_i approaches the axis on the +k side, psi -> -pi on the -k side).
+There is no third failure mode to report.
 
 First-order derivatives with respect to the pose p = [p_P, eps] (rows of length 6, the
 angle columns carry the map H of Eq. 24, because d a_i = d p_P + omega x a'_i with
@@ -68,7 +73,6 @@ INVALID_REASONS = {
     0: "valid",
     1: "the attachment point lies on the swivel axis (swivel angle undefined)",
     2: "the attachment point lies inside the pulley circle (the cable cannot leave the pulley)",
-    3: "the cable would leave the pulley before its entry point D (wrap angle <= 0)",
     4: "the pose is not finite",
 }
 
@@ -183,15 +187,11 @@ def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
         # psi = alpha + beta, alpha = atan2(h, s - r), beta = acos(r / R0), by angle addition:
         cpsi = (q * r - h * rho_norm) / R0sq
         spsi = (h * r + q * rho_norm) / R0sq
-    psi = np.arctan2(spsi, cpsi)
-    # psi in (-pi, pi]: alpha + beta > pi (tangent point before D) shows up as psi <= -pi/2
-    # with h >= 0 ... simpler: recover the sum's branch from alpha.
-    over = (h >= 0) & (q < 0) & (psi < 0)  # alpha in (pi/2, pi] and alpha + beta past pi
+    psi = np.arctan2(spsi, cpsi)  # in (-pi, pi) whenever s > 0 (see the module docstring)
     bad_axis = ~(s > 1e-12)
     bad_inside = ~(R0sq > r * r * (1.0 + 1e-12))
     reason = np.zeros(v.shape[:-1], dtype=np.int8)
-    if over.any() or bad_axis.any() or bad_inside.any() or not finite.all():
-        reason[over] = 3
+    if bad_axis.any() or bad_inside.any() or not finite.all():
         reason[bad_inside] = 2
         reason[bad_axis] = 1
         reason[~np.broadcast_to(finite[..., None], reason.shape)] = 4

@@ -1,0 +1,76 @@
+"""Random robots and poses for property tests (seeded numpy generators driven by hypothesis).
+
+A random robot has n = 1..5 pulleys spread around a circle 1-3 m wide at 1.5-2.5 m height,
+each with a random pulley frame (a uniformly random rotation) and radius 1-5 cm; the
+attachment points lie within 0.35 m of P, the centre of mass within 0.2 m. Poses are drawn
+below the pulleys with moderate angles. Helpers filter out poses near the model's
+singularities (swivel axis, pulley circle, zero wrap), where finite differences are not a
+fair reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import strategies as st
+
+from cdprlib.robot import Robot
+
+
+def random_rotation(rng: np.random.Generator, size=None) -> np.ndarray:
+    """Uniform random rotation matrices (size, 3, 3) from unit quaternions."""
+    shape = () if size is None else (size,)
+    q = rng.normal(size=shape + (4,))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    R = np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        -2,
+    )
+    return R
+
+
+def make_random_robot(rng: np.random.Generator, n: int) -> Robot:
+    radius_ring = rng.uniform(0.5, 1.5)
+    ang = 2 * np.pi * (np.arange(n) / n) + rng.uniform(-0.3, 0.3, n)
+    d = np.stack([radius_ring * np.cos(ang), radius_ring * np.sin(ang), rng.uniform(1.5, 2.5, n)], -1)
+    frames = random_rotation(rng, n)  # rows of a rotation are orthonormal and right-handed
+    frames = np.swapaxes(frames, -1, -2)  # columns -> rows, still a proper rotation
+    att_ang = 2 * np.pi * (np.arange(n) / n) + rng.uniform(-0.4, 0.4, n)
+    att_r = rng.uniform(0.1, 0.3, n)
+    attachment = np.stack([att_r * np.cos(att_ang), att_r * np.sin(att_ang), rng.uniform(0.0, 0.2, n)], -1)
+    return Robot(
+        name=f"random-{n}",
+        gravity=9.81,
+        mass=float(rng.uniform(1.0, 20.0)),
+        center_of_mass=rng.uniform(-0.1, 0.1, 3) + np.array([0, 0, 0.1]),
+        d=d,
+        radius=rng.uniform(0.01, 0.05, n),
+        attachment=attachment,
+        frames=frames,
+    )
+
+
+def random_poses(rng: np.random.Generator, count: int) -> np.ndarray:
+    pos = np.stack(
+        [rng.uniform(-0.5, 0.5, count), rng.uniform(-0.5, 0.5, count), rng.uniform(-0.5, 1.0, count)], -1
+    )
+    eps = rng.uniform(-0.6, 0.6, (count, 3))
+    return np.concatenate([pos, eps], -1)
+
+
+def well_conditioned(kin, margin: float = 0.05) -> np.ndarray:
+    """(B,) mask of poses away from the model's singularities, for finite-difference checks."""
+    return (
+        kin.ok
+        & (np.nan_to_num(kin.s, nan=0.0) > margin).all(-1)
+        & (np.nan_to_num(kin.rho_norm, nan=0.0) > margin).all(-1)
+        & (np.abs(np.pi - np.nan_to_num(kin.psi, nan=np.pi)) > margin).all(-1)
+    )
+
+
+seeds = st.integers(min_value=0, max_value=2**32 - 1)
+cable_counts = st.integers(min_value=1, max_value=5)

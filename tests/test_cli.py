@@ -1,0 +1,79 @@
+"""The cdpr command: JSON keys, exit statuses, no tracebacks."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cdprlib.cli import main
+from conftest import PAPER_ROBOT
+
+P0 = ["-1.363", "0.963", "-0.460", "-0.056", "-0.069", "-0.557"]
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_ik_json(capsys):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0, "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert set(d) == {"l", "sigma", "psi", "tension", "static_residual"}
+    assert len(d["l"]) == 3 and len(d["static_residual"]) == 3
+    np.testing.assert_allclose(d["l"], [1.470, 1.509, 1.543], atol=2e-3)
+    np.testing.assert_allclose(d["tension"], [40, 40, 40], atol=0.1)
+
+
+def test_static_json_stable_first(capsys):
+    code, out, err = run(capsys, "static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "100", "--json")
+    assert code == 0
+    sols = json.loads(out)["solutions"]
+    assert sols and {"pose", "l", "sigma", "residual", "stable", "stable_locked", "min_eigenvalue"} <= set(sols[0])
+    assert sols[0]["stable"] and not any(s["stable"] for s in sols[1:])
+    assert "equilibria" in err  # progress on stderr, not stdout
+
+
+def test_static_table(capsys):
+    code, out, _ = run(capsys, "static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "20")
+    assert code == 0 and "stable" in out and "min eig" in out
+
+
+def test_fgs_json(capsys):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0, "--json")
+    ik = json.loads(out)
+    code, out, _ = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(str, ik["sigma"]),
+                       "--length", *map(str, ik["l"]), "--guess", *P0, "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert set(d) == {"pose", "residual", "tension"} and len(d["pose"]) == 6
+
+
+@pytest.mark.parametrize(
+    "argv,msg",
+    [
+        (["ik", "--robot", "/no/such/file.toml", "--pose", *P0], "does not exist"),
+        (["static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40"], "3 values"),
+        (["static", "--robot", str(PAPER_ROBOT), "--tension", "40", "-4", "40"], "> 0"),
+        (["ik", "--robot", str(PAPER_ROBOT), "--pose", "-2.55", "0.117", "0.556", "0", "0", "0"], "cable 1"),
+        (["fgs", "--robot", str(PAPER_ROBOT), "--sigma", "0", "0", "0", "--length", "1", "1"], "3 values"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, argv, msg):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert msg in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_bad_robot_file_via_subprocess(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PAPER_ROBOT.read_text().replace("radius = 0.025", "radius = -0.025", 1))
+    proc = subprocess.run([sys.executable, "-m", "cdprlib", "ik", "--robot", str(bad), "--pose", *P0],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "bad.toml" in proc.stderr and "cable 1" in proc.stderr and "radius" in proc.stderr
+    assert "Traceback" not in proc.stderr
