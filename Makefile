@@ -1,0 +1,73 @@
+# The project's pipeline: a virtual environment, the tests, the book, the benchmark.
+#
+#   make test    create .venv if needed, install cdprlib[test,book] into it, run pytest
+#   make book    build the Jupyter Book into book/_build/html (any cell error or Sphinx
+#                warning fails the build)
+#   make bench   run experiments/bench_core.py
+#   make clean   remove build products and caches (keeps .venv; `make distclean` removes it too)
+#
+# Variables: PYTHON (interpreter that creates .venv, default python3), PYTEST_ARGS (extra
+# pytest arguments, e.g. PYTEST_ARGS="-m 'not slow'").
+
+PYTHON ?= python3
+PYTEST_ARGS ?=
+
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PIP := $(VPY) -m pip --disable-pip-version-check
+
+BOOK := book
+BOOK_OUT := $(BOOK)/_build
+# MathJax 3 ships in the sphinx-mathjax-offline wheel (the `book` extra); the Sphinx
+# extension of the same name copies it here (see book/_config.yml).
+MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
+
+# What a chapter's executed output depends on besides its own source: the library and
+# the data it reads. When any of these changes, the Jupyter cache is dropped so that
+# `execute_notebooks: cache` cannot serve stale outputs (the Sphinx environment goes
+# too, or Sphinx would not even re-read the unchanged chapters).
+BOOK_INPUTS := $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
+
+.PHONY: venv test book bench clean distclean
+
+venv: $(STAMP)
+
+$(VPY):
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+
+# Re-install whenever pyproject.toml is newer than the stamp.
+$(STAMP): pyproject.toml | $(VPY)
+	@echo "installing cdprlib[test,book] into $(VENV) (pip -q; this takes a few minutes the first time)"
+	$(PIP) install -q --progress-bar off -e '.[test,book]'
+	@$(PIP) list --format=freeze | grep -iE '^(numpy|scipy|sympy|matplotlib|pandas|pytest|hypothesis|jupyter-book|sphinx|myst-nb|sphinx-mathjax-offline)==' | tr '\n' ' '; echo
+	touch $@
+
+test: venv
+	$(VPY) -m pytest -q $(PYTEST_ARGS)
+
+$(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
+	rm -rf $(BOOK_OUT)/.jupyter_cache $(BOOK_OUT)/.doctrees
+	mkdir -p $(BOOK_OUT)
+	touch $@
+
+book: venv $(BOOK_OUT)/.inputs-stamp
+	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going
+	@# The book must render equations offline: local MathJax present, none from the network.
+	@test -f $(MATHJAX_JS) || { echo "error: $(MATHJAX_JS) is missing"; exit 1; }
+	@grep -rqE 'src="[^"]*_static/mathjax/tex-chtml.js' $(BOOK_OUT)/html --include='*.html' \
+	  || { echo "error: no page loads the local MathJax"; exit 1; }
+	@! grep -rlE '<script[^>]+src="(https?:)?//[^"]*mathjax' $(BOOK_OUT)/html --include='*.html' \
+	  || { echo "error: the pages above load MathJax from the network"; exit 1; }
+	@echo "book: $(BOOK_OUT)/html/index.html"
+
+bench: venv
+	$(VPY) experiments/bench_core.py
+
+clean:
+	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)

@@ -1,0 +1,6 @@
+# Table of contents: one MyST Markdown notebook per chapter.
+# Reference: https://jupyterbook.org/en/stable/structure/toc.html
+format: jb-book
+root: intro
+chapters:
+  - file: model
