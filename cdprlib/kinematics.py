@@ -173,7 +173,7 @@ def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
 
     v = a - robot.d  # a_i - d_i, (B, n, 3)
     # Components of a - d in the pulley frame: vloc[..., k] = e_k . (a - d), e = i, j, k.
-    vloc = np.einsum("...nj,nkj->...nk", v, robot.frames)
+    vloc = (v[..., :, None, :] @ np.swapaxes(robot.frames, -1, -2))[..., 0, :]
     vi, vj, h = vloc[..., 0], vloc[..., 1], vloc[..., 2]
     sigma = np.arctan2(vj, vi)  # Eq. (3)
     s = np.hypot(vi, vj)  # u . (a - d) >= 0
@@ -198,11 +198,18 @@ def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
     valid = reason == 0
 
     fi, fj, fk = robot.frames[:, 0], robot.frames[:, 1], robot.frames[:, 2]  # (n, 3)
-    u = cs[..., None] * fi + ss[..., None] * fj  # Eq. (2)
-    w = -ss[..., None] * fi + cs[..., None] * fj
-    nvec = cpsi[..., None] * u + spsi[..., None] * fk  # Eq. (4)
-    t = spsi[..., None] * u - cpsi[..., None] * fk
-    rho = v - r[:, None] * (u + nvec)  # Eq. (5)
+    cs3, ss3, cp3, sp3 = cs[..., None], ss[..., None], cpsi[..., None], spsi[..., None]
+    u = cs3 * fi  # Eq. (2), written in place to spare temporaries
+    u += ss3 * fj
+    w = cs3 * fj
+    w -= ss3 * fi
+    nvec = cp3 * u  # Eq. (4)
+    nvec += sp3 * fk
+    t = sp3 * u
+    t -= cp3 * fk
+    rho = u + nvec  # Eq. (5): rho = a - d - r (u + n)
+    rho *= -r[:, None]
+    rho += v
     l = rho_norm + r * (np.pi - psi)  # Eq. (6)
 
     if not valid.all():

@@ -163,10 +163,13 @@ def tensions_lstsq(robot, kin: Kinematics) -> np.ndarray:
     return np.linalg.solve(JJt, (J @ W[..., None]))[..., 0]
 
 
-def static_residual(robot, kin: Kinematics, split=None) -> np.ndarray:
-    """F3 of Eqs. (13)-(14): J_u^T J_a^{-T} W_a - W_u, shape (B, 6 - n), N or N m."""
+def static_residual(robot, kin: Kinematics, split=None, J=None) -> np.ndarray:
+    """F3 of Eqs. (13)-(14): J_u^T J_a^{-T} W_a - W_u, shape (B, 6 - n), N or N m.
+
+    ``J`` (B, n, 6) may be passed when already computed.
+    """
     split = _check_split(robot, split)
-    J = geometric_jacobian(kin)
+    J = geometric_jacobian(kin) if J is None else J
     W = external_wrench(robot, kin)
     T = tensions(robot, kin, split, J=J, W=W)
     uc = list(complement(split))
