@@ -120,17 +120,26 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Cross product a x b along ``axis`` (length 3), broadcasting the other axes.
+    """Cross product a x b along ``axis`` (a negative axis of length 3), broadcasting the rest.
 
-    Written out by components: for the small trailing axes used here this is several
-    times faster than ``np.cross``.
+    Written out by components with plain indexing: for the small arrays of a single
+    pose this avoids most of ``np.cross``'s per-call overhead, which dominates the
+    static solver's iterations.
     """
-    a = np.moveaxis(np.asarray(a, dtype=float), axis, 0)
-    b = np.moveaxis(np.asarray(b, dtype=float), axis, 0)
-    out = np.stack(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-    return np.moveaxis(out, 0, axis)
+    if axis >= 0:
+        raise ValueError("cross takes a negative axis")
+    tail = (slice(None),) * (-axis - 1)
+    i0, i1, i2 = ((Ellipsis, k) + tail for k in range(3))
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2 = a[i0], a[i1], a[i2]
+    b0, b1, b2 = b[i0], b[i1], b[i2]
+    c0 = a1 * b2 - a2 * b1
+    out = np.empty(c0.shape[: c0.ndim + axis + 1] + (3,) + c0.shape[c0.ndim + axis + 1:])
+    out[i0] = c0
+    out[i1] = a2 * b0 - a0 * b2
+    out[i2] = a0 * b1 - a1 * b0
+    return out
 
 
 def angles_from_rotation(R: np.ndarray) -> np.ndarray:

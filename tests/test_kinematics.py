@@ -230,3 +230,12 @@ def test_kinematic_derivatives_match_finite_differences(seed, n):
         (dt_dp(kin), lambda p: ik(p).t),
     ):
         assert (rel_err(analytic, central_difference(f, poses)) < 1e-6).all()
+
+
+@pytest.mark.parametrize("sa,sb,axis", [((5, 3), (2, 5, 3), -1), ((4, 3, 1), (4, 3, 6), -2), ((3,), (7, 3), -1)])
+def test_cross_matches_numpy(sa, sb, axis):
+    from cdprlib.rotation import cross
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=sa), rng.normal(size=sb)
+    np.testing.assert_allclose(cross(a, b, axis=axis), np.cross(a, b, axis=axis), atol=1e-15)
