@@ -27,9 +27,14 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # the data it reads. When any of these changes, the Jupyter cache is dropped so that
 # `execute_notebooks: cache` cannot serve stale outputs (the Sphinx environment goes
 # too, or Sphinx would not even re-read the unchanged chapters).
-BOOK_INPUTS := $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null)
+BOOK_INPUTS := $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null) $(wildcard book/*.py)
+LIB := $(shell find cdprlib -name '*.py' 2>/dev/null)
 
-.PHONY: venv test book bench clean distclean
+# Results of the experiments the chapters read: each is remade when its script or the
+# library changes (the Makefile is the pipeline graph: experiments -> data/results -> book).
+RESULTS := data/results/sigma0_study.csv
+
+.PHONY: venv test book bench results clean distclean
 
 venv: $(STAMP)
 
@@ -52,7 +57,12 @@ $(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
 	mkdir -p $(BOOK_OUT)
 	touch $@
 
-book: venv $(BOOK_OUT)/.inputs-stamp
+results: $(RESULTS)
+
+data/results/sigma0_study.csv: experiments/sigma0_study.py $(LIB) data/robots/cablecon2019.toml data/paper/section5.csv | $(STAMP)
+	$(VPY) experiments/sigma0_study.py
+
+book: venv $(RESULTS) $(BOOK_OUT)/.inputs-stamp
 	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going
 	@# The book must render equations offline: local MathJax present, none from the network.
 	@test -f $(MATHJAX_JS) || { echo "error: $(MATHJAX_JS) is missing"; exit 1; }
