@@ -1,0 +1,33 @@
+r"""Symbolic derivation and check of the derivatives of Eqs. (23)-(28) (sympy).
+
+Modules
+-------
+:mod:`~cdprlib.symbolic.model`
+    The model of Eqs. (1)-(13) in generic symbols; H derived from R; the joint rates by
+    implicit differentiation of Eqs. (3), (7), (8); the closed forms of sigma, psi, l.
+:mod:`~cdprlib.symbolic.paper`
+    The paper's closed forms of Eqs. (23)-(28), the statements under test.
+:mod:`~cdprlib.symbolic.points`
+    Random valid robots and poses at which every quantity is an exact rational.
+:mod:`~cdprlib.symbolic.check`
+    :func:`run_check` / :func:`main_check` (``cdpr derive --check``) and
+    :func:`write_latex` (``cdpr derive --latex DIR``).
+:mod:`~cdprlib.symbolic.numeric`
+    The derived expressions lambdified for numpy, and the comparison with the numeric
+    library (``cdprlib.kinematics``, ``cdprlib.statics``).
+:mod:`~cdprlib.symbolic.latex`
+    The derived forms as MyST Markdown with LaTeX, one file per equation.
+
+The numeric library does not import this package; this package imports the numeric one
+only in :func:`cdprlib.symbolic.numeric.compare_with_numeric`.
+
+References
+----------
+.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
+   under-actuated cable-driven parallel robot using incremental measurements",
+   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+"""
+
+from .check import CheckResult, main_check, run_check, write_latex
+
+__all__ = ["CheckResult", "run_check", "main_check", "write_latex"]
