@@ -9,6 +9,8 @@
 # Variables: PYTHON (interpreter that creates .venv, default python3), PYTEST_ARGS (extra
 # pytest arguments, e.g. PYTEST_ARGS="-m 'not slow'").
 
+.DELETE_ON_ERROR:
+
 PYTHON ?= python3
 PYTEST_ARGS ?=
 
@@ -32,7 +34,13 @@ LIB := $(shell find cdprlib -name '*.py' 2>/dev/null)
 
 # Results of the experiments the chapters read: each is remade when its script or the
 # library changes (the Makefile is the pipeline graph: experiments -> data/results -> book).
-RESULTS := data/results/sigma0_study.csv
+# The check of Eqs. (23)-(28) (experiments/derive_check.py, about 20 s) writes the derived
+# forms as Markdown (the derivation chapter includes them) and the verification table;
+# one run makes all of these files (a grouped target).
+DERIVE := data/results/derive
+DERIVE_OUT := $(DERIVE)/check.csv $(DERIVE)/check.meta.json $(DERIVE)/index.md \
+  $(foreach k,23 24 25 26 27 28,$(DERIVE)/eq$(k).md)
+RESULTS := data/results/sigma0_study.csv $(DERIVE_OUT)
 
 .PHONY: venv test book bench results clean distclean
 
@@ -61,6 +69,9 @@ results: $(RESULTS)
 
 data/results/sigma0_study.csv: experiments/sigma0_study.py $(LIB) data/robots/cablecon2019.toml data/paper/section5.csv | $(STAMP)
 	$(VPY) experiments/sigma0_study.py
+
+$(DERIVE_OUT) &: experiments/derive_check.py $(LIB) | $(STAMP)
+	$(VPY) experiments/derive_check.py --out $(DERIVE)
 
 book: venv $(RESULTS) $(BOOK_OUT)/.inputs-stamp
 	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going

@@ -4,4 +4,5 @@ format: jb-book
 root: intro
 chapters:
   - file: model
+  - file: derivation
   - file: equilibria

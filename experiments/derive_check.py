@@ -1,0 +1,96 @@
+"""The check of Eqs. (23)-(28) as files for the book: derived forms and a verification table.
+
+Runs :func:`cdprlib.symbolic.check.run_check` (what ``cdpr derive --check`` prints) and
+writes into ``data/results/derive/`` (or ``--out DIR``):
+
+* ``eq23.md`` ... ``eq28.md``, ``index.md``: the derived forms as MyST Markdown with
+  LaTeX, each ending with how its equation was verified
+  (:func:`cdprlib.symbolic.check.write_latex`, what ``cdpr derive --check --latex DIR``
+  writes);
+* ``check.csv``: one row per equation, columns equation, what, method, verified,
+  seconds, detail (the sub-check lines joined by " | ");
+* ``check.meta.json``: the inputs (fast or full check, seed), the library version, the
+  git revision and the total wall time.
+
+The exit status is 1 if an equation is not verified (the files are written anyway, so
+that the failure can be read). Run: ``python experiments/derive_check.py`` (about 20 s;
+``--fast`` about 5 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import pathlib
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import cdprlib  # noqa: E402
+from cdprlib.symbolic.check import SEED, format_results, run_check, write_latex  # noqa: E402
+
+COLUMNS = ("equation", "what", "method", "verified", "seconds", "detail")
+
+
+def git_revision() -> str:
+    """Short revision of HEAD, with "+dirty" if cdprlib/ or experiments/ have local changes."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, check=True,
+                             capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "cdprlib", "experiments"],
+                               cwd=ROOT, check=True, capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return rev + ("+dirty" if dirty else "")
+
+
+def write_table(path: pathlib.Path, results) -> None:
+    """check.csv: one row per CheckResult."""
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(COLUMNS)
+        for r in results:
+            wr.writerow([f"Eq. {r.label}", r.covers, r.method, r.verified, f"{r.seconds:.3f}",
+                         " | ".join(r.detail.splitlines())])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=pathlib.Path, default=ROOT / "data" / "results" / "derive",
+                    help="output directory (default data/results/derive)")
+    ap.add_argument("--fast", action="store_true", help="the quick subset of the check (4 points)")
+    ap.add_argument("--seed", type=int, default=SEED, help=f"seed of the random points (default {SEED})")
+    args = ap.parse_args(argv)
+
+    t0 = time.perf_counter()
+    results = run_check(fast=args.fast, seed=args.seed)
+    total = time.perf_counter() - t0
+    print(format_results(results))
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = write_latex(args.out, results)
+    table = args.out / "check.csv"
+    write_table(table, results)
+    ok = all(r.verified for r in results)
+    meta = {
+        "script": "experiments/derive_check.py",
+        "cdprlib_version": cdprlib.__version__,
+        "git_revision": git_revision(),
+        "fast": args.fast,
+        "seed": args.seed,
+        "all_verified": ok,
+        "seconds": round(total, 3),
+        "files": [p.name for p in written] + [table.name],
+    }
+    (args.out / "check.meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    print(f"{'all verified' if ok else 'FAILED'} in {total:.1f} s; wrote {table}, "
+          f"{len(written)} Markdown files and check.meta.json into {args.out}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
