@@ -10,7 +10,10 @@ The stable names used by scripts and tests:
 * :func:`inverse_kinematics` - Eqs. (1)-(8), batched over poses (..., 6);
 * :func:`static_equilibria` - every equilibrium for assigned tensions, with stability;
 * :func:`solve_static` - one static solve (Eq. 9) from given starting poses;
-* :func:`solve_fgs` - the forward geometrico-static problem (Eq. 15).
+* :func:`solve_fgs` - the forward geometrico-static problem (Eq. 15);
+* :func:`tension_schedule`, :func:`simulate_acquisition` - the acquisition of Sec. 4;
+* :func:`read_log`, :func:`write_log` - the measurement-log CSV format;
+* :func:`calibrate` - the self-calibration NLLS (Eqs. 18-22) from the guess of Eq. (29).
 
 References
 ----------
@@ -24,6 +27,18 @@ from .kinematics import Kinematics, KinematicsError, inverse_kinematics
 from .statics import default_split, static_residual, tensions
 from .equilibria import Equilibrium, solve_static, static_equilibria
 from .fgs import FGSResult, solve_fgs
+# Sec. 4 (acquisition), the measurement log, and the calibration (Eqs. 16-22, 29).
+from .acquisition import (
+    Acquisition,
+    AcquisitionError,
+    MeasurementModel,
+    follow_equilibria,
+    simulate_acquisition,
+    start_equilibrium,
+    tension_schedule,
+)
+from .logs import LogError, LogWarning, MeasurementLog, read_log, write_log
+from .calibration import CalibrationGuess, CalibrationProblem, CalibrationResult, calibrate, initial_guess
 
 __version__ = "0.1.0"
 
@@ -33,5 +48,9 @@ __all__ = [
     "default_split", "static_residual", "tensions",
     "Equilibrium", "solve_static", "static_equilibria",
     "FGSResult", "solve_fgs",
+    "Acquisition", "AcquisitionError", "MeasurementModel", "follow_equilibria", "simulate_acquisition",
+    "start_equilibrium", "tension_schedule",
+    "LogError", "LogWarning", "MeasurementLog", "read_log", "write_log",
+    "CalibrationGuess", "CalibrationProblem", "CalibrationResult", "calibrate", "initial_guess",
     "__version__",
 ]

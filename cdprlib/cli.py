@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
 import numpy as np
 
@@ -113,13 +114,90 @@ def cmd_derive(args) -> int:
         from .symbolic import check as symcheck
     except ImportError as exc:  # pragma: no cover - the subpackage ships with cdprlib
         raise CLIError(f"the symbolic module is not available: {exc}") from exc
-    status = 0
-    if args.latex:
-        symcheck.write_latex(args.latex)
-        print(f"cdpr derive: LaTeX written to {args.latex}", file=sys.stderr)
-    if args.check or not args.latex:
-        status = symcheck.main_check(["--fast"] if args.fast else [])
-    return int(status)
+    if not args.latex:
+        return int(symcheck.main_check(["--fast"] if args.fast else []))
+    results = None
+    if args.check:
+        t0 = time.perf_counter()
+        results = symcheck.run_check(fast=args.fast)
+        print(symcheck.format_results(results))
+        ok = all(r.verified for r in results)
+        print(f"{'all verified' if ok else 'FAILED'} in {time.perf_counter() - t0:.1f} s")
+    symcheck.write_latex(args.latex, results=results)
+    print(f"cdpr derive: LaTeX written to {args.latex}", file=sys.stderr)
+    return 0 if results is None or all(r.verified for r in results) else 1
+
+
+def cmd_simulate(args) -> int:
+    """Simulate the acquisition of Sec. 4 and write the measurement log (and the truth)."""
+    from .acquisition import MeasurementModel, simulate_acquisition
+    from .logs import write_log
+
+    robot = _robot(args)
+    T0 = _floats(args.T0, "--T0", robot.n)
+    Tm = _floats(args.Tm, "--Tm", robot.n)
+    start = None if args.start_pose is None else _floats(args.start_pose, "--start-pose", 6)
+    model = MeasurementModel(
+        quantize=args.quantize, swivel_bits=args.swivel_bits, motor_bits=args.motor_bits,
+        drum_radius=args.drum_radius, dl_std=args.dl_std, dsigma_std=args.dsigma_std,
+        tension_std=args.tension_std,
+    )
+    print(f"cdpr simulate: lambda = {args.lam}, T0 = {T0.tolist()} N, Tm = {Tm.tolist()} N"
+          + ("" if model.ideal else f", measurement model {model.to_json()} (seed {args.seed})"), file=sys.stderr)
+    acq = simulate_acquisition(robot, T0, Tm, args.lam, model=model, seed=args.seed, start_pose=start,
+                               starts=args.starts)
+    log = acq.to_log(source=args.out)
+    write_log(log, args.out)
+    print(f"cdpr simulate: start pose {np.round(acq.p0, 6).tolist()}, smallest stability margin "
+          f"{acq.margin.min():.4g}; log written to {args.out}", file=sys.stderr)
+    if args.truth:
+        with open(args.truth, "w", encoding="utf-8") as fh:
+            json.dump(acq.truth(), fh, indent=2, allow_nan=False)
+            fh.write("\n")
+        print(f"cdpr simulate: truth written to {args.truth}", file=sys.stderr)
+    return 0
+
+
+def cmd_calibrate(args) -> int:
+    """Calibrate the start pose from a measurement log (Eqs. 21, 15, 29).
+
+    Exit status 0 on success; 1 when the solver did not converge (the JSON then has
+    success false, the reason in message, and null answers); 2 on bad input.
+    """
+    import warnings
+
+    from .calibration import calibrate, initial_guess
+    from .logs import read_log
+
+    robot = _robot(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = read_log(args.log, robot=robot)
+    for w in caught:
+        print(f"cdpr: notice: {w.message}", file=sys.stderr)
+    guess_T0 = None if args.guess_T0 is None else _floats(args.guess_T0, "--guess-T0", robot.n)
+    start = None if args.start_pose is None else _floats(args.start_pose, "--start-pose", 6)
+    print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}; initial guess (Eq. 29) by continuation"
+          + (f" from guess T0 = {guess_T0.tolist()} N" if guess_T0 is not None else " over the log's set-points"),
+          file=sys.stderr)
+    guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts)
+    print(f"cdpr calibrate: solving Eq. (21) ({args.method}, {args.jacobian} Jacobian) ...", file=sys.stderr)
+    res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method)
+    out = res.to_json()
+    print(f"cdpr calibrate: {'converged' if res.success else 'NOT CONVERGED'}: cost {res.cost:.3e}, "
+          f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
+          file=sys.stderr)
+    if args.json:
+        _dump(out)
+    elif res.success:
+        print(f"robot {robot.name}, log {args.log}: lambda = {log.lam}")
+        print("p0 [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in res.p0))
+        print("sigma0 [rad]:", " ".join(f"{x:.6f}" for x in res.sigma0))
+        print("l0 [m]:", " ".join(f"{x:.6f}" for x in res.l0))
+        print(f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
+    else:
+        print(f"not converged: {res.message}")
+    return 0 if res.success else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -156,6 +234,45 @@ def build_parser() -> argparse.ArgumentParser:
     dv.add_argument("--fast", action="store_true", help="the quick subset of the check")
     dv.add_argument("--latex", metavar="DIR", help="write the derived forms as LaTeX into DIR")
     dv.set_defaults(func=cmd_derive)
+
+    sm = sub.add_parser("simulate", help="simulate the acquisition of Sec. 4 and write a measurement log (CSV)")
+    sm.add_argument("--robot", required=True, help="robot file (TOML)")
+    sm.add_argument("--T0", required=True, nargs="+", type=float, metavar="T", help="start tensions, N")
+    sm.add_argument("--Tm", required=True, nargs="+", type=float, metavar="T", help="maximum tensions, N")
+    sm.add_argument("--lambda", dest="lam", required=True, type=int, metavar="L",
+                    help="number of measurement sets, a multiple of 2n")
+    sm.add_argument("--seed", type=int, default=0, help="seed of the measurement errors (default 0)")
+    sm.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
+                    help="picks the start equilibrium when T0 has several stable ones")
+    sm.add_argument("--starts", type=int, default=400, help="multi-start size for the start equilibrium")
+    sm.add_argument("--dl-std", type=float, default=0.0, metavar="M", help="Gaussian error on each dl, m")
+    sm.add_argument("--dsigma-std", type=float, default=0.0, metavar="RAD", help="Gaussian error on each dsigma, rad")
+    sm.add_argument("--tension-std", type=float, default=0.0, metavar="N", help="error on each tension set-point, N")
+    sm.add_argument("--quantize", action="store_true", help="quantize dl and dsigma by the encoder resolutions")
+    sm.add_argument("--swivel-bits", type=int, default=16, help="swivel encoder bits per turn (default 16)")
+    sm.add_argument("--motor-bits", type=int, default=20, help="motor encoder bits per turn (default 20)")
+    sm.add_argument("--drum-radius", type=float, metavar="M", help="winch drum radius, m (needed by --quantize)")
+    sm.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
+    sm.add_argument("--truth", metavar="TRUTH.json", help="also write the truth (p0, sigma0, l0, poses) as JSON")
+    sm.set_defaults(func=cmd_simulate)
+
+    ca = sub.add_parser(
+        "calibrate", help="calibrate the start pose from a measurement log (Eqs. 21, 15, 29)",
+        description="Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 "
+                    "converged; 1 not converged (the JSON then has success false, the reason in message, and "
+                    "null answers); 2 bad input. time_s is the solve alone (the guess is not timed).")
+    ca.add_argument("--robot", required=True, help="robot file (TOML)")
+    ca.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
+    ca.add_argument("--guess-T0", nargs="+", type=float, metavar="T",
+                    help="assumed start tension for the guess: the set-points are rebuilt by Sec. 4 from it")
+    ca.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
+                    help="picks the guess's start equilibrium when several are stable")
+    ca.add_argument("--starts", type=int, default=400, help="multi-start size for the guess's start equilibrium")
+    ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
+    ca.add_argument("--method", choices=("schur", "scipy"), default="schur",
+                    help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
+    ca.add_argument("--json", action="store_true", help="print JSON on stdout")
+    ca.set_defaults(func=cmd_calibrate)
     return p
 
 

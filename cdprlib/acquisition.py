@@ -1,0 +1,544 @@
+r"""The data-acquisition procedure of Section 4, simulated: tension set-points, equilibria, sensors.
+
+The procedure
+-------------
+The robot is first brought, under tension control, to a start tension vector T0 chosen so
+that the static problem (Eq. 9) has exactly one stable solution, the start pose p0. Then,
+one actuator at a time (j = 1, ..., n), the tension set-point of cable j is raised in
+lam/(2n) equal steps of
+
+.. math:: \Delta T_j = 2n\,(T_{m,j} - T_{0,j}) / \lambda
+
+up to its maximum T_{m,j}, then lowered by as many steps back to T_{0,j}, while the other
+set-points stay at T0. After each set-point change k = 1, ..., lam the platform settles
+and the encoders give the increments of cable length and swivel angle with respect to the
+start, Delta l*_k and Delta sigma*_k (Eqs. 16-17, 19). The swivel encoders count turns, so
+Delta sigma*_k is an *unwrapped* angle: it can leave (-pi, pi].
+
+:func:`tension_schedule` builds the set-points, :func:`follow_equilibria` follows the
+equilibria quasi-statically (each one by continuation from the previous one, and each one
+checked stable), and :func:`simulate_acquisition` puts both together with an optional,
+seeded :class:`MeasurementModel` and returns an :class:`Acquisition` (the truth and the
+measurements); :meth:`Acquisition.to_log` gives the measurement log of
+:mod:`cdprlib.logs`.
+
+Continuation
+------------
+From an equilibrium p at tensions T_a, the equilibrium at T_b is predicted to first order
+by differentiating Eq. (9) with respect to p and T,
+
+.. math:: K(p, T_a)\,\delta p + J(p)^T (T_b - T_a) = 0,
+
+with K the derivative of J^T T - W with T held fixed (:func:`cdprlib.statics.wrench_residual_jacobian`),
+then corrected by :func:`cdprlib.equilibria.solve_static`. The step is accepted when the
+corrector converges and moves the pose by at most half the predicted step (the error of a
+first-order prediction shrinks quadratically with the step; a much larger correction means
+the solver landed on another branch). Otherwise the tension increment is halved, up to
+down to 2^-max_halvings of the increment (after a success it may double again). A set-point whose equilibrium cannot be reached this way is
+*lost* (a fold of the equilibrium branch: the real platform would jump), and that is an
+error that names k; so is a reached equilibrium that is not stable under tension control.
+
+Measurement models (Sec. 5.2)
+-----------------------------
+All optional, all seeded (``numpy.random.SeedSequence(seed)``, one independent stream per
+effect, so turning one effect on does not change the draws of another):
+
+* tension set-point error: the platform settles under T_k + e_k, e_k ~ N(0, tension_std^2)
+  per cable and set-point (k = 0 included, so the real start pose differs from the
+  computed one); the log records the commanded T_k. The calibration does not use the
+  tensions (they only lead the platform to stable poses), which is the point the paper
+  makes in its footnote to Sec. 4.
+* encoder quantization: a swivel encoder of ``swivel_bits`` bits per turn has the
+  resolution q_sigma = 2 pi / 2^bits rad; a motor encoder of ``motor_bits`` bits on a winch
+  drum of radius r_d gives q_l = 2 pi r_d / 2^bits m of cable. Each encoder counts
+  floor((x - x_0 + phase) / q) with a random phase in [0, q), so the measured increment
+  (count_k - count_0) q is within one q of the true one.
+* Gaussian noise on each measured increment, standard deviations ``dl_std`` (m) and
+  ``dsigma_std`` (rad), k = 1..lam (row k = 0 stays exactly zero by definition).
+
+References
+----------
+.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
+   under-actuated cable-driven parallel robot using incremental measurements",
+   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019. Secs. 4 and 5.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from numbers import Integral
+
+import numpy as np
+
+from .equilibria import solve_static, stability, static_equilibria
+from .kinematics import inverse_kinematics
+from .statics import geometric_jacobian, wrench_residual_jacobian
+
+__all__ = [
+    "AcquisitionError",
+    "MeasurementModel",
+    "Acquisition",
+    "tension_schedule",
+    "check_lambda",
+    "start_equilibrium",
+    "follow_equilibria",
+    "simulate_acquisition",
+]
+
+
+class AcquisitionError(ValueError):
+    """A failure of the simulated acquisition or of a continuation.
+
+    Attributes
+    ----------
+    k : int or None
+        The set-point index (0 = the start) where it happened, when there is one.
+    """
+
+    def __init__(self, message: str, k: int | None = None) -> None:
+        super().__init__(message)
+        self.k = k
+
+
+# --------------------------------------------------------------------------- schedule
+
+def check_lambda(lam, n: int) -> int:
+    """lam as an int, checked: a positive multiple of 2n (Sec. 4). Raises ValueError."""
+    if isinstance(lam, bool) or not isinstance(lam, Integral):
+        if isinstance(lam, float) and lam.is_integer():
+            lam = int(lam)
+        else:
+            raise ValueError(f"lambda must be an integer, got {lam!r}")
+    lam = int(lam)
+    if lam <= 0 or lam % (2 * n) != 0:
+        raise ValueError(
+            f"lambda must be a positive multiple of 2n = {2 * n} (lam/(2n) steps up and as many "
+            f"down per actuator, Sec. 4), got {lam}"
+        )
+    return lam
+
+
+def _tension_vector(T, name: str, n: int | None = None) -> np.ndarray:
+    arr = np.asarray(T, dtype=float)
+    if arr.ndim != 1 or arr.size == 0 or (n is not None and arr.shape != (n,)):
+        want = f"{n} values" if n is not None else "a vector of one value per cable"
+        raise ValueError(f"{name} must be {want}, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if (arr <= 0).any():
+        raise ValueError(f"{name} must be > 0 N (a slack cable is not modelled), got {arr.tolist()}")
+    return arr
+
+
+def tension_schedule(T0, Tm, lam) -> np.ndarray:
+    """The tension set-points of the acquisition procedure (Sec. 4), start row included.
+
+    Actuator j = 1..n in turn: lam/(2n) increments of dT_j = 2n (Tm_j - T0_j) / lam up to
+    Tm_j, then lam/(2n) decrements back to T0_j; every other set-point stays at T0.
+
+    Parameters
+    ----------
+    T0 : (n,) start tensions, N, > 0.
+    Tm : (n,) maximum tensions, N, Tm > T0.
+    lam : int, the number of measurement sets, a positive multiple of 2n.
+
+    Returns
+    -------
+    T : (lam + 1, n) set-points in N. Row k = 0 is T0 (the start, no measurement); rows
+        k = 1..lam are the set-points after which measurement set k is recorded. The top
+        of each ramp is exactly Tm_j, and the end of each ramp exactly T0_j (so the
+        platform returns to the start pose n times).
+    """
+    T0 = _tension_vector(T0, "T0")
+    n = T0.size
+    Tm = _tension_vector(Tm, "Tm", n)
+    lam = check_lambda(lam, n)
+    if not (Tm > T0).all():
+        j = int(np.flatnonzero(~(Tm > T0))[0])
+        raise ValueError(
+            f"Tm must exceed T0 for every cable (cable {j + 1}: T0 = {float(T0[j])!r} N, Tm = {float(Tm[j])!r} N)"
+        )
+    m = lam // (2 * n)
+    dT = (Tm - T0) / m
+    # level[i] for the 2m set-points of one actuator: 1, 2, ..., m, m-1, ..., 0
+    i = np.arange(1, 2 * m + 1)
+    level = np.where(i <= m, i, 2 * m - i)
+    T = np.tile(T0, (lam + 1, 1))
+    rows = 1 + np.arange(n)[:, None] * 2 * m + (i - 1)[None, :]  # (n, 2m) row of each step
+    for_j = T0[:, None] + level[None, :] * dT[:, None]  # (n, 2m)
+    for_j = np.where(level[None, :] == m, Tm[:, None], for_j)
+    T[rows, np.arange(n)[:, None]] = for_j
+    return T
+
+
+# --------------------------------------------------------------------- sensor models
+
+@dataclass(frozen=True)
+class MeasurementModel:
+    """Optional sensor and actuation errors of a simulated acquisition (all off by default).
+
+    Attributes
+    ----------
+    quantize : bool
+        Quantize the increments by the encoder resolutions below.
+    swivel_bits : int
+        Counts per turn of each swivel encoder are 2**swivel_bits (Sec. 5.2: 16).
+    motor_bits : int
+        Counts per turn of each motor encoder are 2**motor_bits (Sec. 5.2: 20).
+    drum_radius : float or None
+        Winch drum radius in m (cable per motor turn = 2 pi drum_radius); required with
+        ``quantize`` (the paper does not give it). Fold a gear ratio into it if needed.
+    dl_std : float
+        Standard deviation of the Gaussian error on each Delta l*, m.
+    dsigma_std : float
+        Standard deviation of the Gaussian error on each Delta sigma*, rad.
+    tension_std : float
+        Standard deviation of the error on each tension set-point (all rows, k = 0
+        included), N.
+    """
+
+    quantize: bool = False
+    swivel_bits: int = 16
+    motor_bits: int = 20
+    drum_radius: float | None = None
+    dl_std: float = 0.0
+    dsigma_std: float = 0.0
+    tension_std: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("swivel_bits", "motor_bits"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, Integral) or not 1 <= int(v) <= 62:
+                raise ValueError(f"{name} must be an integer in 1..62, got {v!r}")
+        for name in ("dl_std", "dsigma_std", "tension_std"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.drum_radius is not None:
+            r = self.drum_radius
+            if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or r <= 0:
+                raise ValueError(f"drum_radius must be a finite number > 0 m, got {r!r}")
+        if self.quantize and self.drum_radius is None:
+            raise ValueError("quantization needs the winch drum radius (drum_radius, m): the paper does not give it")
+
+    @property
+    def ideal(self) -> bool:
+        """True when no effect is on (perfect measurements, exact set-points)."""
+        return not self.quantize and self.dl_std == 0 and self.dsigma_std == 0 and self.tension_std == 0
+
+    @property
+    def swivel_resolution(self) -> float:
+        """q_sigma = 2 pi / 2**swivel_bits, rad."""
+        return 2.0 * math.pi / 2.0 ** self.swivel_bits
+
+    @property
+    def length_resolution(self) -> float:
+        """q_l = 2 pi drum_radius / 2**motor_bits, m (NaN without a drum radius)."""
+        if self.drum_radius is None:
+            return float("nan")
+        return 2.0 * math.pi * self.drum_radius / 2.0 ** self.motor_bits
+
+    def to_json(self) -> dict:
+        return {
+            "quantize": self.quantize, "swivel_bits": int(self.swivel_bits), "motor_bits": int(self.motor_bits),
+            "drum_radius": self.drum_radius, "dl_std": self.dl_std, "dsigma_std": self.dsigma_std,
+            "tension_std": self.tension_std,
+        }
+
+
+# --------------------------------------------------------------------- equilibria
+
+def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int = 0, tol: float = 1e-10) -> np.ndarray:
+    """The start pose p0 for the start tensions T0 (Sec. 4), shape (6,).
+
+    Without ``start_pose``: the unique stable (tension-control) equilibrium of Eq. (9) found
+    by :func:`cdprlib.equilibria.static_equilibria` (``starts``, ``seed``). No stable one is
+    an error; several are an error too, listing them, unless ``start_pose`` picks one.
+    With ``start_pose`` (6,): the equilibrium that :func:`solve_static` reaches from it,
+    which must be stable.
+
+    Raises
+    ------
+    AcquisitionError (a ValueError) with k = 0.
+    """
+    T0 = _tension_vector(T0, "T0", robot.n)
+    if start_pose is not None:
+        guess = np.asarray(start_pose, dtype=float)
+        if guess.shape != (6,) or not np.isfinite(guess).all():
+            raise ValueError(f"start pose must be 6 finite numbers [x, y, z, phi, theta, chi], got shape {guess.shape}")
+        sol = solve_static(robot, T0, guess[None], tol=tol)
+        if not bool(sol.converged[0]):
+            raise AcquisitionError(
+                f"k = 0: no equilibrium for T0 = {T0.tolist()} N found from the start pose {guess.tolist()}"
+                f" (residual {float(sol.residual[0]):.3e} after {int(sol.iterations[0])} iterations)", k=0)
+        p = sol.poses[0]
+        _, _, st, _ = stability(robot, p[None], T0)
+        if not bool(st[0]):
+            raise AcquisitionError(
+                f"k = 0: the equilibrium {np.round(p, 6).tolist()} reached from the start pose is not stable "
+                f"under tension control for T0 = {T0.tolist()} N", k=0)
+        return p
+    eqs = static_equilibria(robot, T0, starts=starts, seed=seed, tol=tol)
+    stable = [e for e in eqs if e.stable]
+    if not stable:
+        raise AcquisitionError(
+            f"k = 0: no stable equilibrium for T0 = {T0.tolist()} N ({len(eqs)} equilibria found from "
+            f"{starts} seeded starts, none stable); choose another T0", k=0)
+    if len(stable) > 1:
+        listing = "; ".join(str(np.round(e.pose, 4).tolist()) for e in stable)
+        raise AcquisitionError(
+            f"k = 0: {len(stable)} stable equilibria for T0 = {T0.tolist()} N ({listing}): the start pose is "
+            "ambiguous; pass the start pose (start_pose=, --start-pose) or choose a T0 with a unique stable "
+            "equilibrium (Sec. 4)", k=0)
+    return stable[0].pose.copy()
+
+
+def follow_equilibria(
+    robot,
+    T,
+    start_pose,
+    tol: float = 1e-10,
+    max_halvings: int = 10,
+    what: str = "set-point",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Follow the equilibria of Eq. (9) through the set-points ``T`` quasi-statically.
+
+    Each equilibrium is reached by continuation from the previous one (predictor-corrector,
+    see the module docstring) and checked stable under tension control.
+
+    Parameters
+    ----------
+    T : (K + 1, n) set-points, N; row 0 belongs to ``start_pose``.
+    start_pose : (6,) an equilibrium for T[0] (not re-solved).
+    tol : tolerance of :func:`cdprlib.equilibria.solve_static`.
+    max_halvings : the smallest sub-step is 2**-max_halvings of a set-point increment;
+        an equilibrium that needs a smaller one counts as lost.
+    what : how messages call the rows ("set-point", "guess set-point", ...).
+
+    Returns
+    -------
+    poses : (K + 1, 6) the equilibria (row 0 is ``start_pose``).
+    margin : (K + 1,) smallest eigenvalue of the Hessian of the potential (stability margin).
+
+    Raises
+    ------
+    AcquisitionError naming k, when an equilibrium is lost or unstable.
+
+    The loop over k is sequential by nature (each pose starts from the previous one); it
+    runs once per acquisition, not inside a solver.
+    """
+    T = np.asarray(T, dtype=float)
+    if T.ndim != 2 or T.shape[1] != robot.n:
+        raise ValueError(f"set-points must have shape (K + 1, {robot.n}), got {T.shape}")
+    p = np.asarray(start_pose, dtype=float).reshape(6).copy()
+    K = T.shape[0] - 1
+    poses = np.empty((K + 1, 6))
+    poses[0] = p
+    for k in range(1, K + 1):
+        Ta, Tb = T[k - 1], T[k]
+        if np.array_equal(Ta, Tb):
+            poses[k] = p
+            continue
+        frac, done = 1.0, 0.0
+        min_frac = 0.5 ** max_halvings
+        while done < 1.0:
+            step = min(frac, 1.0 - done)
+            T_from = Ta + done * (Tb - Ta)
+            T_to = Tb if done + step >= 1.0 else Ta + (done + step) * (Tb - Ta)
+            kin = inverse_kinematics(robot, p)
+            Kmat = wrench_residual_jacobian(robot, kin, T_from)
+            J = geometric_jacobian(kin)
+            try:
+                dp = -np.linalg.solve(Kmat, J.T @ (T_to - T_from))
+            except np.linalg.LinAlgError:
+                dp = np.zeros(6)
+            pred = p + dp
+            sol = solve_static(robot, T_to, pred[None], tol=tol)
+            q = sol.poses[0]
+            ok = bool(sol.converged[0]) and np.abs(q - pred).max() <= 0.5 * np.abs(dp).max() + 1e-9
+            if ok:
+                p = q
+                done += step
+                if done >= 1.0 - 1e-15:
+                    done = 1.0
+                frac = min(1.0, 2.0 * step)  # let the step grow back
+            elif step / 2.0 < min_frac * (1.0 - 1e-12):
+                # every accepted sub-step is >= min_frac, so this loop ends
+                raise AcquisitionError(
+                    f"k = {k}: the equilibrium was lost between {what}s k = {k - 1} and k = {k} "
+                    f"(T from {Ta.tolist()} to {Tb.tolist()} N; continuation failed at "
+                    f"{done:.4f} of the way even with the step halved {max_halvings} times: the "
+                    "equilibrium branch folds or leaves the region where the cable model holds)",
+                    k=k,
+                )
+            else:
+                frac = step / 2.0
+        poses[k] = p
+    eig, _, stable, _ = stability(robot, poses, T)
+    if not stable.all():
+        k = int(np.flatnonzero(~stable)[0])
+        raise AcquisitionError(
+            f"k = {k}: the equilibrium for {what} k = {k} (T = {T[k].tolist()} N, pose "
+            f"{np.round(poses[k], 6).tolist()}) is not stable under tension control (smallest "
+            f"Hessian eigenvalue {eig[k, 0]:.4g})",
+            k=k,
+        )
+    return poses, eig[:, 0]
+
+
+# --------------------------------------------------------------------- simulation
+
+@dataclass(frozen=True)
+class Acquisition:
+    """A simulated acquisition (Sec. 4): the truth and the measurements. SI units, rad.
+
+    Attributes
+    ----------
+    T : (lam + 1, n) commanded tension set-points, N (row 0 = T0).
+    T_actual : (lam + 1, n) tensions the platform actually settled under (= T without a
+        set-point error).
+    poses : (lam + 1, 6) true equilibria [x, y, z, phi, theta, chi] (m, rad); row 0 = p0.
+    sigma : (lam + 1, n) true swivel angles, unwrapped along the path from sigma[0] in (-pi, pi].
+    l : (lam + 1, n) true total cable lengths, m.
+    dl : (lam + 1, n) measured Delta l*_k (Eq. 17), m; row 0 is zero.
+    dsigma : (lam + 1, n) measured Delta sigma*_k (Eq. 16), unwrapped, rad; row 0 is zero.
+    margin : (lam + 1,) stability margin of each true equilibrium (smallest Hessian eigenvalue).
+    model : the :class:`MeasurementModel` used; seed : its seed.
+    """
+
+    T: np.ndarray
+    T_actual: np.ndarray
+    poses: np.ndarray
+    sigma: np.ndarray
+    l: np.ndarray
+    dl: np.ndarray
+    dsigma: np.ndarray
+    margin: np.ndarray
+    model: MeasurementModel = field(default_factory=MeasurementModel)
+    seed: int | None = None
+
+    @property
+    def lam(self) -> int:
+        return int(self.T.shape[0] - 1)
+
+    @property
+    def n(self) -> int:
+        return int(self.T.shape[1])
+
+    @property
+    def p0(self) -> np.ndarray:
+        """(6,) the true start pose."""
+        return self.poses[0]
+
+    @property
+    def sigma0(self) -> np.ndarray:
+        """(n,) the true start swivel angles, in (-pi, pi]."""
+        return self.sigma[0]
+
+    @property
+    def l0(self) -> np.ndarray:
+        """(n,) the true start cable lengths, m."""
+        return self.l[0]
+
+    def to_log(self, source: str | None = None):
+        """The measurement log (:class:`cdprlib.logs.MeasurementLog`): commanded T, dl, dsigma."""
+        from .logs import MeasurementLog
+
+        return MeasurementLog(T=self.T, dl=self.dl, dsigma=self.dsigma, source=source)
+
+    def truth(self) -> dict:
+        """The truth as JSON data: ``{"p0": [6], "sigma0": [n], "l0": [n], "poses": [[6], ...]}``;
+        ``poses`` are p_1..p_lam (the unknowns of Eq. 20), not p0."""
+        return {
+            "p0": self.p0.tolist(),
+            "sigma0": self.sigma0.tolist(),
+            "l0": self.l0.tolist(),
+            "poses": self.poses[1:].tolist(),
+        }
+
+
+def _quantized_increment(x: np.ndarray, q: float, rng: np.random.Generator) -> np.ndarray:
+    """(K + 1, n) increments x - x[0] as an incremental encoder of resolution q reports them."""
+    phase = rng.uniform(0.0, q, size=x.shape[1])
+    counts = np.floor((x - x[0] + phase) / q)
+    return (counts - counts[0]) * q
+
+
+def simulate_acquisition(
+    robot,
+    T0,
+    Tm,
+    lam,
+    model: MeasurementModel | None = None,
+    seed: int | None = 0,
+    start_pose=None,
+    starts: int = 400,
+    equilibria_seed: int = 0,
+    tol: float = 1e-12,
+) -> Acquisition:
+    """Simulate the acquisition procedure of Sec. 4 on ``robot``.
+
+    Parameters
+    ----------
+    robot : Robot
+    T0, Tm : (n,) start and maximum tensions, N (Tm > T0 > 0).
+    lam : number of measurement sets, a positive multiple of 2n.
+    model : optional :class:`MeasurementModel` (default: ideal measurements).
+    seed : seed of the measurement model's random draws.
+    start_pose : (6,) optional; picks the start equilibrium when T0 has several stable
+        ones (see :func:`start_equilibrium`). With a tension error the start equilibrium
+        is the one for the perturbed T0, reached from this pose or from the unique stable
+        equilibrium for the commanded T0.
+    starts, equilibria_seed : the multi-start of :func:`static_equilibria` for the start.
+    tol : static-solve tolerance (relative to m g).
+
+    Returns
+    -------
+    Acquisition
+
+    Raises
+    ------
+    ValueError (lam, tensions), AcquisitionError naming k (no unique stable start, a lost
+    or unstable equilibrium).
+    """
+    model = MeasurementModel() if model is None else model
+    T = tension_schedule(T0, Tm, lam)
+    if T.shape[1] != robot.n:
+        raise ValueError(f"T0 has {T.shape[1]} values, the robot has {robot.n} cables")
+    ss = np.random.SeedSequence(seed)
+    rng_T, rng_q, rng_l, rng_s = (np.random.default_rng(s) for s in ss.spawn(4))
+    T_act = T.copy()
+    if model.tension_std > 0:
+        T_act = T + rng_T.normal(0.0, model.tension_std, size=T.shape)
+        if (T_act <= 0).any():
+            k = int(np.argwhere(T_act <= 0)[0, 0])
+            raise AcquisitionError(f"k = {k}: the tension error makes a set-point non-positive; lower tension_std", k=k)
+    p_start = start_equilibrium(robot, T[0], start_pose=start_pose, starts=starts, seed=equilibria_seed)
+    if model.tension_std > 0:
+        # the real platform settles under the perturbed start tension: follow it there
+        path = np.stack([T[0], T_act[0]])
+        p_start = follow_equilibria(robot, path, p_start, tol=tol, what="start tension")[0][1]
+    poses, margin = follow_equilibria(robot, T_act, p_start, tol=tol)
+    kin = inverse_kinematics(robot, poses)
+    sigma = np.unwrap(kin.sigma, axis=0)
+    sigma = sigma - (sigma[0] - kin.sigma[0])  # keep row 0 in (-pi, pi]
+    l = kin.l
+    if model.quantize:
+        dl = _quantized_increment(l, model.length_resolution, rng_q)
+        dsigma = _quantized_increment(sigma, model.swivel_resolution, rng_q)
+    else:
+        dl = l - l[0]
+        dsigma = sigma - sigma[0]
+    if model.dl_std > 0:
+        dl = dl + np.vstack([np.zeros((1, robot.n)), rng_l.normal(0.0, model.dl_std, size=(T.shape[0] - 1, robot.n))])
+    if model.dsigma_std > 0:
+        dsigma = dsigma + np.vstack(
+            [np.zeros((1, robot.n)), rng_s.normal(0.0, model.dsigma_std, size=(T.shape[0] - 1, robot.n))]
+        )
+    dl[0] = 0.0
+    dsigma[0] = 0.0
+    return Acquisition(
+        T=T, T_actual=T_act, poses=poses, sigma=sigma, l=l, dl=dl, dsigma=dsigma, margin=margin,
+        model=model, seed=seed,
+    )

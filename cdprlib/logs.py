@@ -1,0 +1,365 @@
+r"""The measurement log: the CSV file that an acquisition (Sec. 4) writes and the calibration reads.
+
+Format
+------
+UTF-8 text, comma-separated, one header line, then one line per measurement set::
+
+    k,T_1,T_2,T_3,dl_1,dl_2,dl_3,dsigma_1,dsigma_2,dsigma_3
+    0,40.0,40.0,40.0,0.0,0.0,0.0,0.0,0.0,0.0
+    1,60.0,40.0,40.0,-0.0123,0.0045,0.0031,0.0210,-0.0102,0.0077
+    ...
+
+* ``k``: the index of the set, an integer. Row k = 0 is the start (the platform at rest
+  under the start tensions T0): its increments are zero by definition. Rows k = 1..lam
+  are the measurement sets of Eq. (19). Every k in 0..lam appears exactly once; the rows
+  may come in any order (they are sorted by k).
+* ``T_i`` (i = 1..n): the tension set-point of cable i after step k, N (> 0). The
+  calibration uses them only to build its initial guess (Eq. 29).
+* ``dl_i``: the measured cable-length increment Delta l*_{i,k} = l_{i,k} - l^0_i (Eq. 17), m.
+* ``dsigma_i``: the measured swivel-angle increment Delta sigma*_{i,k} (Eq. 16), rad,
+  *unwrapped* (an encoder count, so it may leave (-pi, pi]).
+
+Columns may come in any order. Any other column is ignored with a notice (a
+:class:`LogWarning`; the ``cdpr`` command prints it on stderr). Blank lines are skipped.
+Numbers are anything Python's ``float`` reads (``1e-3``, ``-0.5``); the writer uses the
+shortest representation that reads back bit-identical.
+
+Reading rejects, with a :class:`LogError` (a ``ValueError``) that names the line and the
+column, and in the ``cdpr`` command with exit status 2:
+
+* a file that is not CSV text (binary data, not UTF-8, empty, no header);
+* a missing or repeated column (``k``, and T, dl, dsigma for every cable 1..n);
+* a line with too few or too many fields;
+* a value that is empty, not a number, NaN or infinite; a k that is not a non-negative
+  integer; a tension that is not > 0; a nonzero increment in the start row k = 0;
+* a missing or repeated k;
+* a log whose number of cables n differs from the robot's;
+* lam < 3 measurement sets: Eq. (20) has lam (6 + n) equations in 6 lam + 2 n unknowns,
+  and needs lam > 2 to be overdetermined (Sec. 3): underdetermined for lam = 1, square
+  (no redundancy at all) for lam = 2.
+
+References
+----------
+.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, CableCon 2019, Secs. 3 and 4.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import re
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "LogError",
+    "LogWarning",
+    "MeasurementLog",
+    "MIN_LAMBDA",
+    "log_columns",
+    "parse_log",
+    "read_log",
+    "format_log",
+    "write_log",
+]
+
+#: The smallest number of measurement sets for which Eq. (21) is overdetermined (lam > 2).
+MIN_LAMBDA = 3
+
+_NAME = re.compile(r"^(T|dl|dsigma)_([1-9][0-9]*)$")
+
+
+class LogError(ValueError):
+    """An invalid measurement log.
+
+    The message reads ``"<source>: line <L> (k = <k>): column '<c>': <reason>"`` with the
+    parts that do not apply left out. The parts are attributes too.
+
+    Attributes
+    ----------
+    reason : str
+    source : str or None
+    line : int or None      1-based line of the file (the header is line 1)
+    k : int or None         the set index of the row, when known
+    column : str or None    the column name
+    """
+
+    def __init__(self, reason: str, *, source=None, line=None, k=None, column=None) -> None:
+        self.reason, self.source, self.line, self.k, self.column = reason, source, line, k, column
+        parts = []
+        if source is not None:
+            parts.append(str(source))
+        where = []
+        if line is not None:
+            where.append(f"line {line}")
+        if k is not None:
+            where.append(f"(k = {k})" if line is not None else f"row k = {k}")
+        if where:
+            parts.append(" ".join(where))
+        if column is not None:
+            parts.append(f"column '{column}'")
+        parts.append(reason)
+        super().__init__(": ".join(parts))
+
+    def __reduce__(self):
+        return (_rebuild, (type(self), self.reason, self.source, self.line, self.k, self.column))
+
+
+def _rebuild(cls, reason, source, line, k, column):
+    return cls(reason, source=source, line=line, k=k, column=column)
+
+
+class LogWarning(UserWarning):
+    """A notice about a log that is still valid (e.g. an ignored column)."""
+
+
+def log_columns(n: int) -> list[str]:
+    """The header of an n-cable log: ``k, T_1..T_n, dl_1..dl_n, dsigma_1..dsigma_n``."""
+    return ["k"] + [f"{q}_{i}" for q in ("T", "dl", "dsigma") for i in range(1, n + 1)]
+
+
+@dataclass(frozen=True, eq=False)
+class MeasurementLog:
+    """A validated measurement log (see the module docstring). SI units, rad.
+
+    Attributes
+    ----------
+    T : (lam + 1, n) tension set-points, N; row 0 = T0.
+    dl : (lam + 1, n) cable-length increments Delta l*_k, m; row 0 is zero.
+    dsigma : (lam + 1, n) unwrapped swivel-angle increments Delta sigma*_k, rad; row 0 is zero.
+    source : where it came from, for messages.
+
+    Construction copies the arrays to read-only float64 and applies the same checks as
+    reading (except the check against a robot's n, done by :func:`read_log` and by
+    :func:`cdprlib.calibration.calibrate`).
+    """
+
+    T: np.ndarray
+    dl: np.ndarray
+    dsigma: np.ndarray
+    source: str | None = None
+
+    def __post_init__(self) -> None:
+        src = None if self.source is None else os.fspath(self.source)
+        object.__setattr__(self, "source", src)
+        arrs = {}
+        for name in ("T", "dl", "dsigma"):
+            try:
+                a = np.array(getattr(self, name), dtype=np.float64, copy=True)
+            except (TypeError, ValueError) as exc:
+                raise LogError(f"{name} must be an array of numbers ({exc})", source=src) from None
+            arrs[name] = a
+        T = arrs["T"]
+        if T.ndim != 2 or T.shape[1] == 0:
+            raise LogError(f"T must have shape (lam + 1, n), got {T.shape}", source=src)
+        for name in ("dl", "dsigma"):
+            if arrs[name].shape != T.shape:
+                raise LogError(f"{name} must have the shape of T {T.shape}, got {arrs[name].shape}", source=src)
+        _check_values(arrs["T"], arrs["dl"], arrs["dsigma"], src, lines=None)
+        for name, a in arrs.items():
+            a.setflags(write=False)
+            object.__setattr__(self, name, a)
+
+    @property
+    def n(self) -> int:
+        """Number of cables."""
+        return int(self.T.shape[1])
+
+    @property
+    def lam(self) -> int:
+        """Number of measurement sets (rows k = 1..lam)."""
+        return int(self.T.shape[0] - 1)
+
+    @property
+    def T0(self) -> np.ndarray:
+        """(n,) the start tensions (row k = 0), N."""
+        return self.T[0]
+
+    @property
+    def Tm(self) -> np.ndarray:
+        """(n,) the largest set-point of each actuator, N (the Tm of Sec. 4 for a log made by its schedule)."""
+        return self.T.max(axis=0)
+
+
+def _check_values(T, dl, dsigma, source, lines) -> None:
+    """Finite values, T > 0, zero increments in row 0, lam >= MIN_LAMBDA. ``lines[k]`` = file line of row k."""
+    n = T.shape[1]
+
+    def line(k):
+        return None if lines is None else lines[k]
+
+    for name, a in (("T", T), ("dl", dl), ("dsigma", dsigma)):
+        bad = ~np.isfinite(a)
+        if bad.any():
+            k, i = (int(x) for x in np.argwhere(bad)[0])
+            raise LogError(f"value is not finite: {a[k, i]!r}", source=source, line=line(k), k=k, column=f"{name}_{i + 1}")
+    bad = ~(T > 0)
+    if bad.any():
+        k, i = (int(x) for x in np.argwhere(bad)[0])
+        raise LogError(f"tension must be > 0 N, got {T[k, i]!r}", source=source, line=line(k), k=k, column=f"T_{i + 1}")
+    for name, a in (("dl", dl), ("dsigma", dsigma)):
+        nz = np.flatnonzero(a[0] != 0)
+        if nz.size:
+            i = int(nz[0])
+            raise LogError(
+                f"the start row k = 0 must have zero increments (they are measured from it), got {a[0, i]!r}",
+                source=source, line=line(0), k=0, column=f"{name}_{i + 1}")
+    lam = T.shape[0] - 1
+    if lam < MIN_LAMBDA:
+        raise LogError(
+            f"only lam = {lam} measurement set(s) (k = 1..{lam}); the calibration needs lam >= {MIN_LAMBDA}: "
+            f"Eq. (20) has lam (6 + n) = {lam * (6 + n)} equations in 6 lam + 2n = {6 * lam + 2 * n} unknowns "
+            "and is not overdetermined for lam <= 2 (square at lam = 2, underdetermined below)",
+            source=source)
+
+
+def parse_log(text: str, source: str | None = None, n: int | None = None) -> MeasurementLog:
+    """Parse the text of a measurement log (see the module docstring).
+
+    Parameters
+    ----------
+    text : the file's contents.
+    source : a name for messages.
+    n : the robot's number of cables, if known; a log with another n is rejected.
+
+    Returns
+    -------
+    MeasurementLog, rows sorted by k.
+
+    Raises
+    ------
+    LogError naming the line and the column. Ignored columns give a :class:`LogWarning`.
+    """
+    if "\x00" in text:
+        raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise LogError(f"not CSV text ({exc})", source=source) from None
+    # csv.reader gives one row per physical line (a blank line is an empty row), so the
+    # row index is the line number; a log never has quoted multi-line fields.
+    numbered = [(i + 1, row) for i, row in enumerate(rows)]
+    numbered = [(ln, row) for ln, row in numbered if row and any(c.strip() for c in row)]
+    if not numbered:
+        raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
+    hline, header = numbered[0]
+    names = [h.strip() for h in header]
+    seen: dict[str, int] = {}
+    for j, name in enumerate(names):
+        if name in seen and (name == "k" or _NAME.match(name)):
+            raise LogError(f"repeated column (also column {seen[name] + 1})", source=source, line=hline, column=name)
+        seen.setdefault(name, j)
+    indices = [int(m.group(2)) for m in (_NAME.match(x) for x in names) if m]
+    if "k" not in seen:
+        hint = "" if indices else " (is the header line missing, or is this not a measurement log?)"
+        raise LogError(f"missing column{hint}", source=source, line=hline, column="k")
+    n_log = max(indices) if indices else 0
+    if n_log == 0:
+        raise LogError("missing column", source=source, line=hline, column="T_1")
+    if n is not None and n_log != n:
+        raise LogError(
+            f"the log has columns for n = {n_log} cables (up to index {n_log}), the robot has {n} cables",
+            source=source, line=hline)
+    wanted = log_columns(n_log)
+    for name in wanted:
+        if name not in seen:
+            raise LogError(f"missing column (a log of n = {n_log} cables needs {', '.join(wanted)})",
+                           source=source, line=hline, column=name)
+    ignored = [x for x in names if x not in wanted]
+    if ignored:
+        warnings.warn(
+            f"{source or 'log'}: ignoring column(s) {', '.join(repr(x) for x in ignored)} "
+            "(only k, T_i, dl_i, dsigma_i are read)",
+            LogWarning, stacklevel=2)
+    col = {name: seen[name] for name in wanted}
+    width = len(names)
+    by_k: dict[int, tuple[int, list[float]]] = {}
+    for ln, row in numbered[1:]:
+        if len(row) != width:
+            raise LogError(f"expected {width} fields like the header, got {len(row)}", source=source, line=ln)
+        ks = row[col["k"]].strip()
+        if not re.fullmatch(r"[0-9]+", ks):
+            raise LogError(f"k must be a non-negative integer, got {ks!r}", source=source, line=ln, column="k")
+        k = int(ks)
+        if k in by_k:
+            raise LogError(f"k = {k} is repeated (first on line {by_k[k][0]})", source=source, line=ln, k=k, column="k")
+        vals = []
+        for name in wanted[1:]:
+            s = row[col[name]].strip()
+            if not s:
+                raise LogError("empty value", source=source, line=ln, k=k, column=name)
+            try:
+                v = float(s)
+            except ValueError:
+                raise LogError(f"not a number: {s!r}", source=source, line=ln, k=k, column=name) from None
+            if not math.isfinite(v):
+                raise LogError(f"value is not finite: {s!r}", source=source, line=ln, k=k, column=name)
+            vals.append(v)
+        by_k[k] = (ln, vals)
+    if not by_k:
+        raise LogError("no data rows after the header", source=source, line=hline)
+    kmax = max(by_k)
+    missing = sorted(set(range(kmax + 1)) - set(by_k))
+    if missing:
+        k = missing[0]
+        what = " (the start row)" if k == 0 else ""
+        raise LogError(
+            f"k = {k}{what} is missing: rows must be k = 0..lam without gaps, here lam = {kmax}"
+            + (f" and {len(missing)} k are missing" if len(missing) > 1 else ""),
+            source=source, column="k")
+    order = sorted(by_k)
+    lines = [by_k[k][0] for k in order]
+    data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), 3 * n_log)
+    T, dl, dsigma = data[:, :n_log], data[:, n_log:2 * n_log], data[:, 2 * n_log:]
+    _check_values(T, dl, dsigma, source, lines)
+    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source)
+
+
+def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
+    """Read and validate a measurement log file (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or PathLike
+    robot : Robot, optional; its number of cables must match the log's.
+    n : number of cables, when no robot is given.
+
+    Raises
+    ------
+    LogError (a ValueError) naming the file, the line and the column; OSError when the
+    file cannot be read.
+    """
+    source = os.fspath(path)
+    if robot is not None:
+        n = robot.n
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    if b"\x00" in raw:
+        raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise LogError(f"not CSV text (not UTF-8: byte {exc.start} is {raw[exc.start]:#04x})", source=source) from None
+    return parse_log(text, source=source, n=n)
+
+
+def format_log(log: MeasurementLog) -> str:
+    """The CSV text of a log: header, then rows k = 0..lam, numbers in shortest round-trip form."""
+    out = io.StringIO()
+    out.write(",".join(log_columns(log.n)) + "\n")
+    data = np.concatenate([log.T, log.dl, log.dsigma], axis=1)
+    for k, row in enumerate(data):
+        out.write(str(k) + "," + ",".join(repr(float(x)) for x in row) + "\n")
+    return out.getvalue()
+
+
+def write_log(log: MeasurementLog, path) -> None:
+    """Write ``log`` to ``path`` as CSV (see :func:`format_log`); reading it back gives identical arrays."""
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write(format_log(log))

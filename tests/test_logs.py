@@ -1,0 +1,277 @@
+"""Tests of cdprlib.logs: the measurement-log CSV format, one test per validation rule."""
+
+from __future__ import annotations
+
+import pathlib
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import cdprlib
+from cdprlib import cli
+from cdprlib.logs import (
+    LogError,
+    LogWarning,
+    MeasurementLog,
+    format_log,
+    log_columns,
+    parse_log,
+    read_log,
+    write_log,
+)
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+
+
+def _log(lam=6, n=3, seed=0) -> MeasurementLog:
+    rng = np.random.default_rng(seed)
+    T = 40.0 + 10.0 * rng.random((lam + 1, n))
+    dl = rng.normal(0, 0.05, (lam + 1, n))
+    ds = rng.normal(0, 0.3, (lam + 1, n))
+    dl[0] = ds[0] = 0.0
+    return MeasurementLog(T=T, dl=dl, dsigma=ds)
+
+
+def _lines(log=None):
+    return format_log(log if log is not None else _log()).splitlines()
+
+
+def _text(lines):
+    return "\n".join(lines) + "\n"
+
+
+def _reject(text, *, n=3, match, line=None, column=None):
+    with pytest.raises(LogError, match=match) as exc:
+        parse_log(text, source="log.csv", n=n)
+    err = exc.value
+    assert isinstance(err, ValueError)
+    if line is not None:
+        assert err.line == line and f"line {line}" in str(err)
+    if column is not None:
+        assert err.column == column and f"column '{column}'" in str(err)
+    assert str(err).startswith("log.csv: ")
+    return err
+
+
+def _set(lines, row, col, value):
+    """lines with the field of header name ``col`` on file line ``row`` (1-based) replaced."""
+    header = lines[0].split(",")
+    j = header.index(col)
+    out = list(lines)
+    fields = out[row - 1].split(",")
+    fields[j] = value
+    out[row - 1] = ",".join(fields)
+    return out
+
+
+# ------------------------------------------------------------------ format
+
+def test_header():
+    assert log_columns(2) == ["k", "T_1", "T_2", "dl_1", "dl_2", "dsigma_1", "dsigma_2"]
+    assert _lines()[0] == "k,T_1,T_2,T_3,dl_1,dl_2,dl_3,dsigma_1,dsigma_2,dsigma_3"
+
+
+def test_round_trip_is_bit_identical(tmp_path):
+    log = _log(lam=12)
+    path = tmp_path / "log.csv"
+    write_log(log, path)
+    back = read_log(path, n=3)
+    for name in ("T", "dl", "dsigma"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
+    assert back.lam == 12 and back.source == str(path)
+    np.testing.assert_array_equal(back.T0, log.T[0])
+    np.testing.assert_array_equal(back.Tm, log.T.max(0))
+
+
+def test_column_and_row_order_are_free():
+    lines = _lines()
+    header = lines[0].split(",")
+    perm = list(reversed(range(len(header))))
+    shuffled = [",".join(line.split(",")[j] for j in perm) for line in lines]
+    body = shuffled[1:]
+    text = _text([shuffled[0]] + body[::-1])
+    back = parse_log(text, n=3)
+    np.testing.assert_array_equal(back.dl, _log().dl)
+
+
+def test_other_columns_are_ignored_with_a_notice():
+    lines = _lines()
+    lines = [lines[0] + ",temperature"] + [line + ",21.5" for line in lines[1:]]
+    with pytest.warns(LogWarning, match="temperature"):
+        back = parse_log(_text(lines), n=3)
+    np.testing.assert_array_equal(back.T, _log().T)
+
+
+def test_blank_lines_bom_and_crlf_are_accepted():
+    lines = _lines()
+    text = "\ufeff" + "\r\n".join(lines[:3] + [""] + lines[3:]) + "\r\n\r\n"
+    back = parse_log(text, n=3)
+    np.testing.assert_array_equal(back.dsigma, _log().dsigma)
+
+
+# ------------------------------------------------------------------ one test per rule
+
+def test_rejects_missing_column():
+    lines = _lines()
+    j = lines[0].split(",").index("dl_2")
+    text = _text([",".join(f for i, f in enumerate(line.split(",")) if i != j) for line in lines])
+    _reject(text, match="missing column", line=1, column="dl_2")
+
+
+def test_rejects_missing_k_column():
+    lines = _lines()
+    text = _text([",".join(line.split(",")[1:]) for line in lines])
+    _reject(text, match="missing column", line=1, column="k")
+
+
+def test_rejects_repeated_column():
+    lines = _lines()
+    text = _text([line + "," + line.split(",")[1] for line in lines])
+    _reject(text, match="repeated column", line=1, column="T_1")
+
+
+def test_rejects_non_numeric_value():
+    _reject(_text(_set(_lines(), 4, "T_2", "abc")), match="not a number: 'abc'", line=4, column="T_2")
+
+
+@pytest.mark.parametrize("value", ["nan", "NaN", "inf", "-inf", "1e999"])
+def test_rejects_nan_and_infinite_values(value):
+    _reject(_text(_set(_lines(), 5, "dsigma_3", value)), match="not finite", line=5, column="dsigma_3")
+
+
+def test_rejects_empty_value():
+    _reject(_text(_set(_lines(), 3, "dl_1", "")), match="empty value", line=3, column="dl_1")
+
+
+def test_rejects_missing_k():
+    lines = _lines()
+    _reject(_text(lines[:4] + lines[5:]), match="k = 3 is missing", column="k")
+
+
+def test_rejects_missing_start_row():
+    lines = _lines()
+    _reject(_text(lines[:1] + lines[2:]), match=r"k = 0 \(the start row\) is missing", column="k")
+
+
+def test_rejects_repeated_k():
+    lines = _lines()
+    dup = _set(lines, 6, "k", "2")
+    err = _reject(_text(dup), match="k = 2 is repeated", line=6, column="k")
+    assert "first on line 4" in str(err)
+
+
+@pytest.mark.parametrize("value", ["1.5", "-1", "one", ""])
+def test_rejects_k_that_is_not_a_non_negative_integer(value):
+    _reject(_text(_set(_lines(), 3, "k", value)), match="non-negative integer", line=3, column="k")
+
+
+def test_rejects_n_that_differs_from_the_robot():
+    text = format_log(_log(n=2))
+    _reject(text, n=3, match="n = 2 cables.*robot has 3", line=1)
+
+
+@pytest.mark.parametrize("lam", [0, 1, 2])
+def test_rejects_lambda_below_3(lam):
+    lines = _lines()[: lam + 2]
+    _reject(_text(lines), match=rf"only lam = {lam} measurement set.*lam >= 3.*not overdetermined")
+
+
+def test_rejects_not_csv_text(tmp_path):
+    binary = tmp_path / "image.png"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR")
+    with pytest.raises(LogError, match="not CSV text"):
+        read_log(binary, n=3)
+    latin = tmp_path / "latin1.csv"
+    latin.write_bytes("k,T_1\n0,40\xe9\n".encode("latin-1"))
+    with pytest.raises(LogError, match="not CSV text.*not UTF-8"):
+        read_log(latin, n=3)
+    empty = tmp_path / "empty.csv"
+    empty.write_text("")
+    with pytest.raises(LogError, match="empty log"):
+        read_log(empty, n=3)
+    prose = tmp_path / "notes.txt"
+    prose.write_text("These are my notes about the robot.\nNothing here is a log.\n")
+    with pytest.raises(LogError, match="missing column"):
+        read_log(prose, n=3)
+
+
+def test_rejects_header_only():
+    _reject(_lines()[0] + "\n", match="no data rows", line=1)
+
+
+def test_rejects_wrong_number_of_fields():
+    lines = _lines()
+    lines[2] = lines[2] + ",1.0"
+    _reject(_text(lines), match="expected 10 fields", line=3)
+
+
+def test_rejects_nonzero_increment_in_start_row():
+    _reject(_text(_set(_lines(), 2, "dl_3", "0.001")), match="start row k = 0 must have zero increments",
+            line=2, column="dl_3")
+
+
+def test_rejects_non_positive_tension():
+    _reject(_text(_set(_lines(), 4, "T_1", "-5")), match="tension must be > 0", line=4, column="T_1")
+
+
+# ------------------------------------------------------------------ the object and the error
+
+def test_measurement_log_validates_in_memory():
+    with pytest.raises(LogError, match="row k = 0.*dl_1.*zero increments"):
+        MeasurementLog(T=np.full((4, 3), 40.0), dl=np.ones((4, 3)), dsigma=np.zeros((4, 3)))
+    with pytest.raises(LogError, match="shape"):
+        MeasurementLog(T=np.full((4, 3), 40.0), dl=np.zeros((4, 2)), dsigma=np.zeros((4, 3)))
+    log = _log()
+    assert not log.T.flags.writeable
+
+
+def test_log_error_pickles():
+    err = LogError("bad", source="a.csv", line=3, k=2, column="T_1")
+    back = pickle.loads(pickle.dumps(err))
+    assert str(back) == str(err) == "a.csv: line 3 (k = 2): column 'T_1': bad"
+    assert (back.line, back.k, back.column) == (3, 2, "T_1")
+
+
+# ------------------------------------------------------------------ the CLI
+
+def test_cli_rejects_bad_log_with_status_2(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(_text(_set(_lines(), 4, "dl_2", "oops")))
+    status = cli.main(["calibrate", "--robot", str(ROBOT), "--log", str(bad), "--json"])
+    out, err = capsys.readouterr()
+    assert status == 2
+    assert out == ""
+    assert err.strip().count("\n") == 0  # one line
+    assert "line 4" in err and "column 'dl_2'" in err and "Traceback" not in err
+
+
+def test_cli_rejects_wrong_n_with_status_2_in_a_subprocess(tmp_path):
+    bad = tmp_path / "two.csv"
+    write_log(_log(n=2), bad)
+    proc = subprocess.run(
+        [sys.executable, "-m", "cdprlib", "calibrate", "--robot", str(ROBOT), "--log", str(bad), "--json"],
+        capture_output=True, text=True, cwd=ROOT, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"},
+    )
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert "robot has 3 cables" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_cli_prints_a_notice_for_ignored_columns(tmp_path, capsys, monkeypatch):
+    lines = _lines(_log(lam=6))
+    lines = [lines[0] + ",note"] + [line + ",x" for line in lines[1:]]
+    path = tmp_path / "extra.csv"
+    path.write_text(_text(lines))
+
+    def fake_guess(*a, **k):  # the notice is what is tested; stop right after reading
+        raise ValueError("stop here")
+
+    monkeypatch.setattr(cdprlib.calibration, "initial_guess", fake_guess)
+    status = cli.main(["calibrate", "--robot", str(ROBOT), "--log", str(path), "--json"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "cdpr: notice:" in err and "'note'" in err
