@@ -16,6 +16,8 @@ dependencies:
   - matplotlib
   - pandas
   - tqdm
+  - distributed  # conda-forge's distributed pulls in dask-core, as pip's pulls in dask
+  - threadpoolctl
   - tomli        # pyproject: only for python_version<'3.11'; harmless on newer Pythons
   # test extra
   - pytest
