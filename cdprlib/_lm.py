@@ -50,8 +50,9 @@ def batched_lm(
         Jacobian at the points of ``state`` selected by the boolean ``mask``.
     r_tol : convergence when max |r_b| <= r_tol (status 1).
     x_tol : stop when the accepted step is below x_tol (1 + |x|) (status 2).
-    g_tol : stop when max |J^T r| <= g_tol (status 3): a stationary point of an
-        overdetermined problem. 0 turns the test off.
+    g_tol : stop when max |J^T r| <= g_tol max(1, max|J|) max(1, max|r|) (status 3): a
+        stationary point of an overdetermined problem, relative to the sizes of J and r
+        so that a nonzero residual (inconsistent data) can still converge. 0 turns it off.
 
     ``converged`` is status 1 (a zero of r); callers that accept a least-squares minimum
     also look at status 2 and 3.
@@ -104,7 +105,8 @@ def batched_lm(
         done = np.abs(r[idx]).max(1) <= r_tol
         if g_tol > 0:
             grad = np.abs(np.einsum("bji,bj->bi", Jc[idx], r[idx])).max(1)
-            stat = ~done & (grad <= g_tol)
+            scale = np.maximum(1.0, np.abs(Jc[idx]).max((1, 2))) * np.maximum(1.0, np.abs(r[idx]).max(1))
+            stat = ~done & (grad <= g_tol * scale)
             status[idx[stat]] = 3
             done = done | stat
         status[idx[done & (status[idx] != 3)]] = 1

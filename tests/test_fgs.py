@@ -60,3 +60,20 @@ def test_fgs_jacobian_matches_finite_differences(seed):
 def test_fgs_input_validation(paper_robot, sigma, length, msg):
     with pytest.raises(ValueError, match=msg):
         solve_fgs(paper_robot, sigma, length)
+
+
+@pytest.mark.parametrize("noise", [1e-5, 1e-3, 1e-2])
+def test_fgs_converges_on_inconsistent_data(paper_robot, noise):
+    """Noisy sigma and l: no exact zero, the least-squares minimum is reported as success."""
+    eq = static_equilibria(paper_robot, [40, 40, 40], starts=20)[0]
+    rng = np.random.default_rng(1)
+    sig = eq.sigma + noise * rng.normal(size=3)
+    lng = eq.l + noise * rng.normal(size=3)
+    for guess in (None, eq.pose):
+        res = solve_fgs(paper_robot, sig, lng, guess=guess)
+        assert bool(res.success), res.message
+        assert 0 < res.residual < 10 * noise
+        # a minimum: the gradient J^T F vanishes
+        kin = inverse_kinematics(paper_robot, res.pose)
+        g = fgs_jacobian(paper_robot, kin).T @ fgs_residual(paper_robot, kin, sig, lng)
+        assert np.abs(g).max() < 1e-8
