@@ -171,7 +171,11 @@ def canonical_angles(eps: np.ndarray) -> np.ndarray:
 
 
 def rotation_distance(eps_a: np.ndarray, eps_b: np.ndarray) -> np.ndarray:
-    """Geodesic angle (rad) between the rotations R(eps_a) and R(eps_b), shape (...)."""
+    """Geodesic angle (rad) between the rotations R(eps_a) and R(eps_b), shape (...).
+
+    From |Ra - Rb|_F = 2 sqrt(2) sin(angle / 2), which keeps full relative precision for
+    small angles (the arccos of the trace cannot resolve angles below about 1e-8 rad).
+    """
     Ra, Rb = rotation_matrix(eps_a), rotation_matrix(eps_b)
-    tr = np.einsum("...ij,...ij->...", Ra, Rb)
-    return np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
+    f = np.sqrt(np.einsum("...ij,...ij->...", Ra - Rb, Ra - Rb))
+    return 2.0 * np.arcsin(np.clip(f / (2.0 * np.sqrt(2.0)), 0.0, 1.0))

@@ -2,7 +2,7 @@
 
 Every experiment script writes its outputs into ``data/results/`` together with a
 ``<name>.meta.json`` that records the digest of its inputs: the source of every
-``cdprlib`` module, the script itself, the data files it reads and its parameters.
+``cdprlib`` module the script has imported, the script itself, the data files it reads and its parameters.
 A script called again with the same digest returns at once (``up to date``), so
 ``make book`` reruns only what a code or parameter change made stale, and a fresh
 clone (where file times mean nothing) reuses the committed results. ``--force`` reruns.
@@ -43,7 +43,23 @@ def _files_digest(paths) -> str:
 
 
 def library_files() -> list[pathlib.Path]:
-    return sorted((ROOT / "cdprlib").rglob("*.py"))
+    """The cdprlib modules this process has imported (call after the script's imports).
+
+    A result depends on the library code it ran, not on modules it never loaded (a
+    change to cdprlib/design.py does not make the lambda sweep stale). Falls back to
+    every module of the package when none is loaded yet.
+    """
+    import sys
+
+    pkg = (ROOT / "cdprlib").resolve()
+    files = set()
+    for name, mod in list(sys.modules.items()):
+        f = getattr(mod, "__file__", None)
+        if (name == "cdprlib" or name.startswith("cdprlib.")) and f:
+            p = pathlib.Path(f).resolve()
+            if pkg in p.parents:
+                files.add(p)
+    return sorted(files) if files else sorted(pkg.rglob("*.py"))
 
 
 def atomic_write_text(path, text: str) -> None:

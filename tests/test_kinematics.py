@@ -239,3 +239,15 @@ def test_cross_matches_numpy(sa, sb, axis):
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=sa), rng.normal(size=sb)
     np.testing.assert_allclose(cross(a, b, axis=axis), np.cross(a, b, axis=axis), atol=1e-15)
+
+
+def test_rotation_distance_small_and_large_angles():
+    eps = np.array([0.3, -0.2, 1.0])
+    for angle in (1e-12, 1e-6, 0.5, 3.0):
+        axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+        K = skew(axis)
+        dR = np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K  # Rodrigues
+        from cdprlib.rotation import angles_from_rotation
+
+        other = angles_from_rotation(dR @ rotation_matrix(eps))
+        assert rotation_distance(eps, other) == pytest.approx(angle, rel=1e-6, abs=1e-15)
