@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 
@@ -200,6 +201,18 @@ def cmd_calibrate(args) -> int:
     return 0 if res.success else 1
 
 
+_NEG_SCI = re.compile(r"^-(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+
+
+def _positional_negatives(argv: list[str]) -> list[str]:
+    """Rewrite negative numbers in scientific notation (-1.2e-05) positionally (-0.000012).
+
+    argparse takes such a token for an option and stops reading the values of --pose,
+    --sigma, ... there; the positional form is the same float (shortest exact digits).
+    """
+    return [np.format_float_positional(float(a), unique=True, trim="-") if _NEG_SCI.match(a) else a for a in argv]
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="cdpr",
@@ -281,7 +294,7 @@ def main(argv=None) -> int:
     from .robot import RobotFileError
 
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_positional_negatives(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.func(args)
     except (CLIError, RobotFileError, KinematicsError, ValueError, OSError) as exc:

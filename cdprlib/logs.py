@@ -200,13 +200,13 @@ def _check_values(T, dl, dsigma, source, lines) -> None:
     bad = ~(T > 0)
     if bad.any():
         k, i = (int(x) for x in np.argwhere(bad)[0])
-        raise LogError(f"tension must be > 0 N, got {T[k, i]!r}", source=source, line=line(k), k=k, column=f"T_{i + 1}")
+        raise LogError(f"tension must be > 0 N, got {float(T[k, i])!r}", source=source, line=line(k), k=k, column=f"T_{i + 1}")
     for name, a in (("dl", dl), ("dsigma", dsigma)):
         nz = np.flatnonzero(a[0] != 0)
         if nz.size:
             i = int(nz[0])
             raise LogError(
-                f"the start row k = 0 must have zero increments (they are measured from it), got {a[0, i]!r}",
+                f"the start row k = 0 must have zero increments (they are measured from it), got {float(a[0, i])!r}",
                 source=source, line=line(0), k=0, column=f"{name}_{i + 1}")
     lam = T.shape[0] - 1
     if lam < MIN_LAMBDA:

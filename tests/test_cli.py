@@ -77,3 +77,15 @@ def test_bad_robot_file_via_subprocess(tmp_path):
     assert proc.returncode == 2
     assert "bad.toml" in proc.stderr and "cable 1" in proc.stderr and "radius" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_negative_numbers_in_scientific_notation(capsys):
+    pose = ["-1.363", "0.963", "-4.60e-01", "-5.6e-2", "-0.069", "-0.557"]
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *pose, "--json")
+    assert code == 0
+    code2, out2, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:2], "-0.460", "-0.056", *P0[4:], "--json")
+    assert json.loads(out) == json.loads(out2)
+    from cdprlib.cli import _positional_negatives
+
+    assert float(_positional_negatives(["-1.09e-05"])[0]) == -1.09e-05
+    assert _positional_negatives(["--pose", "1e-3"]) == ["--pose", "1e-3"]
