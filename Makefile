@@ -29,7 +29,10 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # the data it reads. When any of these changes, the Jupyter cache is dropped so that
 # `execute_notebooks: cache` cannot serve stale outputs (the Sphinx environment goes
 # too, or Sphinx would not even re-read the unchanged chapters).
-BOOK_INPUTS := $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' 2>/dev/null) $(wildcard book/*.py)
+# (Study working folders under data/results/<study>/ and hidden temporary files are not
+# inputs: the chapters read the CSV/JSON summaries next to them.)
+BOOK_INPUTS := $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
+  -not -name '.*' -not -path 'data/results/*/*' 2>/dev/null) $(wildcard data/results/derive/*) $(wildcard book/*.py)
 LIB := $(shell find cdprlib -name '*.py' 2>/dev/null)
 
 # Results of the experiments the chapters read: each is remade when its script or the
@@ -41,6 +44,16 @@ DERIVE := data/results/derive
 DERIVE_OUT := $(DERIVE)/check.csv $(DERIVE)/check.meta.json $(DERIVE)/index.md \
   $(foreach k,23 24 25 26 27 28,$(DERIVE)/eq$(k).md)
 RESULTS := data/results/sigma0_study.csv $(DERIVE_OUT)
+
+# The studies check their own inputs (experiments/_provenance.py): each records the digest
+# of the library modules it imported, its script, data and parameters, and returns at once
+# when nothing changed, so `make results` simply runs them all, in this order (about
+# 15-20 min in all on 2 cores when everything is stale; seconds when nothing is). Those on
+# Dask run on a local 2-worker cluster; STUDY_ARGS="--workers 1" or "--serial" changes it.
+STUDY_ARGS ?= --workers 2 --no-progress
+STUDIES := lambda_sweep virtual_prototype uncertainty_study identifiability_study \
+  pulley_orientation_study convergence_basin_study
+DASK_STUDIES := uncertainty_study identifiability_study pulley_orientation_study convergence_basin_study
 
 .PHONY: venv test book bench results clean distclean
 
@@ -65,7 +78,12 @@ $(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
 	mkdir -p $(BOOK_OUT)
 	touch $@
 
-results: $(RESULTS)
+results: $(RESULTS) | $(STAMP)
+	@for s in $(STUDIES); do \
+	  case " $(DASK_STUDIES) " in *" $$s "*) args="$(STUDY_ARGS)";; *) args="";; esac; \
+	  echo "== experiments/$$s.py $$args"; \
+	  $(VPY) experiments/$$s.py $$args || exit 1; \
+	done
 
 data/results/sigma0_study.csv: experiments/sigma0_study.py $(LIB) data/robots/cablecon2019.toml data/paper/section5.csv | $(STAMP)
 	$(VPY) experiments/sigma0_study.py
@@ -73,7 +91,7 @@ data/results/sigma0_study.csv: experiments/sigma0_study.py $(LIB) data/robots/ca
 $(DERIVE_OUT) &: experiments/derive_check.py $(LIB) | $(STAMP)
 	$(VPY) experiments/derive_check.py --out $(DERIVE)
 
-book: venv $(RESULTS) $(BOOK_OUT)/.inputs-stamp
+book: venv results $(BOOK_OUT)/.inputs-stamp
 	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going
 	@# The book must render equations offline: local MathJax present, none from the network.
 	@test -f $(MATHJAX_JS) || { echo "error: $(MATHJAX_JS) is missing"; exit 1; }

@@ -6,3 +6,9 @@ chapters:
   - file: model
   - file: derivation
   - file: equilibria
+  - file: acquisition
+  - file: lambda_sweep
+  - file: experiments
+  - file: own_robot
+  - file: uncertainty
+  - file: design

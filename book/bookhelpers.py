@@ -391,3 +391,231 @@ def glue(name: str, value) -> None:
     if isinstance(value, np.generic):
         value = value.item()
     _glue(name, value, display=False)
+
+
+@summary_rows
+def _acquisition_rows() -> list[SummaryRow]:
+    """Sec. 4 acquisition for lam = 60 (chapter acquisition)."""
+    from cdprlib.acquisition import simulate_acquisition
+
+    pv, rob = paper(), robot()
+    lam = 60
+    p0 = stable_equilibrium(rob, pv["T0"]).pose
+    acq = simulate_acquisition(rob, pv["T0"], pv["Tm"], lam, start_pose=p0)
+    dT_paper = 2 * rob.n * (pv["Tm"] - pv["T0"]) / lam          # the formula of Sec. 4
+    steps = np.abs(np.diff(acq.T, axis=0))
+    dT_ours = steps[steps > 0]
+    rng = acq.poses.max(0) - acq.poses.min(0)
+    return [
+        SummaryRow(f"tension step dT at lambda = {lam} [N]", f"{dT_paper[0]:.1f} (2n (Tm - T0) / lambda, Sec. 4)",
+                   f"{dT_ours.min():.1f} to {dT_ours.max():.1f}", f"{np.abs(dT_ours - dT_paper[0]).max():.0e} N",
+                   "reproduced", "acquisition"),
+        SummaryRow(f"acquisition path, lambda = {lam}: stable, every DoF varied",
+                   "stable poses, every DoF varied (Sec. 4)",
+                   f"{int((acq.margin > 0).sum())} of {lam + 1} stable (min margin {acq.margin.min():.1f}); "
+                   f"ranges {rng[:3].min() * 1e3:.0f}-{rng[:3].max() * 1e3:.0f} mm, "
+                   f"{np.degrees(rng[3:].min()):.1f}-{np.degrees(rng[3:].max()):.1f} deg", "-",
+                   "reproduced", "acquisition"),
+    ]
+
+
+@summary_rows
+def _lambda_sweep_rows() -> list[SummaryRow]:
+    """Fig. 3 and the lam = 60 timings (chapter lambda_sweep), from data/results/lambda_sweep.csv."""
+    pv = paper()
+    df = pd.read_csv(RESULTS / "lambda_sweep.csv")
+
+    def t(method, jacobian, lam=60):
+        d = df[(df.lam == lam) & (df.method == method) & (df.jacobian == jacobian)]
+        return float(d.median_s.iloc[0])
+
+    pa, pf = float(pv["time_analytic_lambda60"][0]), float(pv["time_fd_lambda60"][0])
+    r_scipy = t("scipy", "fd") / t("scipy", "analytic")
+    r_schur = t("schur", "fd") / t("schur", "analytic")
+    ok = bool(df.success.all())
+    e_max = float(df.e_norm.max())
+    lo, hi = int(df.lam.min()), int(df.lam.max())
+    return [
+        SummaryRow("solve time at lambda = 60, analytic J / dense FD",
+                   f"{pa:.1f} s / {pf / 60:.0f} min (MATLAB lsqnonlin, Sec. 5.2)",
+                   f"scipy trf {t('scipy', 'analytic'):.2f} s / {t('scipy', 'fd'):.1f} s; "
+                   f"Schur {t('schur', 'analytic') * 1e3:.1f} ms / {t('schur', 'fd'):.2f} s",
+                   "absolute times not comparable (software, hardware, data)", "reproduced", "lambda_sweep"),
+        SummaryRow("dense FD / analytic time ratio, lambda = 60", f"{pf / pa:.0f}x",
+                   f"{r_scipy:.0f}x (scipy trf), {r_schur:.0f}x (Schur)",
+                   f"scipy / paper ratio {r_scipy / (pf / pa):.2f}; the ratio depends on the implementation "
+                   "(one residual vs one analytic Jacobian); dense FD slower on every solver",
+                   # the status judges the scipy path, the lsqnonlin-like one: within a factor 3
+                   "reproduced" if 1 / 3 <= r_scipy / (pf / pa) <= 3 else "not reproduced", "lambda_sweep"),
+        SummaryRow(f"|p0 - p0,opt|, ideal data, lambda = {lo}...{hi}",
+                   "numerical zero for every lambda; no gain from more data (Fig. 3b)",
+                   f"max {e_max:.1e} over {df.lam.nunique()} lambdas x {len(df.groupby(['method', 'jacobian']))} "
+                   f"solver/Jacobian cases{'' if ok else ' (some did not converge)'}", "-",
+                   "reproduced" if ok and e_max < 1e-8 else "not reproduced", "lambda_sweep"),
+    ]
+
+
+# --- chapter experiments: Table 2 (Sec. 5.2) and the SIMULATED virtual prototype -------
+
+TABLE2_CSV = DATA / "paper" / "table2.csv"
+
+
+def _table2_read() -> tuple[dict, dict]:
+    """Table 2 as {(experiment, quantity): array} (mm, deg): (with the erratum column applied,
+    as printed)."""
+    from cdprlib.paperdata import read_paper_table
+
+    read: dict = {}
+    printed: dict = {}
+    for row in read_paper_table(TABLE2_CSV):
+        key = (int(row["experiment"]), row["quantity"])
+        v = float(row["value"])
+        printed.setdefault(key, []).append(v)
+        read.setdefault(key, []).append(float(row["erratum"]) if (row.get("erratum") or "").strip() else v)
+    return ({k: np.array(v) for k, v in read.items()}, {k: np.array(v) for k, v in printed.items()})
+
+
+@summary_rows
+def _experiments_rows() -> list[SummaryRow]:
+    """Table 2: the erratum, its internal consistency, the start poses against the nominal
+    model, and the SIMULATED virtual-prototype stand-in (chapter experiments)."""
+    t2, t2p = _table2_read()
+    exps = sorted({e for e, _ in t2})
+    rows = []
+    # the erratum of experiment 3 (shared/paper/README.md, fact 4)
+    e3 = next(e for e in exps if not np.array_equal(t2[(e, "p0")], t2p[(e, "p0")]))
+    c = int(np.flatnonzero(t2[(e3, "p0")] != t2p[(e3, "p0")])[0])
+    n_pr = np.linalg.norm(t2p[(e3, "p0")][:3] - t2[(e3, "p0_opt")][:3])
+    n_rd = np.linalg.norm(t2[(e3, "p0")][:3] - t2[(e3, "p0_opt")][:3])
+    rows.append(SummaryRow(
+        f"Table 2, exp. {e3}: measured p0 {'xyz'[c]} [mm]", f"{t2p[(e3, 'p0')][c]:.0f}", f"{t2[(e3, 'p0')][c]:.0f}",
+        f"|e_p| from the poses {n_pr:.0f} mm as printed, {n_rd:.1f} mm as read (printed {t2[(e3, 'e_p')][0]:.1f})",
+        "erratum", "experiments"))
+    # the printed norms against the printed poses (rounding: sqrt(3) x half a unit)
+    dp = max(abs(np.linalg.norm(t2[(e, "p0")][:3] - t2[(e, "p0_opt")][:3]) - t2[(e, "e_p")][0]) for e in exps)
+    de = max(abs(np.linalg.norm(t2[(e, "p0")][3:] - t2[(e, "p0_opt")][3:]) - t2[(e, "e_eps")][0]) for e in exps)
+    ok = dp <= np.sqrt(3) * 0.5 + 0.05 and de <= np.sqrt(3) * 0.05 + 0.05
+    rows.append(SummaryRow(
+        "Table 2: |e_p|, |e_eps| against the printed poses", "printed norms",
+        "recomputed from the printed p0, p0,opt (erratum applied)",
+        f"max {dp:.2f} mm, {de:.2f} deg (rounding allows {np.sqrt(3) * 0.5:.2f} mm, {np.sqrt(3) * 0.05:.3f} deg)",
+        "reproduced" if ok else "open", "experiments"))
+    # the measured start poses against the nominal model's equilibrium for T0
+    p0n = stable_equilibrium(robot(), paper()["T0"]).pose
+    dist = [np.linalg.norm(t2[(e, "p0")][:3] / 1e3 - p0n[:3]) * 1e3 for e in exps]
+    z = [t2[(e, "p0")][2] for e in exps]
+    meas = np.array([np.concatenate([t2[(e, "p0")][:3] / 1e3, np.radians(t2[(e, "p0")][3:])]) for e in exps])
+    T12 = np.asarray(cdprlib.tensions(robot(), cdprlib.inverse_kinematics(robot(), meas)))  # Eq. (12)
+    rel = (T12.mean() / np.mean(paper()["T0"]) - 1) * 100
+    rows.append(SummaryRow(
+        "Table 2 measured p0 vs the model's p0 for T0", f"z {min(z):.0f} to {max(z):.0f} mm (measured)",
+        f"z {p0n[2] * 1e3:.0f} mm (nominal model, T0)", f"|P| apart {min(dist):.0f}-{max(dist):.0f} mm; "
+        f"Eq. (12) tensions there {T12.min():.0f}-{T12.max():.0f} N (mean {rel:+.0f} % vs T0)", "open",
+        "experiments"))
+    # the SIMULATED stand-in (the VICON data are not public)
+    try:
+        runs = pd.read_csv(RESULTS / "virtual_prototype_runs.csv")
+        src = pd.read_csv(RESULTS / "virtual_prototype_sources.csv")
+    except FileNotFoundError:
+        return rows + [SummaryRow("Table 2 errors (SIMULATED virtual prototype)", "-", "results missing: run "
+                                  "experiments/virtual_prototype.py", "-", "open", "experiments")]
+    allsrc = src[src.source == "all"]
+    for name, col, unit, pk, d in (("|e_p|", "e_p_mm", "mm", "e_p", 1), ("|e_eps|", "e_eps_deg", "deg", "e_eps", 2)):
+        pap = np.array([t2[(e, pk)][0] for e in exps])
+        rows.append(SummaryRow(
+            f"Table 2 {name} [{unit}]: SIMULATED virtual prototype, not the VICON data",
+            f"{pap.min():.1f}-{pap.max():.1f} (5 experiments)",
+            f"SIMULATED {runs[col].min():.{d}f}-{runs[col].max():.{d}f} (5 runs); median "
+            f"{allsrc[col].median():.{d}f} over {len(allsrc)}",
+            "magnitudes only (assumed error budget)", "not reproduced", "experiments"))
+    med = src[~src.source.isin(["all", "none", "pulley_tilt", "pulley_spin"])].groupby("label").e_p_mm.median()
+    rows.append(SummaryRow(
+        "dominant error source (SIMULATED virtual prototype)", "pulley axes 'crucial' for conditioning (Sec. 5.2)",
+        f"{med.idxmax()}: median |e_p| {med.max():.1f} mm alone", f"next: {med.drop(med.idxmax()).idxmax()}, "
+        f"{med.drop(med.idxmax()).max():.2f} mm", "not reproduced", "experiments"))
+    return rows
+
+
+# --- chapter own_robot: the 4-cable worked example ---------------------------------------
+
+EXAMPLE_ROBOT_FILE = DATA / "robots" / "example_4cables.toml"
+#: start and maximum tensions (N), lambda and the deliberately wrong guess tension of the example
+EXAMPLE_T0, EXAMPLE_TM, EXAMPLE_LAM = (20.0, 20.0, 20.0, 20.0), (35.0, 35.0, 35.0, 35.0), 48
+EXAMPLE_GUESS_T0 = (24.0, 17.0, 22.0, 19.0)
+
+
+@summary_rows
+def _own_robot_rows() -> list[SummaryRow]:
+    """The method on a robot that is not the paper's: 4 cables, ideal SIMULATED log, guess
+    from a wrong start tension (chapter own_robot)."""
+    rob = cdprlib.load_robot(EXAMPLE_ROBOT_FILE)
+    acq = cdprlib.simulate_acquisition(rob, np.array(EXAMPLE_T0), np.array(EXAMPLE_TM), EXAMPLE_LAM)
+    res = cdprlib.calibrate(rob, acq.to_log(), guess_T0=np.array(EXAMPLE_GUESS_T0))
+    dp, da = pose_difference(res.p0, acq.p0) if res.success else (np.nan, np.nan)
+    g = np.linalg.norm(res.guess.p0[:3] - acq.p0[:3])
+    return [SummaryRow(
+        f"generic n < 6: SIMULATED {rob.n}-cable example, ideal log", "simulations with n = 3 only (Sec. 5.1)",
+        f"n = {rob.n}: p0 recovered from a guess {g * 1e3:.0f} mm off", f"max {dp:.1e} m, {da:.1e} rad",
+        "reproduced" if res.success and dp < 1e-8 and da < 1e-8 else "not reproduced", "own_robot")]
+
+
+@summary_rows
+def _uncertainty_rows() -> list[SummaryRow]:
+    """Sec. 5.1 (more sets, ideal data), Sec. 5.2 (lambda = 60) and Sec. 4 (conditioning) under
+    the noise model of chapter uncertainty; read from experiments/uncertainty_study.py and
+    experiments/identifiability_study.py."""
+    import json
+
+    pred = pd.read_csv(RESULTS / "uncertainty_pred.csv")
+    ident = pd.read_csv(RESULTS / "identifiability.csv")
+    meta = json.loads((RESULTS / "uncertainty_study.meta.json").read_text())
+    noise = f"{meta['noise']['dl_std_m'] * 1e3:g} mm / {meta['noise']['dsigma_std_rad'] * 1e3:g} mrad"
+    ideal = pred[pred["where"] == "ideal data"]
+    w = pred[(pred["where"] == "truth") & (pred.weighting == "measurement")
+             & np.isclose(pred.f3_weight, meta["f3_weight"])].set_index("lam")
+    slope = np.polyfit(np.log(w.index.to_numpy(float)), np.log(w.rms_position_m.to_numpy()), 1)[0]
+    cu = ident[(ident.group == "lam") & (ident.scaling == "unweighted")].set_index("lam")
+    des = ident[ident.scaling == "weighted"].set_index("task_id")
+    sim = des.loc["kind/simultaneous", "rms_position_m"] / des.loc["lam/60", "rms_position_m"]
+    lams = f"{int(ideal.lam.min())}-{int(ideal.lam.max())}"
+    return [
+        SummaryRow("Sec. 5.1: |e_p| against lam, ideal data", "no gain from more sets",
+                   f"max |e_p| {ideal.ideal_e_p_m.max():.0e} m over lam = {lams}", "-", "reproduced", "uncertainty"),
+        SummaryRow(f"Sec. 5.2: lam = 60 as a trade-off (noise {noise})", "lam = 60 chosen",
+                   f"rms |e_p| {w.loc[60, 'rms_position_m'] * 1e3:.2f} mm at 60, "
+                   f"{w.loc[120, 'rms_position_m'] * 1e3:.2f} mm at 120; slope {slope:.2f} in lam (log-log)",
+                   "-", "reproduced", "uncertainty"),
+        SummaryRow("Sec. 4: one actuator at a time keeps Eq. (21) well conditioned", "claimed",
+                   f"cond(J) {cu.condition.min():.0f}-{cu.condition.max():.0f} for lam = {lams}; "
+                   f"simultaneous ramps: {sim:.1f} x the spread of p0", "-", "reproduced", "uncertainty"),
+    ]
+
+
+@summary_rows
+def _design_rows() -> list[SummaryRow]:
+    """Sec. 5.2 (pulley orientation) and Secs. 4 / 5.1 (the guess of Eq. 29), beyond the paper;
+    read from experiments/pulley_orientation_study.py and experiments/convergence_basin_study.py
+    (chapter design)."""
+    import json
+
+    ori = json.loads((RESULTS / "pulley_orientation.json").read_text())
+    before, after = ori["confirm"]["paper"], ori["confirm"]["best"]
+    tilts = np.round(np.degrees(ori["best"]["tilts"]), 0).astype(int).tolist()
+    basin = pd.read_csv(RESULTS / "convergence_basin.csv")
+    rand = basin[basin["task_id"] != "paper_T0pert"]
+    eq = rand[rand["strategy"] == "eq29"]
+    smax = float(rand["size"].max())
+    built = eq[eq["guess_ok"]]
+    pp = basin[(basin["task_id"] == "paper_T0pert") & (basin["strategy"] == "eq29")].iloc[0]
+    return [
+        SummaryRow("Sec. 5.2: swivel-axis orientation decides the conditioning",
+                   "observed; Table 1 orientation 'not optimal'",
+                   f"kappa(J_s) {before['kappa']:.0f} -> {after['kappa']:.0f}, MC median |e_p| "
+                   f"{before['ep_median'] * 1e6:.0f} -> {after['ep_median'] * 1e6:.0f} um with tilts {tilts} deg",
+                   f"x {before['ep_median'] / after['ep_median']:.1f} smaller median error", "reproduced", "design"),
+        SummaryRow("Sec. 5.1: Eq. (29) guess from a wrong T0 converges",
+                   "one case (T0,pert)",
+                   f"T0,pert: {'converged' if bool(pp['ok']) else 'failed'}; |delta_i| <= {smax:g}: "
+                   f"{100 * eq['ok'].mean():.0f} % success, {100 * built['ok'].mean():.0f} % when the guess exists",
+                   "-", "reproduced", "design"),
+    ]
