@@ -1,0 +1,263 @@
+"""Tests of cdprlib.uncertainty: weights, the linearised covariance, the start-pose map, Monte Carlo, designs."""
+
+from __future__ import annotations
+
+import math
+import pathlib
+
+import numpy as np
+import pytest
+
+import cdprlib
+from cdprlib import uncertainty as U
+from cdprlib.acquisition import MeasurementModel, simulate_acquisition
+from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess
+from cdprlib.fgs import solve_fgs
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+T0 = np.array([40.0, 40.0, 40.0])
+TM = np.array([80.0, 80.0, 80.0])
+T0_PERT = np.array([46.6, 23.9, 32.6])
+NOISE = MeasurementModel(dl_std=5e-4, dsigma_std=1e-3)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return cdprlib.load_robot(ROBOT)
+
+
+@pytest.fixture(scope="module")
+def acq24(robot):
+    return simulate_acquisition(robot, T0, TM, 24)
+
+
+# ---------------------------------------------------------------------------- weights
+
+def test_weights_are_inverse_standard_deviations_and_f3_gets_its_own():
+    w = U.measurement_weights(NOISE, 3, f3_weight=123.0)
+    np.testing.assert_array_equal(w, [1e3, 1e3, 1e3, 2e3, 2e3, 2e3, 123.0, 123.0, 123.0])
+    std = U.residual_noise_std(NOISE, 2)
+    np.testing.assert_array_equal(std, [1e-3, 1e-3, 5e-4, 5e-4, 0, 0, 0, 0])
+
+
+def test_quantization_adds_its_average_variance():
+    m = MeasurementModel(quantize=True, drum_radius=0.05, swivel_bits=12, motor_bits=14, dl_std=1e-4)
+    std = U.residual_noise_std(m, 3)
+    assert std[0] == pytest.approx(m.swivel_resolution / math.sqrt(6.0))
+    assert std[3] == pytest.approx(math.sqrt(1e-8 + m.length_resolution ** 2 / 6.0))
+
+
+def test_quantization_variance_is_q2_over_6_on_average():
+    """The claim behind residual_noise_std: error of a random-phase encoder, variance q^2/6."""
+    rng = np.random.default_rng(1)
+    q = 1.0
+    x = rng.uniform(0, 100, size=200_000)
+    phase = rng.uniform(0, q, size=x.size)
+    err = np.floor((x + phase) / q) * q - x
+    assert abs(err.mean()) < 0.01
+    assert err.var() == pytest.approx(q * q / 6.0, rel=0.02)
+
+
+def test_weights_need_noise():
+    with pytest.raises(ValueError, match="nonzero noise"):
+        U.measurement_weights(MeasurementModel(dl_std=1e-4), 3)
+    with pytest.raises(ValueError, match="f3_weight"):
+        U.measurement_weights(NOISE, 3, f3_weight=0.0)
+
+
+# ------------------------------------------------------------ linear toy problem, exact
+
+def _toy(rng, lam=7, m=5, ns=3, p=2, exact_rows=1):
+    """A linear arrow-structured least-squares problem: rows of set k = A_k s + B_k p_k."""
+    A = rng.normal(size=(lam, m, ns))
+    A[:, m - exact_rows:, :] = 0.0  # exact rows do not involve s, as F3
+    B = rng.normal(size=(lam, m, p))
+    std = np.r_[rng.uniform(0.5, 2.0, size=m - exact_rows), np.zeros(exact_rows)]
+    return A, B, std
+
+
+def _dense(A, B):
+    lam, m, ns = A.shape
+    p = B.shape[2]
+    J = np.zeros((lam * m, ns + p * lam))
+    for k in range(lam):
+        J[k * m:(k + 1) * m, :ns] = A[k]
+        J[k * m:(k + 1) * m, ns + p * k: ns + p * (k + 1)] = B[k]
+    return J
+
+
+def test_shared_covariance_of_a_linear_problem_is_exact():
+    rng = np.random.default_rng(0)
+    A, B, std = _toy(rng)
+    w = np.r_[1.0 / std[:-1], 10.0]  # weights: inverse std, and 10 on the exact row
+    Aw, Bw = A * w[None, :, None], B * w[None, :, None]
+    row_std = w * std
+    cov, S = U.shared_covariance(Aw, Bw, row_std)
+    J = _dense(Aw, Bw)
+    full = U.dense_covariance(J, np.tile(row_std, A.shape[0]))
+    np.testing.assert_allclose(cov, full[:3, :3], rtol=1e-10, atol=1e-14)
+    # and by its definition: the estimator is linear, x_hat - x = pinv(J) e exactly
+    L = np.linalg.pinv(J)[:3]
+    C = np.diag(np.tile(row_std, A.shape[0]) ** 2)
+    np.testing.assert_allclose(cov, L @ C @ L.T, rtol=1e-10, atol=1e-14)
+    # S^{-1} is the Gauss-Newton covariance (J^T J)^{-1} restricted to s
+    np.testing.assert_allclose(np.linalg.inv(S), np.linalg.inv(J.T @ J)[:3, :3], rtol=1e-9)
+
+
+def test_shared_covariance_matches_sampling_of_the_linear_estimator():
+    rng = np.random.default_rng(2)
+    A, B, std = _toy(rng)
+    J = _dense(A, B)
+    cov, _ = U.shared_covariance(A, B, std)
+    e = rng.normal(size=(20000, J.shape[0])) * np.tile(std, A.shape[0])[None, :]
+    est = np.linalg.lstsq(J, e.T, rcond=None)[0][:3].T
+    np.testing.assert_allclose(np.cov(est.T), cov, rtol=0.05, atol=0.05 * np.abs(cov).max())
+
+
+def test_exact_limit_is_the_limit_of_a_large_weight():
+    rng = np.random.default_rng(3)
+    A, B, std = _toy(rng, exact_rows=2, p=3)
+    lim, _ = U.shared_covariance(A, B, std, exact_limit=True)
+    for w3, tol in ((1e3, 1e-4), (1e6, 1e-9)):
+        w = np.r_[np.ones(3), w3, w3]
+        cov, _ = U.shared_covariance(A * w[None, :, None], B * w[None, :, None], w * std)
+        np.testing.assert_allclose(cov, lim, rtol=tol, atol=tol * np.abs(lim).max())
+
+
+# ------------------------------------------------------------- the calibration problem
+
+def test_blocks_from_jacobian_inverts_assemble(robot, acq24):
+    log = acq24.to_log()
+    prob = CalibrationProblem(robot, log, weights=U.measurement_weights(NOISE, 3))
+    s, P = prob.split_x(U.truth_x(acq24))
+    A, B = prob.analytic_blocks(s, P)
+    A2, B2 = U.blocks_from_jacobian(prob.assemble(A, B), 3, log.lam)
+    np.testing.assert_array_equal(A2, A)
+    np.testing.assert_array_equal(B2, B)
+
+
+def test_block_covariance_equals_dense_on_the_calibration_jacobian(robot, acq24):
+    log = acq24.to_log()
+    w = U.measurement_weights(NOISE, 3)
+    prob = CalibrationProblem(robot, log, weights=w)
+    s, P = prob.split_x(U.truth_x(acq24))
+    A, B = prob.analytic_blocks(s, P)
+    row_std = w * U.residual_noise_std(NOISE, 3)
+    cov, _ = U.shared_covariance(A, B, row_std)
+    full = U.dense_covariance(prob.assemble(A, B), np.tile(row_std, log.lam))
+    np.testing.assert_allclose(cov, full[:6, :6], rtol=1e-7, atol=1e-7 * np.abs(cov).max())
+
+
+def test_start_pose_map_is_the_derivative_of_eq15(robot, acq24):
+    M = U.start_pose_map(robot, acq24.p0)
+    rng = np.random.default_rng(4)
+    ds = 1e-6 * rng.normal(size=6)
+    sol = solve_fgs(robot, acq24.sigma0 + ds[:3], acq24.l0 + ds[3:], guess=acq24.p0, tol=1e-14)
+    np.testing.assert_allclose(sol.pose - acq24.p0, M @ ds, rtol=1e-3, atol=1e-11)
+
+
+def test_final_jacobian_gives_the_same_prediction(robot, acq24):
+    log = acq24.to_log()
+    w = U.measurement_weights(NOISE, 3)
+    res = calibrate(robot, U.noisy_log(acq24, NOISE, 0), weights=w, guess_T0=T0_PERT)
+    assert res.success
+    a = U.predict_covariance(robot, log, res.x, res.p0, NOISE, w, jac=res.jac)
+    b = U.predict_covariance(robot, log, res.x, res.p0, NOISE, w)
+    np.testing.assert_allclose(a.cov_p0, b.cov_p0, rtol=1e-9)
+    # at the solution of noisy data and at the truth: the same to first order
+    c = U.predict_covariance(robot, log, U.truth_x(acq24), acq24.p0, NOISE, w)
+    np.testing.assert_allclose(a.std_p0, c.std_p0, rtol=0.05)
+
+
+def test_noisy_log_draws_what_simulate_acquisition_draws(robot, acq24):
+    model = MeasurementModel(dl_std=1e-4, dsigma_std=2e-4, quantize=True, drum_radius=0.04,
+                             swivel_bits=12, motor_bits=14)
+    seed = 2 ** 100 + 7  # run_study seeds are 128-bit ints
+    full = simulate_acquisition(robot, T0, TM, 24, model=model, seed=seed)
+    fast = U.noisy_log(acq24, model, seed)
+    np.testing.assert_array_equal(fast.dl, full.dl)
+    np.testing.assert_array_equal(fast.dsigma, full.dsigma)
+    with pytest.raises(ValueError, match="tension"):
+        U.noisy_log(acq24, MeasurementModel(tension_std=0.1), 0)
+
+
+def test_predicted_std_of_p0_matches_a_small_monte_carlo(robot, acq24):
+    """250 noisy calibrations (fixed seeds): each std within 25 % (about 4 standard errors of
+    a standard deviation estimated from 250 samples), each mean within 4 standard errors."""
+    log = acq24.to_log()
+    w = U.measurement_weights(NOISE, 3)
+    guess = initial_guess(robot, log, guess_T0=T0_PERT)
+    pred = U.predict_covariance(robot, log, U.truth_x(acq24), acq24.p0, NOISE, w)
+    N = 250
+    err = np.empty((N, 6))
+    for i in range(N):
+        res = calibrate(robot, U.noisy_log(acq24, NOISE, 1000 + i), guess=guess, weights=w,
+                        ftol=1e-10, xtol=1e-10, gtol=1e-10)
+        assert res.success, res.message
+        err[i] = res.p0 - acq24.p0
+    std = err.std(axis=0, ddof=1)
+    np.testing.assert_allclose(std, pred.std_p0, rtol=0.25)
+    assert (np.abs(err.mean(axis=0)) < 4 * pred.std_p0 / math.sqrt(N)).all()
+
+
+def test_monte_carlo_task_is_a_function_of_its_seed(robot):
+    params = {"robot": str(ROBOT), "T0": T0.tolist(), "Tm": TM.tolist(), "lam": 12,
+              "guess_T0": T0_PERT.tolist(), "dl_std": 5e-4, "dsigma_std": 1e-3}
+    a = U.monte_carlo_task(params, 11)
+    b = U.monte_carlo_task(params, 11)
+    c = U.monte_carlo_task(dict(params, weighting="none"), 11)
+    assert a == b and a["success"] and c["success"]
+    assert set(a) >= {"e_p0", "e_sigma0", "e_l0", "e_p", "e_rot", "nfev"}
+    assert a["e_p"] == pytest.approx(np.linalg.norm(a["e_p0"][:3]))
+    assert a["e_p0"] != c["e_p0"]
+    with pytest.raises(ValueError, match="weighting"):
+        U.monte_carlo_task(dict(params, weighting="other"), 1)
+
+
+# ------------------------------------------------------------------- designs, spectrum
+
+@pytest.mark.parametrize("kind", U.SCHEDULES)
+def test_schedules_record_lam_sets_from_T0(kind):
+    T, rec = U.schedule(kind, T0, TM, 24)
+    assert rec.sum() == 24 and not rec[0]
+    np.testing.assert_array_equal(T[0], T0)
+    assert (T >= T0 - 1e-12).all() and (T <= TM + 1e-12).all()
+
+
+def test_paper_schedule_is_sec4_and_order_permutes_ramps():
+    T, _ = U.schedule("one-at-a-time", T0, TM, 24)
+    np.testing.assert_array_equal(T, cdprlib.tension_schedule(T0, TM, 24))
+    Tp, _ = U.schedule("one-at-a-time", T0, TM, 24, order=[2, 0, 1])
+    np.testing.assert_array_equal(Tp[1:9], T[17:25])
+    with pytest.raises(ValueError, match="permutation"):
+        U.schedule("one-at-a-time", T0, TM, 24, order=[0, 0, 1])
+
+
+def test_actuator_order_does_not_change_the_spectrum(robot):
+    spectra = []
+    for order in ([0, 1, 2], [2, 1, 0]):
+        log, x, p0 = U.ideal_log(robot, *U.schedule("one-at-a-time", T0, TM, 12, order=order))
+        prob = CalibrationProblem(robot, log)
+        spectra.append(U.jacobian_spectrum(*prob.analytic_blocks(*prob.split_x(x))))
+    np.testing.assert_allclose(spectra[0].singular_values, spectra[1].singular_values, rtol=1e-7)
+
+
+def test_ideal_log_of_the_paper_design_is_simulate_acquisition(robot, acq24):
+    log, x, p0 = U.ideal_log(robot, *U.schedule("one-at-a-time", T0, TM, 24))
+    np.testing.assert_allclose(log.dl, acq24.dl, atol=1e-9)
+    np.testing.assert_allclose(log.dsigma, acq24.dsigma, atol=1e-9)
+    np.testing.assert_allclose(x, U.truth_x(acq24), atol=1e-9)
+
+
+def test_jacobian_spectrum_is_the_svd(robot, acq24):
+    prob = CalibrationProblem(robot, acq24.to_log(), weights=U.measurement_weights(NOISE, 3))
+    A, B = prob.analytic_blocks(*prob.split_x(U.truth_x(acq24)))
+    sp = U.jacobian_spectrum(A, B)
+    sv = np.linalg.svd(prob.assemble(A, B).toarray(), compute_uv=False)
+    np.testing.assert_allclose(sp.singular_values, sv, rtol=1e-9)
+    assert sp.condition == pytest.approx(sv[0] / sv[-1])
+    parts = sp.weakest_parts
+    assert parts["sigma0"] + parts["l0"] + parts["positions"] + parts["angles"] == pytest.approx(1.0)
+    _, S = U.shared_covariance(A, B, 1.0)
+    np.testing.assert_allclose(sp.S_eigenvalues, np.linalg.eigvalsh(S), rtol=1e-9)
