@@ -37,21 +37,11 @@ import os
 import sys
 
 
-def _pin_blas(argv) -> None:
-    """Set the BLAS thread count before numpy is imported (see the module docstring)."""
-    threads = "1"
-    for i, a in enumerate(argv):
-        if a == "--blas-threads" and i + 1 < len(argv):
-            threads = argv[i + 1]
-        elif a.startswith("--blas-threads="):
-            threads = a.split("=", 1)[1]
-    if threads != "default":
-        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ[var] = threads
-
-
 if __name__ == "__main__":
-    _pin_blas(sys.argv[1:])
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _blas import pin_blas
+
+    pin_blas(sys.argv[1:])
 
 import csv  # noqa: E402
 import datetime  # noqa: E402
