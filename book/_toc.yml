@@ -11,4 +11,6 @@ chapters:
   - file: experiments
   - file: own_robot
   - file: uncertainty
-  - file: design
+  - file: identifiability
+  - file: pulley_orientation
+  - file: convergence_basin

@@ -562,8 +562,8 @@ def _own_robot_rows() -> list[SummaryRow]:
 @summary_rows
 def _uncertainty_rows() -> list[SummaryRow]:
     """Sec. 5.1 (more sets, ideal data), Sec. 5.2 (lambda = 60) and Sec. 4 (conditioning) under
-    the noise model of chapter uncertainty; read from experiments/uncertainty_study.py and
-    experiments/identifiability_study.py."""
+    the noise model of chapter uncertainty (the conditioning row: chapter identifiability); read
+    from experiments/uncertainty_study.py and experiments/identifiability_study.py."""
     import json
 
     pred = pd.read_csv(RESULTS / "uncertainty_pred.csv")
@@ -587,7 +587,7 @@ def _uncertainty_rows() -> list[SummaryRow]:
                    "-", "reproduced", "uncertainty"),
         SummaryRow("Sec. 4: one actuator at a time keeps Eq. (21) well conditioned", "claimed",
                    f"cond(J) {cu.condition.min():.0f}-{cu.condition.max():.0f} for lam = {lams}; "
-                   f"simultaneous ramps: {sim:.1f} x the spread of p0", "-", "reproduced", "uncertainty"),
+                   f"simultaneous ramps: {sim:.1f} x the spread of p0", "-", "reproduced", "identifiability"),
     ]
 
 
@@ -595,7 +595,7 @@ def _uncertainty_rows() -> list[SummaryRow]:
 def _design_rows() -> list[SummaryRow]:
     """Sec. 5.2 (pulley orientation) and Secs. 4 / 5.1 (the guess of Eq. 29), beyond the paper;
     read from experiments/pulley_orientation_study.py and experiments/convergence_basin_study.py
-    (chapter design)."""
+    (chapters pulley_orientation and convergence_basin)."""
     import json
 
     ori = json.loads((RESULTS / "pulley_orientation.json").read_text())
@@ -612,10 +612,10 @@ def _design_rows() -> list[SummaryRow]:
                    "observed; Table 1 orientation 'not optimal'",
                    f"kappa(J_s) {before['kappa']:.0f} -> {after['kappa']:.0f}, MC median |e_p| "
                    f"{before['ep_median'] * 1e6:.0f} -> {after['ep_median'] * 1e6:.0f} um with tilts {tilts} deg",
-                   f"x {before['ep_median'] / after['ep_median']:.1f} smaller median error", "reproduced", "design"),
+                   f"x {before['ep_median'] / after['ep_median']:.1f} smaller median error", "reproduced", "pulley_orientation"),
         SummaryRow("Sec. 5.1: Eq. (29) guess from a wrong T0 converges",
                    "one case (T0,pert)",
                    f"T0,pert: {'converged' if bool(pp['ok']) else 'failed'}; |delta_i| <= {smax:g}: "
                    f"{100 * eq['ok'].mean():.0f} % success, {100 * built['ok'].mean():.0f} % when the guess exists",
-                   "-", "reproduced", "design"),
+                   "-", "reproduced", "convergence_basin"),
     ]
