@@ -135,6 +135,7 @@ from .acquisition import AcquisitionError, follow_equilibria, start_equilibrium,
 from .fgs import fgs_jacobian, wrap_angle
 from .kinematics import inverse_kinematics
 from .logs import MIN_LAMBDA, LogError, MeasurementLog, read_log
+from .rotation import cross
 from .statics import (
     _check_split,
     complement,
@@ -256,17 +257,6 @@ class _PoseState:
     F3: np.ndarray
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b along the last axis (length 3), broadcasting the others."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
 def _inv_small(M: np.ndarray) -> np.ndarray | None:
     """Batched inverse of M (B, k, k); closed forms for k <= 3, LAPACK above. None if singular.
 
@@ -283,9 +273,9 @@ def _inv_small(M: np.ndarray) -> np.ndarray | None:
             inv = np.stack([np.stack([d, -b], -1), np.stack([-c, a], -1)], -2) / det[..., None, None]
         elif k == 3:
             c0, c1, c2 = M[..., :, 0], M[..., :, 1], M[..., :, 2]
-            r0 = _cross(c1, c2)
+            r0 = cross(c1, c2)
             det = np.einsum("...i,...i->...", c0, r0)
-            inv = np.stack([r0, _cross(c2, c0), _cross(c0, c1)], -2) / det[..., None, None]
+            inv = np.stack([r0, cross(c2, c0), cross(c0, c1)], -2) / det[..., None, None]
         else:
             try:
                 inv = np.linalg.inv(M)
@@ -315,13 +305,13 @@ def _fused_pose_block(robot, st: _PoseState, ac, uc) -> np.ndarray:
     kin = st.kin
     ar, w, t, nv, H, T = kin.a_rel, kin.w, kin.t, kin.n, kin.H, st.T
     X = np.stack([w, t, nv], axis=-2)  # (lam, n, 3 kinds, 3)
-    CH = _cross(ar[..., None, :], X) @ H[:, None]  # (a' x x)^T H, Eqs. (23), (27)
+    CH = cross(ar[..., None, :], X) @ H[:, None]  # (a' x x)^T H, Eqs. (23), (27)
     dsig = np.concatenate([w, CH[:, :, 0]], axis=-1) / kin.s[..., None]  # Eq. (23)
     dl = np.concatenate([t, CH[:, :, 1]], axis=-1)  # Eq. (23)
     dpsi = np.concatenate([nv, CH[:, :, 2]], axis=-1) / kin.rho_norm[..., None]  # Eq. (27)
     sw = (T * np.sin(kin.psi))[..., None] * w  # T_i sin(psi_i) w_i
     tn = T[..., None] * nv  # T_i n_i
-    L = np.swapaxes(np.concatenate([sw, tn, _cross(ar, sw), _cross(ar, tn)], axis=-1), 1, 2)  # (lam, 12, n)
+    L = np.swapaxes(np.concatenate([sw, tn, cross(ar, sw), cross(ar, tn)], axis=-1), 1, 2)  # (lam, 12, n)
     top = L[:, 0:3] @ dsig + L[:, 3:6] @ dpsi  # (lam, 3, 6)
     bot = L[:, 6:9] @ dsig + L[:, 9:12] @ dpsi
     Ta = T[..., None] * ar

@@ -45,7 +45,7 @@ import numpy as np
 
 from ._lm import batched_lm
 from .kinematics import inverse_kinematics, dl_dp
-from .rotation import angles_from_rotation, canonical_angles, rotation_distance
+from .rotation import angles_from_rotation, canonical_angles, quaternion_to_matrix, rotation_distance
 from .statics import (
     potential,
     potential_hessian,
@@ -234,17 +234,7 @@ def sample_poses(robot, count: int, seed: int = 0) -> np.ndarray:
     pos = lower + (upper - lower) * rng.random((count, 3))
     q = rng.normal(size=(count, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    R = np.empty((count, 3, 3))
-    R[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    R[:, 0, 1] = 2 * (x * y - z * w)
-    R[:, 0, 2] = 2 * (x * z + y * w)
-    R[:, 1, 0] = 2 * (x * y + z * w)
-    R[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    R[:, 1, 2] = 2 * (y * z - x * w)
-    R[:, 2, 0] = 2 * (x * z - y * w)
-    R[:, 2, 1] = 2 * (y * z + x * w)
-    R[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    R = quaternion_to_matrix(q)
     return np.concatenate([pos, angles_from_rotation(R)], axis=1)
 
 

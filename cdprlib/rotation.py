@@ -39,6 +39,7 @@ __all__ = [
     "angles_from_rotation",
     "canonical_angles",
     "rotation_distance",
+    "quaternion_to_matrix",
 ]
 
 
@@ -179,3 +180,23 @@ def rotation_distance(eps_a: np.ndarray, eps_b: np.ndarray) -> np.ndarray:
     Ra, Rb = rotation_matrix(eps_a), rotation_matrix(eps_b)
     f = np.sqrt(np.einsum("...ij,...ij->...", Ra - Rb, Ra - Rb))
     return 2.0 * np.arcsin(np.clip(f / (2.0 * np.sqrt(2.0)), 0.0, 1.0))
+
+
+def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of unit quaternions q = [w, x, y, z], shape (..., 4).
+
+    Normal random quaternions, normalised, give rotations uniform over SO(3).
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty(q.shape[:-1] + (3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - z * w)
+    R[..., 0, 2] = 2 * (x * z + y * w)
+    R[..., 1, 0] = 2 * (x * y + z * w)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - x * w)
+    R[..., 2, 0] = 2 * (x * z - y * w)
+    R[..., 2, 1] = 2 * (y * z + x * w)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R

@@ -14,6 +14,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from cdprlib.robot import Robot
+from cdprlib.rotation import quaternion_to_matrix
 
 
 def random_rotation(rng: np.random.Generator, size=None) -> np.ndarray:
@@ -21,15 +22,7 @@ def random_rotation(rng: np.random.Generator, size=None) -> np.ndarray:
     shape = () if size is None else (size,)
     q = rng.normal(size=shape + (4,))
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    R = np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
+    R = quaternion_to_matrix(q)
     return R
 
 
