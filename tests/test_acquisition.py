@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import pathlib
 
 import numpy as np
 import pytest
@@ -23,8 +22,9 @@ from cdprlib.equilibria import Equilibrium, static_equilibria
 from cdprlib.kinematics import inverse_kinematics
 from cdprlib.statics import wrench_residual
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+from conftest import PAPER_ROBOT
+
+ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
 T0 = np.array([40.0, 40.0, 40.0])
 TM = np.array([80.0, 80.0, 80.0])
 P0_PAPER = np.array([-1.363, 0.963, -0.460, -0.056, -0.069, -0.557])

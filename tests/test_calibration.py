@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import pathlib
 
 import numpy as np
 import pytest
@@ -26,8 +25,9 @@ from cdprlib.fgs import solve_fgs, wrap_angle
 from cdprlib.logs import MeasurementLog, read_log
 from cdprlib.statics import default_split
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+from conftest import PAPER_ROBOT
+
+ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
 T0 = np.array([40.0, 40.0, 40.0])
 TM = np.array([80.0, 80.0, 80.0])
 T0_PERT = np.array([46.6, 23.9, 32.6])  # Sec. 5.1 (printed 46.9: see the errata)

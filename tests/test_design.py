@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import pathlib
 
 import numpy as np
 import pytest
@@ -16,8 +15,9 @@ from cdprlib.calibration import CalibrationProblem, calibrate
 from cdprlib.fgs import wrap_angle
 from cdprlib.logs import MeasurementLog
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+from conftest import PAPER_ROBOT
+
+ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
 T0, TM, LAM = [40.0, 40.0, 40.0], [80.0, 80.0, 80.0], 12
 
 angle = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)

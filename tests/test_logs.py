@@ -23,8 +23,10 @@ from cdprlib.logs import (
     write_log,
 )
 
+from conftest import PAPER_ROBOT
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
 
 
 def _log(lam=6, n=3, seed=0) -> MeasurementLog:

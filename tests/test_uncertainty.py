@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import pathlib
 
 import numpy as np
 import pytest
@@ -14,8 +13,9 @@ from cdprlib.acquisition import MeasurementModel, simulate_acquisition
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess
 from cdprlib.fgs import solve_fgs
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+from conftest import PAPER_ROBOT
+
+ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
 T0 = np.array([40.0, 40.0, 40.0])
 TM = np.array([80.0, 80.0, 80.0])
 T0_PERT = np.array([46.6, 23.9, 32.6])
