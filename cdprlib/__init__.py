@@ -15,6 +15,14 @@ The stable names used by scripts and tests:
 * :func:`read_log`, :func:`write_log` - the measurement-log CSV format;
 * :func:`calibrate` - the self-calibration NLLS (Eqs. 18-22) from the guess of Eq. (29).
 
+Solvers report scipy's ``OptimizeResult`` vocabulary (``x``, ``fun``, ``cost``, ``status``,
+``message``, ``success``) with the status codes of :data:`STATUS_MESSAGES`.
+
+The layers: the numeric modules (robot, rotation, kinematics, statics, equilibria, fgs,
+lm, acquisition, logs, calibration, uncertainty, design, symbolic) import each other
+bottom-up and never the study layer :mod:`cdprlib.studies` (runner, files, tasks), which
+imports them; the command line :mod:`cdprlib.cli` sits on top.
+
 References
 ----------
 .. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
@@ -24,8 +32,8 @@ References
 
 from .robot import Robot, RobotFileError, load_robot, save_robot
 from .kinematics import Kinematics, KinematicsError, inverse_kinematics
-from .statics import default_split, static_residual, tensions
-from .equilibria import Equilibrium, solve_static, static_equilibria
+from .statics import default_split, geometric_jacobian, static_residual, tensions
+from .equilibria import Equilibrium, StaticSolveResult, solve_static, static_equilibria
 from .fgs import FGSResult, solve_fgs
 # Sec. 4 (acquisition), the measurement log, and the calibration (Eqs. 16-22, 29).
 from .acquisition import (
@@ -33,24 +41,27 @@ from .acquisition import (
     AcquisitionError,
     MeasurementModel,
     follow_equilibria,
+    noisy_log,
     simulate_acquisition,
     start_equilibrium,
     tension_schedule,
 )
 from .logs import LogError, LogWarning, MeasurementLog, read_log, write_log
 from .calibration import CalibrationGuess, CalibrationProblem, CalibrationResult, calibrate, initial_guess
+from .lm import STATUS_MESSAGES
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Robot", "RobotFileError", "load_robot", "save_robot",
     "Kinematics", "KinematicsError", "inverse_kinematics",
-    "default_split", "static_residual", "tensions",
-    "Equilibrium", "solve_static", "static_equilibria",
+    "default_split", "geometric_jacobian", "static_residual", "tensions",
+    "Equilibrium", "StaticSolveResult", "solve_static", "static_equilibria",
     "FGSResult", "solve_fgs",
-    "Acquisition", "AcquisitionError", "MeasurementModel", "follow_equilibria", "simulate_acquisition",
+    "Acquisition", "AcquisitionError", "MeasurementModel", "follow_equilibria", "noisy_log", "simulate_acquisition",
     "start_equilibrium", "tension_schedule",
     "LogError", "LogWarning", "MeasurementLog", "read_log", "write_log",
     "CalibrationGuess", "CalibrationProblem", "CalibrationResult", "calibrate", "initial_guess",
+    "STATUS_MESSAGES",
     "__version__",
 ]

@@ -84,6 +84,9 @@ __all__ = [
     "start_equilibrium",
     "follow_equilibria",
     "simulate_acquisition",
+    "measure",
+    "noisy_log",
+    "unwrapped_sigma",
 ]
 
 
@@ -465,6 +468,77 @@ def _quantized_increment(x: np.ndarray, q: float, rng: np.random.Generator) -> n
     return (counts - counts[0]) * q
 
 
+def unwrapped_sigma(sigma) -> np.ndarray:
+    """Swivel angles (K + 1, n) along a path, unwrapped (as encoders count them), row 0 kept in (-pi, pi]."""
+    sigma = np.asarray(sigma, dtype=float)
+    u = np.unwrap(sigma, axis=0)
+    return u - (u[0] - sigma[0])
+
+
+def _streams(seed) -> list[np.random.Generator]:
+    """The four independent streams of a seed: set-points, quantization phases, lengths, swivels."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)]
+
+
+def measure(l, sigma, model: MeasurementModel, seed=0) -> tuple[np.ndarray, np.ndarray]:
+    """The increments the encoders report for the true lengths and swivel angles: (dl, dsigma).
+
+    The one place where measurement errors are drawn (quantization, then Gaussian noise;
+    the module docstring): :func:`simulate_acquisition` and :func:`noisy_log` both call it.
+
+    Parameters
+    ----------
+    l : (K + 1, n) true cable lengths, m (row 0: the start).
+    sigma : (K + 1, n) true swivel angles, unwrapped along the path, rad.
+    model : MeasurementModel
+    seed : the seed of the draws (its quantization, length and swivel streams; the
+        set-point stream is :func:`simulate_acquisition`'s).
+
+    Returns
+    -------
+    dl, dsigma : (K + 1, n) the measured increments from row 0, m and rad; row 0 is zero.
+    """
+    l = np.asarray(l, dtype=float)
+    sigma = np.asarray(sigma, dtype=float)
+    _, rng_q, rng_l, rng_s = _streams(seed)
+    if model.quantize:
+        dl = _quantized_increment(l, model.length_resolution, rng_q)
+        dsigma = _quantized_increment(sigma, model.swivel_resolution, rng_q)
+    else:
+        dl = l - l[0]
+        dsigma = sigma - sigma[0]
+    K1, n = l.shape
+    if model.dl_std > 0:
+        dl = dl + np.vstack([np.zeros((1, n)), rng_l.normal(0.0, model.dl_std, size=(K1 - 1, n))])
+    if model.dsigma_std > 0:
+        dsigma = dsigma + np.vstack([np.zeros((1, n)), rng_s.normal(0.0, model.dsigma_std, size=(K1 - 1, n))])
+    dl = np.array(dl)
+    dsigma = np.array(dsigma)
+    dl[0] = 0.0
+    dsigma[0] = 0.0
+    return dl, dsigma
+
+
+def noisy_log(acq: "Acquisition", model: MeasurementModel, seed=0):
+    """The log that ``simulate_acquisition(..., model=model, seed=seed)`` would record.
+
+    ``acq`` is the *ideal* acquisition of the same set-points (the truth does not depend on
+    the measurement noise). The errors are drawn by :func:`measure`, exactly as
+    :func:`simulate_acquisition` draws them (same seed, same streams), without following
+    the equilibria again. A tension error changes the true poses, so it needs the full
+    simulation: ValueError. Returns a :class:`cdprlib.logs.MeasurementLog` with the
+    commanded set-points.
+    """
+    from .logs import MeasurementLog
+
+    if model.tension_std > 0:
+        raise ValueError("a tension set-point error moves the poses: use simulate_acquisition")
+    if not acq.model.ideal:
+        raise ValueError("noisy_log needs the ideal acquisition of the set-points")
+    dl, dsigma = measure(acq.l, acq.sigma, model, seed)
+    return MeasurementLog(T=acq.T, dl=dl, dsigma=dsigma)
+
+
 def simulate_acquisition(
     robot,
     T0,
@@ -506,8 +580,7 @@ def simulate_acquisition(
     T = tension_schedule(T0, Tm, lam)
     if T.shape[1] != robot.n:
         raise ValueError(f"T0 has {T.shape[1]} values, the robot has {robot.n} cables")
-    ss = np.random.SeedSequence(seed)
-    rng_T, rng_q, rng_l, rng_s = (np.random.default_rng(s) for s in ss.spawn(4))
+    rng_T = _streams(seed)[0]
     T_act = T.copy()
     if model.tension_std > 0:
         T_act = T + rng_T.normal(0.0, model.tension_std, size=T.shape)
@@ -521,23 +594,9 @@ def simulate_acquisition(
         p_start = follow_equilibria(robot, path, p_start, tol=tol, what="start tension")[0][1]
     poses, margin = follow_equilibria(robot, T_act, p_start, tol=tol)
     kin = inverse_kinematics(robot, poses)
-    sigma = np.unwrap(kin.sigma, axis=0)
-    sigma = sigma - (sigma[0] - kin.sigma[0])  # keep row 0 in (-pi, pi]
+    sigma = unwrapped_sigma(kin.sigma)
     l = kin.l
-    if model.quantize:
-        dl = _quantized_increment(l, model.length_resolution, rng_q)
-        dsigma = _quantized_increment(sigma, model.swivel_resolution, rng_q)
-    else:
-        dl = l - l[0]
-        dsigma = sigma - sigma[0]
-    if model.dl_std > 0:
-        dl = dl + np.vstack([np.zeros((1, robot.n)), rng_l.normal(0.0, model.dl_std, size=(T.shape[0] - 1, robot.n))])
-    if model.dsigma_std > 0:
-        dsigma = dsigma + np.vstack(
-            [np.zeros((1, robot.n)), rng_s.normal(0.0, model.dsigma_std, size=(T.shape[0] - 1, robot.n))]
-        )
-    dl[0] = 0.0
-    dsigma[0] = 0.0
+    dl, dsigma = measure(l, sigma, model, seed)
     return Acquisition(
         T=T, T_actual=T_act, poses=poses, sigma=sigma, l=l, dl=dl, dsigma=dsigma, margin=margin,
         model=model, seed=seed,

@@ -22,8 +22,8 @@ coincide) and merged when their positions agree within ``merge_tol`` m and their
 rotations within ``merge_tol`` rad. A multi-start finds the equilibria whose basins it
 samples; it is not a proof that none is missing, and the number of starts is reported.
 
-Stability (MODEL-NOTES, [CM13])
--------------------------------
+Stability ([CM13]_)
+-------------------
 * under tension control: the Hessian of V (6 x 6) is positive definite;
 * with the actuators locked: the Hessian restricted to the directions that keep every
   cable length fixed (the null space of dl/dp, of dimension 6 - n) is positive definite.
@@ -39,11 +39,11 @@ References
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ._lm import batched_lm
+from .lm import batched_lm
 from .kinematics import inverse_kinematics, dl_dp
 from .rotation import angles_from_rotation, canonical_angles, quaternion_to_matrix, rotation_distance
 from .statics import (
@@ -61,21 +61,56 @@ __all__ = [
     "static_equilibria",
     "stability",
     "sample_poses",
+    "select_kinematics",
 ]
 
 
 @dataclass(frozen=True)
 class StaticSolveResult:
-    """Outcome of :func:`solve_static` for a batch of starts (B = batch shape).
+    """Outcome of :func:`solve_static` for a batch of starts (B = batch shape; scipy's names added).
 
-    poses (B, 6); residual (B,) max-norm of J^T T - W in N / N m; converged (B,) bool;
-    iterations (B,) int.
+    Attributes
+    ----------
+    poses : (B, 6) the last iterates (also ``x``), m and rad.
+    residual : (B,) the max-norm of J^T T - W there, N and N m (the convergence test).
+    converged : (B,) bool, a zero of Eq. (9) was reached (also ``success``).
+    iterations : (B,) int, steps computed.
+    fun : (B, 6) J^T T - W at ``poses`` (inf where the cable model is invalid).
+    status : (B,) codes of :data:`cdprlib.lm.STATUS_MESSAGES` (RESIDUAL_ZERO = 5 when converged).
+
+    ``cost`` is 0.5 |fun|^2 and ``message`` summarises the batch.
     """
 
     poses: np.ndarray
     residual: np.ndarray
     converged: np.ndarray
     iterations: np.ndarray
+    fun: np.ndarray | None = None
+    status: np.ndarray | None = None
+
+    @property
+    def x(self) -> np.ndarray:
+        """(B, 6) the poses."""
+        return self.poses
+
+    @property
+    def success(self) -> np.ndarray:
+        """(B,) bool, the same as ``converged``."""
+        return self.converged
+
+    @property
+    def cost(self) -> np.ndarray:
+        """(B,) 0.5 |J^T T - W|^2."""
+        return 0.5 * np.einsum("...i,...i->...", self.fun, self.fun)
+
+    @property
+    def message(self) -> str:
+        """How many starts converged, and why the others did not (the status codes)."""
+        from .lm import status_message
+
+        st = np.asarray(self.status).ravel()
+        codes, counts = np.unique(st, return_counts=True)
+        return "; ".join(f"{c} x status {k}: {status_message(k)}" for k, c in zip(codes.tolist(), counts.tolist()))
 
 
 @dataclass(frozen=True)
@@ -166,7 +201,7 @@ def solve_static(
 
     def jacobian(state, mask):
         kin, idx = state
-        return wrench_residual_jacobian(robot, _sub(kin, mask), Tb[idx[mask]])
+        return wrench_residual_jacobian(robot, select_kinematics(kin, mask), Tb[idx[mask]])
 
     thr = tol * max(1.0, robot.mass * robot.gravity)
     out = batched_lm(model, jacobian, p, r_tol=thr, x_tol=0.0, max_iter=max_iter)
@@ -175,11 +210,13 @@ def solve_static(
         residual=np.abs(out.r).max(-1).reshape(batch),
         converged=out.converged.reshape(batch),
         iterations=out.iterations.reshape(batch),
+        fun=out.r.reshape(batch + (6,)),
+        status=out.status.reshape(batch),
     )
 
 
-def _sub(kin, mask):
-    """The Kinematics of the poses selected by a boolean mask over a flat batch."""
+def select_kinematics(kin, mask):
+    """The :class:`~cdprlib.kinematics.Kinematics` of the poses selected by a boolean ``mask`` (B,) over a flat batch."""
     from dataclasses import fields
 
     if mask.all():
@@ -188,7 +225,7 @@ def _sub(kin, mask):
 
 
 def stability(robot, poses, T, tol: float = 1e-9):
-    """Stability of equilibria (MODEL-NOTES) at ``poses`` (B, 6) under tensions T (n,).
+    """Stability of equilibria (module docstring) at ``poses`` (B, 6) under tensions T (n,).
 
     Returns
     -------

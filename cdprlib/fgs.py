@@ -26,10 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._lm import batched_lm
-from .equilibria import _sub, sample_poses
+from .lm import batched_lm
+from .equilibria import select_kinematics, sample_poses
 from .kinematics import Kinematics, dl_dp, dsigma_dp, inverse_kinematics
-from .statics import _check_split, dF3_dp, static_residual, tensions
+from .statics import check_split, dF3_dp, static_residual, tensions
 
 __all__ = ["FGSResult", "wrap_angle", "fgs_residual", "fgs_jacobian", "solve_fgs"]
 
@@ -57,10 +57,20 @@ def fgs_jacobian(robot, kin: Kinematics, split=None) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FGSResult:
-    """Solution of Eq. (15) for a batch B of measurement sets.
+    """Solution of Eq. (15) for a batch B of measurement sets (scipy's ``OptimizeResult`` names).
 
-    pose (B, 6); residual (B,) Euclidean norm of F at the solution; tension (B, n) from
-    Eq. (12); success (B,) bool; message: a summary of what failed, if anything.
+    Attributes
+    ----------
+    pose : (B, 6) the solution (also ``x``), m and rad.
+    residual : (B,) the Euclidean norm |F| at the solution (NaN where not converged).
+    tension : (B, n) the tensions of Eq. (12) there, N.
+    success : (B,) bool, status > 0.
+    iterations : (B,) steps computed.
+    message : a summary of what failed, if anything.
+    fun : (B, 6 + n) F at the solution (Eq. 15: sigma rows rad, l rows m, F3 rows N or N m).
+    status : (B,) codes of :data:`cdprlib.lm.STATUS_MESSAGES`.
+
+    ``cost`` is 0.5 |fun|^2.
     """
 
     pose: np.ndarray
@@ -69,6 +79,18 @@ class FGSResult:
     success: np.ndarray
     iterations: np.ndarray
     message: str
+    fun: np.ndarray | None = None
+    status: np.ndarray | None = None
+
+    @property
+    def x(self) -> np.ndarray:
+        """(B, 6) the solution (``pose``)."""
+        return self.pose
+
+    @property
+    def cost(self) -> np.ndarray:
+        """(B,) 0.5 |F|^2 at the solution."""
+        return 0.5 * np.einsum("...i,...i->...", self.fun, self.fun)
 
 
 def solve_fgs(
@@ -97,7 +119,7 @@ def solve_fgs(
     -------
     FGSResult (batch shape squeezed to () for a single set).
     """
-    split = _check_split(robot, split)
+    split = check_split(robot, split)
     sigma = np.asarray(sigma, dtype=float)
     length = np.asarray(length, dtype=float)
     for name, arr in (("sigma", sigma), ("length", length)):
@@ -125,7 +147,7 @@ def solve_fgs(
             return r, ok, kin
 
         def jacobian(kin, mask):
-            return fgs_jacobian(robot, _sub(kin, mask), split)
+            return fgs_jacobian(robot, select_kinematics(kin, mask), split)
 
         return model, jacobian
 
@@ -165,4 +187,5 @@ def solve_fgs(
     return FGSResult(
         pose=x.reshape(shape + (6,)), residual=res.reshape(shape), tension=T.reshape(shape + (robot.n,)),
         success=success.reshape(shape), iterations=iters.reshape(shape), message=msg,
+        fun=rr.reshape(shape + (rr.shape[-1],)), status=status.reshape(shape),
     )

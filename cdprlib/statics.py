@@ -58,6 +58,7 @@ __all__ = [
     "dJT_dp",
     "dW_dp",
     "wrench_residual_jacobian",
+    "check_split",
     "dF3_dp",
     "potential",
     "potential_gradient",
@@ -68,7 +69,12 @@ WRENCH_LABELS = ("fx", "fy", "fz", "mx", "my", "mz")
 _E_Z = np.array([0.0, 0.0, 1.0])
 
 
-def _check_split(robot, split) -> tuple[int, ...]:
+def check_split(robot, split) -> tuple[int, ...]:
+    """The J_a wrench coordinates of Eq. (13) for ``robot``: ``split`` checked, or the default.
+
+    split : None (:func:`default_split`) or n distinct indices in 0..5 of
+    (fx, fy, fz, mx, my, mz). Returns a tuple of n ints; ValueError otherwise.
+    """
     if split is None:
         return default_split(robot)
     split = tuple(int(c) for c in split)
@@ -148,7 +154,7 @@ def tensions(robot, kin: Kinematics, split=None, J=None, W=None) -> np.ndarray:
     Equal to the cable tensions at an equilibrium (whatever the split); elsewhere, the
     tensions that balance the "a" wrench coordinates only.
     """
-    split = _check_split(robot, split)
+    split = check_split(robot, split)
     J = geometric_jacobian(kin) if J is None else J
     W = external_wrench(robot, kin) if W is None else W
     Ja = J[..., list(split)]
@@ -168,7 +174,7 @@ def static_residual(robot, kin: Kinematics, split=None, J=None) -> np.ndarray:
 
     ``J`` (B, n, 6) may be passed when already computed.
     """
-    split = _check_split(robot, split)
+    split = check_split(robot, split)
     J = geometric_jacobian(kin) if J is None else J
     W = external_wrench(robot, kin)
     T = tensions(robot, kin, split, J=J, W=W)
@@ -225,7 +231,7 @@ def dF3_dp(robot, kin: Kinematics, split=None) -> np.ndarray:
     With T = J_a^{-T} W_a (Eq. 12) and K = wrench_residual_jacobian(T):
     dF3/dp = K_u - J_u^T J_a^{-T} K_a.
     """
-    split = _check_split(robot, split)
+    split = check_split(robot, split)
     J = geometric_jacobian(kin)
     W = external_wrench(robot, kin)
     T = tensions(robot, kin, split, J=J, W=W)
@@ -235,7 +241,7 @@ def dF3_dp(robot, kin: Kinematics, split=None) -> np.ndarray:
     return K[..., uc, :] - np.swapaxes(J[..., uc], -1, -2) @ X
 
 
-# --- potential energy under tension control (MODEL-NOTES) ---------------------------------
+# --- potential energy under tension control (stability, cdprlib.equilibria) ---------------
 
 def _pose_map(kin: Kinematics) -> np.ndarray:
     """D = blockdiag(I, H), shape (B, 6, 6): wrench-coordinate rows -> pose-coordinate rows."""

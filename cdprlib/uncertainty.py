@@ -1,9 +1,10 @@
-r"""Uncertainty and identifiability of the self-calibration: weights, predicted covariance, Monte Carlo.
+r"""Uncertainty and identifiability of the self-calibration: weights, predicted covariance, conditioning.
 
 The noise model
 ---------------
 The measured increments of set k = 1..lam are the true ones plus independent zero-mean
-errors (:class:`cdprlib.acquisition.MeasurementModel`),
+errors (:class:`cdprlib.acquisition.MeasurementModel`, the one noise description of
+cdprlib; :func:`cdprlib.acquisition.measure` draws them),
 
 .. math:: \Delta\sigma^*_k = \Delta\sigma_k + \epsilon^\sigma_k, \quad
           \Delta l^*_k = \Delta l_k + \epsilon^l_k, \qquad
@@ -70,72 +71,45 @@ condition number and the weakest direction (the right singular vector of the sma
 singular value) split into its sigma^0, l^0, pose-position and pose-angle parts, and the
 eigen-decomposition of S, the information on s left once the poses are eliminated.
 Columns are in SI units (m, rad); a condition number depends on that choice.
-:func:`schedule` builds acquisition designs beyond the one of Sec. 4 (actuator order,
-simultaneous or paired ramps, random set-points), and :func:`ideal_log` follows their
-equilibria and records an ideal log with its true X.
-
-Monte Carlo
------------
-:func:`monte_carlo_task` is a task function for :func:`cdprlib.studies.run_study`: one
-noisy calibration per seed. The ideal acquisition and the guess of Eq. (29) depend only on
-the set-points, so they are computed once per worker process and cached
-(:func:`monte_carlo_case`); each task only draws the noise (:func:`noisy_log`, the same
-draws as :func:`cdprlib.acquisition.simulate_acquisition` with the same seed) and calls
-``calibrate(..., guess=guess)``.
+:func:`conditioning` gives the unit-free condition number of the column-equilibrated
+Jacobian and the predicted spread of P0 (the metric of the pulley-orientation study),
+through :func:`predict_covariance`: there is one covariance path in cdprlib.
+Acquisition designs beyond the one of Sec. 4 are in :mod:`cdprlib.design`; the Monte
+Carlo and design-study tasks that use this module are in :mod:`cdprlib.studies.tasks`.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019. Secs. 3-5.
+[IMC19]_, Secs. 3-5.
+
 .. [BW88] D. M. Bates, D. G. Watts, *Nonlinear Regression Analysis and Its Applications*,
    Wiley, 1988 (the linearised covariance of a least-squares estimate).
 """
 
 from __future__ import annotations
 
-import functools
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from .acquisition import (
-    Acquisition,
-    MeasurementModel,
-    follow_equilibria,
-    simulate_acquisition,
-    start_equilibrium,
-    tension_schedule,
-)
-from .calibration import CalibrationProblem, calibrate, initial_guess, pose_block_reference
-from .fgs import wrap_angle
-from .kinematics import inverse_kinematics
+from .acquisition import Acquisition, MeasurementModel
+from .calibration import CalibrationProblem, pack_unknowns, pose_block_reference, start_pose
+from .calibration.sparse import blocks_from_jacobian
 from .logs import MeasurementLog
-from .robot import load_robot
-from .rotation import rotation_distance
 
 __all__ = [
     "F3_WEIGHT",
     "residual_noise_std",
     "measurement_weights",
-    "blocks_from_jacobian",
     "shared_covariance",
     "dense_covariance",
     "start_pose_map",
     "CovariancePrediction",
     "predict_covariance",
     "truth_x",
-    "noisy_log",
-    "monte_carlo_case",
-    "monte_carlo_task",
-    "SCHEDULES",
-    "schedule",
-    "ideal_log",
     "JacobianSpectrum",
     "jacobian_spectrum",
-    "design_spectrum_task",
+    "conditioning",
 ]
 
 #: Default weight of the static rows F3 (Eq. 13), in 1/(N m) for the paper's robot (its F3
@@ -187,23 +161,6 @@ def measurement_weights(model: MeasurementModel, n: int, f3_weight: float = F3_W
 
 
 # ------------------------------------------------------------ linearised covariance
-
-def blocks_from_jacobian(jac, n: int, lam: int) -> tuple[np.ndarray, np.ndarray]:
-    """The blocks (A (lam, 6 + n, 2n), B (lam, 6 + n, 6)) of the Jacobian (22).
-
-    ``jac`` : (lam (6 + n), 2n + 6 lam), sparse or dense, e.g. ``CalibrationResult.jac``
-    (weighted when the calibration was). Inverse of :meth:`CalibrationProblem.assemble`.
-    """
-    m = 6 + n
-    D = jac.toarray() if hasattr(jac, "toarray") else np.asarray(jac, dtype=float)
-    if D.shape != (lam * m, 2 * n + 6 * lam):
-        raise ValueError(f"jac must have shape {(lam * m, 2 * n + 6 * lam)}, got {D.shape}")
-    D = D.reshape(lam, m, 2 * n + 6 * lam)
-    A = D[:, :, : 2 * n].copy()
-    k = np.arange(lam)
-    B = D[:, :, 2 * n:].reshape(lam, m, lam, 6)[k, :, k, :].copy()
-    return A, B
-
 
 def _project_out(B: np.ndarray, X: np.ndarray) -> np.ndarray:
     """Q_k X_k with Q_k = I - B_k pinv(B_k) (the projector off the columns of B_k), batched.
@@ -347,11 +304,7 @@ def predict_covariance(robot, log: MeasurementLog, x, p0, model: MeasurementMode
     if jac is not None:
         A, B = blocks_from_jacobian(jac, robot.n, log.lam)
     else:
-        s, P = problem.split_x(x)
-        out = problem.analytic_blocks(s, P)
-        if out is None:
-            raise ValueError("the Jacobian is not defined at x")
-        A, B = out
+        A, B = problem.blocks(x)
     w = np.ones((log.lam, 6 + robot.n)) if problem.w is None else problem.w
     row_std = w * residual_noise_std(model, robot.n)[None, :]
     cov_s, S = shared_covariance(A, B, row_std, exact_limit=exact_limit)
@@ -363,202 +316,9 @@ def predict_covariance(robot, log: MeasurementLog, x, p0, model: MeasurementMode
                                 row_std=row_std, exact_limit=exact_limit)
 
 
-# ------------------------------------------------------------------- Monte Carlo
-
 def truth_x(acq: Acquisition) -> np.ndarray:
-    """The true unknowns X = [sigma^0; l^0; p_1; ...; p_lam] of an acquisition (Eq. 20)."""
-    return np.concatenate([acq.sigma0, acq.l0, acq.poses[1:].ravel()])
-
-
-def noisy_log(acq: Acquisition, model: MeasurementModel, seed) -> MeasurementLog:
-    """The log that ``simulate_acquisition(..., model=model, seed=seed)`` would record.
-
-    ``acq`` is the *ideal* acquisition of the same set-points. Quantization and Gaussian
-    noise are drawn exactly as :func:`cdprlib.acquisition.simulate_acquisition` draws them
-    (same seed, same streams), without following the equilibria again. A tension error
-    changes the true poses, so it needs the full simulation: ValueError.
-    """
-    if model.tension_std > 0:
-        raise ValueError("a tension set-point error moves the poses: use simulate_acquisition")
-    if not acq.model.ideal:
-        raise ValueError("noisy_log needs the ideal acquisition of the set-points")
-    n = acq.n
-    _, rng_q, rng_l, rng_s = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4))
-    if model.quantize:
-        dl, dsigma = [], []
-        for x, q, out in ((acq.l, model.length_resolution, dl), (acq.sigma, model.swivel_resolution, dsigma)):
-            phase = rng_q.uniform(0.0, q, size=n)
-            counts = np.floor((x - x[0] + phase) / q)
-            out.append((counts - counts[0]) * q)
-        dl, dsigma = dl[0], dsigma[0]
-    else:
-        dl, dsigma = acq.l - acq.l[0], acq.sigma - acq.sigma[0]
-    lam = acq.lam
-    if model.dl_std > 0:
-        dl = dl + np.vstack([np.zeros((1, n)), rng_l.normal(0.0, model.dl_std, size=(lam, n))])
-    if model.dsigma_std > 0:
-        dsigma = dsigma + np.vstack([np.zeros((1, n)), rng_s.normal(0.0, model.dsigma_std, size=(lam, n))])
-    dl = np.array(dl)
-    dsigma = np.array(dsigma)
-    dl[0] = 0.0
-    dsigma[0] = 0.0
-    return MeasurementLog(T=acq.T, dl=dl, dsigma=dsigma)
-
-
-@functools.lru_cache(maxsize=16)
-def monte_carlo_case(robot_file: str, T0: tuple, Tm: tuple, lam: int, guess_T0: tuple | None):
-    """(robot, ideal Acquisition, CalibrationGuess) for one case, cached per process.
-
-    The guess of Eq. (29) depends only on the set-points (and ``guess_T0``), not on the
-    measured increments, so every noisy calibration of the case reuses it.
-    """
-    robot = load_robot(robot_file)
-    acq = simulate_acquisition(robot, np.array(T0), np.array(Tm), int(lam))
-    guess = initial_guess(robot, acq.to_log(), guess_T0=None if guess_T0 is None else np.array(guess_T0))
-    return robot, acq, guess
-
-
-def monte_carlo_task(params: Mapping, seed: int) -> dict:
-    """One noisy calibration (a task function for :func:`cdprlib.studies.run_study`).
-
-    params : ``robot`` (file path), ``T0``, ``Tm`` (N), ``lam``, ``guess_T0`` (N or None),
-    ``dl_std`` (m), ``dsigma_std`` (rad), optional ``quantize``/``drum_radius``,
-    ``weighting`` ("measurement": :func:`measurement_weights`, or "none": unweighted as in
-    the paper), ``f3_weight`` (default :data:`F3_WEIGHT`), ``tol`` (ftol = xtol = gtol of
-    the solver, default 1e-10).
-
-    Returns {"success", "e_p0" (6: p0,opt - p0), "e_sigma0", "e_l0" (n), "e_p" (|position
-    error|, m), "e_rot" (rotation angle between the two orientations, rad), "nfev", "cost",
-    "status"}. Errors are NaN when the calibration failed.
-    """
-    robot, acq, guess = monte_carlo_case(
-        str(params["robot"]), tuple(map(float, params["T0"])), tuple(map(float, params["Tm"])), int(params["lam"]),
-        None if params.get("guess_T0") is None else tuple(map(float, params["guess_T0"])))
-    model = MeasurementModel(dl_std=float(params["dl_std"]), dsigma_std=float(params["dsigma_std"]),
-                             quantize=bool(params.get("quantize", False)), drum_radius=params.get("drum_radius"))
-    log = noisy_log(acq, model, seed)
-    weighting = params.get("weighting", "measurement")
-    if weighting == "measurement":
-        w = measurement_weights(model, robot.n, float(params.get("f3_weight", F3_WEIGHT)))
-    elif weighting == "none":
-        w = None
-    else:
-        raise ValueError(f"weighting must be 'measurement' or 'none', got {weighting!r}")
-    tol = float(params.get("tol", 1e-10))
-    res = calibrate(robot, log, guess=guess, weights=w, ftol=tol, xtol=tol, gtol=tol)
-    nan = [math.nan] * 6
-    ok = bool(res.success)
-    e = (res.p0 - acq.p0) if ok else np.array(nan)
-    return {
-        "success": ok,
-        "e_p0": e.tolist(),
-        "e_sigma0": (wrap_angle(res.sigma0 - acq.sigma0) if ok else np.full(robot.n, math.nan)).tolist(),
-        "e_l0": (res.l0 - acq.l0 if ok else np.full(robot.n, math.nan)).tolist(),
-        "e_p": float(np.linalg.norm(e[:3])) if ok else math.nan,
-        "e_rot": float(rotation_distance(res.p0[3:], acq.p0[3:])) if ok else math.nan,
-        "nfev": int(res.nfev), "cost": float(res.cost), "status": int(res.status),
-    }
-
-
-# ------------------------------------------------------------------ acquisition designs
-
-#: The designs :func:`schedule` builds.
-SCHEDULES = ("one-at-a-time", "simultaneous", "pairs", "up-only", "random")
-
-
-def schedule(kind: str, T0, Tm, lam: int, *, order=None, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Tension set-points of an acquisition design: (T_path (K + 1, n), recorded (K + 1,) bool).
-
-    Row 0 is T0 (the start, not recorded); exactly ``lam`` rows are recorded. Rows that
-    are not recorded are passed through (the platform moves there, nothing is measured).
-
-    kind
-        * ``"one-at-a-time"``: Sec. 4 (:func:`cdprlib.acquisition.tension_schedule`), with the
-          actuators in ``order`` (a permutation of 0..n-1, default 0, 1, ..., n-1);
-        * ``"simultaneous"``: all set-points ramp together from T0 to Tm and back, lam/2
-          steps each way (lam even);
-        * ``"pairs"``: like Sec. 4, but each ramp raises two actuators together, the n
-          pairs (j, j + 1 mod n) in turn (lam a multiple of 2n);
-        * ``"up-only"``: each actuator in turn climbs in lam/n steps of half the Sec. 4
-          increment to Tm, recorded, and returns to T0 unrecorded;
-        * ``"random"``: lam set-points drawn uniformly in the box [T0, Tm] (seeded),
-          visited in that order.
-    """
-    T0 = np.asarray(T0, dtype=float)
-    Tm = np.asarray(Tm, dtype=float)
-    n = T0.size
-    if kind == "one-at-a-time":
-        base = tension_schedule(T0, Tm, lam)
-        order = list(range(n)) if order is None else [int(j) for j in order]
-        if sorted(order) != list(range(n)):
-            raise ValueError(f"order must be a permutation of 0..{n - 1}, got {order}")
-        per = lam // n
-        rows = [0] + [1 + j * per + i for j in order for i in range(per)]
-        T = base[rows]
-        return T, np.r_[False, np.ones(lam, bool)]
-    if kind == "simultaneous":
-        if lam % 2:
-            raise ValueError("the simultaneous ramp needs an even lam")
-        m = lam // 2
-        i = np.arange(1, lam + 1)
-        level = np.where(i <= m, i, lam - i) / m
-        T = np.vstack([T0, T0 + level[:, None] * (Tm - T0)])
-        return T, np.r_[False, np.ones(lam, bool)]
-    if kind == "pairs":
-        if lam % (2 * n):
-            raise ValueError(f"the paired ramps need lam a multiple of 2n = {2 * n}")
-        m = lam // (2 * n)
-        i = np.arange(1, 2 * m + 1)
-        level = np.where(i <= m, i, 2 * m - i) / m
-        rows = [T0]
-        for j in range(n):
-            mask = np.zeros(n)
-            mask[[j, (j + 1) % n]] = 1.0
-            rows.append(T0 + level[:, None] * (mask * (Tm - T0))[None, :])
-        return np.vstack(rows), np.r_[False, np.ones(lam, bool)]
-    if kind == "up-only":
-        if lam % n:
-            raise ValueError(f"up-only needs lam a multiple of n = {n}")
-        m = lam // n
-        rows, rec = [T0], [False]
-        for j in range(n):
-            for i in range(1, m + 1):
-                t = T0.copy()
-                t[j] += i / m * (Tm[j] - T0[j])
-                rows.append(t)
-                rec.append(True)
-            for i in range(m - 1, -1, -1):  # back down, unrecorded
-                t = T0.copy()
-                t[j] += i / m * (Tm[j] - T0[j])
-                rows.append(t)
-                rec.append(False)
-        return np.vstack(rows), np.array(rec)
-    if kind == "random":
-        rng = np.random.default_rng(seed)
-        T = np.vstack([T0, T0 + rng.uniform(size=(lam, n)) * (Tm - T0)])
-        return T, np.r_[False, np.ones(lam, bool)]
-    raise ValueError(f"kind must be one of {', '.join(SCHEDULES)}, got {kind!r}")
-
-
-def ideal_log(robot, T_path, recorded, *, start_pose=None, starts: int = 400, seed: int = 0):
-    """Follow the equilibria of a design and record an ideal log: (log, x_true, p0).
-
-    T_path (K + 1, n), recorded (K + 1,) from :func:`schedule`. The start is the unique
-    stable equilibrium for T_path[0] (or the one reached from ``start_pose``); every row is
-    reached by continuation (:func:`cdprlib.acquisition.follow_equilibria`), recorded or
-    not. The log holds the recorded rows (with row 0 = the start), exact increments.
-    """
-    T_path = np.asarray(T_path, dtype=float)
-    recorded = np.asarray(recorded, dtype=bool)
-    p_start = start_equilibrium(robot, T_path[0], start_pose=start_pose, starts=starts, seed=seed)
-    poses, _ = follow_equilibria(robot, T_path, p_start)
-    kin = inverse_kinematics(robot, poses)
-    sigma = np.unwrap(kin.sigma, axis=0)
-    sigma = sigma - (sigma[0] - kin.sigma[0])
-    keep = np.r_[0, 1 + np.flatnonzero(recorded[1:])]  # the start, then the recorded rows
-    log = MeasurementLog(T=T_path[keep], dl=kin.l[keep] - kin.l[0], dsigma=sigma[keep] - sigma[0])
-    x = np.concatenate([kin.sigma[0], kin.l[0], poses[keep[1:]].ravel()])
-    return log, x, poses[0]
+    """The true unknowns X = [sigma^0; l^0; p_1; ...; p_lam] of an acquisition (Eq. 20), (2n + 6 lam,)."""
+    return pack_unknowns(acq.sigma0, acq.l0, acq.poses[1:])
 
 
 # ------------------------------------------------------------------ identifiability
@@ -613,59 +373,48 @@ def jacobian_spectrum(A, B) -> JacobianSpectrum:
                             S_eigenvalues=ev, S_weakest=evec[:, 0])
 
 
-def design_spectrum_task(params: Mapping, seed: int) -> dict:
-    """One acquisition design (a task function for :func:`cdprlib.studies.run_study`).
+def conditioning(robot, log: MeasurementLog, x, noise: MeasurementModel | None = None, p0=None) -> dict:
+    """Conditioning of the unweighted calibration Jacobian (22) at ``x`` and the linearised P0 spread.
 
-    params : ``robot`` (file), ``T0`` (n,) N, ``Tm`` (a scalar: the same for every cable,
-    N), ``lam``, ``kind`` / ``order`` / ``design_seed`` (:func:`schedule`), ``dl_std`` (m),
-    ``dsigma_std`` (rad) of the noise model, optional ``check_final_jacobian`` with
-    ``guess_T0`` (Sec. 4 design only). ``seed`` is not used (the design is deterministic).
+    Parameters
+    ----------
+    robot, log : the problem (its unweighted residual, as in the paper).
+    x : (2n + 6 lam,) the point, normally the solution X = [sigma0; l0; p_1..p_lam].
+    noise : the measurement noise for the linearised spread (None: skip it).
+    p0 : (6,) the start pose belonging to x (default: Eq. (15) solved from x's sigma0, l0
+        by :func:`cdprlib.calibration.start_pose`, as the calibration does).
 
-    Follows the design's equilibria (:func:`ideal_log`) and, for the unweighted Jacobian
-    (22) and the one weighted by :func:`measurement_weights`, both at X* (the solution of
-    ideal data), returns the spectrum (:func:`jacobian_spectrum`), the predicted
-    covariance of p0 (:func:`predict_covariance`) and the principal axis of its position
-    block. A design whose equilibria cannot be followed gives ``{"feasible": False,
-    "error": ...}``. With ``check_final_jacobian``, also calibrates the ideal log from the
-    guess of ``guess_T0`` and returns the largest difference between the solver's final
-    Jacobian and the one at X*, relative to the largest entry.
+    Returns
+    -------
+    dict with
+
+    * ``kappa``: condition number of J_s = J D^{-1}, D = diag of the column 2-norms of J
+      (rows unweighted: rad, m, N / N m). Column equilibration makes it independent of
+      the units of the unknowns and, by van der Sluis' theorem [vdS69]_, within a factor
+      sqrt(6 lam + 2n) of the best diagonal column scaling;
+    * ``smin``, ``smax``: extreme singular values of J_s;
+    * ``p0_std`` (m): sqrt(trace) of the position block of the covariance of P0 predicted
+      by :func:`predict_covariance` (unweighted problem, the noise of ``noise`` on the
+      Delta sigma* and Delta l* rows);
+    * ``p0_std_angle`` (rad): the same for the three angles.
+
+    .. [vdS69] A. van der Sluis, "Condition numbers and equilibration of matrices",
+       Numerische Mathematik 14, 14-23, 1969.
     """
-    from .acquisition import AcquisitionError
-
-    robot = load_robot(params["robot"])
-    T0 = np.array(params["T0"], dtype=float)
-    Tm = np.full(robot.n, float(params["Tm"]))
-    lam = int(params["lam"])
-    try:
-        log, x, p0 = ideal_log(robot, *schedule(params["kind"], T0, Tm, lam, order=params.get("order"),
-                                                seed=int(params.get("design_seed", 0))))
-    except (AcquisitionError, ValueError) as exc:
-        return {"feasible": False, "error": str(exc).splitlines()[0][:300]}
-    model = MeasurementModel(dl_std=float(params["dl_std"]), dsigma_std=float(params["dsigma_std"]))
-    w = measurement_weights(model, robot.n)
-    P = x[2 * robot.n:].reshape(lam, 6)
-    out = {"feasible": True, "error": "", "travel_m": float(np.ptp(P[:, :3], axis=0).max()),
-           "travel_rad": float(np.ptp(P[:, 3:], axis=0).max())}
-    for name, weights in (("unweighted", None), ("weighted", w)):
-        prob = CalibrationProblem(robot, log, weights=weights)
-        A, B = prob.analytic_blocks(*prob.split_x(x))
-        sp = jacobian_spectrum(A, B)
-        pr = predict_covariance(robot, log, x, p0, model, weights)
-        ev, evec = np.linalg.eigh(pr.cov_p0[:3, :3])
-        out[name] = {
-            "singular_values": sp.singular_values.tolist(), "condition": sp.condition,
-            "weakest_parts": sp.weakest_parts, "S_eigenvalues": sp.S_eigenvalues.tolist(),
-            "S_condition": float(sp.S_eigenvalues[-1] / sp.S_eigenvalues[0]),
-            "S_weakest": sp.S_weakest.tolist(), "S_weakest_p0": (pr.M @ sp.S_weakest).tolist(),
-            "std_p0": pr.std_p0.tolist(), "rms_position_m": pr.rms_position_error,
-            "rms_angle_rad": pr.rms_angle_error,
-            "position_axis": evec[:, -1].tolist(), "position_axis_std_m": float(np.sqrt(ev[-1])),
-        }
-    if params.get("check_final_jacobian"):
-        guess = initial_guess(robot, log, guess_T0=np.array(params["guess_T0"], dtype=float))
-        res = calibrate(robot, log, guess=guess, weights=w)
-        prob = CalibrationProblem(robot, log, weights=w)
-        J_true = prob.assemble(*prob.analytic_blocks(*prob.split_x(x))).toarray()
-        out["final_jacobian_rel_diff"] = float(np.abs(res.jac.toarray() - J_true).max() / np.abs(J_true).max())
-        out["final_jacobian_success"] = bool(res.success)
+    x = np.asarray(x, float)
+    problem = CalibrationProblem(robot, log)
+    J = problem.jacobian(x).toarray()
+    Js = J / np.linalg.norm(J, axis=0)
+    sv = np.linalg.svd(Js, compute_uv=False)
+    out = {"kappa": float(sv[0] / sv[-1]), "smin": float(sv[-1]), "smax": float(sv[0])}
+    if noise is not None:
+        if p0 is None:
+            s, P = problem.split_x(x)
+            sp = start_pose(problem, s[: robot.n], s[robot.n:], P)
+            if not sp.success:
+                raise ValueError(f"the start pose (Eq. 15) did not converge at x: {sp.message}")
+            p0 = sp.x
+        pred = predict_covariance(robot, log, x, p0, noise)
+        out["p0_std"] = pred.rms_position_error
+        out["p0_std_angle"] = pred.rms_angle_error
     return out

@@ -32,7 +32,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "data" / "results"
 
 
-def _files_digest(paths) -> str:
+def files_digest(paths) -> str:
     h = hashlib.sha256()
     for p in sorted({pathlib.Path(p).resolve() for p in paths}):
         h.update(str(p.relative_to(ROOT)).encode())
@@ -90,7 +90,7 @@ class Provenance:
         self.params = {k: v for k, v in (params or {}).items() if k not in ("force", "out")}
         self.meta_path = pathlib.Path(results_dir) / f"{name}.meta.json"
         files = library_files() + [pathlib.Path(script), pathlib.Path(__file__)] + [pathlib.Path(d) for d in data]
-        h = hashlib.sha256(_files_digest(files).encode())
+        h = hashlib.sha256(files_digest(files).encode())
         h.update(json.dumps(self.params, sort_keys=True, default=str).encode())
         self.digest = h.hexdigest()
 

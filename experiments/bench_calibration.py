@@ -1,4 +1,4 @@
-"""Benchmark of the self-calibration solve (issue 3, Sec. 5.1 timings). Not a test.
+"""Benchmark of the self-calibration solve (the Sec. 5.1 timings). Not a test.
 
 Run: ``python experiments/bench_calibration.py [--repeat N] [--dense-max-lambda L] [--routes] [--profile]``
 
@@ -96,9 +96,9 @@ def bench_case(robot, log, guess, method, jacobian, repeat):
 
 def _lm_nielsen(problem, s, P, tol=1e-12, max_iter=500):
     """The Schur elimination with a Levenberg-Marquardt damping schedule (Nielsen's rule)."""
-    out = problem._residual_state(s, P)
+    out = problem.residual_state(s, P)
     r, st = out
-    A, B = problem.analytic_blocks(s, P, r, st)
+    A, B = (problem.A, problem.pose_block(st))
     nfev = njev = 1
     F = 0.5 * float((r * r).sum())
     mu, nu, ns = 1e-3, 2.0, s.size
@@ -117,7 +117,7 @@ def _lm_nielsen(problem, s, P, tol=1e-12, max_iter=500):
         ds = np.linalg.solve(S, -gs + np.einsum("kji,kj->i", Wt, z))
         dp = -z - np.einsum("kij,j->ki", Y, ds)
         pred = 0.5 * (mu * (Ds @ (ds * ds) + (Dp * dp * dp).sum()) - gs @ ds - (gp * dp).sum())
-        trial = problem._residual_state(s + ds, P + dp)
+        trial = problem.residual_state(s + ds, P + dp)
         nfev += 1
         rho = -1.0
         if trial is not None:
@@ -125,7 +125,7 @@ def _lm_nielsen(problem, s, P, tol=1e-12, max_iter=500):
             rho = (F - Fn) / pred if pred > 0 else -1.0
         if rho > 0:
             s, P, (r, st), F = s + ds, P + dp, trial, Fn
-            A, B = problem.analytic_blocks(s, P, r, st)
+            A, B = (problem.A, problem.pose_block(st))
             njev += 1
             Ds = np.maximum(Ds, np.einsum("kmi,kmi->i", A, A))
             Dp = np.maximum(Dp, np.einsum("kmi,kmi->ki", B, B))
@@ -139,6 +139,12 @@ def _lm_nielsen(problem, s, P, tol=1e-12, max_iter=500):
     return s, F, nfev, njev
 
 
+def _residual_and_blocks(problem, s, P):
+    """(r, B) at (s, P): the weighted residual and the pose blocks of Eq. (22)."""
+    r, st = problem.residual_state(s, P)
+    return r, problem.pose_block(st)
+
+
 def _varpro(problem, s, P, tol=1e-12, max_outer=60):
     """Variable projection: for fixed (sigma0, l0) the poses solve lam independent problems
     of Eq. (15) (batched Gauss-Newton); the outer Gauss-Newton works on the 2n shared unknowns
@@ -147,7 +153,7 @@ def _varpro(problem, s, P, tol=1e-12, max_outer=60):
 
     def inner(s, P):
         mu = np.full(P.shape[0], 1e-3)
-        r, B = problem.residual_blocks(s, P, jac=True)
+        r, B = _residual_and_blocks(problem, s, P)
         nev[0] += 1
         f = (r * r).sum(1)
         for _ in range(60):
@@ -155,7 +161,7 @@ def _varpro(problem, s, P, tol=1e-12, max_outer=60):
             g = np.einsum("kmi,km->ki", B, r)
             d = np.einsum("kii->ki", V)
             dp = -np.linalg.solve(V + mu[:, None, None] * d[:, :, None] * np.eye(6), g[..., None])[..., 0]
-            out = problem.residual_blocks(s, P + dp, jac=True)
+            out = _residual_and_blocks(problem, s, P + dp)
             nev[0] += 1
             rn, Bn = out
             fn = (rn * rn).sum(1)

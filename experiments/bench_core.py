@@ -1,4 +1,4 @@
-"""Benchmark of the core model (issue 2 targets). Run: ``make bench`` or
+"""Benchmark of the core model (targets: IK + J + F3 for 10,000 poses <= 20 ms, one static solve <= 2 ms, `cdpr static` <= 10 s). Run: ``make bench`` or
 ``python experiments/bench_core.py [--repeat N]``.
 
 Measures, medians of repeated runs in one process:

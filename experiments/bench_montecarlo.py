@@ -1,10 +1,10 @@
-"""Benchmark: 10,000 Monte Carlo calibrations at lam = 60 (issue 6, speed target: <= 5 min on 2 cores). Not a test.
+"""Benchmark: 10,000 Monte Carlo calibrations at lam = 60 (target: <= 5 min on 2 cores). Not a test.
 
 Run: ``python experiments/bench_montecarlo.py [--n 10000] [--workers 2 | --scheduler ADDR | --serial]``
 
 The Sec. 5.1 case at lam = 60 with Gaussian noise (dl_std = 0.5 mm, dsigma_std = 1 mrad),
 weighted by the noise model, each calibration a task of :func:`cdprlib.studies.run_study`
-(:func:`cdprlib.uncertainty.monte_carlo_task`): the ideal acquisition and the guess of
+(:func:`cdprlib.studies.tasks.monte_carlo_task`): the ideal acquisition and the guess of
 Eq. (29) are built once per worker process, each task draws its noise and calibrates
 (solver tolerances 1e-10). The wall time covers everything from the call of run_study to
 its return: starting the local Dask cluster, the per-worker set-up, the calibrations and
@@ -39,6 +39,7 @@ import cdprlib
 from cdprlib import uncertainty as U
 from cdprlib.acquisition import MeasurementModel, simulate_acquisition
 from cdprlib.studies import add_study_arguments, collect, run_study, study_options
+from cdprlib.studies import tasks as study_tasks
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from _provenance import RESULTS, ROOT, Provenance, atomic_write_text  # noqa: E402
@@ -72,7 +73,7 @@ def main(argv=None) -> int:
     tasks = [dict(base, task_id=i) for i in range(args.n)]
     load_before = os.getloadavg()
     t0 = time.perf_counter()
-    result = run_study(U.monte_carlo_task, tasks, seed=args.seed, desc="bench MC", **study_options(args))
+    result = run_study(study_tasks.monte_carlo_task, tasks, seed=args.seed, desc="bench MC", **study_options(args))
     wall = time.perf_counter() - t0
     load_after = os.getloadavg()
     print(result.summary(), file=sys.stderr)

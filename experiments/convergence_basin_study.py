@@ -1,10 +1,10 @@
-"""Convergence basin of the calibration against the start-tension error of the guess (issue 6, item 4).
+"""Convergence basin of the calibration against the start-tension error of the guess.
 
 The paper's robot and acquisition (T0 = 40 N, Tm = 80 N, lam = 60, ideal measurements: the
 basin, not the noise, is studied). The guess assumes the start tension T0 (1 + delta),
 delta_i ~ U(-s, s) independently per cable, for growing bounds s (``--sizes``, ``--reps``
 draws each), plus the paper's own T0,pert = [46.6, 23.9, 32.6] N as one fixed delta. Three
-guess strategies are run on every draw (:func:`cdprlib.design.basin_task`):
+guess strategies are run on every draw (:func:`cdprlib.studies.tasks.basin_task`):
 
 * ``eq29``: the paper's Eq. (29), the schedule rebuilt from the assumed T0 up to Tm and
   followed by continuation (how Sec. 5.1 builds its guess);
@@ -12,7 +12,7 @@ guess strategies are run on every draw (:func:`cdprlib.design.basin_task`):
 * ``setpoints``: the log's own set-points scaled by (1 + delta), followed by continuation.
 
 A run counts as a success when the solver reports success and |P0 - P0,true| < 1 mm
-(:data:`cdprlib.design.SUCCESS_TOL`); a guess that cannot be built (no unique stable start
+(:data:`cdprlib.studies.tasks.SUCCESS_TOL`); a guess that cannot be built (no unique stable start
 equilibrium for the assumed tension, or a lost continuation) counts as a failure and is
 reported separately.
 
@@ -43,6 +43,7 @@ from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
 
 from cdprlib import design  # noqa: E402
 from cdprlib.studies import add_study_arguments, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import tasks as study_tasks  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 NAME = "convergence_basin"
@@ -76,7 +77,7 @@ def main(argv=None) -> int:
     man = out_dir / "manifest.json"
     if out_dir.exists() and (not man.exists() or prov.digest not in man.read_text(encoding="utf-8")):
         shutil.rmtree(out_dir)  # results of other inputs: never resumed
-    res = run_study(design.basin_task, tasks, params={"input_digest": prov.digest}, seed=args.seed,
+    res = run_study(study_tasks.basin_task, tasks, params={"input_digest": prov.digest}, seed=args.seed,
                     desc="convergence basin", **opts)
     print(res.summary(), file=sys.stderr)
     if not res.complete:
@@ -97,7 +98,7 @@ def main(argv=None) -> int:
     atomic_write_text(csv_out, out.to_csv(index=False, float_format="%.9g"))
     elapsed = time.perf_counter() - t0
     prov.write_meta(extra={"outputs": [csv_out.name], "rows": len(out), "elapsed_s": elapsed,
-                           "success_tol_m": design.SUCCESS_TOL, "T0": T0, "T0_pert": T0_PERT,
+                           "success_tol_m": study_tasks.SUCCESS_TOL, "T0": T0, "T0_pert": T0_PERT,
                            "workers": args.workers, "scheduler": args.scheduler})
     print(f"{NAME}: wrote {csv_out.name} ({len(out)} rows) in {elapsed:.0f} s")
     return 0

@@ -1,8 +1,8 @@
-"""Identifiability of the calibration: the spectrum of the Jacobian (22) against lam and the design (issue 6, item 2).
+"""Identifiability of the calibration: the spectrum of the Jacobian (22) against lam and the design.
 
 Run: ``python experiments/identifiability_study.py [--workers N | --scheduler ADDR | --serial] [--force]``
 
-For each acquisition design the ideal log is simulated (:func:`cdprlib.uncertainty.ideal_log`)
+For each acquisition design the ideal log is simulated (:func:`cdprlib.design.ideal_log`)
 and the Jacobian of Eq. (22) is taken at the solution, which for ideal data is the truth
 X* (for the Sec. 4 design at lam = 60 the script also calibrates from the perturbed guess
 of Sec. 5.1 and records how far the final Jacobian of the solver is from the one at X*).
@@ -13,7 +13,7 @@ values, condition number, the weakest direction of X (its shares in sigma^0, l^0
 positions and angles), the eigenvalues of the reduced information S on [sigma^0; l^0] and
 its weakest eigenvector, and the predicted standard deviations of p0 (weighted).
 
-One task per design (:func:`cdprlib.uncertainty.design_spectrum_task`); T0 = [40, 40, 40] N:
+One task per design (:func:`cdprlib.studies.tasks.design_spectrum_task`); T0 = [40, 40, 40] N:
 
 * ``lam``: the Sec. 4 design (one actuator at a time), Tm = 80 N, lam = 12 ... 372;
 * ``Tm``: the Sec. 4 design at lam = 60 with Tm = 50 ... 120 N (80 N is in ``lam``);
@@ -40,7 +40,7 @@ import sys
 import numpy as np
 
 from cdprlib.studies import add_study_arguments, collect, run_study, study_options
-from cdprlib.uncertainty import design_spectrum_task
+from cdprlib.studies.tasks import design_spectrum_task
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from _provenance import RESULTS, ROOT, Provenance, atomic_write_text  # noqa: E402

@@ -1,4 +1,4 @@
-"""Swivel-pulley orientation against conditioning and Monte Carlo error (issue 6, item 3).
+"""Swivel-pulley orientation against conditioning and Monte Carlo error.
 
 The paper's robot and acquisition (T0 = 40 N, Tm = 80 N, lam = 60) with the pulley frames
 of Table 1 turned in their own axes (:mod:`cdprlib.design`: tilt alpha of k about i, beta
@@ -49,8 +49,10 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
 
+import cdprlib  # noqa: E402
 from cdprlib import design  # noqa: E402
 from cdprlib.studies import add_study_arguments, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import tasks as study_tasks  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 NAME = "pulley_orientation"
@@ -108,7 +110,7 @@ def main(argv=None) -> int:
     gammas = [math.radians(g) for g in (-90.0, -30.0, 45.0, 150.0)]
     spin_tasks = [dict(base, task_id=f"spin{k}", gamma=[g, -0.5 * g, 0.25 * g + 0.3], reps=5)
                   for k, g in enumerate(gammas)]
-    spin = _run(design.spin_task, spin_tasks, root, "spin", prov, args, "spin about k")
+    spin = _run(study_tasks.spin_task, spin_tasks, root, "spin", prov, args, "spin about k")
     timings["spin_s"] = time.perf_counter() - t
 
     # 2. one pulley at a time
@@ -126,7 +128,7 @@ def main(argv=None) -> int:
                 tasks.append(dict(base, task_id=f"p{i + 1}_{math.degrees(a):+.0f}_{math.degrees(b):+.0f}",
                                   pulley=i + 1, alpha=float(a), beta=float(b), angles=ang.tolist(),
                                   reps=args.sweep_reps))
-    sweep = _run(design.orientation_task, tasks, root, "sweep", prov, args, "single-pulley sweep")
+    sweep = _run(study_tasks.orientation_task, tasks, root, "sweep", prov, args, "single-pulley sweep")
     timings["sweep_s"] = time.perf_counter() - t
 
     # 3. joint search: start from the paper's frames and from the best single-pulley tilts
@@ -147,7 +149,7 @@ def main(argv=None) -> int:
         dict(search_base, task_id="unconstrained", start=np.zeros((3, 2)).tolist(), key="kappa", min_clearance=0.0,
              maxfev=max(1, args.maxfev // 2)),
     ]
-    search = _run(design.optimise_task, search_tasks, root, "search", prov, args, "joint search")
+    search = _run(study_tasks.optimise_task, search_tasks, root, "search", prov, args, "joint search")
     timings["search_s"] = time.perf_counter() - t
     cons = search[search["task_id"] != "unconstrained"]
     best_row = cons.loc[cons["log10_value"].idxmin()]
@@ -161,7 +163,7 @@ def main(argv=None) -> int:
         for k in range(args.confirm_tasks):
             conf_tasks.append(dict(base, task_id=f"{label}_{k}", label=label, angles=ang.tolist(),
                                    reps=int(math.ceil(args.confirm_reps / args.confirm_tasks))))
-    conf = _run(design.orientation_task, conf_tasks, root, "confirm", prov, args, "Monte Carlo confirmation")
+    conf = _run(study_tasks.orientation_task, conf_tasks, root, "confirm", prov, args, "Monte Carlo confirmation")
     timings["confirm_s"] = time.perf_counter() - t
 
     # the per-draw errors are not kept by the task; pool the task statistics
@@ -199,7 +201,7 @@ def main(argv=None) -> int:
         "search": search[["task_id", "tilts", "log10_value", "nfev", "history", "metric", "search_s"]]
         .to_dict(orient="records"),
         "best": {"task_id": best_row["task_id"], "tilts": best_tilts.tolist(),
-                 "frames": design.rotate_pulleys(design.load_robot(ROBOT), best_tilts).frames.tolist()},
+                 "frames": design.rotate_pulleys(cdprlib.load_robot(ROBOT), best_tilts).frames.tolist()},
         "min_clearance": clear,
         "confirm": confirm,
         "timings_s": timings,

@@ -1,4 +1,4 @@
-"""Uncertainty of the calibrated start pose: predicted covariance against Monte Carlo (issue 6, item 1).
+"""Uncertainty of the calibrated start pose: predicted covariance against Monte Carlo.
 
 Run: ``python experiments/uncertainty_study.py [--workers N | --scheduler ADDR | --serial] [--force]``
 
@@ -6,8 +6,8 @@ The Sec. 5.1 case (the paper's robot, T0 = [40, 40, 40] N, Tm = [80, 80, 80] N, 
 of Eq. (29) from T0,pert = [46.6, 23.9, 32.6] N) with Gaussian noise on the measured
 increments (default dl_std = 0.5 mm, dsigma_std = 1 mrad: assumed values, the paper gives
 none). The guess and the ideal acquisition are computed once per lam and worker
-(:func:`cdprlib.uncertainty.monte_carlo_case`); each Monte Carlo task draws the noise from
-its seed and calibrates (:func:`cdprlib.uncertainty.monte_carlo_task`).
+(:func:`cdprlib.studies.tasks.monte_carlo_case`); each Monte Carlo task draws the noise from
+its seed and calibrates (:func:`cdprlib.studies.tasks.monte_carlo_task`).
 
 Monte Carlo groups (task ids ``group/lam/weighting/scale/rep``):
 
@@ -48,14 +48,15 @@ import numpy as np
 
 import cdprlib
 from cdprlib import uncertainty as U
-from cdprlib.acquisition import MeasurementModel, simulate_acquisition
+from cdprlib.acquisition import MeasurementModel, noisy_log, simulate_acquisition
 from cdprlib.calibration import calibrate, initial_guess
 from cdprlib.paperdata import read_paper_values
 from cdprlib.rotation import rotation_distance
 from cdprlib.studies import add_study_arguments, collect, run_study, study_options
+from cdprlib.studies import tasks as study_tasks
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _provenance import RESULTS, ROOT, Provenance, _files_digest, atomic_write_text, library_files  # noqa: E402
+from _provenance import RESULTS, ROOT, Provenance, files_digest, atomic_write_text, library_files  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 PAPER = ROOT / "data" / "paper" / "section5.csv"
@@ -127,13 +128,13 @@ def predictions(args) -> list[dict]:
                 wf = U.measurement_weights(model, robot.n, f3)
                 row(lam, "measurement", f3, "truth (F3 sweep)", U.predict_covariance(robot, log, x, acq.p0, model, wf))
             # from the final Jacobian of one noisy calibration, at its solution
-            res = calibrate(robot, U.noisy_log(acq, model, 0), guess=guess, weights=w)
+            res = calibrate(robot, noisy_log(acq, model, 0), guess=guess, weights=w)
             row(lam, "measurement", U.F3_WEIGHT, "solution (final Jacobian, seed 0)",
                 U.predict_covariance(robot, log, res.x, res.p0, model, w, jac=res.jac))
             # what a large F3 weight does to the solver: one noisy log (seed 0), capped effort
             for f3 in SOLVER_F3:
                 t = time.perf_counter()
-                r = calibrate(robot, U.noisy_log(acq, model, 0), guess=guess,
+                r = calibrate(robot, noisy_log(acq, model, 0), guess=guess,
                               weights=U.measurement_weights(model, robot.n, f3), ftol=args.tol, xtol=args.tol,
                               gtol=args.tol, max_nfev=SOLVER_MAX_NFEV)
                 rows.append({"lam": lam, "weighting": "measurement", "f3_weight": f3, "where": "solver",
@@ -149,7 +150,7 @@ def mc_key(tasks, params) -> str:
     predictions or the output format of this script keeps the finished calibrations, a
     change of the library or of the tasks starts a new directory.
     """
-    h = hashlib.sha256(_files_digest(library_files() + [ROBOT, PAPER]).encode())
+    h = hashlib.sha256(files_digest(library_files() + [ROBOT, PAPER]).encode())
     h.update(json.dumps([tasks, params], sort_keys=True).encode())
     return h.hexdigest()[:12]
 
@@ -195,7 +196,7 @@ def main(argv=None) -> int:
     pred = predictions(args)
     t_pred = time.perf_counter() - t0
     write_csv(out_pred, pred)
-    result = run_study(U.monte_carlo_task, tasks, params={k: getattr(args, k) for k in keep}, seed=args.seed,
+    result = run_study(study_tasks.monte_carlo_task, tasks, params={k: getattr(args, k) for k in keep}, seed=args.seed,
                        desc="uncertainty MC", **study_options(args))
     print(result.summary(), file=sys.stderr)
     df = collect(args.out, meta=True)

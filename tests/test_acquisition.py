@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import cdprlib
+from cdprlib import design
 from cdprlib import acquisition as acqmod
 from cdprlib.acquisition import (
     AcquisitionError,
@@ -22,17 +23,11 @@ from cdprlib.equilibria import Equilibrium, static_equilibria
 from cdprlib.kinematics import inverse_kinematics
 from cdprlib.statics import wrench_residual
 
-from conftest import PAPER_ROBOT
+from conftest import P0_PAPER, PAPER_ROBOT, T0, TM
 
 ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
-T0 = np.array([40.0, 40.0, 40.0])
-TM = np.array([80.0, 80.0, 80.0])
-P0_PAPER = np.array([-1.363, 0.963, -0.460, -0.056, -0.069, -0.557])
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return cdprlib.load_robot(ROBOT)
 
 
 @pytest.fixture(scope="module")
@@ -139,12 +134,7 @@ def test_log_of_a_simulation(acq12):
 
 def _rotated_robot(robot, beta):
     """The paper robot with pulley 1's frame turned by beta about its swivel axis (sigma_1 shifts by -beta)."""
-    fr = np.array(robot.frames)
-    i, j, k = fr[0]
-    fr[0] = [np.cos(beta) * i + np.sin(beta) * j, -np.sin(beta) * i + np.cos(beta) * j, k]
-    return cdprlib.Robot(name="paper-rotated-pulley-1", gravity=robot.gravity, mass=robot.mass,
-                         center_of_mass=robot.center_of_mass, d=robot.d, radius=robot.radius,
-                         attachment=robot.attachment, frames=fr)
+    return design.rotate_pulleys(robot, [[0.0, 0.0, beta], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
 def test_swivel_increments_are_unwrapped(robot, acq12):

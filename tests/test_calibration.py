@@ -12,12 +12,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import cdprlib
+from cdprlib import design
 from cdprlib import cli
 from cdprlib.acquisition import AcquisitionError, MeasurementModel, simulate_acquisition
 from cdprlib.calibration import (
+    STRATEGIES,
     CalibrationProblem,
-    _fused_pose_block,
+    EvaluatedPoint,
     calibrate,
+    fused_pose_block,
     initial_guess,
     pose_block_reference,
 )
@@ -25,14 +28,9 @@ from cdprlib.fgs import solve_fgs, wrap_angle
 from cdprlib.logs import MeasurementLog, read_log
 from cdprlib.statics import default_split
 
-from conftest import PAPER_ROBOT
+from conftest import P0_COMP_PAPER, P0_PAPER, PAPER_ROBOT, T0, T0_PERT, TM
 
 ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
-T0 = np.array([40.0, 40.0, 40.0])
-TM = np.array([80.0, 80.0, 80.0])
-T0_PERT = np.array([46.6, 23.9, 32.6])  # Sec. 5.1 (printed 46.9: see the errata)
-P0_PAPER = np.array([-1.363, 0.963, -0.460, -0.056, -0.069, -0.557])
-P0_COMP_PAPER = np.array([-1.648, 0.740, -0.732, -0.246, 0.179, -0.523])
 LAMBDAS = (12, 18, 60, 120, 372)
 
 
@@ -80,9 +78,6 @@ OWN = {
 
 # ------------------------------------------------------------------ fixtures
 
-@pytest.fixture(scope="module")
-def robot():
-    return cdprlib.load_robot(ROBOT)
 
 
 _CACHE: dict = {}
@@ -204,12 +199,7 @@ def test_start_pose_agrees_with_solve_fgs(robot):
 
 def _rotated_robot(robot, beta):
     """The paper robot with pulley 1's frame turned by beta about its swivel axis (sigma_1 shifts by -beta)."""
-    fr = np.array(robot.frames)
-    i, j, k = fr[0]
-    fr[0] = [np.cos(beta) * i + np.sin(beta) * j, -np.sin(beta) * i + np.cos(beta) * j, k]
-    return cdprlib.Robot(name="paper-rotated-pulley-1", gravity=robot.gravity, mass=robot.mass,
-                         center_of_mass=robot.center_of_mass, d=robot.d, radius=robot.radius,
-                         attachment=robot.attachment, frames=fr)
+    return design.rotate_pulleys(robot, [[0.0, 0.0, beta], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
 def test_swivel_residuals_are_wrapped(robot):
@@ -262,7 +252,7 @@ def test_fused_block_matches_the_core_functions(robot, which):
     P = _random_poses(rb, 40, seed=1)
     prob = CalibrationProblem(rb, MeasurementLog(T=np.full((4, rb.n), 10.0), dl=np.zeros((4, rb.n)),
                                                   dsigma=np.zeros((4, rb.n))))
-    fused = _fused_pose_block(rb, prob._state(P), prob.ac, prob.uc)
+    fused = fused_pose_block(rb, prob.evaluate(P), prob.split)
     ref = pose_block_reference(rb, P)
     scale = np.abs(ref).max(axis=(0, 2), keepdims=True)
     np.testing.assert_allclose(fused / scale, ref / scale, atol=1e-12)
@@ -275,7 +265,7 @@ def test_fused_block_matches_the_core_functions_hypothesis(dp):
     P = (P0_PAPER + np.asarray(dp))[None]
     prob = CalibrationProblem(rb, MeasurementLog(T=np.full((4, 3), 40.0), dl=np.zeros((4, 3)),
                                                   dsigma=np.zeros((4, 3))))
-    fused = _fused_pose_block(rb, prob._state(P), prob.ac, prob.uc)
+    fused = fused_pose_block(rb, prob.evaluate(P), prob.split)
     ref = pose_block_reference(rb, P)
     np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
 
@@ -305,10 +295,10 @@ def test_finite_difference_blocks_match_analytic(robot):
     acq, log, guess = paper_case(robot, 12)
     prob = CalibrationProblem(robot, log)
     s, P = prob.split_x(guess.x + 1e-3)
-    r, state = prob._residual_state(s, P)
-    A, B = prob.analytic_blocks(s, P, r, state)
-    for fn in (prob.fd_sparse_blocks, prob.fd_dense_blocks):
-        Af, Bf = fn(s, P, r, state)
+    point = EvaluatedPoint(s, P, *prob.residual_state(s, P))
+    A, B = STRATEGIES["analytic"](prob, point)
+    for name in ("fd-sparse", "fd"):
+        Af, Bf = STRATEGIES[name](prob, point)
         np.testing.assert_allclose(Af, A, atol=1e-6)
         np.testing.assert_allclose(Bf, B, atol=1e-5 * np.abs(B).max())
 
@@ -319,7 +309,7 @@ def test_sparsity_pattern(robot):
     S = prob.sparsity()
     n = 3
     assert S.nnz == 60 * (2 * n * 7 + (6 - n) * 6)
-    assert 1 - S.nnz / (S.shape[0] * S.shape[1]) > 0.97  # "98 % zeros" (MODEL-NOTES)
+    assert 1 - S.nnz / (S.shape[0] * S.shape[1]) > 0.97  # "98 % zeros" at lam = 60 (the arrow structure of Eq. 22)
     J = prob.jacobian(guess.x).toarray()
     assert not (J[S.toarray() == 0] != 0).any()  # nothing outside the pattern
     res = calibrate(robot, log, guess=guess)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cdprlib.cli import main
-from conftest import PAPER_ROBOT
+from conftest import P0_PAPER, PAPER_ROBOT
 
-P0 = ["-1.363", "0.963", "-0.460", "-0.056", "-0.069", "-0.557"]
+P0 = [repr(float(v)) for v in P0_PAPER]  # the paper's p0 as command-line words
 
 
 def run(capsys, *argv):
@@ -85,7 +85,6 @@ def test_negative_numbers_in_scientific_notation(capsys):
     assert code == 0
     code2, out2, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:2], "-0.460", "-0.056", *P0[4:], "--json")
     assert json.loads(out) == json.loads(out2)
-    from cdprlib.cli import _positional_negatives
-
-    assert float(_positional_negatives(["-1.09e-05"])[0]) == -1.09e-05
-    assert _positional_negatives(["--pose", "1e-3"]) == ["--pose", "1e-3"]
+    # a lone negative value in scientific notation is a value, not an option
+    code3, out3, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-5.57e-01", "--json")
+    assert code3 == 0 and json.loads(out3) == json.loads(out2)

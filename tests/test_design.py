@@ -11,21 +11,20 @@ from hypothesis import strategies as st
 
 import cdprlib
 from cdprlib import design
-from cdprlib.calibration import CalibrationProblem, calibrate
+from cdprlib.acquisition import MeasurementModel, noisy_log
+from cdprlib.calibration import calibrate
 from cdprlib.fgs import wrap_angle
-from cdprlib.logs import MeasurementLog
+from cdprlib.studies import tasks as study_tasks
+from cdprlib.uncertainty import conditioning, truth_x
 
-from conftest import PAPER_ROBOT
+from conftest import PAPER_ROBOT, T0, TM
 
 ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
-T0, TM, LAM = [40.0, 40.0, 40.0], [80.0, 80.0, 80.0], 12
+LAM = 12
 
 angle = st.floats(-2 * math.pi, 2 * math.pi, allow_nan=False)
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return cdprlib.load_robot(ROBOT)
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +71,7 @@ def test_spin_shifts_sigma_only(robot, paper_acq):
     kin_b = cdprlib.inverse_kinematics(spun, paper_acq.poses)
     np.testing.assert_allclose(wrap_angle(kin_b.sigma - kin_a.sigma + gamma), 0.0, atol=1e-12)
     np.testing.assert_allclose(kin_b.l, kin_a.l, atol=1e-13)
-    rng = np.random.default_rng(1)
-    log = design.noisy_log(paper_acq, design.DEFAULT_NOISE, rng)
+    log = noisy_log(paper_acq, design.DEFAULT_NOISE, 1)
     ra = calibrate(robot, log)
     rb = calibrate(spun, log)
     assert ra.success and rb.success
@@ -82,72 +80,62 @@ def test_spin_shifts_sigma_only(robot, paper_acq):
     np.testing.assert_allclose(rb.l0, ra.l0, atol=1e-10)
     np.testing.assert_allclose(wrap_angle(rb.sigma0 - ra.sigma0 + gamma), 0.0, atol=1e-9)
     # and the conditioning metric does not see the spin
-    xa = np.concatenate([paper_acq.sigma0, paper_acq.l0, paper_acq.poses[1:].ravel()])
+    xa = truth_x(paper_acq)
     xb = xa.copy()
     xb[:3] = wrap_angle(xb[:3] - gamma)
-    ma = design.conditioning(robot, paper_acq.to_log(), xa, p0=paper_acq.p0)
-    mb = design.conditioning(spun, paper_acq.to_log(), xb, p0=paper_acq.p0)
+    ma = conditioning(robot, paper_acq.to_log(), xa, design.DEFAULT_NOISE, p0=paper_acq.p0)
+    mb = conditioning(spun, paper_acq.to_log(), xb, design.DEFAULT_NOISE, p0=paper_acq.p0)
     assert mb["kappa"] == pytest.approx(ma["kappa"], rel=1e-9)
     assert mb["p0_std"] == pytest.approx(ma["p0_std"], rel=1e-9)
 
 
-def test_conditioning_known_case(robot, paper_acq):
-    """kappa and smin are those of the column-equilibrated Jacobian (22), and the linearised
-    p0 spread scales with the noise and matches an explicit dense propagation."""
-    log = paper_acq.to_log()
-    x = np.concatenate([paper_acq.sigma0, paper_acq.l0, paper_acq.poses[1:].ravel()])
-    m = design.conditioning(robot, log, x, p0=paper_acq.p0)
-    J = CalibrationProblem(robot, log).jacobian(x).toarray()
-    Js = J / np.linalg.norm(J, axis=0)
-    s = np.linalg.svd(Js, compute_uv=False)
-    assert m["kappa"] == pytest.approx(s[0] / s[-1], rel=1e-10)
-    assert m["smin"] == pytest.approx(s[-1], rel=1e-10)
-    # column equilibration: every column of J_s has unit norm, so smax >= 1; kappa >= 1
-    assert m["smax"] >= 1.0 and m["kappa"] >= 1.0
-    # the scaled kappa does not depend on the units of the unknowns (e.g. mm for l0)
-    Jmm = J.copy()
-    Jmm[:, 3:6] /= 1e3
-    Jmm_s = Jmm / np.linalg.norm(Jmm, axis=0)
-    s2 = np.linalg.svd(Jmm_s, compute_uv=False)
-    assert s2[0] / s2[-1] == pytest.approx(m["kappa"], rel=1e-8)
-    # linear in the noise
-    m2 = design.conditioning(robot, log, x, design.NoiseLevel(2 * design.DEFAULT_NOISE.dl_std,
-                                                             2 * design.DEFAULT_NOISE.dsigma_std), p0=paper_acq.p0)
+@pytest.fixture(scope="module")
+def paper_acq60(robot):
+    return cdprlib.simulate_acquisition(robot, T0, TM, 60)
+
+
+def test_conditioning_known_case(robot, paper_acq60):
+    """The paper's robot and Sec. 4 acquisition at lam = 60 under the encoder-level noise:
+    the known answer is the one the pulley-orientation study reports for the paper's frames
+    (kappa = 510.07, predicted |e_p| spread 0.117 mm, which its 240-run Monte Carlo confirms
+    with an RMS |e_p| of 0.113 mm). The metric is linear in the noise and free of its units."""
+    acq = paper_acq60
+    m = conditioning(robot, acq.to_log(), truth_x(acq), design.DEFAULT_NOISE, p0=acq.p0)
+    assert m["kappa"] == pytest.approx(510.07, rel=1e-4)
+    assert m["p0_std"] == pytest.approx(1.1742e-4, rel=1e-3)
+    assert m["smax"] >= 1.0 and m["kappa"] == pytest.approx(m["smax"] / m["smin"], rel=1e-12)
+    double = MeasurementModel(dl_std=2 * design.DEFAULT_NOISE.dl_std, dsigma_std=2 * design.DEFAULT_NOISE.dsigma_std)
+    m2 = conditioning(robot, acq.to_log(), truth_x(acq), double, p0=acq.p0)
     assert m2["p0_std"] == pytest.approx(2 * m["p0_std"], rel=1e-9)
-    # dense propagation: dX = -J^+ dr, dp0 = F_p^+ [dsigma0; dl0; 0]
-    n, mrows = 3, 9
-    std = np.tile(np.r_[[design.DEFAULT_NOISE.dsigma_std] * n, [design.DEFAULT_NOISE.dl_std] * n, [0.0] * 3], LAM)
-    L = np.linalg.pinv(J)[: 2 * n] * std
-    Fp = cdprlib.fgs.fgs_jacobian(robot, cdprlib.inverse_kinematics(robot, paper_acq.p0[None]))[0]
-    G = np.linalg.pinv(Fp)[:, : 2 * n]
-    cov = G @ L @ L.T @ G.T
-    assert m["p0_std"] == pytest.approx(math.sqrt(np.trace(cov[:3, :3])), rel=1e-6)
+    assert m2["kappa"] == m["kappa"]
+    # without p0, Eq. (15) is solved from x as the calibration does: the same answer
+    m3 = conditioning(robot, acq.to_log(), truth_x(acq), design.DEFAULT_NOISE)
+    assert m3["p0_std"] == pytest.approx(m["p0_std"], rel=1e-8)
 
 
-def test_noisy_log_statistics(paper_acq):
-    rng = np.random.default_rng(0)
-    noise = design.NoiseLevel(1e-3, 2e-3)
-    log = design.noisy_log(paper_acq, noise, rng)
-    assert isinstance(log, MeasurementLog)
-    np.testing.assert_array_equal(log.dl[0], 0.0)
-    el, es = log.dl[1:] - paper_acq.dl[1:], log.dsigma[1:] - paper_acq.dsigma[1:]
-    assert np.std(el) == pytest.approx(1e-3, rel=0.35)
-    assert np.std(es) == pytest.approx(2e-3, rel=0.35)
-
-
-def test_tasks_report_failures_instead_of_raising():
-    # a tilt that turns the swivel axis of pulley 2 towards its cable: the acquisition or the
-    # clearance fails, and the task says so
-    r = design.orientation_task({"robot": str(ROBOT), "angles": [[0, 0, 0], [0, 0, 0], [0, 0, 0]],
-                                 "lam": LAM, "reps": 0}, 0)
-    assert r["ok"] and r["kappa"] > 1 and len(r["clearance"]) == 3
-    v, metric = design._objective(cdprlib.load_robot(ROBOT), np.zeros((3, 2)), np.array(T0), np.array(TM), LAM,
-                                  design.DEFAULT_NOISE, 1.0, "kappa", math.radians(89.0))
-    assert v == math.inf and metric is None  # the paper's clearance is below 89 deg
+def test_tasks_report_failures_instead_of_raising(robot):
+    # tilting the swivel axis of pulley 2 by alpha = -75 deg, beta = 60 deg points it almost
+    # along its cable (clearance below 1 deg): the task reports it, the clearance-constrained
+    # objective refuses it
+    tilt = np.radians([[0.0, 0.0], [-75.0, 60.0], [0.0, 0.0]])
+    r = study_tasks.orientation_task({"robot": str(ROBOT), "angles": np.c_[tilt, np.zeros(3)].tolist(),
+                                      "lam": LAM, "reps": 0}, 0)
+    assert r["ok"] and r["clearance"][1] < math.radians(1.0) < min(r["clearance"][0], r["clearance"][2])
+    v, metric = design.orientation_objective(robot, tilt, np.array(T0), np.array(TM), LAM, design.DEFAULT_NOISE,
+                                             math.radians(80.0), "kappa", design.MIN_CLEARANCE)
+    assert v == math.inf and metric is None
+    # the same tilt is accepted without the clearance constraint
+    v, metric = design.orientation_objective(robot, tilt, np.array(T0), np.array(TM), LAM, design.DEFAULT_NOISE,
+                                             math.radians(80.0), "kappa", 0.0)
+    assert math.isfinite(v) and metric["kappa"] == pytest.approx(10 ** v)
+    # an acquisition that cannot be done (Tm below T0) is a failed task, not an exception
+    r = study_tasks.orientation_task({"robot": str(ROBOT), "angles": np.zeros((3, 3)).tolist(), "lam": LAM,
+                                      "Tm": [30.0, 30.0, 30.0], "reps": 0}, 0)
+    assert not r["ok"] and "ValueError" in r["error"]
 
 
 def test_basin_task_exact_guess_converges():
-    r = design.basin_task({"robot": str(ROBOT), "lam": LAM, "delta": [0.0, 0.0, 0.0],
+    r = study_tasks.basin_task({"robot": str(ROBOT), "lam": LAM, "delta": [0.0, 0.0, 0.0],
                            "strategies": ["eq29", "static"]}, 0)
     assert r["eq29.ok"] and r["static.ok"]
     assert r["eq29.ep"] < 1e-9

@@ -21,7 +21,9 @@ from cdprlib.rotation import (
 )
 from strategies import cable_counts, make_random_robot, random_poses, seeds, well_conditioned
 
-P0 = np.array([-1.363, 0.963, -0.460, -0.056, -0.069, -0.557])
+from conftest import P0_PAPER
+
+P0 = P0_PAPER
 
 
 def central_difference(f, poses, h=1e-6):
@@ -111,7 +113,7 @@ def test_ik_invariants(seed, n):
 def test_paper_pose_lengths_and_swivel_angles(paper_robot):
     kin = inverse_kinematics(paper_robot, P0)
     np.testing.assert_allclose(kin.l, [1.470, 1.509, 1.543], atol=2e-3)
-    # shared/paper/README.md fact 3: sigma at the paper's p0 by Eq. (3)
+    # sigma at the paper's p0 by Eq. (3) (the printed sigma0 differs: see test_paper.py)
     np.testing.assert_allclose(kin.sigma, [0.848, 0.689, -0.759], atol=2e-3)
 
 

@@ -25,12 +25,12 @@ def test_T0_has_exactly_one_stable_equilibrium_at_p0(paper_robot, paper):
     assert np.abs(e.pose[:3] - paper["p0"][:3]).max() < POS_TOL
     assert np.abs(e.pose[3:] - paper["p0"][3:]).max() < ANG_TOL
     assert np.abs(e.l - paper["l0"]).max() < POS_TOL
-    # MODEL-NOTES: a clear minimum, smallest Hessian eigenvalue about 16 (SI)
+    # a clear minimum: smallest Hessian eigenvalue about 16 (SI)
     assert 14 < e.min_eigenvalue < 18
 
 
 def test_sigma0_discrepancy_is_the_documented_offset(paper_robot, paper):
-    """Fact 3 of shared/paper/README.md: sigma by Eq. (3) differs from the printed sigma0 by
+    """An open discrepancy of the paper: sigma by Eq. (3) differs from the printed sigma0 by
     a near-constant offset per pulley (about 0.11, 0.08, 0.04 rad), also in sigma0,comp.
     This test pins the discrepancy so a change of convention cannot hide it."""
     e0 = _stable(paper_robot, paper["T0"])[0][0]

@@ -26,7 +26,9 @@ from cdprlib.statics import (
 from strategies import cable_counts, make_random_robot, random_poses, seeds, well_conditioned
 from test_kinematics import central_difference, rel_err
 
-P0 = np.array([-1.363, 0.963, -0.460, -0.056, -0.069, -0.557])
+from conftest import P0_PAPER
+
+P0 = P0_PAPER
 
 
 def test_jacobian_rows_and_gravity_wrench(paper_robot):
@@ -105,7 +107,7 @@ def test_potential_gradient_is_D_transpose_wrench_residual(seed, n):
 
 
 def test_two_cable_force_block_is_singular_at_equilibrium():
-    """MODEL-NOTES: with n = 2, cables and gravity are coplanar at an equilibrium, so the
+    """With n = 2, cables and gravity are coplanar at an equilibrium, so the
     horizontal-force columns of J are singular; the default split avoids them."""
     rng = np.random.default_rng(3)
     robot = make_random_robot(rng, 2)

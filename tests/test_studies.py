@@ -25,9 +25,6 @@ from cdprlib.studies import (
     StudyLockedError,
     StudyMismatchError,
     THREAD_ENV,
-    _toy_task,
-    _toy_tasks,
-    _demo_main,
     add_study_arguments,
     atomic_write_text,
     collect,
@@ -36,6 +33,8 @@ from cdprlib.studies import (
     study_options,
     task_seed,
 )
+from cdprlib.studies.toy import main as toy_main
+from cdprlib.studies.toy import toy_task, toy_tasks
 
 RESULT_COLUMNS = ["lambda_max", "mean", "quartiles", "std"]
 
@@ -70,10 +69,10 @@ def test_task_seed_depends_on_study_seed_and_task_id_only():
 
 
 def test_a_task_alone_reproduces_its_row(tmp_path):
-    tasks = _toy_tasks(5, n=100)
-    run_study(_toy_task, tasks, tmp_path, seed=7, serial=True, progress=False)
+    tasks = toy_tasks(5, n=100)
+    run_study(toy_task, tasks, tmp_path, seed=7, serial=True, progress=False)
     row = collect(tmp_path).set_index("task_id").loc[3]
-    alone = _toy_task(tasks[3], task_seed(7, 3))
+    alone = toy_task(tasks[3], task_seed(7, 3))
     assert row["mean"] == alone["mean"] and row["lambda_max"] == alone["lambda_max"]
     assert row["quartiles"] == list(alone["quartiles"])
 
@@ -83,11 +82,11 @@ def test_a_task_alone_reproduces_its_row(tmp_path):
 
 @pytest.mark.parametrize("where", ["scheduler", "local cluster"])
 def test_serial_and_two_workers_give_identical_results(tmp_path, cluster, where):
-    tasks = _toy_tasks(40, n=500)
-    serial = run_study(_toy_task, tasks, tmp_path / "serial", seed=3, serial=True, chunk=1,
+    tasks = toy_tasks(40, n=500)
+    serial = run_study(toy_task, tasks, tmp_path / "serial", seed=3, serial=True, chunk=1,
                        progress=False)
     kwargs = {"scheduler": cluster.scheduler_address} if where == "scheduler" else {"workers": 2}
-    dask = run_study(_toy_task, tasks, tmp_path / "dask", seed=3, chunk=3, progress=False, **kwargs)
+    dask = run_study(toy_task, tasks, tmp_path / "dask", seed=3, chunk=3, progress=False, **kwargs)
     assert serial.complete and dask.complete and dask.exit_status == 0
     assert len(parts(tmp_path / "serial")) == 40 and len(parts(tmp_path / "dask")) == 14
     a, b = collect(tmp_path / "serial"), collect(tmp_path / "dask")
@@ -134,8 +133,8 @@ def test_killed_study_resumes_without_losing_or_redoing_finished_tasks(tmp_path,
     # a kill in the middle of a write leaves at most a hidden temporary file behind
     (out / "parts" / ".tmp-part-0001-99999.jsonl-1-deadbeef").write_text('{"task_id": 0, "sta')
 
-    tasks = _toy_tasks(n_tasks, n=200, sleep=0.05, log_dir=str(log))
-    resumed = run_study(_toy_task, tasks, out, scheduler=cluster.scheduler_address,
+    tasks = toy_tasks(n_tasks, n=200, sleep=0.05, log_dir=str(log))
+    resumed = run_study(toy_task, tasks, out, scheduler=cluster.scheduler_address,
                         progress=False)
     assert resumed.n_skipped == len(done_before)
     assert resumed.n_computed == n_tasks - len(done_before)
@@ -151,7 +150,7 @@ def test_killed_study_resumes_without_losing_or_redoing_finished_tasks(tmp_path,
     assert [r["run"] for r in manifest["runs"]] == [1, 2]
 
     # the same numbers as an uninterrupted serial run
-    reference = run_study(_toy_task, _toy_tasks(n_tasks, n=200), tmp_path / "reference",
+    reference = run_study(toy_task, toy_tasks(n_tasks, n=200), tmp_path / "reference",
                           serial=True, progress=False)
     assert reference.complete
     columns = ["task_id", "mu", "sigma", "n"] + RESULT_COLUMNS
@@ -167,8 +166,8 @@ def _other_task(params, seed):
 
 
 def test_a_different_study_in_the_same_directory_is_refused(tmp_path):
-    tasks = _toy_tasks(6, n=50)
-    first = run_study(_toy_task, tasks, tmp_path, seed=1, params={"noise": 1e-3}, serial=True,
+    tasks = toy_tasks(6, n=50)
+    first = run_study(toy_task, tasks, tmp_path, seed=1, params={"noise": 1e-3}, serial=True,
                       progress=False)
     assert first.n_computed == 6
     snapshot = {p.name: p.read_bytes() for p in parts(tmp_path)}
@@ -179,40 +178,40 @@ def test_a_different_study_in_the_same_directory_is_refused(tmp_path):
     ]
     for kwargs, message in changed:
         with pytest.raises(StudyMismatchError, match=message):
-            run_study(_toy_task, tasks, tmp_path, serial=True, progress=False, **kwargs)
+            run_study(toy_task, tasks, tmp_path, serial=True, progress=False, **kwargs)
     with pytest.raises(StudyMismatchError, match="task list differs"):
-        run_study(_toy_task, _toy_tasks(6, n=51), tmp_path, seed=1, params={"noise": 1e-3},
+        run_study(toy_task, toy_tasks(6, n=51), tmp_path, seed=1, params={"noise": 1e-3},
                   serial=True, progress=False)
     with pytest.raises(StudyMismatchError, match="task list differs"):
-        run_study(_toy_task, _toy_tasks(7, n=50), tmp_path, seed=1, params={"noise": 1e-3},
+        run_study(toy_task, toy_tasks(7, n=50), tmp_path, seed=1, params={"noise": 1e-3},
                   serial=True, progress=False)
     with pytest.raises(StudyMismatchError, match="function"):
         run_study(_other_task, tasks, tmp_path, seed=1, params={"noise": 1e-3}, serial=True,
                   progress=False)
     assert {p.name: p.read_bytes() for p in parts(tmp_path)} == snapshot  # nothing was mixed in
     # the same study again: everything is already done
-    again = run_study(_toy_task, tasks, tmp_path, seed=1, params={"noise": 1e-3}, serial=True,
+    again = run_study(toy_task, tasks, tmp_path, seed=1, params={"noise": 1e-3}, serial=True,
                       progress=False)
     assert (again.n_skipped, again.n_computed, again.complete) == (6, 0, True)
 
 
 def test_a_directory_in_use_is_refused(tmp_path):
-    tasks = _toy_tasks(2, n=10)
-    run_study(_toy_task, tasks, tmp_path, serial=True, progress=False)
+    tasks = toy_tasks(2, n=10)
+    run_study(toy_task, tasks, tmp_path, serial=True, progress=False)
     with open(tmp_path / ".lock", "a+") as f:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         with pytest.raises(StudyLockedError):
-            run_study(_toy_task, tasks, tmp_path, serial=True, progress=False)
+            run_study(toy_task, tasks, tmp_path, serial=True, progress=False)
 
 
 def test_a_damaged_part_is_an_error_not_a_guess(tmp_path):
-    run_study(_toy_task, _toy_tasks(4, n=10), tmp_path, serial=True, chunk=2, progress=False)
+    run_study(toy_task, toy_tasks(4, n=10), tmp_path, serial=True, chunk=2, progress=False)
     p = parts(tmp_path)[0]
     p.write_bytes(p.read_bytes()[:-20])
     with pytest.raises(StudyError, match="part-0001-00000"):
         collect(tmp_path)
     with pytest.raises(StudyError, match="part-0001-00000"):
-        run_study(_toy_task, _toy_tasks(4, n=10), tmp_path, serial=True, progress=False)
+        run_study(toy_task, toy_tasks(4, n=10), tmp_path, serial=True, progress=False)
 
 
 # --- failures --------------------------------------------------------------------------------
@@ -220,9 +219,9 @@ def test_a_damaged_part_is_an_error_not_a_guess(tmp_path):
 
 @pytest.mark.parametrize("where", ["serial", "scheduler"])
 def test_a_failing_task_is_recorded_with_its_message(tmp_path, cluster, where):
-    tasks = _toy_tasks(10, n=50, fail=[4])
+    tasks = toy_tasks(10, n=50, fail=[4])
     kwargs = {"serial": True} if where == "serial" else {"scheduler": cluster.scheduler_address}
-    result = run_study(_toy_task, tasks, tmp_path, chunk=3, progress=False, **kwargs)
+    result = run_study(toy_task, tasks, tmp_path, chunk=3, progress=False, **kwargs)
     assert (result.n_ok, result.n_failed, result.n_missing, result.exit_status) == (9, 1, 0, 1)
     assert result.failures == [{"task_id": 4, "error": "ValueError: toy task asked to fail (mu=0.04)"}]
     assert "1 failed" in result.summary() and "toy task asked to fail" in result.summary()
@@ -231,10 +230,10 @@ def test_a_failing_task_is_recorded_with_its_message(tmp_path, cluster, where):
     assert (df.attrs["n_failed"], df.attrs["n_missing"]) == (1, 0)
     failed = failures(tmp_path)
     assert list(failed["task_id"]) == [4]
-    assert "Traceback" in failed["traceback"][0] and "_toy_task" in failed["traceback"][0]
+    assert "Traceback" in failed["traceback"][0] and "toy_task" in failed["traceback"][0]
     # a failed task counts as done when resuming, unless asked to retry it
-    assert run_study(_toy_task, tasks, tmp_path, progress=False, **kwargs).n_computed == 0
-    retried = run_study(_toy_task, tasks, tmp_path, retry_failed=True, progress=False, **kwargs)
+    assert run_study(toy_task, tasks, tmp_path, progress=False, **kwargs).n_computed == 0
+    retried = run_study(toy_task, tasks, tmp_path, retry_failed=True, progress=False, **kwargs)
     assert (retried.n_computed, retried.n_failed) == (1, 1)
 
 
@@ -261,15 +260,15 @@ def test_results_must_be_json_values(tmp_path):
 
 def test_task_ids(tmp_path):
     tasks = [{"task_id": name, "mu": mu} for name, mu in [("b", 1.0), ("a", 2.0)]]
-    run_study(_toy_task, tasks, tmp_path / "named", serial=True, progress=False)
+    run_study(toy_task, tasks, tmp_path / "named", serial=True, progress=False)
     df = collect(tmp_path / "named")
     assert list(df["task_id"]) == ["a", "b"] and list(df["mu"]) == [2.0, 1.0]
     with pytest.raises(ValueError, match="duplicate"):
-        run_study(_toy_task, [{"task_id": 1}, {"task_id": 1}], tmp_path / "x", serial=True)
+        run_study(toy_task, [{"task_id": 1}, {"task_id": 1}], tmp_path / "x", serial=True)
     with pytest.raises(TypeError, match="all ints or all strs"):
-        run_study(_toy_task, [{"task_id": "a"}, {}], tmp_path / "x", serial=True)
+        run_study(toy_task, [{"task_id": "a"}, {}], tmp_path / "x", serial=True)
     with pytest.raises(TypeError, match="JSON"):
-        run_study(_toy_task, [{"f": object()}], tmp_path / "x", serial=True)
+        run_study(toy_task, [{"f": object()}], tmp_path / "x", serial=True)
 
 
 def test_atomic_write_leaves_no_temporary_file_on_error(tmp_path):
@@ -295,7 +294,7 @@ def test_study_arguments():
 
 
 def test_demo_exit_status_counts_failed_tasks(tmp_path, capsys):
-    status = _demo_main(["--tasks", "8", "--n", "20", "--fail", "2", "5", "--serial",
+    status = toy_main(["--tasks", "8", "--n", "20", "--fail", "2", "5", "--serial",
                          "--no-progress", "--out", str(tmp_path)])
     assert status == 2
     assert "6/8 tasks ok" in capsys.readouterr().err
@@ -305,11 +304,11 @@ def test_a_chunk_lost_with_its_worker_is_reported_not_recorded(tmp_path):
     """A worker that dies takes its running chunk along: reported, left for the next run."""
     import dask
 
-    tasks = _toy_tasks(8, n=20)
+    tasks = toy_tasks(8, n=20)
     tasks[5]["crash"] = True
     # the scheduler (in this process) gives up on a task at the first worker death
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        result = run_study(_toy_task, tasks, tmp_path, workers=1, chunk=2, progress=False)
+        result = run_study(toy_task, tasks, tmp_path, workers=1, chunk=2, progress=False)
     # the scheduler also blames the chunk queued on the same worker (it holds up to
     # worker-saturation x threads tasks), so chunk [6, 7] may be lost along with [4, 5]
     lost = sorted(t for chunk in result.lost for t in chunk["task_ids"])

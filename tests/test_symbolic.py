@@ -142,7 +142,7 @@ def test_exact_points_satisfy_the_constraints(n):
     pt = points.random_exact_point(random.Random(7 + n), n)
     c = model.cable_model(1)
     for cs in pt.cable_subs:
-        f = check._exact(c.constraints, {**pt.subs, **cs})
+        f = check.exact_value(c.constraints, {**pt.subs, **cs})
         assert f == sp.zeros(3, 1)  # Eqs. (3), (7), (8) hold exactly
     dv = check.derived_at_point(pt)
     assert dv["J"].shape == (n, 6)
@@ -281,7 +281,7 @@ def test_numeric_comparison_is_batched():
 
 def test_reference_reports_too_many_cables():
     with pytest.raises(ValueError, match="n <= 5"):
-        numeric._statics_functions(6, (0, 1, 2, 3, 4, 5))
+        numeric.statics_functions(6, (0, 1, 2, 3, 4, 5))
 
 
 @pytest.mark.parametrize("split", [(0, 1, 2), (2, 3, 5)])
@@ -291,10 +291,10 @@ def test_robot_model_F3_at_an_exact_point(split):
     rm = model.robot_model(3, split)
     subs = pt.robot_subs()
     dv = check.derived_at_point(pt)
-    assert check._exact(rm.J, subs) == dv["J"]
-    F3 = check._exact(rm.F3, subs)
+    assert check.exact_value(rm.J, subs) == dv["J"]
+    F3 = check.exact_value(rm.F3, subs)
     assert F3 == model.static_residual_of(dv["J"], dv["W"], split)
-    T = check._exact(rm.T, subs)
+    T = check.exact_value(rm.T, subs)
     # Eq. (10): the "a" rows of J^T T - W vanish; Eq. (11) leaves F3
     resid = dv["J"].T * T - dv["W"]
     assert [resid[c] for c in split] == [0, 0, 0]

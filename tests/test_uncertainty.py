@@ -8,23 +8,21 @@ import numpy as np
 import pytest
 
 import cdprlib
+from cdprlib import design
 from cdprlib import uncertainty as U
+from cdprlib.acquisition import noisy_log
+from cdprlib.calibration import blocks_from_jacobian
+from cdprlib.studies import tasks as study_tasks
 from cdprlib.acquisition import MeasurementModel, simulate_acquisition
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess
 from cdprlib.fgs import solve_fgs
 
-from conftest import PAPER_ROBOT
+from conftest import PAPER_ROBOT, T0, T0_PERT, TM
 
 ROBOT = PAPER_ROBOT  # the shared path of tests/conftest.py
-T0 = np.array([40.0, 40.0, 40.0])
-TM = np.array([80.0, 80.0, 80.0])
-T0_PERT = np.array([46.6, 23.9, 32.6])
 NOISE = MeasurementModel(dl_std=5e-4, dsigma_std=1e-3)
 
 
-@pytest.fixture(scope="module")
-def robot():
-    return cdprlib.load_robot(ROBOT)
 
 
 @pytest.fixture(scope="module")
@@ -130,9 +128,8 @@ def test_exact_limit_is_the_limit_of_a_large_weight():
 def test_blocks_from_jacobian_inverts_assemble(robot, acq24):
     log = acq24.to_log()
     prob = CalibrationProblem(robot, log, weights=U.measurement_weights(NOISE, 3))
-    s, P = prob.split_x(U.truth_x(acq24))
-    A, B = prob.analytic_blocks(s, P)
-    A2, B2 = U.blocks_from_jacobian(prob.assemble(A, B), 3, log.lam)
+    A, B = prob.blocks(U.truth_x(acq24))
+    A2, B2 = blocks_from_jacobian(prob.assemble(A, B), 3, log.lam)
     np.testing.assert_array_equal(A2, A)
     np.testing.assert_array_equal(B2, B)
 
@@ -141,8 +138,7 @@ def test_block_covariance_equals_dense_on_the_calibration_jacobian(robot, acq24)
     log = acq24.to_log()
     w = U.measurement_weights(NOISE, 3)
     prob = CalibrationProblem(robot, log, weights=w)
-    s, P = prob.split_x(U.truth_x(acq24))
-    A, B = prob.analytic_blocks(s, P)
+    A, B = prob.blocks(U.truth_x(acq24))
     row_std = w * U.residual_noise_std(NOISE, 3)
     cov, _ = U.shared_covariance(A, B, row_std)
     full = U.dense_covariance(prob.assemble(A, B), np.tile(row_std, log.lam))
@@ -160,7 +156,7 @@ def test_start_pose_map_is_the_derivative_of_eq15(robot, acq24):
 def test_final_jacobian_gives_the_same_prediction(robot, acq24):
     log = acq24.to_log()
     w = U.measurement_weights(NOISE, 3)
-    res = calibrate(robot, U.noisy_log(acq24, NOISE, 0), weights=w, guess_T0=T0_PERT)
+    res = calibrate(robot, noisy_log(acq24, NOISE, 0), weights=w, guess_T0=T0_PERT)
     assert res.success
     a = U.predict_covariance(robot, log, res.x, res.p0, NOISE, w, jac=res.jac)
     b = U.predict_covariance(robot, log, res.x, res.p0, NOISE, w)
@@ -175,11 +171,11 @@ def test_noisy_log_draws_what_simulate_acquisition_draws(robot, acq24):
                              swivel_bits=12, motor_bits=14)
     seed = 2 ** 100 + 7  # run_study seeds are 128-bit ints
     full = simulate_acquisition(robot, T0, TM, 24, model=model, seed=seed)
-    fast = U.noisy_log(acq24, model, seed)
+    fast = noisy_log(acq24, model, seed)
     np.testing.assert_array_equal(fast.dl, full.dl)
     np.testing.assert_array_equal(fast.dsigma, full.dsigma)
     with pytest.raises(ValueError, match="tension"):
-        U.noisy_log(acq24, MeasurementModel(tension_std=0.1), 0)
+        noisy_log(acq24, MeasurementModel(tension_std=0.1), 0)
 
 
 def test_predicted_std_of_p0_matches_a_small_monte_carlo(robot, acq24):
@@ -192,7 +188,7 @@ def test_predicted_std_of_p0_matches_a_small_monte_carlo(robot, acq24):
     N = 250
     err = np.empty((N, 6))
     for i in range(N):
-        res = calibrate(robot, U.noisy_log(acq24, NOISE, 1000 + i), guess=guess, weights=w,
+        res = calibrate(robot, noisy_log(acq24, NOISE, 1000 + i), guess=guess, weights=w,
                         ftol=1e-10, xtol=1e-10, gtol=1e-10)
         assert res.success, res.message
         err[i] = res.p0 - acq24.p0
@@ -204,47 +200,47 @@ def test_predicted_std_of_p0_matches_a_small_monte_carlo(robot, acq24):
 def test_monte_carlo_task_is_a_function_of_its_seed(robot):
     params = {"robot": str(ROBOT), "T0": T0.tolist(), "Tm": TM.tolist(), "lam": 12,
               "guess_T0": T0_PERT.tolist(), "dl_std": 5e-4, "dsigma_std": 1e-3}
-    a = U.monte_carlo_task(params, 11)
-    b = U.monte_carlo_task(params, 11)
-    c = U.monte_carlo_task(dict(params, weighting="none"), 11)
+    a = study_tasks.monte_carlo_task(params, 11)
+    b = study_tasks.monte_carlo_task(params, 11)
+    c = study_tasks.monte_carlo_task(dict(params, weighting="none"), 11)
     assert a == b and a["success"] and c["success"]
     assert set(a) >= {"e_p0", "e_sigma0", "e_l0", "e_p", "e_rot", "nfev"}
     assert a["e_p"] == pytest.approx(np.linalg.norm(a["e_p0"][:3]))
     assert a["e_p0"] != c["e_p0"]
     with pytest.raises(ValueError, match="weighting"):
-        U.monte_carlo_task(dict(params, weighting="other"), 1)
+        study_tasks.monte_carlo_task(dict(params, weighting="other"), 1)
 
 
 # ------------------------------------------------------------------- designs, spectrum
 
-@pytest.mark.parametrize("kind", U.SCHEDULES)
+@pytest.mark.parametrize("kind", design.SCHEDULES)
 def test_schedules_record_lam_sets_from_T0(kind):
-    T, rec = U.schedule(kind, T0, TM, 24)
+    T, rec = design.schedule(kind, T0, TM, 24)
     assert rec.sum() == 24 and not rec[0]
     np.testing.assert_array_equal(T[0], T0)
     assert (T >= T0 - 1e-12).all() and (T <= TM + 1e-12).all()
 
 
 def test_paper_schedule_is_sec4_and_order_permutes_ramps():
-    T, _ = U.schedule("one-at-a-time", T0, TM, 24)
+    T, _ = design.schedule("one-at-a-time", T0, TM, 24)
     np.testing.assert_array_equal(T, cdprlib.tension_schedule(T0, TM, 24))
-    Tp, _ = U.schedule("one-at-a-time", T0, TM, 24, order=[2, 0, 1])
+    Tp, _ = design.schedule("one-at-a-time", T0, TM, 24, order=[2, 0, 1])
     np.testing.assert_array_equal(Tp[1:9], T[17:25])
     with pytest.raises(ValueError, match="permutation"):
-        U.schedule("one-at-a-time", T0, TM, 24, order=[0, 0, 1])
+        design.schedule("one-at-a-time", T0, TM, 24, order=[0, 0, 1])
 
 
 def test_actuator_order_does_not_change_the_spectrum(robot):
     spectra = []
     for order in ([0, 1, 2], [2, 1, 0]):
-        log, x, p0 = U.ideal_log(robot, *U.schedule("one-at-a-time", T0, TM, 12, order=order))
+        log, x, p0 = design.ideal_log(robot, *design.schedule("one-at-a-time", T0, TM, 12, order=order))
         prob = CalibrationProblem(robot, log)
-        spectra.append(U.jacobian_spectrum(*prob.analytic_blocks(*prob.split_x(x))))
+        spectra.append(U.jacobian_spectrum(*prob.blocks(x)))
     np.testing.assert_allclose(spectra[0].singular_values, spectra[1].singular_values, rtol=1e-7)
 
 
 def test_ideal_log_of_the_paper_design_is_simulate_acquisition(robot, acq24):
-    log, x, p0 = U.ideal_log(robot, *U.schedule("one-at-a-time", T0, TM, 24))
+    log, x, p0 = design.ideal_log(robot, *design.schedule("one-at-a-time", T0, TM, 24))
     np.testing.assert_allclose(log.dl, acq24.dl, atol=1e-9)
     np.testing.assert_allclose(log.dsigma, acq24.dsigma, atol=1e-9)
     np.testing.assert_allclose(x, U.truth_x(acq24), atol=1e-9)
@@ -252,7 +248,7 @@ def test_ideal_log_of_the_paper_design_is_simulate_acquisition(robot, acq24):
 
 def test_jacobian_spectrum_is_the_svd(robot, acq24):
     prob = CalibrationProblem(robot, acq24.to_log(), weights=U.measurement_weights(NOISE, 3))
-    A, B = prob.analytic_blocks(*prob.split_x(U.truth_x(acq24)))
+    A, B = prob.blocks(U.truth_x(acq24))
     sp = U.jacobian_spectrum(A, B)
     sv = np.linalg.svd(prob.assemble(A, B).toarray(), compute_uv=False)
     np.testing.assert_allclose(sp.singular_values, sv, rtol=1e-9)

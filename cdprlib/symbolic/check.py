@@ -149,8 +149,9 @@ def _is_zero(exprs, angles) -> bool:
     return all(M.trig_normal_form(v, angles) == 0 for v in sp.Matrix(exprs))
 
 
-def _exact(expr, subs) -> sp.Matrix:
-    """Evaluate ``expr`` with ``subs``; every entry must come out a rational number."""
+def exact_value(expr, subs) -> sp.Matrix:
+    """Evaluate ``expr`` (a sympy matrix or expression) with ``subs`` exactly; every entry must come out a
+    rational number (ValueError otherwise). Used at the exact rational points of :mod:`cdprlib.symbolic.points`."""
     out = sp.Matrix(expr).xreplace(subs)
     out = out.applyfunc(lambda v: v if v.is_Rational else sp.expand(v))
     bad = [v for v in out if not v.is_Rational]
@@ -201,30 +202,30 @@ def derived_at_point(point: ExactPoint) -> dict:
     P = _pieces()
     c = M.cable_model(1)
     out = {
-        "H": _exact(P["H"], point.subs),
-        "W": _exact(P["W"], point.subs),
-        "dW": _exact(P["W_p"], point.subs),
-        "g_rel": _exact(P["g_rel"], point.subs),
+        "H": exact_value(P["H"], point.subs),
+        "W": exact_value(P["W"], point.subs),
+        "dW": exact_value(P["W_p"], point.subs),
+        "g_rel": exact_value(P["g_rel"], point.subs),
         "cables": [],
     }
     for cs_map, vals in zip(point.cable_subs, point.values):
         s = {**point.subs, **cs_map}
-        Fq, Fp = _exact(P["Fq"], s), _exact(P["Fp"], s)
+        Fq, Fp = exact_value(P["Fq"], s), exact_value(P["Fp"], s)
         dq = -Fq.LUsolve(Fp)  # implicit-function theorem, exact
-        dt = _exact(P["t_p"], s) + _exact(P["t_q"], s) * dq
-        da = _exact(P["a_p"], s)
-        dJT = _exact(P["JT_p"], s) + _exact(P["JT_q"], s) * dq
-        a_rel = _exact(c.a_rel, s)
+        dt = exact_value(P["t_p"], s) + exact_value(P["t_q"], s) * dq
+        da = exact_value(P["a_p"], s)
+        dJT = exact_value(P["JT_p"], s) + exact_value(P["JT_q"], s) * dq
+        a_rel = exact_value(c.a_rel, s)
         # closed-form route: d(.)/dp = d(.)/d[X, Y, h] * Q * de/dp
-        Q = _exact(c.frame, s)
+        Q = exact_value(c.frame, s)
         local = Q * vals["e"]
         ls = dict(zip(c.local, local))
         ls[c.r] = vals["r"]
-        dXdp = Q * _exact(P["e_p"], s)
-        cf_dq = _exact(P["cf_q_local"], ls) * dXdp
-        cf_dt = Q.T * _exact(P["cf_t_local"], ls) * dXdp
+        dXdp = Q * exact_value(P["e_p"], s)
+        cf_dq = exact_value(P["cf_q_local"], ls) * dXdp
+        cf_dt = Q.T * exact_value(P["cf_t_local"], ls) * dXdp
         out["cables"].append(
-            {**vals, "dq": dq, "dt": dt, "da": da, "JT": _exact(P["JT"], s), "dJT": dJT,
+            {**vals, "dq": dq, "dt": dt, "da": da, "JT": exact_value(P["JT"], s), "dJT": dJT,
              "a_rel": a_rel, "cf_dq": cf_dq, "cf_dt": cf_dt}
         )
     out["J"] = sp.Matrix.vstack(*[cb["JT"].T for cb in out["cables"]])
@@ -406,7 +407,7 @@ def _exact_checks(forms: PaperForms, points: list[ExactPoint], splits: list[list
         for k in seconds:
             seconds[k] += setup / 6
         H = dv["H"]
-        H_printed = _exact(forms.angular_velocity_map(M.phi, M.theta), pt.subs)
+        H_printed = exact_value(forms.angular_velocity_map(M.phi, M.theta), pt.subs)
         where = f"point {ip} (n = {pt.n})"
         t0 = time.perf_counter()
         accs["(24)"][0].compare(H, H_printed, where)

@@ -101,7 +101,7 @@ def _platform_functions():
 
 
 @functools.lru_cache(maxsize=None)
-def _statics_functions(n: int, split: tuple):
+def statics_functions(n: int, split: tuple):
     """Lambdified partials of Eqs. (12)-(13) with the tensions T as unknowns.
 
     g(T, J, W) = J_a^T T - W_a = 0 (Eq. 12) defines T; F3 = J_u^T T - W_u (Eq. 13). By the
@@ -199,7 +199,7 @@ def reference(robot, poses, split=None) -> dict:
     out["H"] = cf["H"](*pv)
     if split is not None:
         split = tuple(int(c) for c in split)
-        sf = _statics_functions(n, split)
+        sf = statics_functions(n, split)
         JW = [out["J"][..., i, j] for i in range(n) for j in range(6)] + [out["W"][..., k] for k in range(6)]
         zeros = [np.zeros(batch)] * n
         g_T = sf["g_T"](*JW, *zeros)  # J_a^T, independent of T

@@ -87,7 +87,7 @@ cloudpickle, which also works).
 
 Experiment scripts add the standard options with :func:`add_study_arguments` and pass
 ``**study_options(args)`` to :func:`run_study`; ``python -m cdprlib.studies`` runs a toy
-study with those options, as an example.
+study with those options, as an example (:mod:`cdprlib.studies.toy`).
 """
 
 from __future__ import annotations
@@ -101,7 +101,6 @@ import json
 import math
 import os
 import socket
-import subprocess
 import sys
 import time
 import traceback
@@ -113,12 +112,19 @@ from typing import Any
 
 import numpy as np
 
+from .files import TMP_PREFIX, atomic_write_text, code_version
+
+__all__ = [
+    "FORMAT", "MANIFEST", "TASKS", "PARTS", "LOCK", "MAX_CHUNK", "THREAD_ENV",
+    "StudyError", "StudyMismatchError", "StudyLockedError", "StudyCodeChangedWarning", "StudyResult",
+    "task_seed", "run_study", "collect", "failures", "positive_int", "add_study_arguments", "study_options",
+]
+
 FORMAT = "cdprlib-study/1"
 MANIFEST = "manifest.json"
 TASKS = "tasks.jsonl"
 PARTS = "parts"
 LOCK = ".lock"
-TMP_PREFIX = ".tmp-"
 #: Largest chunk chosen automatically (tasks per part file).
 MAX_CHUNK = 200
 #: Environment of local-cluster workers: one thread for every numeric library.
@@ -164,42 +170,6 @@ def _dumps(obj: Any) -> str:
     """Canonical one-line JSON (sorted keys, no spaces); numpy scalars and arrays allowed."""
     return json.dumps(obj, default=_json_default, sort_keys=True, separators=(",", ":"),
                       allow_nan=True)
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. Windows, where directories cannot be opened
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` atomically: readers see the old file or the new one.
-
-    The text goes to a hidden ``.tmp-*`` file in the same directory, which is flushed,
-    ``fsync``-ed and renamed over ``path`` with :func:`os.replace`; the directory is then
-    ``fsync``-ed so that the rename survives a power loss. On any error (including
-    ``KeyboardInterrupt``) the temporary file is removed.
-    """
-    path = Path(path)
-    tmp = path.with_name(f"{TMP_PREFIX}{path.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}")
-    try:
-        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
-    _fsync_dir(path.parent)
 
 
 def _jsonl(objects) -> str:
@@ -267,28 +237,6 @@ def _function_name(fn: Callable) -> str:
     module = getattr(fn, "__module__", None) or "?"
     name = getattr(fn, "__qualname__", None) or getattr(fn, "__name__", None) or repr(fn)
     return f"{module}:{name}"
-
-
-def code_version() -> dict:
-    """``{"cdprlib": version, "git": "rev[+dirty]" or None}`` of the running library.
-
-    The git revision is read from the checkout cdprlib is imported from, if it is one
-    (``+dirty`` when ``cdprlib/`` or ``experiments/`` has uncommitted changes).
-    """
-    from . import __version__
-
-    root = Path(__file__).resolve().parents[1]
-    git = None
-    if (root / ".git").exists():
-        try:
-            run = dict(cwd=root, check=True, capture_output=True, text=True, timeout=10)
-            rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], **run).stdout.strip()
-            dirty = subprocess.run(["git", "status", "--porcelain", "--", "cdprlib", "experiments"],
-                                   **run).stdout.strip()
-            git = rev + ("+dirty" if dirty else "")
-        except (OSError, subprocess.SubprocessError):
-            git = None
-    return {"cdprlib": __version__, "git": git}
 
 
 # --- the work of one chunk (runs on a worker, or in the driver when serial) ----------------
@@ -816,7 +764,7 @@ def failures(out_dir: str | os.PathLike):
 # --- command-line options for experiment scripts -------------------------------------------
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
@@ -834,7 +782,7 @@ def add_study_arguments(parser: argparse.ArgumentParser, *, default_out: str | o
     """
     group = parser.add_argument_group("study execution")
     where = group.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, metavar="N",
+    where.add_argument("--workers", type=positive_int, metavar="N",
                        help="run on a local Dask cluster of N worker processes (default: one per CPU)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on an existing Dask cluster, e.g. tcp://host:8786")
@@ -843,7 +791,7 @@ def add_study_arguments(parser: argparse.ArgumentParser, *, default_out: str | o
                        required=default_out is None,
                        help="study directory (results, manifest; resumed if it exists)"
                             + (f"; default {default_out}" if default_out is not None else ""))
-    group.add_argument("--chunk", type=_positive_int, metavar="N",
+    group.add_argument("--chunk", type=positive_int, metavar="N",
                        help=f"tasks per part file (default: about 8 per worker, at most {MAX_CHUNK})")
     group.add_argument("--retry-failed", action="store_true",
                        help="run again the tasks recorded as failed")
@@ -859,77 +807,3 @@ def study_options(args: argparse.Namespace) -> dict:
             "progress": args.progress}
 
 
-# --- a toy study: for the tests, and an example of a script --------------------------------
-
-
-def _toy_task(params: Mapping, seed: int) -> dict:
-    """A cheap seeded Monte Carlo task: statistics of a normal sample and of a random matrix.
-
-    ``params``: ``n`` (sample size, default 1000), ``mu``, ``sigma``; for tests also
-    ``fail`` (raise ``ValueError``), ``crash`` (end the worker process abruptly, as a
-    segfault or the out-of-memory killer would; only on a Dask worker, never in the
-    driver), ``sleep`` (seconds) and ``log_dir`` (create one file
-    ``call-<seed hex>-<uuid>`` there per call, to count calls).
-    """
-    if params.get("log_dir"):
-        Path(params["log_dir"], f"call-{seed:032x}-{uuid.uuid4().hex}").touch()
-    if params.get("sleep"):
-        time.sleep(params["sleep"])
-    mu, sigma, n = params.get("mu", 0.0), params.get("sigma", 1.0), int(params.get("n", 1000))
-    if params.get("crash"):
-        from distributed import get_worker
-
-        get_worker()  # raises ValueError outside a Dask worker
-        os._exit(70)
-    if params.get("fail"):
-        raise ValueError(f"toy task asked to fail (mu={mu})")
-    rng = np.random.default_rng(seed)
-    x = rng.normal(mu, sigma, size=n)
-    a = rng.standard_normal((20, 20))
-    return {
-        "mean": x.mean(),
-        "std": x.std(ddof=1),
-        "quartiles": np.quantile(x, [0.25, 0.5, 0.75]),
-        "lambda_max": np.linalg.eigvalsh(a @ a.T)[-1],  # BLAS and LAPACK
-    }
-
-
-def _toy_tasks(n_tasks: int, *, n: int = 1000, sleep: float = 0.0, log_dir: str | None = None,
-               fail: Sequence[int] = ()) -> list[dict]:
-    """The task list of the toy study: ``mu = 0.01 i``, ``sigma = 1``; tasks ``fail`` raise."""
-    tasks = []
-    for i in range(n_tasks):
-        task: dict[str, Any] = {"mu": 0.01 * i, "sigma": 1.0, "n": n}
-        if sleep:
-            task["sleep"] = sleep
-        if log_dir:
-            task["log_dir"] = str(log_dir)
-        if i in fail:
-            task["fail"] = True
-        tasks.append(task)
-    return tasks
-
-
-def _demo_main(argv: Sequence[str] | None = None) -> int:
-    """``python -m cdprlib.studies``: run the toy study; exit status = tasks without a result."""
-    parser = argparse.ArgumentParser(prog="python -m cdprlib.studies", description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", type=_positive_int, default=100, help="number of tasks")
-    parser.add_argument("--n", type=_positive_int, default=1000, help="sample size per task")
-    parser.add_argument("--sleep", type=float, default=0.0, help="seconds each task sleeps")
-    parser.add_argument("--fail", type=int, nargs="*", default=[], help="indices of tasks that raise")
-    parser.add_argument("--log-dir", help="record each call of the task function there")
-    parser.add_argument("--seed", type=int, default=0, help="study seed")
-    add_study_arguments(parser)
-    args = parser.parse_args(argv)
-    tasks = _toy_tasks(args.tasks, n=args.n, sleep=args.sleep, log_dir=args.log_dir, fail=args.fail)
-    result = run_study(_toy_task, tasks, seed=args.seed, desc="toy study", **study_options(args))
-    print(result.summary(), file=sys.stderr)
-    return result.exit_status
-
-
-if __name__ == "__main__":
-    # Import the module under its own name, so that the task function is
-    # cdprlib.studies._toy_task (its identity in the manifest), not __main__._toy_task.
-    from cdprlib.studies import _demo_main as _main
-
-    sys.exit(_main())
