@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 import cdprlib
-from cdprlib.paperdata import read_paper_values
+from cdprlib.paperdata import STATUSES, Tolerance, read_paper_values, read_tolerances, verdict
 from cdprlib.rotation import rotation_distance
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -195,18 +195,57 @@ def label_axes_3d(ax, unit: str = "m"):
 
 
 # --- the reproduction summary (introduction) -------------------------------------------
+#
+# Every status comes from cdprlib.paperdata.verdict, from comparisons made under the
+# tolerances of data/paper/tolerances.csv (stated there once, each with its reason): a
+# number that moves beyond its tolerance turns its row "not reproduced" (or "open") by itself.
+
+TOLERANCES_CSV = DATA / "paper" / "tolerances.csv"
+
+
+@functools.lru_cache(maxsize=None)
+def tolerances() -> dict[tuple[str, str, str], Tolerance]:
+    """The tolerances of the verdicts, {(file, quantity, component): Tolerance} (read once)."""
+    return read_tolerances(TOLERANCES_CSV)
+
+
+def tolerance(quantity: str, component: str = "all") -> Tolerance:
+    """The tolerance that a verdict on ``quantity`` / ``component`` uses (inputs excluded)."""
+    hits = [t for t in tolerances().values()
+            if t.quantity == quantity and t.component == component and t.kind != "input"]
+    if len(hits) != 1:
+        raise KeyError(f"{TOLERANCES_CSV.name}: {len(hits)} comparable rows for {quantity!r}, {component!r}")
+    return hits[0]
+
+
+def check(quantity: str, component: str, ours, ref=None) -> tuple:
+    """One comparison for :func:`cdprlib.paperdata.verdict`: (tolerance, ours, ref).
+
+    ours, ref: our number(s) and the paper's, in the tolerance's unit (ref None: the
+    tolerance's ``reference``, for a claim the paper makes in words)."""
+    return (tolerance(quantity, component), ours, ref)
+
+
+def pose_checks(quantity: str, pose, paper_pose) -> list[tuple]:
+    """The position (m) and angle (rad) comparisons of a pose (6,) with the paper's (6,)."""
+    pose, paper_pose = np.asarray(pose, float), np.asarray(paper_pose, float)
+    return [check(quantity, "position", pose[:3], paper_pose[:3]),
+            check(quantity, "angle", pose[3:], paper_pose[3:])]
+
 
 @dataclasses.dataclass(frozen=True)
 class SummaryRow:
-    """One reproduced quantity: the paper's value, ours, the difference, a status.
+    """One reproduced quantity: the paper's value, ours, the difference, the tolerance, a status.
 
-    status is one of ``STATUSES``; chapter is the document name (``model``, ...).
+    status is one of ``STATUSES`` (made by :func:`summary_row`); chapter is the document name
+    (``model``, ...).
     """
 
     quantity: str
     paper: str
     ours: str
     difference: str
+    tolerance: str
     status: str
     chapter: str
 
@@ -215,7 +254,15 @@ class SummaryRow:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
 
 
-STATUSES = ("reproduced", "erratum", "open", "not reproduced")
+def summary_row(quantity: str, paper: str, ours: str, difference: str, chapter: str,
+                checks: Iterable[tuple], printed: Iterable[tuple] | None = None) -> SummaryRow:
+    """A summary row whose status is :func:`cdprlib.paperdata.verdict` of ``checks`` (and of
+    ``printed``, for an erratum: the same comparisons with the value as printed)."""
+    checks = list(checks)
+    tol = "; ".join(dict.fromkeys(t.text() if t.component == "all" else f"{t.component} {t.text()}"
+                                  for t, _, _ in checks))
+    return SummaryRow(quantity, paper, ours, difference, tol, verdict(checks, printed), chapter)
+
 
 _SUMMARY: list[Callable[[], list[SummaryRow]]] = []
 
@@ -227,7 +274,8 @@ def summary_rows(fn: Callable[[], list[SummaryRow]]):
 
         @summary_rows
         def _calibration_rows():
-            return [SummaryRow("sigma0,opt", ..., status="reproduced", chapter="calibration")]
+            return [summary_row("sigma0,opt", ..., chapter="calibration",
+                                checks=[check("sigma0", "all", ours, paper()["sigma0"])])]
     """
     _SUMMARY.append(fn)
     return fn
@@ -235,7 +283,7 @@ def summary_rows(fn: Callable[[], list[SummaryRow]]):
 
 def summary_table() -> pd.DataFrame:
     """All registered rows, in registration order; columns quantity, paper, cdprlib,
-    cdprlib - paper, status, chapter."""
+    cdprlib - paper, tolerance, status, chapter."""
     rows = [r for fn in _SUMMARY for r in fn()]
     df = pd.DataFrame([dataclasses.asdict(r) for r in rows])
     return df.rename(columns={"ours": "cdprlib", "difference": "cdprlib - paper"})
@@ -258,30 +306,32 @@ def _start_pose_rows() -> list[SummaryRow]:
     e0 = stable_equilibrium(rob, pv["T0"])
     ec = stable_equilibrium(rob, pv["T0_pert"])
     ep = stable_equilibrium(rob, pv["T0_pert_printed"])
-    rows = [
-        SummaryRow("p0 (T0)", vec(pv["p0"]), vec(e0.pose), _diff_pose(e0.pose, pv["p0"]), "reproduced", "equilibria"),
-        SummaryRow("l0 [m]", vec(pv["l0"]), vec(e0.l), _diff_vec(e0.l, pv["l0"], 1e3, "mm"), "reproduced", "equilibria"),
-        SummaryRow("sigma0 [rad]", vec(pv["sigma0"]), vec(e0.sigma), _diff_vec(e0.sigma, pv["sigma0"], 1.0, "rad", 3),
-                   "open", "equilibria"),
-        SummaryRow(f"p0,comp (T0,pert = {vec(pv['T0_pert'], 1)} N)", vec(pv["p0_comp"]), vec(ec.pose),
-                   _diff_pose(ec.pose, pv["p0_comp"]), "reproduced", "equilibria"),
-        SummaryRow("l0,comp [m]", vec(pv["l0_comp"]), vec(ec.l), _diff_vec(ec.l, pv["l0_comp"], 1e3, "mm"),
-                   "reproduced", "equilibria"),
-        SummaryRow("sigma0,comp [rad]", vec(pv["sigma0_comp"]), vec(ec.sigma),
-                   _diff_vec(ec.sigma, pv["sigma0_comp"], 1.0, "rad", 3), "open", "equilibria"),
-    ]
+    rows = []
+    for label, e, pk, lk, sk in (("p0 (T0)", e0, "p0", "l0", "sigma0"),
+                                 (f"p0,comp (T0,pert = {vec(pv['T0_pert'], 1)} N)", ec, "p0_comp", "l0_comp",
+                                  "sigma0_comp")):
+        sfx = label.split()[0][2:]  # "" or ",comp"
+        rows += [
+            summary_row(label, vec(pv[pk]), vec(e.pose), _diff_pose(e.pose, pv[pk]), "equilibria",
+                        pose_checks(pk, e.pose, pv[pk])),
+            summary_row(f"l0{sfx} [m]", vec(pv[lk]), vec(e.l), _diff_vec(e.l, pv[lk], 1e3, "mm"), "equilibria",
+                        [check(lk, "all", e.l, pv[lk])]),
+            summary_row(f"sigma0{sfx} [rad]", vec(pv[sk]), vec(e.sigma), _diff_vec(e.sigma, pv[sk], 1.0, "rad", 3),
+                        "equilibria", [check(sk, "all", e.sigma, pv[sk])]),
+        ]
     n0 = [e.stable for e in equilibria(rob, pv["T0"])]
     nc = [e.stable for e in equilibria(rob, pv["T0_pert"])]
-    rows.append(SummaryRow(
+    rows.append(summary_row(
         "stable equilibria for T0 / T0,pert", "one each (unique)",
-        f"{sum(n0)} of {len(n0)} / {sum(nc)} of {len(nc)} found ({STARTS} starts)", "-",
-        "reproduced", "equilibria"))
+        f"{sum(n0)} of {len(n0)} / {sum(nc)} of {len(nc)} found ({STARTS} starts)", "-", "equilibria",
+        [check("stable_count", "all", [sum(n0), sum(nc)])]))
     dist_pr = np.linalg.norm(ep.pose[:3] - pv["p0_comp"][:3])
     dist_ok = np.linalg.norm(ec.pose[:3] - pv["p0_comp"][:3])
-    rows.append(SummaryRow(
+    rows.append(summary_row(
         "T0,pert first component [N]", f"{pv['T0_pert_printed'][0]:.1f}", f"{pv['T0_pert'][0]:.1f}",
         f"|P - P0,comp| {dist_pr * 1e3:.1f} mm with {pv['T0_pert_printed'][0]:.1f}, "
-        f"{dist_ok * 1e3:.1f} mm with {pv['T0_pert'][0]:.1f}", "erratum", "equilibria"))
+        f"{dist_ok * 1e3:.1f} mm with {pv['T0_pert'][0]:.1f}", "equilibria",
+        pose_checks("p0_comp", ec.pose, pv["p0_comp"]), printed=pose_checks("p0_comp", ep.pose, pv["p0_comp"])))
     return rows
 
 
@@ -290,13 +340,13 @@ def _attachment_row() -> list[SummaryRow]:
     """Table 1, attachment point 3 (chapter model)."""
     pv = paper()
     good, bad = robot(), robot(printed=True)
-    e_bad = stable_equilibrium(bad, pv["T0"])
+    e_good, e_bad = stable_equilibrium(good, pv["T0"]), stable_equilibrium(bad, pv["T0"])
     d23 = lambda r: np.linalg.norm(r.attachment[1] - r.attachment[2])  # noqa: E731
-    return [SummaryRow(
+    return [summary_row(
         "Table 1: P a'_3 x [m]", f"{bad.attachment[2, 0]:+.3f}", f"{good.attachment[2, 0]:+.3f}",
         f"|A2 A3| {d23(bad) * 100:.0f} cm as printed vs {d23(good) * 100:.0f} cm; as printed, "
         f"p0 off by {np.linalg.norm(e_bad.pose[:3] - pv['p0'][:3]) * 1e3:.0f} mm",
-        "erratum", "model")]
+        "model", pose_checks("p0", e_good.pose, pv["p0"]), printed=pose_checks("p0", e_bad.pose, pv["p0"]))]
 
 
 def draw_pulley_plane(ax, rob, kin, i: int, straight: float = 0.06, unit: float = 1e3):
@@ -407,16 +457,35 @@ def _acquisition_rows() -> list[SummaryRow]:
     dT_ours = steps[steps > 0]
     rng = acq.poses.max(0) - acq.poses.min(0)
     return [
-        SummaryRow(f"tension step dT at lambda = {lam} [N]", f"{dT_paper[0]:.1f} (2n (Tm - T0) / lambda, Sec. 4)",
-                   f"{dT_ours.min():.1f} to {dT_ours.max():.1f}", f"{np.abs(dT_ours - dT_paper[0]).max():.0e} N",
-                   "reproduced", "acquisition"),
-        SummaryRow(f"acquisition path, lambda = {lam}: stable, every DoF varied",
-                   "stable poses, every DoF varied (Sec. 4)",
-                   f"{int((acq.margin > 0).sum())} of {lam + 1} stable (min margin {acq.margin.min():.1f}); "
-                   f"ranges {rng[:3].min() * 1e3:.0f}-{rng[:3].max() * 1e3:.0f} mm, "
-                   f"{np.degrees(rng[3:].min()):.1f}-{np.degrees(rng[3:].max()):.1f} deg", "-",
-                   "reproduced", "acquisition"),
+        summary_row(f"tension step dT at lambda = {lam} [N]", f"{dT_paper[0]:.1f} (2n (Tm - T0) / lambda, Sec. 4)",
+                    f"{dT_ours.min():.1f} to {dT_ours.max():.1f}", f"{np.abs(dT_ours - dT_paper[0]).max():.0e} N",
+                    "acquisition", [check("tension_step", "all", dT_ours, dT_paper[0])]),
+        summary_row(f"acquisition path, lambda = {lam}: stable, every DoF varied",
+                    "stable poses, every DoF varied (Sec. 4)",
+                    f"{int((acq.margin > 0).sum())} of {lam + 1} stable (min margin {acq.margin.min():.1f}); "
+                    f"ranges {rng[:3].min() * 1e3:.0f}-{rng[:3].max() * 1e3:.0f} mm, "
+                    f"{np.degrees(rng[3:].min()):.1f}-{np.degrees(rng[3:].max()):.1f} deg", "-", "acquisition",
+                    [check("acquisition_stable", "all", (acq.margin > 0).mean()),
+                     check("acquisition_range", "position", rng[:3]), check("acquisition_range", "angle", rng[3:])]),
     ]
+
+
+def sweep_time(df: pd.DataFrame, method: str, jacobian: str, lam: int = 60) -> float:
+    """Median solve time (s) of one case of data/results/lambda_sweep.csv (read as ``df``)."""
+    d = df[(df.lam == lam) & (df.method == method) & (df.jacobian == jacobian)]
+    return float(d.median_s.iloc[0])
+
+
+def fig3a_speedups(df: pd.DataFrame) -> tuple[float, float]:
+    """Fig. 3a from the lambda sweep ``df``: (smallest dense-fd / analytic time ratio over the
+    solvers and the lambdas where dense fd was measured, growth of the Schur ratio from the
+    smallest such lambda to the largest)."""
+    ratios = {}
+    for method in sorted(df.method.unique()):
+        for lam in sorted(df[(df.method == method) & (df.jacobian == "fd")].lam.unique()):
+            ratios[method, lam] = sweep_time(df, method, "fd", lam) / sweep_time(df, method, "analytic", lam)
+    schur = [r for (m, _), r in sorted(ratios.items()) if m == "schur"]
+    return min(ratios.values()), schur[-1] / schur[0]
 
 
 @summary_rows
@@ -424,10 +493,7 @@ def _lambda_sweep_rows() -> list[SummaryRow]:
     """Fig. 3 and the lam = 60 timings (chapter lambda_sweep), from data/results/lambda_sweep.csv."""
     pv = paper()
     df = pd.read_csv(RESULTS / "lambda_sweep.csv")
-
-    def t(method, jacobian, lam=60):
-        d = df[(df.lam == lam) & (df.method == method) & (df.jacobian == jacobian)]
-        return float(d.median_s.iloc[0])
+    t = functools.partial(sweep_time, df)
 
     pa, pf = float(pv["time_analytic_lambda60"][0]), float(pv["time_fd_lambda60"][0])
     r_scipy = t("scipy", "fd") / t("scipy", "analytic")
@@ -435,23 +501,29 @@ def _lambda_sweep_rows() -> list[SummaryRow]:
     ok = bool(df.success.all())
     e_max = float(df.e_norm.max())
     lo, hi = int(df.lam.min()), int(df.lam.max())
+    speedup, growth = fig3a_speedups(df)
+    # a case that did not converge counts as an infinite error
+    e_pos = np.where(df.success, df.e_position_m, np.inf)
+    e_rot = np.where(df.success, df.e_rotation_rad, np.inf)
     return [
-        SummaryRow("solve time at lambda = 60, analytic J / dense FD",
-                   f"{pa:.1f} s / {pf / 60:.0f} min (MATLAB lsqnonlin, Sec. 5.2)",
-                   f"scipy trf {t('scipy', 'analytic'):.2f} s / {t('scipy', 'fd'):.1f} s; "
-                   f"Schur {t('schur', 'analytic') * 1e3:.1f} ms / {t('schur', 'fd'):.2f} s",
-                   "absolute times not comparable (software, hardware, data)", "reproduced", "lambda_sweep"),
-        SummaryRow("dense FD / analytic time ratio, lambda = 60", f"{pf / pa:.0f}x",
-                   f"{r_scipy:.0f}x (scipy trf), {r_schur:.0f}x (Schur)",
-                   f"scipy / paper ratio {r_scipy / (pf / pa):.2f}; the ratio depends on the implementation "
-                   "(one residual vs one analytic Jacobian); dense FD slower on every solver",
-                   # the status judges the scipy path, the lsqnonlin-like one: within a factor 3
-                   "reproduced" if 1 / 3 <= r_scipy / (pf / pa) <= 3 else "not reproduced", "lambda_sweep"),
-        SummaryRow(f"|p0 - p0,opt|, ideal data, lambda = {lo}...{hi}",
-                   "numerical zero for every lambda; no gain from more data (Fig. 3b)",
-                   f"max {e_max:.1e} over {df.lam.nunique()} lambdas x {len(df.groupby(['method', 'jacobian']))} "
-                   f"solver/Jacobian cases{'' if ok else ' (some did not converge)'}", "-",
-                   "reproduced" if ok and e_max < 1e-8 else "not reproduced", "lambda_sweep"),
+        summary_row("solve time, analytic J vs dense FD (Fig. 3a; lambda = 60 shown)",
+                    f"{pa:.1f} s / {pf / 60:.0f} min (MATLAB lsqnonlin, Sec. 5.2)",
+                    f"scipy trf {t('scipy', 'analytic'):.2f} s / {t('scipy', 'fd'):.1f} s; "
+                    f"Schur {t('schur', 'analytic') * 1e3:.1f} ms / {t('schur', 'fd'):.2f} s",
+                    f"absolute times not compared (software, hardware, data); dense FD at least {speedup:.0f}x "
+                    f"slower on every solver and lambda, the Schur gap x {growth:.1f} from the smallest lambda "
+                    "to the largest", "lambda_sweep",
+                    [check("analytic_speedup", "all", speedup), check("analytic_speedup", "growth", growth)]),
+        summary_row("dense FD / analytic time ratio, lambda = 60", f"{pf / pa:.0f}x",
+                    f"{r_scipy:.0f}x (scipy trf), {r_schur:.0f}x (Schur)",
+                    f"scipy / paper ratio {r_scipy / (pf / pa):.2f}; the ratio depends on the implementation "
+                    "(one residual vs one analytic Jacobian)", "lambda_sweep",
+                    [check("time_ratio_lambda60", "all", r_scipy, pf / pa)]),
+        summary_row(f"|p0 - p0,opt|, ideal data, lambda = {lo}...{hi}",
+                    "numerical zero for every lambda; no gain from more data (Fig. 3b)",
+                    f"max {e_max:.1e} over {df.lam.nunique()} lambdas x {len(df.groupby(['method', 'jacobian']))} "
+                    f"solver/Jacobian cases{'' if ok else ' (some did not converge)'}", "-", "lambda_sweep",
+                    [check("ideal_data_error", "position", e_pos), check("ideal_data_error", "angle", e_rot)]),
     ]
 
 
@@ -475,6 +547,18 @@ def _table2_read() -> tuple[dict, dict]:
     return ({k: np.array(v) for k, v in read.items()}, {k: np.array(v) for k, v in printed.items()})
 
 
+def table2_norms(t2: dict, exps) -> tuple[np.ndarray, ...]:
+    """Table 2's error norms recomputed from its printed poses, and as printed, per experiment.
+
+    t2: {(experiment, quantity): array} in mm and deg (from :func:`_table2_read`); exps: the
+    experiments. Returns (|e_p| recomputed, |e_eps| recomputed, |e_p| printed, |e_eps|
+    printed), each of shape (len(exps),), in mm and deg."""
+    ep = [np.linalg.norm(t2[(e, "p0")][:3] - t2[(e, "p0_opt")][:3]) for e in exps]
+    ee = [np.linalg.norm(t2[(e, "p0")][3:] - t2[(e, "p0_opt")][3:]) for e in exps]
+    return (np.array(ep), np.array(ee), np.array([t2[(e, "e_p")][0] for e in exps]),
+            np.array([t2[(e, "e_eps")][0] for e in exps]))
+
+
 @summary_rows
 def _experiments_rows() -> list[SummaryRow]:
     """Table 2: the erratum, its internal consistency, the start poses against the nominal
@@ -482,24 +566,24 @@ def _experiments_rows() -> list[SummaryRow]:
     t2, t2p = _table2_read()
     exps = sorted({e for e, _ in t2})
     rows = []
-    # the erratum of experiment 3 (shared/paper/README.md, fact 4)
+    # the erratum of experiment 3: its measured z is printed +310 mm, every other z of the
+    # table (and its own p0_opt) about -310 mm
     e3 = next(e for e in exps if not np.array_equal(t2[(e, "p0")], t2p[(e, "p0")]))
     c = int(np.flatnonzero(t2[(e3, "p0")] != t2p[(e3, "p0")])[0])
     n_pr = np.linalg.norm(t2p[(e3, "p0")][:3] - t2[(e3, "p0_opt")][:3])
     n_rd = np.linalg.norm(t2[(e3, "p0")][:3] - t2[(e3, "p0_opt")][:3])
-    rows.append(SummaryRow(
+    ep3 = t2[(e3, "e_p")][0]
+    rows.append(summary_row(
         f"Table 2, exp. {e3}: measured p0 {'xyz'[c]} [mm]", f"{t2p[(e3, 'p0')][c]:.0f}", f"{t2[(e3, 'p0')][c]:.0f}",
-        f"|e_p| from the poses {n_pr:.0f} mm as printed, {n_rd:.1f} mm as read (printed {t2[(e3, 'e_p')][0]:.1f})",
-        "erratum", "experiments"))
-    # the printed norms against the printed poses (rounding: sqrt(3) x half a unit)
-    dp = max(abs(np.linalg.norm(t2[(e, "p0")][:3] - t2[(e, "p0_opt")][:3]) - t2[(e, "e_p")][0]) for e in exps)
-    de = max(abs(np.linalg.norm(t2[(e, "p0")][3:] - t2[(e, "p0_opt")][3:]) - t2[(e, "e_eps")][0]) for e in exps)
-    ok = dp <= np.sqrt(3) * 0.5 + 0.05 and de <= np.sqrt(3) * 0.05 + 0.05
-    rows.append(SummaryRow(
+        f"|e_p| from the poses {n_pr:.0f} mm as printed, {n_rd:.1f} mm as read (printed {ep3:.1f})",
+        "experiments", [check("e_p", "norm", n_rd, ep3)], printed=[check("e_p", "norm", n_pr, ep3)]))
+    # the printed norms against the norms recomputed from the printed (rounded) poses
+    ep_re, ee_re, ep_pr, ee_pr = table2_norms(t2, exps)
+    rows.append(summary_row(
         "Table 2: |e_p|, |e_eps| against the printed poses", "printed norms",
         "recomputed from the printed p0, p0,opt (erratum applied)",
-        f"max {dp:.2f} mm, {de:.2f} deg (rounding allows {np.sqrt(3) * 0.5:.2f} mm, {np.sqrt(3) * 0.05:.3f} deg)",
-        "reproduced" if ok else "open", "experiments"))
+        f"max {np.abs(ep_re - ep_pr).max():.2f} mm, {np.abs(ee_re - ee_pr).max():.2f} deg", "experiments",
+        [check("e_p", "norm", ep_re, ep_pr), check("e_eps", "norm", ee_re, ee_pr)]))
     # the measured start poses against the nominal model's equilibrium for T0
     p0n = stable_equilibrium(robot(), paper()["T0"]).pose
     dist = [np.linalg.norm(t2[(e, "p0")][:3] / 1e3 - p0n[:3]) * 1e3 for e in exps]
@@ -507,32 +591,33 @@ def _experiments_rows() -> list[SummaryRow]:
     meas = np.array([np.concatenate([t2[(e, "p0")][:3] / 1e3, np.radians(t2[(e, "p0")][3:])]) for e in exps])
     T12 = np.asarray(cdprlib.tensions(robot(), cdprlib.inverse_kinematics(robot(), meas)))  # Eq. (12)
     rel = (T12.mean() / np.mean(paper()["T0"]) - 1) * 100
-    rows.append(SummaryRow(
+    rows.append(summary_row(
         "Table 2 measured p0 vs the model's p0 for T0", f"z {min(z):.0f} to {max(z):.0f} mm (measured)",
         f"z {p0n[2] * 1e3:.0f} mm (nominal model, T0)", f"|P| apart {min(dist):.0f}-{max(dist):.0f} mm; "
-        f"Eq. (12) tensions there {T12.min():.0f}-{T12.max():.0f} N (mean {rel:+.0f} % vs T0)", "open",
-        "experiments"))
+        f"Eq. (12) tensions there {T12.min():.0f}-{T12.max():.0f} N (mean {rel:+.0f} % vs T0)", "experiments",
+        [check("measured_p0_vs_model", "position", meas[:, :3], p0n[:3])]))
     # the SIMULATED stand-in (the VICON data are not public)
     try:
         runs = pd.read_csv(RESULTS / "virtual_prototype_runs.csv")
         src = pd.read_csv(RESULTS / "virtual_prototype_sources.csv")
     except FileNotFoundError:
-        return rows + [SummaryRow("Table 2 errors (SIMULATED virtual prototype)", "-", "results missing: run "
-                                  "experiments/virtual_prototype.py", "-", "open", "experiments")]
+        return rows + [summary_row("Table 2 errors (SIMULATED virtual prototype)", "-", "results missing: run "
+                                   "experiments/virtual_prototype.py", "-", "experiments",
+                                   [check("virtual_prototype", "all", None)])]
     allsrc = src[src.source == "all"]
     for name, col, unit, pk, d in (("|e_p|", "e_p_mm", "mm", "e_p", 1), ("|e_eps|", "e_eps_deg", "deg", "e_eps", 2)):
         pap = np.array([t2[(e, pk)][0] for e in exps])
-        rows.append(SummaryRow(
+        rows.append(summary_row(
             f"Table 2 {name} [{unit}]: SIMULATED virtual prototype, not the VICON data",
             f"{pap.min():.1f}-{pap.max():.1f} (5 experiments)",
             f"SIMULATED {runs[col].min():.{d}f}-{runs[col].max():.{d}f} (5 runs); median "
             f"{allsrc[col].median():.{d}f} over {len(allsrc)}",
-            "magnitudes only (assumed error budget)", "not reproduced", "experiments"))
+            "magnitudes only (assumed error budget)", "experiments", [check("virtual_prototype", "all", None)]))
     med = src[~src.source.isin(["all", "none", "pulley_tilt", "pulley_spin"])].groupby("label").e_p_mm.median()
-    rows.append(SummaryRow(
+    rows.append(summary_row(
         "dominant error source (SIMULATED virtual prototype)", "pulley axes 'crucial' for conditioning (Sec. 5.2)",
         f"{med.idxmax()}: median |e_p| {med.max():.1f} mm alone", f"next: {med.drop(med.idxmax()).idxmax()}, "
-        f"{med.drop(med.idxmax()).max():.2f} mm", "not reproduced", "experiments"))
+        f"{med.drop(med.idxmax()).max():.2f} mm", "experiments", [check("virtual_prototype", "all", None)]))
     return rows
 
 
@@ -551,12 +636,12 @@ def _own_robot_rows() -> list[SummaryRow]:
     rob = cdprlib.load_robot(EXAMPLE_ROBOT_FILE)
     acq = cdprlib.simulate_acquisition(rob, np.array(EXAMPLE_T0), np.array(EXAMPLE_TM), EXAMPLE_LAM)
     res = cdprlib.calibrate(rob, acq.to_log(), guess_T0=np.array(EXAMPLE_GUESS_T0))
-    dp, da = pose_difference(res.p0, acq.p0) if res.success else (np.nan, np.nan)
+    dp, da = pose_difference(res.p0, acq.p0) if res.success else (np.inf, np.inf)
     g = np.linalg.norm(res.guess.p0[:3] - acq.p0[:3])
-    return [SummaryRow(
+    return [summary_row(
         f"generic n < 6: SIMULATED {rob.n}-cable example, ideal log", "simulations with n = 3 only (Sec. 5.1)",
         f"n = {rob.n}: p0 recovered from a guess {g * 1e3:.0f} mm off", f"max {dp:.1e} m, {da:.1e} rad",
-        "reproduced" if res.success and dp < 1e-8 and da < 1e-8 else "not reproduced", "own_robot")]
+        "own_robot", [check("ideal_data_error", "position", dp), check("ideal_data_error", "angle", da)])]
 
 
 @summary_rows
@@ -579,15 +664,17 @@ def _uncertainty_rows() -> list[SummaryRow]:
     sim = des.loc["kind/simultaneous", "rms_position_m"] / des.loc["lam/60", "rms_position_m"]
     lams = f"{int(ideal.lam.min())}-{int(ideal.lam.max())}"
     return [
-        SummaryRow("Sec. 5.1: |e_p| against lam, ideal data", "no gain from more sets",
-                   f"max |e_p| {ideal.ideal_e_p_m.max():.0e} m over lam = {lams}", "-", "reproduced", "uncertainty"),
-        SummaryRow(f"Sec. 5.2: lam = 60 as a trade-off (noise {noise})", "lam = 60 chosen",
-                   f"rms |e_p| {w.loc[60, 'rms_position_m'] * 1e3:.2f} mm at 60, "
-                   f"{w.loc[120, 'rms_position_m'] * 1e3:.2f} mm at 120; slope {slope:.2f} in lam (log-log)",
-                   "-", "reproduced", "uncertainty"),
-        SummaryRow("Sec. 4: one actuator at a time keeps Eq. (21) well conditioned", "claimed",
-                   f"cond(J) {cu.condition.min():.0f}-{cu.condition.max():.0f} for lam = {lams}; "
-                   f"simultaneous ramps: {sim:.1f} x the spread of p0", "-", "reproduced", "identifiability"),
+        summary_row("Sec. 5.1: |e_p| against lam, ideal data", "no gain from more sets",
+                    f"max |e_p| {ideal.ideal_e_p_m.max():.0e} m over lam = {lams}", "-", "uncertainty",
+                    [check("ideal_data_error", "position", ideal.ideal_e_p_m.to_numpy())]),
+        summary_row(f"Sec. 5.2: lam = 60 as a trade-off (noise {noise})", "lam = 60 chosen",
+                    f"rms |e_p| {w.loc[60, 'rms_position_m'] * 1e3:.2f} mm at 60, "
+                    f"{w.loc[120, 'rms_position_m'] * 1e3:.2f} mm at 120; slope {slope:.2f} in lam (log-log)",
+                    "-", "uncertainty", [check("lambda_slope", "all", slope)]),
+        summary_row("Sec. 4: one actuator at a time keeps Eq. (21) well conditioned", "claimed",
+                    f"cond(J) {cu.condition.min():.0f}-{cu.condition.max():.0f} for lam = {lams}; "
+                    f"simultaneous ramps: {sim:.1f} x the spread of p0", "-", "identifiability",
+                    [check("simultaneous_spread", "all", sim)]),
     ]
 
 
@@ -607,15 +694,17 @@ def _design_rows() -> list[SummaryRow]:
     smax = float(rand["size"].max())
     built = eq[eq["guess_ok"]]
     pp = basin[(basin["task_id"] == "paper_T0pert") & (basin["strategy"] == "eq29")].iloc[0]
+    gains = [before["kappa"] / after["kappa"], before["ep_median"] / after["ep_median"]]
     return [
-        SummaryRow("Sec. 5.2: swivel-axis orientation decides the conditioning",
-                   "observed; Table 1 orientation 'not optimal'",
-                   f"kappa(J_s) {before['kappa']:.0f} -> {after['kappa']:.0f}, MC median |e_p| "
-                   f"{before['ep_median'] * 1e6:.0f} -> {after['ep_median'] * 1e6:.0f} um with tilts {tilts} deg",
-                   f"x {before['ep_median'] / after['ep_median']:.1f} smaller median error", "reproduced", "pulley_orientation"),
-        SummaryRow("Sec. 5.1: Eq. (29) guess from a wrong T0 converges",
-                   "one case (T0,pert)",
-                   f"T0,pert: {'converged' if bool(pp['ok']) else 'failed'}; |delta_i| <= {smax:g}: "
-                   f"{100 * eq['ok'].mean():.0f} % success, {100 * built['ok'].mean():.0f} % when the guess exists",
-                   "-", "reproduced", "convergence_basin"),
+        summary_row("Sec. 5.2: swivel-axis orientation decides the conditioning",
+                    "observed; Table 1 orientation 'not optimal'",
+                    f"kappa(J_s) {before['kappa']:.0f} -> {after['kappa']:.0f}, MC median |e_p| "
+                    f"{before['ep_median'] * 1e6:.0f} -> {after['ep_median'] * 1e6:.0f} um with tilts {tilts} deg",
+                    f"x {gains[0]:.1f} smaller kappa, x {gains[1]:.1f} smaller median error", "pulley_orientation",
+                    [check("orientation_gain", "all", gains)]),
+        summary_row("Sec. 5.1: Eq. (29) guess from a wrong T0 converges",
+                    "one case (T0,pert)",
+                    f"T0,pert: {'converged' if bool(pp['ok']) else 'failed'}; |delta_i| <= {smax:g}: "
+                    f"{100 * eq['ok'].mean():.0f} % success, {100 * built['ok'].mean():.0f} % when the guess exists",
+                    "-", "convergence_basin", [check("eq29_converges", "all", float(bool(pp["ok"])))]),
     ]
