@@ -3,7 +3,7 @@
 The paper prints sigma0 and sigma0,comp next to p0, l0, p0,comp and l0,comp. Our start
 poses and lengths agree with the printed ones to about 1 mm, but the swivel angles of
 Eq. (3) at those poses differ from the printed ones by 0.04-0.11 rad, nearly the same
-offset per pulley at both poses (shared/paper/README.md, fact 3). This script tests the
+offset per pulley at both poses, far beyond what rounding explains. This script tests the
 explanations we could think of and writes, for each one, the swivel angles it predicts
 at both start poses next to the printed ones.
 
