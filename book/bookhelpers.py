@@ -9,7 +9,9 @@ directory). Nothing in ``cdprlib`` imports it. Three groups:
 * figures: a 3D drawing of the robot at a pose (pulleys in their swivel planes with their
   frames, wrapped and straight cable parts, platform triangle, P, G, base axes);
 * the reproduction summary of the introduction: a registry of row producers, so that each
-  later chapter adds its rows with one decorated function (see :func:`summary_rows`).
+  later chapter adds its rows with one decorated function (see :func:`summary_rows`), and
+  the comparisons behind every verdict (:func:`check`, :func:`pose_checks`), judged by
+  :func:`cdprlib.paperdata.verdict` under ``data/paper/tolerances.csv``.
 """
 
 from __future__ import annotations
