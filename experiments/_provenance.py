@@ -1,19 +1,26 @@
 """Provenance of experiment results: a content digest of everything a result depends on.
 
 Every experiment script writes its outputs into ``data/results/`` together with a
-``<name>.meta.json`` that records the digest of its inputs: the source of every
-``cdprlib`` module the script has imported, the script itself, the data files it reads and its parameters.
-A script called again with the same digest returns at once (``up to date``), so
-``make book`` reruns only what a code or parameter change made stale, and a fresh
-clone (where file times mean nothing) reuses the committed results. ``--force`` reruns.
+``<name>.meta.json`` that records the digest of its inputs: the script, every project
+module it imports (``cdprlib`` and the helpers next to the scripts, found from the
+sources by ``experiments/deps.py``, the same list the Makefile's rules depend on), the
+data files it reads and its parameters. A script called again with the same digest
+returns at once (``up to date``) without writing anything, so a fresh clone (where file
+times mean nothing) reuses the committed results, and ``make`` (which reruns a script
+when one of its inputs is newer than its outputs, then touches the outputs) rewrites
+nothing unless the inputs really changed. ``--force`` reruns.
+
+The provenance machinery itself (this file and ``deps.py``) is not in the digest: it
+decides which inputs are tracked and how the meta file is written, not what a script
+computes. :data:`SCHEME` is part of the digest; raising it makes every result stale.
 
 Usage in a script::
 
     from _provenance import Provenance
     prov = Provenance("lambda_sweep", script=__file__, data=[ROBOT], params=vars(args))
-    if prov.is_fresh() and not args.force:
+    if prov.is_fresh([out]) and not args.force:
         return 0
-    ...                      # compute, write the CSV atomically
+    ...                      # compute, write the CSV atomically (cdprlib.studies.atomic_write_text)
     prov.write_meta(extra={"rows": len(df)})
 """
 
@@ -21,15 +28,20 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import pathlib
 import platform
-import subprocess
-import tempfile
 import time
+
+import deps
+from cdprlib.studies import atomic_write_text, code_version
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "data" / "results"
+
+#: version of the digest's definition (2: inputs from the sources' imports, experiments/deps.py)
+SCHEME = 2
+#: imported by the scripts, but not an input of what they compute (see the module docstring)
+MACHINERY = frozenset({pathlib.Path(__file__).resolve(), pathlib.Path(deps.__file__).resolve()})
 
 
 def _files_digest(paths) -> str:
@@ -42,79 +54,51 @@ def _files_digest(paths) -> str:
     return h.hexdigest()
 
 
-def library_files() -> list[pathlib.Path]:
-    """The cdprlib modules this process has imported (call after the script's imports).
+def code_files(script) -> list[pathlib.Path]:
+    """The script and the project modules it imports, transitively, less the provenance machinery."""
+    return [p for p in deps.script_inputs(script) if p not in MACHINERY]
 
-    A result depends on the library code it ran, not on modules it never loaded (a
-    change to cdprlib/design.py does not make the lambda sweep stale). Falls back to
-    every module of the package when none is loaded yet.
-    """
-    import sys
 
+def library_files(script) -> list[pathlib.Path]:
+    """The ``cdprlib`` modules that ``script`` imports, transitively (from its sources)."""
     pkg = (ROOT / "cdprlib").resolve()
-    files = set()
-    for name, mod in list(sys.modules.items()):
-        f = getattr(mod, "__file__", None)
-        if (name == "cdprlib" or name.startswith("cdprlib.")) and f:
-            p = pathlib.Path(f).resolve()
-            if pkg in p.parents:
-                files.add(p)
-    return sorted(files) if files else sorted(pkg.rglob("*.py"))
-
-
-def atomic_write_text(path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are ordinary files
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    return [p for p in deps.script_inputs(script) if pkg in p.parents]
 
 
 class Provenance:
-    """Digest of a result's inputs, and its ``data/results/<name>.meta.json``."""
+    """Digest of a result's inputs, and its ``<results_dir>/<name>.meta.json``."""
 
     def __init__(self, name: str, script, data=(), params=None, results_dir=RESULTS):
         self.name = name
         self.params = {k: v for k, v in (params or {}).items() if k not in ("force", "out")}
         self.meta_path = pathlib.Path(results_dir) / f"{name}.meta.json"
-        files = library_files() + [pathlib.Path(script), pathlib.Path(__file__)] + [pathlib.Path(d) for d in data]
+        files = code_files(script) + [pathlib.Path(d) for d in data]
         h = hashlib.sha256(_files_digest(files).encode())
         h.update(json.dumps(self.params, sort_keys=True, default=str).encode())
+        h.update(f"scheme {SCHEME}".encode())
         self.digest = h.hexdigest()
+
+    def read_meta(self) -> dict:
+        """The meta file as written by the last run, ``{}`` if there is none (or it is unreadable)."""
+        try:
+            return json.loads(self.meta_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return {}
 
     def is_fresh(self, outputs=()) -> bool:
         """True if the meta file records this digest and every output exists."""
-        try:
-            meta = json.loads(self.meta_path.read_text())
-        except (OSError, ValueError):
-            return False
+        meta = self.read_meta()
         fresh = meta.get("input_digest") == self.digest and all(pathlib.Path(o).exists() for o in outputs)
         if fresh:
             print(f"{self.name}: up to date (inputs unchanged since {meta.get('finished', '?')})")
         return fresh
 
     def write_meta(self, extra=None) -> None:
-        try:
-            rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-        except OSError:
-            rev = ""
         meta = {
             "name": self.name,
             "input_digest": self.digest,
             "params": self.params,
-            "git_revision": rev or None,
+            "git_revision": code_version()["git"],
             "python": platform.python_version(),
             "machine": platform.machine(),
             "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

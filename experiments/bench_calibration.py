@@ -1,4 +1,4 @@
-"""Benchmark of the self-calibration solve (issue 3, Sec. 5.1 timings). Not a test.
+"""Benchmark of the self-calibration solve (the timings of Sec. 5.1). Not a test.
 
 Run: ``python experiments/bench_calibration.py [--repeat N] [--dense-max-lambda L] [--routes] [--profile]``
 
@@ -49,7 +49,6 @@ import json  # noqa: E402
 import math  # noqa: E402
 import pathlib  # noqa: E402
 import platform  # noqa: E402
-import subprocess  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -60,6 +59,7 @@ sys.path.insert(0, str(ROOT))
 
 import cdprlib  # noqa: E402
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess  # noqa: E402
+from cdprlib.studies import code_version  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 T0 = [40.0, 40.0, 40.0]
@@ -72,15 +72,6 @@ TARGETS = {
     "growth_372_over_60": 8.0,
     "fd_sparse_over_analytic": 5.0,
 }
-
-
-def _git_commit() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True, check=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "cdprlib"], cwd=ROOT, capture_output=True, text=True)
-        return out.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def bench_case(robot, log, guess, method, jacobian, repeat):
@@ -323,7 +314,7 @@ def main(argv=None) -> int:
         "script": "experiments/bench_calibration.py",
         "command": " ".join([os.path.basename(sys.executable), "experiments/bench_calibration.py", *(argv or sys.argv[1:])]),
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
-        "git_commit": _git_commit(),
+        "git_commit": code_version()["git"],
         "cdprlib": cdprlib.__version__, "numpy": np.__version__, "scipy": scipy.__version__,
         "python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
         "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),

@@ -1,4 +1,4 @@
-"""Benchmark of the core model (issue 2 targets). Run: ``make bench`` or
+"""Benchmark of the core model (against its speed targets). Run: ``make bench`` or
 ``python experiments/bench_core.py [--repeat N]``.
 
 Measures, medians of repeated runs in one process:

@@ -1,4 +1,4 @@
-"""Benchmark: 10,000 Monte Carlo calibrations at lam = 60 (issue 6, speed target: <= 5 min on 2 cores). Not a test.
+"""Benchmark: 10,000 Monte Carlo calibrations at lam = 60 (speed target: <= 5 min on 2 cores). Not a test.
 
 Run: ``python experiments/bench_montecarlo.py [--n 10000] [--workers 2 | --scheduler ADDR | --serial]``
 
@@ -38,10 +38,10 @@ import numpy as np
 import cdprlib
 from cdprlib import uncertainty as U
 from cdprlib.acquisition import MeasurementModel, simulate_acquisition
-from cdprlib.studies import add_study_arguments, collect, run_study, study_options
+from cdprlib.studies import add_study_arguments, atomic_write_text, code_version, collect, run_study, study_options
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _provenance import RESULTS, ROOT, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, ROOT, Provenance  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 T0, TM, T0_PERT = [40.0, 40.0, 40.0], [80.0, 80.0, 80.0], [46.6, 23.9, 32.6]
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
            "ok": result.n_ok, "failed": result.n_failed, "calibrations_failed": int((~ok).sum()),
            "load_before": " ".join(f"{x:.2f}" for x in load_before),
            "load_after": " ".join(f"{x:.2f}" for x in load_after), "cpus": os.cpu_count(),
-           "git": cdprlib.studies.code_version()["git"]}
+           "git": code_version()["git"]}
     out = RESULTS / "bench_montecarlo.csv"
     old = out.read_text(encoding="utf-8") if out.exists() else ""
     buf = io.StringIO()

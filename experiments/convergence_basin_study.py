@@ -1,4 +1,4 @@
-"""Convergence basin of the calibration against the start-tension error of the guess (issue 6, item 4).
+"""Convergence basin of the calibration against the start-tension error of the guess.
 
 The paper's robot and acquisition (T0 = 40 N, Tm = 80 N, lam = 60, ideal measurements: the
 basin, not the noise, is studied). The guess assumes the start tension T0 (1 + delta),
@@ -39,10 +39,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, Provenance  # noqa: E402
 
 from cdprlib import design  # noqa: E402
-from cdprlib.studies import add_study_arguments, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 NAME = "convergence_basin"

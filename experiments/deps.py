@@ -45,8 +45,9 @@ import tempfile
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "experiments"
 
-#: the folders whose ``*.py`` files the generated make include file was computed from
-SOURCE_DIRS = ("experiments", "cdprlib")
+#: the sources the generated make include file is computed from (``experiments/*.py`` and
+#: ``cdprlib/**/*.py``; the Makefile lists the same set to see when one is added or removed)
+SOURCE_GLOBS = (("experiments", "*.py"), ("cdprlib", "**/*.py"))
 
 
 def _module_file(roots, parts) -> pathlib.Path | None:
@@ -173,10 +174,10 @@ def scripts() -> list[pathlib.Path]:
 
 
 def sources() -> list[pathlib.Path]:
-    """Every ``*.py`` file of SOURCE_DIRS (what the generated file was computed from)."""
+    """The files of SOURCE_GLOBS (what the generated file was computed from)."""
     out = []
-    for d in SOURCE_DIRS:
-        out.extend(p for p in (ROOT / d).rglob("*.py") if "__pycache__" not in p.parts)
+    for d, pattern in SOURCE_GLOBS:
+        out.extend(p for p in (ROOT / d).glob(pattern) if "__pycache__" not in p.parts and p.is_file())
     return sorted(out)
 
 

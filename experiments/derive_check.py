@@ -9,21 +9,24 @@ writes into ``data/results/derive/`` (or ``--out DIR``):
   writes);
 * ``check.csv``: one row per equation, columns equation, what, method, verified,
   seconds, detail (the sub-check lines joined by " | ");
-* ``check.meta.json``: the inputs (fast or full check, seed), the library version, the
-  git revision and the total wall time.
+* ``check.meta.json``: the inputs (fast or full check, seed), their digest
+  (experiments/_provenance.py), the library version, the git revision and the total wall
+  time.
 
-The exit status is 1 if an equation is not verified (the files are written anyway, so
-that the failure can be read). Run: ``python experiments/derive_check.py`` (about 20 s;
-``--fast`` about 5 s).
+When the inputs (this script, the library modules it imports, the parameters) are those
+recorded in ``check.meta.json`` and every equation was verified, the script returns at
+once and writes nothing (``--force`` reruns). The exit status is 1 if an equation is not
+verified (the files are written anyway, so that the failure can be read; the next run
+checks again). Run: ``python experiments/derive_check.py`` (about 20 s; ``--fast`` about
+5 s).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import json
+import io
 import pathlib
-import subprocess
 import sys
 import time
 
@@ -31,31 +34,28 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import cdprlib  # noqa: E402
+from cdprlib.studies import atomic_write_text  # noqa: E402
 from cdprlib.symbolic.check import SEED, format_results, run_check, write_latex  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "experiments"))
+from _provenance import Provenance  # noqa: E402
 
 COLUMNS = ("equation", "what", "method", "verified", "seconds", "detail")
 
 
-def git_revision() -> str:
-    """Short revision of HEAD, with "+dirty" if cdprlib/ or experiments/ have local changes."""
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, check=True,
-                             capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "cdprlib", "experiments"],
-                               cwd=ROOT, check=True, capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return rev + ("+dirty" if dirty else "")
+#: the files written besides check.meta.json (write_latex's, then the table)
+OUTPUTS = tuple(f"eq{k}.md" for k in range(23, 29)) + ("index.md", "check.csv")
 
 
 def write_table(path: pathlib.Path, results) -> None:
     """check.csv: one row per CheckResult."""
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(COLUMNS)
-        for r in results:
-            wr.writerow([f"Eq. {r.label}", r.covers, r.method, r.verified, f"{r.seconds:.3f}",
-                         " | ".join(r.detail.splitlines())])
+    buf = io.StringIO(newline="")
+    wr = csv.writer(buf)
+    wr.writerow(COLUMNS)
+    for r in results:
+        wr.writerow([f"Eq. {r.label}", r.covers, r.method, r.verified, f"{r.seconds:.3f}",
+                     " | ".join(r.detail.splitlines())])
+    atomic_write_text(path, buf.getvalue())
 
 
 def main(argv=None) -> int:
@@ -64,7 +64,14 @@ def main(argv=None) -> int:
                     help="output directory (default data/results/derive)")
     ap.add_argument("--fast", action="store_true", help="the quick subset of the check (4 points)")
     ap.add_argument("--seed", type=int, default=SEED, help=f"seed of the random points (default {SEED})")
+    ap.add_argument("--force", action="store_true", help="rerun even if the inputs are unchanged")
     args = ap.parse_args(argv)
+
+    prov = Provenance("check", script=__file__, params={"fast": args.fast, "seed": args.seed},
+                      results_dir=args.out)
+    if (not args.force and prov.read_meta().get("all_verified")
+            and prov.is_fresh([args.out / name for name in OUTPUTS])):
+        return 0
 
     t0 = time.perf_counter()
     results = run_check(fast=args.fast, seed=args.seed)
@@ -76,17 +83,15 @@ def main(argv=None) -> int:
     table = args.out / "check.csv"
     write_table(table, results)
     ok = all(r.verified for r in results)
-    meta = {
+    prov.write_meta(extra={
         "script": "experiments/derive_check.py",
         "cdprlib_version": cdprlib.__version__,
-        "git_revision": git_revision(),
         "fast": args.fast,
         "seed": args.seed,
         "all_verified": ok,
         "seconds": round(total, 3),
         "files": [p.name for p in written] + [table.name],
-    }
-    (args.out / "check.meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    })
     print(f"{'all verified' if ok else 'FAILED'} in {total:.1f} s; wrote {table}, "
           f"{len(written)} Markdown files and check.meta.json into {args.out}")
     return 0 if ok else 1

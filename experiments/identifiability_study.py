@@ -1,4 +1,4 @@
-"""Identifiability of the calibration: the spectrum of the Jacobian (22) against lam and the design (issue 6, item 2).
+"""Identifiability of the calibration: the spectrum of the Jacobian (22) against lam and the design.
 
 Run: ``python experiments/identifiability_study.py [--workers N | --scheduler ADDR | --serial] [--force]``
 
@@ -39,11 +39,11 @@ import sys
 
 import numpy as np
 
-from cdprlib.studies import add_study_arguments, collect, run_study, study_options
+from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options
 from cdprlib.uncertainty import design_spectrum_task
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _provenance import RESULTS, ROOT, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, ROOT, Provenance  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 LAMBDAS = (12, 24, 36, 60, 120, 240, 372)

@@ -69,8 +69,9 @@ from cdprlib.acquisition import start_equilibrium  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.rotation import rotation_matrix  # noqa: E402
+from cdprlib.studies import atomic_write_text  # noqa: E402
 
-from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, Provenance  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 PAPER_CSV = ROOT / "data" / "paper" / "section5.csv"

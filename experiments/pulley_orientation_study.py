@@ -1,4 +1,4 @@
-"""Swivel-pulley orientation against conditioning and Monte Carlo error (issue 6, item 3).
+"""Swivel-pulley orientation against conditioning and Monte Carlo error.
 
 The paper's robot and acquisition (T0 = 40 N, Tm = 80 N, lam = 60) with the pulley frames
 of Table 1 turned in their own axes (:mod:`cdprlib.design`: tilt alpha of k about i, beta
@@ -47,10 +47,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, Provenance  # noqa: E402
 
 from cdprlib import design  # noqa: E402
-from cdprlib.studies import add_study_arguments, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 NAME = "pulley_orientation"

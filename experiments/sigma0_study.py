@@ -3,7 +3,7 @@
 The paper prints sigma0 and sigma0,comp next to p0, l0, p0,comp and l0,comp. Our start
 poses and lengths agree with the printed ones to about 1 mm, but the swivel angles of
 Eq. (3) at those poses differ from the printed ones by 0.04-0.11 rad, nearly the same
-offset per pulley at both poses (shared/paper/README.md, fact 3). This script tests the
+offset per pulley at both poses (see data/robots/README.md). This script tests the
 explanations we could think of and writes, for each one, the swivel angles it predicts
 at both start poses next to the printed ones.
 
@@ -32,7 +32,9 @@ l_diff, residual_N (max |J^T T - W| at that pose under the start tension, N or N
 empty where not defined), param / param_value (the fitted or derived parameter of the
 hypothesis, per cable or per pose). ``data/results/sigma0_study.json`` holds the inputs
 (robot files, tensions, starts, seed), the library version and git revision, and a few
-scalar results.
+scalar results; ``data/results/sigma0_study.meta.json`` the input digest
+(experiments/_provenance.py): when the inputs are unchanged the script returns at once and
+writes nothing (``--force`` reruns).
 
 Run: ``python experiments/sigma0_study.py`` (about 2 s).
 """
@@ -42,9 +44,9 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import io
 import json
 import pathlib
-import subprocess
 import sys
 
 import numpy as np
@@ -59,6 +61,10 @@ from cdprlib.kinematics import dsigma_dp  # noqa: E402
 from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.rotation import angles_from_rotation, rotation_distance  # noqa: E402
 from cdprlib.statics import static_residual, wrench_residual  # noqa: E402
+from cdprlib.studies import atomic_write_text, code_version  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "experiments"))
+from _provenance import Provenance  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 ROBOT_PRINTED = ROOT / "data" / "robots" / "cablecon2019_as_printed.toml"
@@ -110,17 +116,6 @@ CONVENTIONS = {
 def swivel_angle(frames, v):
     """Eq. (3) for a vector v (n, 3) of each pulley plane: atan2(j . v, i . v), (n,)."""
     return np.arctan2(np.einsum("nk,nk->n", frames[:, 1], v), np.einsum("nk,nk->n", frames[:, 0], v))
-
-
-def git_revision() -> str:
-    try:
-        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, check=True,
-                             capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "cdprlib", "experiments"],
-                               cwd=ROOT, check=True, capture_output=True, text=True).stdout.strip()
-        return rev + ("+dirty" if dirty else "")
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 class Study:
@@ -391,20 +386,27 @@ def main(argv=None) -> int:
     ap.add_argument("--starts", type=int, default=400, help="multi-start size for the equilibria")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(ROOT / "data" / "results" / "sigma0_study.csv"))
+    ap.add_argument("--force", action="store_true", help="rerun even if the inputs are unchanged")
     args = ap.parse_args(argv)
 
-    study = Study(args.starts, args.seed).run()
     out = pathlib.Path(args.out)
+    prov = Provenance("sigma0_study", script=__file__, data=[ROBOT, ROBOT_PRINTED, PAPER],
+                      params={"starts": args.starts, "seed": args.seed}, results_dir=out.parent)
+    if prov.is_fresh([out, out.with_suffix(".json")]) and not args.force:
+        return 0
+
+    study = Study(args.starts, args.seed).run()
     out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=FIELDS, lineterminator="\n")
-        w.writeheader()
-        for row in study.rows:
-            w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=FIELDS, lineterminator="\n")
+    w.writeheader()
+    for row in study.rows:
+        w.writerow({k: (f"{v:.9g}" if isinstance(v, float) else v) for k, v in row.items()})
+    atomic_write_text(out, buf.getvalue())
     meta = {
         "script": "experiments/sigma0_study.py",
         "cdprlib_version": cdprlib.__version__,
-        "git_revision": git_revision(),
+        "git_revision": code_version()["git"],
         "robot": str(ROBOT.relative_to(ROOT)),
         "robot_printed": str(ROBOT_PRINTED.relative_to(ROOT)),
         "paper_values": str(PAPER.relative_to(ROOT)),
@@ -415,8 +417,10 @@ def main(argv=None) -> int:
                        for k, e in study.eq.items()},
         "summary": study.summary,
     }
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    print(f"wrote {out} ({len(study.rows)} rows) and {out.with_suffix('.json').name}")
+    atomic_write_text(out.with_suffix(".json"), json.dumps(meta, indent=2) + "\n")
+    prov.write_meta(extra={"script": "experiments/sigma0_study.py",
+                           "outputs": [out.name, out.with_suffix(".json").name], "rows": len(study.rows)})
+    print(f"wrote {out} ({len(study.rows)} rows), {out.with_suffix('.json').name} and {prov.meta_path.name}")
     return 0
 
 

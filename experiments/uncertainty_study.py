@@ -1,4 +1,4 @@
-"""Uncertainty of the calibrated start pose: predicted covariance against Monte Carlo (issue 6, item 1).
+"""Uncertainty of the calibrated start pose: predicted covariance against Monte Carlo.
 
 Run: ``python experiments/uncertainty_study.py [--workers N | --scheduler ADDR | --serial] [--force]``
 
@@ -52,10 +52,10 @@ from cdprlib.acquisition import MeasurementModel, simulate_acquisition
 from cdprlib.calibration import calibrate, initial_guess
 from cdprlib.paperdata import read_paper_values
 from cdprlib.rotation import rotation_distance
-from cdprlib.studies import add_study_arguments, collect, run_study, study_options
+from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _provenance import RESULTS, ROOT, Provenance, _files_digest, atomic_write_text, library_files  # noqa: E402
+from _provenance import RESULTS, ROOT, Provenance, _files_digest, library_files  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 PAPER = ROOT / "data" / "paper" / "section5.csv"
@@ -149,7 +149,7 @@ def mc_key(tasks, params) -> str:
     predictions or the output format of this script keeps the finished calibrations, a
     change of the library or of the tasks starts a new directory.
     """
-    h = hashlib.sha256(_files_digest(library_files() + [ROBOT, PAPER]).encode())
+    h = hashlib.sha256(_files_digest(library_files(__file__) + [ROBOT, PAPER]).encode())
     h.update(json.dumps([tasks, params], sort_keys=True).encode())
     return h.hexdigest()[:12]
 

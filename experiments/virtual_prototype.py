@@ -79,8 +79,9 @@ from cdprlib.acquisition import AcquisitionError, MeasurementModel, simulate_acq
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.logs import MeasurementLog  # noqa: E402
 from cdprlib.rotation import angles_from_rotation, rotation_distance, rotation_matrix  # noqa: E402
+from cdprlib.studies import atomic_write_text  # noqa: E402
 
-from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, Provenance  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 NAME = "virtual_prototype"
