@@ -1,18 +1,28 @@
-# The project's pipeline: a virtual environment, the tests, the book, the benchmark.
+# The project's pipeline: a virtual environment, the tests, the results, the book.
 #
-#   make test    create .venv if needed, install cdprlib[test,book] into it, run pytest
-#   make book    build the Jupyter Book into book/_build/html (any cell error or Sphinx
-#                warning fails the build)
-#   make bench   run experiments/bench_core.py
-#   make clean   remove build products and caches (keeps .venv; `make distclean` removes it too)
+#   make test     create .venv if needed, install cdprlib[test,book] into it, run pytest
+#   make results  make every results file the book reads that is out of date (see below)
+#   make book     the results, then the Jupyter Book into book/_build/html (any cell error
+#                 or Sphinx warning fails the build); `make -n book` shows what would run
+#   make bench    run experiments/bench_core.py; `make bench-calibration` runs
+#                 experiments/bench_calibration.py --routes (measurements, see below)
+#   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
-# Variables: PYTHON (interpreter that creates .venv, default python3), PYTEST_ARGS (extra
-# pytest arguments, e.g. PYTEST_ARGS="-m 'not slow'").
+# Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
+# python3), PYTEST_ARGS (extra pytest arguments, e.g. PYTEST_ARGS="-m 'not slow'"),
+# STUDY_ARGS (Dask options of the studies that run on Dask, default "--workers 2
+# --no-progress"; "--workers 1" or "--serial" change it).
 
 .DELETE_ON_ERROR:
+# One recipe at a time: the studies use both cores themselves (Dask workers), and make's
+# own parallelism would only oversubscribe them.
+.NOTPARALLEL:
+MAKEFLAGS += --no-builtin-rules
+.SUFFIXES:
 
 PYTHON ?= python3
 PYTEST_ARGS ?=
+STUDY_ARGS ?= --workers 2 --no-progress
 
 VENV := .venv
 VPY := $(VENV)/bin/python
@@ -25,37 +35,90 @@ BOOK_OUT := $(BOOK)/_build
 # extension of the same name copies it here (see book/_config.yml).
 MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 
-# What a chapter's executed output depends on besides its own source: the library and
-# the data it reads. When any of these changes, the Jupyter cache is dropped so that
-# `execute_notebooks: cache` cannot serve stale outputs (the Sphinx environment goes
-# too, or Sphinx would not even re-read the unchanged chapters).
-# (Study working folders under data/results/<study>/ and hidden temporary files are not
-# inputs: the chapters read the CSV/JSON summaries next to them.)
-BOOK_INPUTS := $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
-  -not -name '.*' -not -path 'data/results/*/*' 2>/dev/null) $(wildcard data/results/derive/*) $(wildcard book/*.py)
-LIB := $(shell find cdprlib -name '*.py' 2>/dev/null)
+.PHONY: venv test results book bench bench-calibration clean distclean FORCE
+.DEFAULT_GOAL := venv
 
-# Results of the experiments the chapters read: each is remade when its script or the
-# library changes (the Makefile is the pipeline graph: experiments -> data/results -> book).
-# The check of Eqs. (23)-(28) (experiments/derive_check.py, about 20 s) writes the derived
-# forms as Markdown (the derivation chapter includes them) and the verification table;
-# one run makes all of these files (a grouped target).
-DERIVE := data/results/derive
-DERIVE_OUT := $(DERIVE)/check.csv $(DERIVE)/check.meta.json $(DERIVE)/index.md \
-  $(foreach k,23 24 25 26 27 28,$(DERIVE)/eq$(k).md)
-RESULTS := data/results/sigma0_study.csv $(DERIVE_OUT)
+# --- the graph: experiments -> data/results -> book --------------------------------------
+#
+# Each results file that the book reads is a target. Its prerequisites are the script that
+# writes it, every project module the script imports, transitively (cdprlib and the
+# helpers in experiments/), and the data files it reads. The module lists are computed
+# from the sources by experiments/deps.py (ast, no import) into experiments/deps.mk
+# (generated, not committed: DEPS_<script>), which make remakes before anything else when
+# a source file changes or one is added, moved or removed. So a change of cdprlib/fgs.py
+# reruns exactly the scripts that import it, directly or not.
+#
+# Each script also checks its own inputs (experiments/_provenance.py: a digest of the same
+# files, its data and parameters, recorded in its meta file) and returns at once, writing
+# nothing, when they are unchanged; the recipe then touches the outputs so that make sees
+# them up to date. This matters after a fresh clone, where file times mean nothing: every
+# script is run once, finds its digest fresh, and the committed results stay as they are.
+# A real rerun of everything takes 15-20 min on 2 cores; seconds when nothing changed.
 
-# The studies check their own inputs (experiments/_provenance.py): each records the digest
-# of the library modules it imported, its script, data and parameters, and returns at once
-# when nothing changed, so `make results` simply runs them all, in this order (about
-# 15-20 min in all on 2 cores when everything is stale; seconds when nothing is). Those on
-# Dask run on a local 2-worker cluster; STUDY_ARGS="--workers 1" or "--serial" changes it.
-STUDY_ARGS ?= --workers 2 --no-progress
-STUDIES := lambda_sweep virtual_prototype uncertainty_study identifiability_study \
-  pulley_orientation_study convergence_basin_study
-DASK_STUDIES := uncertainty_study identifiability_study pulley_orientation_study convergence_basin_study
+DEPS_MK := experiments/deps.mk
+DEPS_SOURCES := $(sort $(wildcard experiments/*.py) \
+  $(shell find cdprlib -name '*.py' -not -path '*/__pycache__/*' 2>/dev/null))
+ifneq ($(filter-out clean distclean,$(or $(MAKECMDGOALS),venv)),)
+include $(DEPS_MK)
+endif
+# Remade when a source is newer than it, or when the set of sources is not the one it was
+# computed from (DEPS_SOURCES_SEEN, recorded in it): a module added or removed.
+DEPS_SET_CHANGED := $(strip $(filter-out $(DEPS_SOURCES_SEEN),$(DEPS_SOURCES)) \
+  $(filter-out $(DEPS_SOURCES),$(DEPS_SOURCES_SEEN)))
+$(DEPS_MK): experiments/deps.py $(DEPS_SOURCES) $(if $(DEPS_SET_CHANGED),FORCE)
+	$(PYTHON) experiments/deps.py --out $@
 
-.PHONY: venv test book bench results clean distclean
+R := data/results
+ROBOT := data/robots/cablecon2019.toml
+ROBOT_PRINTED := data/robots/cablecon2019_as_printed.toml
+PAPER := data/paper/section5.csv
+
+# $(call result,SCRIPT,OUTPUTS,DATA,ARGS): the OUTPUTS (file names under data/results/) are
+# written by one run of `experiments/SCRIPT.py ARGS` (a grouped target); prerequisites: the
+# script and its imports (DEPS_SCRIPT) and DATA.
+RESULTS :=
+define result
+RESULTS += $(addprefix $(R)/,$(2))
+$(addprefix $(R)/,$(2)) &: $$(DEPS_$(1)) $(3) | $$(STAMP)
+	$$(VPY) experiments/$(1).py $(4)
+	@touch $(addprefix $(R)/,$(2))
+endef
+
+$(eval $(call result,sigma0_study,sigma0_study.csv sigma0_study.json sigma0_study.meta.json,\
+  $(ROBOT) $(ROBOT_PRINTED) $(PAPER)))
+# the check of Eqs. (23)-(28) (about 20 s): the derived forms as Markdown (the derivation
+# chapter includes them) and the verification table
+$(eval $(call result,derive_check,$(addprefix derive/,check.csv check.meta.json index.md \
+  $(foreach k,23 24 25 26 27 28,eq$(k).md)),,--out $(R)/derive))
+$(eval $(call result,lambda_sweep,lambda_sweep.csv lambda_sweep.meta.json,$(ROBOT) $(PAPER)))
+$(eval $(call result,virtual_prototype,virtual_prototype_runs.csv virtual_prototype_sources.csv \
+  virtual_prototype_orientation_sweep.csv virtual_prototype.meta.json,$(ROBOT)))
+# on Dask: STUDY_ARGS
+$(eval $(call result,uncertainty_study,uncertainty_mc.csv uncertainty_pred.csv \
+  uncertainty_study.meta.json,$(ROBOT) $(PAPER),$(STUDY_ARGS)))
+$(eval $(call result,identifiability_study,identifiability.csv identifiability.json \
+  identifiability.meta.json,$(ROBOT),$(STUDY_ARGS)))
+$(eval $(call result,pulley_orientation_study,pulley_orientation.csv pulley_orientation.json \
+  pulley_orientation.meta.json,$(ROBOT),$(STUDY_ARGS)))
+$(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_basin.meta.json,\
+  $(ROBOT),$(STUDY_ARGS)))
+
+# Measurements, not derived results: the timings of experiments/bench_calibration.py (the
+# lambda-sweep chapter shows them as "another moment, on a less loaded machine"). They
+# describe the machine at one moment as much as the code, so a code change does not
+# remake them: they are made when missing, and measured again on purpose with
+# `make bench-calibration` (on a quiet machine).
+MEASURED := $(R)/bench_calibration.csv $(R)/bench_calibration_routes.csv $(R)/bench_calibration.meta.json
+$(MEASURED) &: | $(STAMP)
+	$(VPY) experiments/bench_calibration.py --routes
+
+# Tracked files: never deleted by make, even when their recipe fails or is interrupted
+# (the scripts write atomically; derive_check.py writes its files on failure on purpose).
+.PRECIOUS: $(RESULTS) $(MEASURED)
+
+results: $(RESULTS)
+
+# --- the virtual environment ---------------------------------------------------------------
 
 venv: $(STAMP)
 
@@ -73,25 +136,28 @@ $(STAMP): pyproject.toml | $(VPY)
 test: venv
 	$(VPY) -m pytest -q $(PYTEST_ARGS)
 
+# --- the book --------------------------------------------------------------------------------
+
+# What a chapter's executed output depends on besides its own source: the library, the
+# data and results it reads, and what the lambda-sweep chapter imports to check that
+# chapter's results are fresh (experiments/_provenance.py and the sweep's inputs). When
+# any of these changes, the Jupyter cache is dropped so that `execute_notebooks: cache`
+# cannot serve stale outputs (the Sphinx environment goes too, or Sphinx would not even
+# re-read the unchanged chapters). Study working folders under data/results/<study>/ and
+# hidden temporary files are not inputs: the chapters read the summaries next to them.
+BOOK_INPUTS := $(sort $(shell find cdprlib data -type f -not -path '*/__pycache__/*' -not -name '*.pyc' \
+  -not -name '.*' -not -path 'data/results/*/*' 2>/dev/null) $(wildcard $(R)/derive/*) \
+  $(wildcard $(BOOK)/*.py) $(RESULTS) $(MEASURED) experiments/_provenance.py experiments/deps.py \
+  $(DEPS_lambda_sweep))
+BOOK_SOURCES := $(wildcard $(BOOK)/*.md $(BOOK)/*.py $(BOOK)/_config.yml $(BOOK)/_toc.yml)
+BUILT := $(BOOK_OUT)/.built
+
 $(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
 	rm -rf $(BOOK_OUT)/.jupyter_cache $(BOOK_OUT)/.doctrees
 	mkdir -p $(BOOK_OUT)
 	touch $@
 
-results: $(RESULTS) | $(STAMP)
-	@for s in $(STUDIES); do \
-	  case " $(DASK_STUDIES) " in *" $$s "*) args="$(STUDY_ARGS)";; *) args="";; esac; \
-	  echo "== experiments/$$s.py $$args"; \
-	  $(VPY) experiments/$$s.py $$args || exit 1; \
-	done
-
-data/results/sigma0_study.csv: experiments/sigma0_study.py $(LIB) data/robots/cablecon2019.toml data/paper/section5.csv | $(STAMP)
-	$(VPY) experiments/sigma0_study.py
-
-$(DERIVE_OUT) &: experiments/derive_check.py $(LIB) | $(STAMP)
-	$(VPY) experiments/derive_check.py --out $(DERIVE)
-
-book: venv results $(BOOK_OUT)/.inputs-stamp
+$(BUILT): $(BOOK_OUT)/.inputs-stamp $(BOOK_SOURCES) $(BOOK_INPUTS) | $(STAMP)
 	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going
 	@# The book must render equations offline: local MathJax present, none from the network.
 	@test -f $(MATHJAX_JS) || { echo "error: $(MATHJAX_JS) is missing"; exit 1; }
@@ -100,12 +166,20 @@ book: venv results $(BOOK_OUT)/.inputs-stamp
 	@! grep -rlE '<script[^>]+src="(https?:)?//[^"]*mathjax' $(BOOK_OUT)/html --include='*.html' \
 	  || { echo "error: the pages above load MathJax from the network"; exit 1; }
 	@echo "book: $(BOOK_OUT)/html/index.html"
+	@touch $@
+
+book: $(BUILT)
+
+# --- other ---------------------------------------------------------------------------------
 
 bench: venv
 	$(VPY) experiments/bench_core.py
 
+bench-calibration: venv
+	$(VPY) experiments/bench_calibration.py --routes
+
 clean:
-	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info
+	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)
 	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
 
 distclean: clean
