@@ -482,7 +482,7 @@ def _experiments_rows() -> list[SummaryRow]:
     t2, t2p = _table2_read()
     exps = sorted({e for e, _ in t2})
     rows = []
-    # the erratum of experiment 3 (shared/paper/README.md, fact 4)
+    # the erratum of experiment 3 (data/paper/table2.csv, column erratum)
     e3 = next(e for e in exps if not np.array_equal(t2[(e, "p0")], t2p[(e, "p0")]))
     c = int(np.flatnonzero(t2[(e3, "p0")] != t2p[(e3, "p0")])[0])
     n_pr = np.linalg.norm(t2p[(e3, "p0")][:3] - t2[(e3, "p0_opt")][:3])

@@ -111,7 +111,7 @@ def test_ik_invariants(seed, n):
 def test_paper_pose_lengths_and_swivel_angles(paper_robot):
     kin = inverse_kinematics(paper_robot, P0)
     np.testing.assert_allclose(kin.l, [1.470, 1.509, 1.543], atol=2e-3)
-    # shared/paper/README.md fact 3: sigma at the paper's p0 by Eq. (3)
+    # sigma at the paper's p0 by Eq. (3), not the printed sigma0 (see test_paper.py)
     np.testing.assert_allclose(kin.sigma, [0.848, 0.689, -0.759], atol=2e-3)
 
 

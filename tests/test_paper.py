@@ -30,7 +30,7 @@ def test_T0_has_exactly_one_stable_equilibrium_at_p0(paper_robot, paper):
 
 
 def test_sigma0_discrepancy_is_the_documented_offset(paper_robot, paper):
-    """Fact 3 of shared/paper/README.md: sigma by Eq. (3) differs from the printed sigma0 by
+    """Sigma by Eq. (3) differs from the printed sigma0 by
     a near-constant offset per pulley (about 0.11, 0.08, 0.04 rad), also in sigma0,comp.
     This test pins the discrepancy so a change of convention cannot hide it."""
     e0 = _stable(paper_robot, paper["T0"])[0][0]
