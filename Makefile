@@ -1,6 +1,8 @@
 # The project's pipeline: a virtual environment, the tests, the results, the book.
 #
-#   make test     create .venv if needed, install cdprlib[test,book] into it, run pytest
+#   make test     create .venv if needed, install cdprlib[test,book] into it with the
+#                 versions of the lock (constraints.txt), run pytest
+#   make lock     refresh the lock constraints.txt (see below)
 #   make results  make every results file the book reads that is out of date (see below)
 #   make book     the results, then the Jupyter Book into book/_build/html (any cell error
 #                 or Sphinx warning fails the build); `make -n book` shows what would run
@@ -35,7 +37,7 @@ BOOK_OUT := $(BOOK)/_build
 # extension of the same name copies it here (see book/_config.yml).
 MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 
-.PHONY: venv test results book bench bench-calibration clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -119,19 +121,50 @@ $(MEASURED) &: | $(STAMP)
 results: $(RESULTS)
 
 # --- the virtual environment ---------------------------------------------------------------
+#
+# constraints.txt is the lock: the exact version of every package that the tests and the
+# book were last run with (a `pip freeze`), passed to every pip install here, so that
+# every machine gets the same versions. `make lock` refreshes it: a fresh temporary venv,
+# an install of cdprlib[test,book] *without* the lock (the newest versions that
+# pyproject.toml allows), its freeze written to constraints.txt. Commit it with the
+# results of the tests and the book run on it; environment.yml pins the direct
+# dependencies to the same versions (tests/test_environment.py checks both).
+# When the lock changes, .venv is made anew (pip would not remove what the lock dropped).
+
+LOCK := constraints.txt
 
 venv: $(STAMP)
 
-$(VPY):
+$(VENV)/pyvenv.cfg: $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(PIP) install -q --upgrade pip
+	$(PIP) install -q -c $(LOCK) --upgrade pip
 
-# Re-install whenever pyproject.toml is newer than the stamp.
-$(STAMP): pyproject.toml | $(VPY)
-	@echo "installing cdprlib[test,book] into $(VENV) (pip -q; this takes a few minutes the first time)"
-	$(PIP) install -q --progress-bar off -e '.[test,book]'
+# Re-install whenever pyproject.toml or the lock is newer than the stamp.
+$(STAMP): pyproject.toml $(LOCK) | $(VENV)/pyvenv.cfg
+	@echo "installing cdprlib[test,book] into $(VENV) with the versions of $(LOCK) (pip -q; a few minutes the first time)"
+	$(PIP) install -q --progress-bar off -c $(LOCK) -e '.[test,book]'
 	@$(PIP) list --format=freeze | grep -iE '^(numpy|scipy|sympy|matplotlib|pandas|pytest|hypothesis|jupyter-book|sphinx|myst-nb|sphinx-mathjax-offline)==' | tr '\n' ' '; echo
 	touch $@
+
+lock:
+	@set -e; tmp=$$(mktemp -d); trap 'rm -rf "$$tmp"' EXIT; \
+	echo "make lock: installing cdprlib[test,book] unconstrained into a temporary venv"; \
+	$(PYTHON) -m venv "$$tmp/venv"; py="$$tmp/venv/bin/python"; \
+	"$$py" -m pip install -q --disable-pip-version-check --upgrade pip; \
+	"$$py" -m pip install -q --disable-pip-version-check --progress-bar off -e '.[test,book]'; \
+	{ echo "# The lock: the exact versions that the tests and the book were last run with."; \
+	  echo "# Made by \`make lock\`: a fresh virtual environment, \`pip install -e '.[test,book]'\`"; \
+	  echo "# without this file, then \`pip freeze --exclude-editable\` (plus the pip that did it)."; \
+	  echo "# \`make venv\` installs with \`pip install -c constraints.txt -e '.[test,book]'\`."; \
+	  echo "# Refresh: \`make lock\`, then \`make test book\`, and pin environment.yml's direct"; \
+	  echo "# dependencies to the new versions (tests/test_environment.py checks that)."; \
+	  echo "# Made on: python $$("$$py" -c 'import platform; print(platform.python_version())')," \
+	       "$$(uname -s) $$(uname -m)"; \
+	  "$$py" -m pip --disable-pip-version-check --version | sed -E 's/^pip ([^ ]+).*/pip==\1/'; \
+	  "$$py" -m pip --disable-pip-version-check freeze --exclude-editable; } > "$$tmp/lock"; \
+	mv "$$tmp/lock" $(LOCK); \
+	echo "make lock: wrote $(LOCK) ($$(grep -c '==' $(LOCK)) pins)"
 
 test: venv
 	$(VPY) -m pytest -q $(PYTEST_ARGS)
