@@ -47,11 +47,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from _provenance import RESULTS, Provenance, atomic_write_text  # noqa: E402
+from _provenance import RESULTS, Provenance  # noqa: E402
 
 import cdprlib  # noqa: E402
 from cdprlib import design  # noqa: E402
-from cdprlib.studies import add_study_arguments, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options  # noqa: E402
 from cdprlib.studies import tasks as study_tasks  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
