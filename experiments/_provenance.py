@@ -10,6 +10,11 @@ times mean nothing) reuses the committed results, and ``make`` (which reruns a s
 when one of its inputs is newer than its outputs, then touches the outputs) rewrites
 nothing unless the inputs really changed. ``--force`` reruns.
 
+Python sources enter the digest as their syntax tree without docstrings (and so without
+comments, line numbers or formatting): a result depends on the code that computed it,
+not on its documentation, so editing a docstring does not make a 20-minute study stale.
+Data files enter as their bytes.
+
 The provenance machinery itself (this file and ``deps.py``) is not in the digest: it
 decides which inputs are tracked and how the meta file is written, not what a script
 computes. :data:`SCHEME` is part of the digest; raising it makes every result stale.
@@ -26,6 +31,7 @@ Usage in a script::
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import pathlib
@@ -38,18 +44,33 @@ from cdprlib.studies import atomic_write_text, code_version
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "data" / "results"
 
-#: version of the digest's definition (2: inputs from the sources' imports, experiments/deps.py)
-SCHEME = 2
+#: version of the digest's definition (2: inputs from the sources' imports, experiments/deps.py;
+#: 3: Python sources as syntax trees without docstrings)
+SCHEME = 3
 #: imported by the scripts, but not an input of what they compute (see the module docstring)
 MACHINERY = frozenset({pathlib.Path(__file__).resolve(), pathlib.Path(deps.__file__).resolve()})
 
 
+def code_text(path) -> bytes:
+    """What of a Python source a result depends on: its syntax tree, docstrings removed."""
+    tree = ast.parse(pathlib.Path(path).read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and body
+                and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, include_attributes=False).encode()
+
+
 def files_digest(paths) -> str:
+    """SHA-256 over the files' paths (relative to the repository) and contents (:func:`code_text`
+    for Python sources, the bytes for anything else)."""
     h = hashlib.sha256()
     for p in sorted({pathlib.Path(p).resolve() for p in paths}):
         h.update(str(p.relative_to(ROOT)).encode())
         h.update(b"\0")
-        h.update(p.read_bytes())
+        h.update(code_text(p) if p.suffix == ".py" else p.read_bytes())
         h.update(b"\0")
     return h.hexdigest()
 

@@ -97,3 +97,25 @@ def test_make_include_lists_every_script():
         assert f"\nDEPS_{s.stem} := " in text
     assert "DEPS_SOURCES_SEEN := " in text
     assert "DEPS__provenance" not in text and "DEPS_deps " not in text
+
+
+def test_digest_of_a_source_ignores_docstrings_and_comments(tmp_path, monkeypatch):
+    import _provenance
+
+    monkeypatch.setattr(_provenance, "ROOT", tmp_path)
+    src = tmp_path / "m.py"
+
+    def digest(text):
+        src.write_text(textwrap.dedent(text), encoding="utf-8")
+        return _provenance.files_digest([src])
+
+    base = digest('"""Doc."""\n\ndef f(x):\n    """What f is."""\n    return 2 * x\n')
+    assert digest('"""Other words."""\n# a comment\n\ndef f(x):\n    """Reworded."""\n\n    return 2 * x  # note\n') == base
+    assert digest('def f(x):\n    return 2 * x\n') == base  # no docstrings at all
+    assert digest('"""Doc."""\n\ndef f(x):\n    """What f is."""\n    return 3 * x\n') != base  # the code changed
+    assert digest('"""Doc."""\n\ndef f(x):\n    """Only a docstring."""\n') != base
+    data = tmp_path / "d.csv"
+    data.write_text("a\n1\n")
+    one = _provenance.files_digest([data])
+    data.write_text("a\n2\n")
+    assert _provenance.files_digest([data]) != one  # data files by their bytes
