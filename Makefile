@@ -67,7 +67,7 @@ $(VPY):
 $(STAMP): pyproject.toml | $(VPY)
 	@echo "installing cdprlib[test,book] into $(VENV) (pip -q; this takes a few minutes the first time)"
 	$(PIP) install -q --progress-bar off -e '.[test,book]'
-	@$(PIP) list --format=freeze | grep -iE '^(numpy|scipy|sympy|matplotlib|pandas|pytest|hypothesis|jupyter-book|sphinx|myst-nb|sphinx-mathjax-offline)==' | tr '\n' ' '; echo
+	@$(PIP) list --format=freeze | grep -iE '^(numpy|scipy|sympy|matplotlib|pandas|pytest|hypothesis|jupyter-book|sphinx|myst-nb|sphinx-mathjax-offline|numpydoc)==' | tr '\n' ' '; echo
 	touch $@
 
 test: venv

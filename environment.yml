@@ -24,6 +24,7 @@ dependencies:
   - hypothesis
   # book extra
   - jupyter-book>=1.0,<2
+  - numpydoc     # the API reference renders the numpy-style docstrings with it
   - pip:
       - sphinx-mathjax-offline   # not on conda-forge
       - -e .                     # cdprlib itself
