@@ -214,6 +214,7 @@ def _positional_negatives(argv: list[str]) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cdpr`` command: one subcommand per task (see ``cdpr -h``)."""
     p = argparse.ArgumentParser(
         prog="cdpr",
         description="Suspended under-actuated CDPR model and self-calibration (Idà, Merlet, Carricato, CableCon 2019).",
@@ -290,6 +291,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run the ``cdpr`` command and return its exit status.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments, without the program name; default ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        0 on success; 2 on bad input (the error is printed on stderr as one line
+        ``cdpr: error: ...``, without a traceback). Bad usage exits through argparse
+        (``SystemExit`` with status 2).
+    """
     from .kinematics import KinematicsError
     from .robot import RobotFileError
 

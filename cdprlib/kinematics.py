@@ -43,9 +43,7 @@ omega = H d eps):
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -89,21 +87,36 @@ class Kinematics:
 
     Attributes
     ----------
-    poses : (B, 6)   the poses [x, y, z, phi, theta, chi]
-    R : (B, 3, 3)    platform rotation, Sec. 2.1
-    H : (B, 3, 3)    angle-rate to angular-velocity map, Eq. (24)
-    a_rel : (B, n, 3)  a'_i = R Pa'_i, P->A_i in base-frame components, Eq. (1)
-    a : (B, n, 3)    attachment points A_i, Eq. (1)
-    g_rel : (B, 3)   p'_G = R Pp'_G, P->G in base-frame components, Eq. (1)
-    sigma : (B, n)   swivel angles, Eq. (3)
-    psi : (B, n)     wrap angles, Eq. (7)
-    l : (B, n)       total cable lengths, Eq. (8)
-    rho_norm : (B, n)  straight cable lengths ||rho_i||, Eq. (6)
-    rho : (B, n, 3)  cable vectors rho_i = A_i - B_i, Eq. (5)
-    u, w, n, t : (B, n, 3)  unit vectors of Eqs. (2) and (4)
-    s : (B, n)       u_i . (a_i - d_i) (the denominator of Eq. 23)
-    valid : (B, n)   False where the model is not defined (see ``INVALID_REASONS``)
-    invalid_reason : (B, n) int codes of ``INVALID_REASONS``
+    poses : ndarray, shape (B, 6)
+        The poses [x, y, z, phi, theta, chi].
+    R : ndarray, shape (B, 3, 3)
+        Platform rotation, Sec. 2.1.
+    H : ndarray, shape (B, 3, 3)
+        Angle-rate to angular-velocity map, Eq. (24).
+    a_rel : ndarray, shape (B, n, 3)
+        a'_i = R Pa'_i, P->A_i in base-frame components, Eq. (1).
+    a : ndarray, shape (B, n, 3)
+        Attachment points A_i, Eq. (1).
+    g_rel : ndarray, shape (B, 3)
+        p'_G = R Pp'_G, P->G in base-frame components, Eq. (1).
+    sigma : ndarray, shape (B, n)
+        Swivel angles, Eq. (3).
+    psi : ndarray, shape (B, n)
+        Wrap angles, Eq. (7).
+    l : ndarray, shape (B, n)
+        Total cable lengths, Eq. (8).
+    rho_norm : ndarray, shape (B, n)
+        Straight cable lengths ||rho_i||, Eq. (6).
+    rho : ndarray, shape (B, n, 3)
+        Cable vectors rho_i = A_i - B_i, Eq. (5).
+    u, w, n, t : ndarray, shape (B, n, 3)
+        Unit vectors of Eqs. (2) and (4).
+    s : ndarray, shape (B, n)
+        u_i . (a_i - d_i) (the denominator of Eq. 23).
+    valid : ndarray of bool, shape (B, n)
+        False where the model is not defined (see ``INVALID_REASONS``).
+    invalid_reason : ndarray of int, shape (B, n)
+        Codes of ``INVALID_REASONS``.
     """
 
     poses: np.ndarray
@@ -127,6 +140,7 @@ class Kinematics:
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
+        """The batch shape ``B`` of the poses."""
         return self.poses.shape[:-1]
 
     @property
@@ -243,9 +257,12 @@ def pose_row(x: np.ndarray, a_rel: np.ndarray, H: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    x : (B, n, 3)   base-frame vectors, one per cable
-    a_rel : (B, n, 3)  a'_i
-    H : (B, 3, 3)   Eq. (24)
+    x : ndarray, shape (B, n, 3)
+        Base-frame vectors, one per cable.
+    a_rel : ndarray, shape (B, n, 3)
+        a'_i.
+    H : ndarray, shape (B, 3, 3)
+        The map of Eq. (24).
     """
     m = cross(a_rel, x) @ H  # (a' x x)^T H, row-vector times matrix
     return np.concatenate([x, m], axis=-1)

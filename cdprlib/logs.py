@@ -40,7 +40,7 @@ column, and in the ``cdpr`` command with exit status 2:
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, CableCon 2019, Secs. 3 and 4.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Secs. 3 and 4.
 """
 
 from __future__ import annotations
@@ -82,10 +82,15 @@ class LogError(ValueError):
     Attributes
     ----------
     reason : str
+        What is wrong, without the location.
     source : str or None
-    line : int or None      1-based line of the file (the header is line 1)
-    k : int or None         the set index of the row, when known
-    column : str or None    the column name
+        The file (or the name given for messages).
+    line : int or None
+        1-based line of the file (the header is line 1).
+    k : int or None
+        The set index of the row, when known.
+    column : str or None
+        The column name.
     """
 
     def __init__(self, reason: str, *, source=None, line=None, k=None, column=None) -> None:
@@ -126,16 +131,20 @@ def log_columns(n: int) -> list[str]:
 class MeasurementLog:
     """A validated measurement log (see the module docstring). SI units, rad.
 
-    Attributes
-    ----------
-    T : (lam + 1, n) tension set-points, N; row 0 = T0.
-    dl : (lam + 1, n) cable-length increments Delta l*_k, m; row 0 is zero.
-    dsigma : (lam + 1, n) unwrapped swivel-angle increments Delta sigma*_k, rad; row 0 is zero.
-    source : where it came from, for messages.
-
     Construction copies the arrays to read-only float64 and applies the same checks as
     reading (except the check against a robot's n, done by :func:`read_log` and by
     :func:`cdprlib.calibration.calibrate`).
+
+    Attributes
+    ----------
+    T : ndarray, shape (lam + 1, n)
+        Tension set-points, N; row 0 = T0.
+    dl : ndarray, shape (lam + 1, n)
+        Cable-length increments Delta l*_k, m; row 0 is zero.
+    dsigma : ndarray, shape (lam + 1, n)
+        Unwrapped swivel-angle increments Delta sigma*_k, rad; row 0 is zero.
+    source : str or None
+        Where it came from, for messages.
     """
 
     T: np.ndarray
@@ -222,17 +231,27 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
 
     Parameters
     ----------
-    text : the file's contents.
-    source : a name for messages.
-    n : the robot's number of cables, if known; a log with another n is rejected.
+    text : str
+        The file's contents.
+    source : str, optional
+        A name for messages.
+    n : int, optional
+        The robot's number of cables, if known; a log with another n is rejected.
 
     Returns
     -------
-    MeasurementLog, rows sorted by k.
+    MeasurementLog
+        The rows sorted by k.
 
     Raises
     ------
-    LogError naming the line and the column. Ignored columns give a :class:`LogWarning`.
+    LogError
+        Naming the line and the column.
+
+    Warns
+    -----
+    LogWarning
+        For each ignored column.
     """
     if "\x00" in text:
         raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
@@ -326,14 +345,23 @@ def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
 
     Parameters
     ----------
-    path : str or PathLike
-    robot : Robot, optional; its number of cables must match the log's.
-    n : number of cables, when no robot is given.
+    path : str or path-like
+        The log file (CSV).
+    robot : Robot, optional
+        Its number of cables must match the log's.
+    n : int, optional
+        The number of cables, when no robot is given.
+
+    Returns
+    -------
+    MeasurementLog
 
     Raises
     ------
-    LogError (a ValueError) naming the file, the line and the column; OSError when the
-    file cannot be read.
+    LogError
+        (a ``ValueError``) naming the file, the line and the column.
+    OSError
+        When the file cannot be read.
     """
     source = os.fspath(path)
     if robot is not None:

@@ -50,10 +50,7 @@ non-finite number or a badly shaped vector is rejected with a
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic Self-Calibration of
-   Suspended Under-Actuated Cable-Driven Parallel Robot Using Incremental
-   Measurements", Cable-Driven Parallel Robots (CableCon 2019), Mechanisms and
-   Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -289,7 +286,7 @@ class Robot:
             "cables": [{"d", "radius", "attachment", "x", "y", "z"}, ...]}``.
             Integers are accepted wherever a number is expected.
         source : str, optional
-            Where ``data`` came from, for messages and :attr:`Robot.source`.
+            Where ``data`` came from, for messages and the robot's ``source``.
 
         Raises
         ------
@@ -394,7 +391,7 @@ def load_robot(path: str | os.PathLike) -> Robot:
     Parameters
     ----------
     path : str or path-like
-        The robot file; it becomes :attr:`Robot.source`.
+        The robot file; it becomes the robot's ``source``.
 
     Raises
     ------

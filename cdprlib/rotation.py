@@ -1,7 +1,7 @@
 r"""Rotations of the platform: R(eps) = Rx(phi) Ry(theta) Rz(chi) and the map H of Eq. (24).
 
 The platform orientation is described by Tait-Bryan angles eps = [phi, theta, chi]
-in the x-y-z order (Sec. 2.1 of [IMC19]):
+in the x-y-z order (Sec. 2.1 of [IMC19]_):
 
 .. math::
 
@@ -22,9 +22,7 @@ Every function is batched over leading axes: ``eps`` has shape ``(..., 3)``.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -152,7 +150,8 @@ def angles_from_rotation(R: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    eps : array (..., 3), phi and chi in (-pi, pi].
+    eps : array (..., 3)
+        [phi, theta, chi], with phi and chi in (-pi, pi].
     """
     R = np.asarray(R, dtype=float)
     theta = np.arcsin(np.clip(R[..., 0, 2], -1.0, 1.0))
@@ -174,7 +173,7 @@ def canonical_angles(eps: np.ndarray) -> np.ndarray:
 def rotation_distance(eps_a: np.ndarray, eps_b: np.ndarray) -> np.ndarray:
     """Geodesic angle (rad) between the rotations R(eps_a) and R(eps_b), shape (...).
 
-    From |Ra - Rb|_F = 2 sqrt(2) sin(angle / 2), which keeps full relative precision for
+    From ``||Ra - Rb||_F = 2 sqrt(2) sin(angle / 2)``, which keeps full relative precision for
     small angles (the arccos of the trace cannot resolve angles below about 1e-8 rad).
     """
     Ra, Rb = rotation_matrix(eps_a), rotation_matrix(eps_b)

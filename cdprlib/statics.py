@@ -30,9 +30,7 @@ Every function takes ``split=`` to override it.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -105,7 +103,7 @@ def default_split(robot) -> tuple[int, ...]:
     Rule: the vertical force f_z is always among them (at every equilibrium of a suspended
     robot the vertical force row balances gravity, so it never vanishes); the other n - 1
     are the subset that maximises the smallest singular value of J_a at
-    :func:`reference_pose`. For the paper's 3-cable robot this gives the paper's choice,
+    ``reference_pose(robot)``, a level pose below the centroid of the D_i. For the paper's 3-cable robot this gives the paper's choice,
     the three force columns. Deterministic: ties go to the lexicographically first subset.
     """
     n = robot.n
@@ -156,7 +154,7 @@ def tensions(robot, kin: Kinematics, split=None, J=None, W=None) -> np.ndarray:
 
 
 def tensions_lstsq(robot, kin: Kinematics) -> np.ndarray:
-    """Least-squares tensions argmin_T |J^T T - W|, shape (B, n): split-free; exact at equilibria."""
+    """Least-squares tensions ``argmin_T ||J^T T - W||``, shape (B, n): split-free; exact at equilibria."""
     J = geometric_jacobian(kin)
     W = external_wrench(robot, kin)
     JJt = J @ np.swapaxes(J, -1, -2)

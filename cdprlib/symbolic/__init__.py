@@ -23,9 +23,7 @@ only in :func:`cdprlib.symbolic.numeric.compare_with_numeric`.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from .check import CheckResult, main_check, run_check, write_latex

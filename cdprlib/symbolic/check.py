@@ -18,9 +18,9 @@ two steps that together are a proof for every robot and pose:
    components Q (a - d): f(q, a - d; Q) = f(q, Q (a - d); I) for every rotation Q
    (checked with Q a rational quaternion rotation), and the paper's vectors transform the
    same way (w^T = w_local^T Q, ...), so an identity at Q = I holds at every Q;
-2. at Q = I, with d eliminated by the constraints (a - d = r (u + n) + |rho| t,
-   l = |rho| + r (pi - psi)), the implicit derivative minus the paper's form reduces to
-   zero for a generic pose, attachment point, radius, sigma, psi and |rho|.
+2. at Q = I, with d eliminated by the constraints (a - d = r (u + n) + ||rho|| t,
+   l = ||rho|| + r (pi - psi)), the implicit derivative minus the paper's form reduces to
+   zero for a generic pose, attachment point, radius, sigma, psi and ||rho||.
 
 Eq. (25) (dJ^T/dp) and Eq. (26) (dt/dp) are identities in the joint-rate matrix
 dq/dp; they are checked with dq/dp replaced by a matrix of free symbols.
@@ -39,9 +39,7 @@ random one) and a few points with 1, 2 and 4 cables; ``fast=True`` uses 4 points
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -82,12 +80,18 @@ class CheckResult:
 
     Attributes
     ----------
-    label : "(23)" ... "(28)"
-    covers : what the equation gives
-    method : how it was settled (symbolic identity, exact rational points, ...)
-    verified : True iff every sub-check passed
-    detail : one line per sub-check
-    seconds : wall time spent on this equation
+    label : str
+        The equation, ``"(23)"`` ... ``"(28)"``.
+    covers : str
+        What the equation gives.
+    method : str
+        How it was settled (symbolic identity, exact rational points, ...).
+    verified : bool
+        True iff every sub-check passed.
+    detail : str
+        One line per sub-check.
+    seconds : float
+        Wall time spent on this equation.
     """
 
     label: str

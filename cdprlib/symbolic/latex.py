@@ -13,9 +13,7 @@ base-frame components; rows are derivatives with respect to p = [x, y, z, phi, t
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations

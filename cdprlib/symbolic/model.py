@@ -49,9 +49,7 @@ respect to the angle rates.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -209,10 +207,14 @@ class PoseModel:
 
     Attributes
     ----------
-    p : 6 x 1, the pose symbols
-    position : 3 x 1, p_P
-    R : 3 x 3, Rx Ry Rz
-    H : 3 x 3, derived from R (Eq. 24)
+    p : sympy.Matrix, 6 x 1
+        The pose symbols.
+    position : sympy.Matrix, 3 x 1
+        p_P.
+    R : sympy.Matrix, 3 x 3
+        Rx Ry Rz.
+    H : sympy.Matrix, 3 x 3
+        Derived from R (Eq. 24).
     """
 
     p: sp.Matrix
@@ -329,7 +331,7 @@ def closed_form_local(local, r) -> dict:
       = u.(a - d);
     * (s - r) cos(psi) + h sin(psi) = r (Eq. 7), solved as psi = alpha + beta with
       alpha = atan2(h, s - r), beta = acos(r / R0), R0 = sqrt((s - r)^2 + h^2);
-    * |rho| = sqrt(R0^2 - r^2), l = |rho| + r (pi - psi) (Eq. 6).
+    * ||rho|| = sqrt(R0^2 - r^2), l = ||rho|| + r (pi - psi) (Eq. 6).
 
     cos(psi), sin(psi) are written by the angle-sum rule (an identity), so that derivatives
     of u, w, n, t are algebraic. The vectors are returned in pulley-frame components
@@ -406,10 +408,14 @@ class PlatformModel:
 
     Attributes
     ----------
-    m, g : symbols (kg, m/s^2)
-    com_body : Pp'_G (3 x 1, platform frame)
-    g_rel : p'_G = R Pp'_G (base frame)
-    W : -m g [k; p'_G x k] (6 x 1, force then moment about P)
+    m, g : sympy.Symbol
+        Mass (kg) and gravitational acceleration (m/s^2).
+    com_body : sympy.Matrix, 3 x 1
+        Pp'_G, platform frame.
+    g_rel : sympy.Matrix, 3 x 1
+        p'_G = R Pp'_G, base frame.
+    W : sympy.Matrix, 6 x 1
+        -m g [k; p'_G x k], force then moment about P.
     """
 
     m: sp.Symbol
@@ -466,14 +472,21 @@ class RobotModel:
 
     Attributes
     ----------
-    cables : tuple of :class:`CableModel` (cable i uses the symbols with index i, 1-based)
-    platform : :class:`PlatformModel`
-    split : the n wrench coordinates forming J_a (0..5: fx, fy, fz, mx, my, mz)
-    J : n x 6, rows J_i = [t_i^T, (a'_i x t_i)^T] (Eq. 9), in p and the joint symbols
-    W : 6 x 1, the gravity wrench
-    J_symbols, W_symbols : free symbols for the entries of J and W
-    T_of : n x 1, J_a^{-T} W_a (Eq. 12) in J_symbols, W_symbols (adjugate over determinant)
-    F3_of : (6 - n) x 1, J_u^T J_a^{-T} W_a - W_u (Eq. 13) in J_symbols, W_symbols
+    cables : tuple of CableModel
+        Cable i uses the symbols with index i, 1-based.
+    platform : PlatformModel
+    split : tuple of int
+        The n wrench coordinates forming J_a (0..5: fx, fy, fz, mx, my, mz).
+    J : sympy.Matrix, n x 6
+        Rows J_i = [t_i^T, (a'_i x t_i)^T] (Eq. 9), in p and the joint symbols.
+    W : sympy.Matrix, 6 x 1
+        The gravity wrench.
+    J_symbols, W_symbols : sympy.Matrix
+        Free symbols for the entries of J and W.
+    T_of : sympy.Matrix, n x 1
+        J_a^{-T} W_a (Eq. 12) in J_symbols, W_symbols (adjugate over determinant).
+    F3_of : sympy.Matrix, (6 - n) x 1
+        J_u^T J_a^{-T} W_a - W_u (Eq. 13) in J_symbols, W_symbols.
     """
 
     cables: tuple

@@ -19,9 +19,7 @@ reference for Eqs. (23) and (27). Any n from 1 to 5 cables.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -138,18 +136,21 @@ def reference(robot, poses, split=None) -> dict:
 
     Parameters
     ----------
-    robot : cdprlib.robot.Robot (or any object with its attributes)
+    robot : cdprlib.robot.Robot
+        Or any object with its attributes.
     poses : array (..., 6)
-    split : tuple of n wrench coordinates forming J_a, or None to skip T, F3, dF3/dp
+    split : tuple of int, optional
+        The n wrench coordinates forming J_a; None skips T, F3, dF3/dp.
 
     Returns
     -------
-    dict of arrays, named as in ``cdprlib.kinematics`` / ``cdprlib.statics``:
-    sigma, psi, l, rho_norm (..., n); u, w, n, t, rho, a, a_rel (..., n, 3); R, H (..., 3, 3);
-    g_rel (..., 3); dsigma_dp, dpsi_dp, dl_dp (..., n, 6) (implicit route); cf_dsigma_dp,
-    cf_dpsi_dp, cf_dl_dp (closed-form route); dt_dp (..., n, 3, 6); J (..., n, 6);
-    dJT_dp (..., n, 6, 6); W (..., 6); dW_dp (..., 6, 6); constraint_residual (..., n, 3);
-    and with a split: T (..., n), F3 (..., 6 - n), dF3_dp (..., 6 - n, 6).
+    dict of arrays
+        Named as in ``cdprlib.kinematics`` / ``cdprlib.statics``: sigma, psi, l, rho_norm
+        (..., n); u, w, n, t, rho, a, a_rel (..., n, 3); R, H (..., 3, 3); g_rel (..., 3);
+        dsigma_dp, dpsi_dp, dl_dp (..., n, 6) (implicit route); cf_dsigma_dp, cf_dpsi_dp,
+        cf_dl_dp (closed-form route); dt_dp (..., n, 3, 6); J (..., n, 6); dJT_dp
+        (..., n, 6, 6); W (..., 6); dW_dp (..., 6, 6); constraint_residual (..., n, 3);
+        and with a split: T (..., n), F3 (..., 6 - n), dF3_dp (..., 6 - n, 6).
     """
     poses = np.asarray(poses, dtype=float)
     batch = poses.shape[:-1]
@@ -215,7 +216,7 @@ def reference(robot, poses, split=None) -> dict:
 
 
 def relative_error(numeric, ref, batch_ndim: int, floor: float = 0.0) -> np.ndarray:
-    """Per pose: max |numeric - ref| / max(max |ref|, floor) over the trailing axes.
+    """Per pose: ``max |numeric - ref| / max(max |ref|, floor)`` over the trailing axes.
 
     Norm-wise, so that entries that vanish in the reference do not blow up the measure;
     a reference that is zero everywhere at a pose is compared absolutely. ``floor`` is
@@ -236,7 +237,7 @@ def compare_with_numeric(robot, poses, split=None) -> dict[str, np.ndarray]:
     symbolic package does not depend on them). ``split`` defaults to the library's
     ``default_split(robot)``. Returns ``{quantity name: array (...)}``; the names are the
     library's function or attribute names. sigma is compared modulo 2 pi; the angles
-    sigma, psi relative to max(|angle|, 1 rad).
+    sigma, psi relative to ``max(|angle|, 1 rad)``.
     """
     from cdprlib import kinematics as K
     from cdprlib import statics as S

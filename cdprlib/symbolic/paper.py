@@ -14,7 +14,7 @@ p = [x, y, z, phi, theta, chi]):
   dW/dp = -m g [0_{3x6}; 0_{3x3}, k̃ p̃'_G H]. The text extraction shows the lower-right
   block as "k̃ r̃' H"; r' is p'_G, and the zero block is 3 x 6 (shown as 0_{3x1}).
 * Eq. (26): dt/dp = w sin(psi) dsigma/dp + n dpsi/dp (3 x 6),  da'/dp = [0_{3x3}, -ã H].
-* Eq. (27): dpsi/dp = [n^T, -n^T ã H] / |rho|.
+* Eq. (27): dpsi/dp = [n^T, -n^T ã H] / ||rho||.
 * Eq. (28): dF3/dp = (dJ_u^T/dp - J_u^T J_a^{-T} dJ_a^T/dp) J_a^{-T} W_a
   + J_u^T J_a^{-T} dW_a/dp - dW_u/dp, where a matrix of the form (dJ^T/dp) T stands for
   sum_i T_i dJ_i^T/dp.
@@ -24,9 +24,7 @@ set, which is how the tests make sure the check can fail.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -102,7 +100,7 @@ def da_rel_dp(a_rel, H) -> sp.Matrix:
 
 
 def dpsi_dp(n, rho_norm, a_rel, H) -> sp.Matrix:
-    """Eq. (27): [n^T, -n^T ã H] / |rho|."""
+    """Eq. (27): [n^T, -n^T ã H] / ||rho||."""
     return _pose_row(n, a_rel, H) / rho_norm
 
 

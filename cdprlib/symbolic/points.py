@@ -1,7 +1,7 @@
 r"""Random valid robots and poses with *exact rational* values of every quantity.
 
 The closed forms of the model involve atan2, acos and square roots, so a random rational
-robot and pose would give irrational sigma, psi, |rho|. We build the point the other way
+robot and pose would give irrational sigma, psi, ||rho||. We build the point the other way
 round, from the quantities the derivatives are written with:
 
 * every angle alpha (the pose angles, sigma_i, psi_i, and the angle beta_i below) is drawn
@@ -9,27 +9,25 @@ round, from the quantities the derivatives are written with:
   sin = 2 tau/(1 + tau^2);
 * every pulley frame is the rotation of a rational quaternion (1, b, c, d), so it is
   exactly orthonormal;
-* the straight length is |rho| = r tan(beta), so sqrt(|rho|^2 + r^2) = r / cos(beta) is
+* the straight length is ||rho|| = r tan(beta), so sqrt(||rho||^2 + r^2) = r / cos(beta) is
   rational too;
-* the cable vector is then e_i = a_i - d_i = r (u + n) + |rho| t (Eqs. 5, 7 hold by
+* the cable vector is then e_i = a_i - d_i = r (u + n) + ||rho|| t (Eqs. 5, 7 hold by
   construction) and the entry point is d_i = p_P + R Pa'_i - e_i.
 
-At such a point all cosines and sines, u.(a - d) = r (1 + cos psi) + |rho| sin psi and all
+At such a point all cosines and sines, u.(a - d) = r (1 + cos psi) + ||rho|| sin psi and all
 square roots of the closed forms are rational, so every derivative evaluates exactly.
 The angles themselves are irrational: the joint symbols sigma_i, psi_i only enter through
-their cosines and sines, and l_i only through |rho_i| = l_i - r_i (pi - psi_i), for which
-the point substitutes l_i -> |rho_i| + r_i (pi - psi_i) symbolically.
+their cosines and sines, and l_i only through ||rho_i|| = l_i - r_i (pi - psi_i), for which
+the point substitutes l_i -> ||rho_i|| + r_i (pi - psi_i) symbolically.
 
 Validity (checked with mpmath at 50 digits when the point is made): u.(a - d) > 0, the
-cable leaves the pulley (|rho| > 0), psi in (-pi, pi), and the closed forms
+cable leaves the pulley (||rho|| > 0), psi in (-pi, pi), and the closed forms
 sigma = atan2(j.(a-d), i.(a-d)), psi = atan2(h, s - r) + acos(r / R0) return the drawn
 angles (so the point lies on the branch the numeric code uses).
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations
@@ -68,13 +66,19 @@ class ExactPoint:
 
     Attributes
     ----------
-    n : number of cables
-    subs : dict for ``xreplace`` on expressions of :func:`cable_model` (1) and
-        :func:`platform_model`: pose, cos/sin of the pose angles, platform parameters.
-    cable_subs : per cable, the dict mapping the symbols of ``cable_model(1)`` (parameters,
+    n : int
+        Number of cables.
+    subs : dict
+        For ``xreplace`` on expressions of ``cable_model(1)`` and ``platform_model()``
+        (:mod:`cdprlib.symbolic.model`):
+        pose, cos/sin of the pose angles, platform parameters.
+    cable_subs : list of dict
+        Per cable, the dict mapping the symbols of ``cable_model(1)`` (parameters,
         cos/sin of sigma_1, psi_1, and l_1) to cable i's values.
-    values : per cable, exact u, w, n, t, e (= a - d), rho_norm, sin_psi (sympy matrices).
-    floats : a float description (pose, per-cable d, r, frame, Pa', sigma, psi, l) for
+    values : list of dict
+        Per cable, exact u, w, n, t, e (= a - d), rho_norm, sin_psi (sympy matrices).
+    floats : dict
+        A float description (pose, per-cable d, r, frame, Pa', sigma, psi, l) for
         messages and for building numeric robots.
     """
 
