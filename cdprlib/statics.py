@@ -62,6 +62,8 @@ __all__ = [
     "potential_hessian",
 ]
 
+#: The six wrench coordinates in the order of W and of the columns of J (force, then
+#: moment about P); a split (:func:`default_split`) is a tuple of indices into them.
 WRENCH_LABELS = ("fx", "fy", "fz", "mx", "my", "mz")
 _E_Z = np.array([0.0, 0.0, 1.0])
 
