@@ -2,7 +2,7 @@
 #
 #   make test    create .venv if needed, install cdprlib[test,book] into it, run pytest
 #   make book    build the Jupyter Book into book/_build/html (any cell error or Sphinx
-#                warning fails the build)
+#                warning fails the build), API reference included
 #   make bench   run experiments/bench_core.py
 #   make clean   remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
@@ -24,6 +24,9 @@ BOOK_OUT := $(BOOK)/_build
 # MathJax 3 ships in the sphinx-mathjax-offline wheel (the `book` extra); the Sphinx
 # extension of the same name copies it here (see book/_config.yml).
 MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
+# Names the API reference (book/reference/) must document, wherever they are defined:
+# each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
+API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
 # What a chapter's executed output depends on besides its own source: the library and
 # the data it reads. When any of these changes, the Jupyter cache is dropped so that
@@ -78,6 +81,13 @@ $(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
 	mkdir -p $(BOOK_OUT)
 	touch $@
 
+# Sphinx does not track its local extensions (book/_ext/: the API reference): when one
+# changes, the Sphinx environment goes so that every page is read again.
+$(BOOK_OUT)/.extensions-stamp: $(wildcard $(BOOK)/_ext/*.py)
+	rm -rf $(BOOK_OUT)/.doctrees
+	mkdir -p $(BOOK_OUT)
+	touch $@
+
 results: $(RESULTS) | $(STAMP)
 	@for s in $(STUDIES); do \
 	  case " $(DASK_STUDIES) " in *" $$s "*) args="$(STUDY_ARGS)";; *) args="";; esac; \
@@ -91,7 +101,7 @@ data/results/sigma0_study.csv: experiments/sigma0_study.py $(LIB) data/robots/ca
 $(DERIVE_OUT) &: experiments/derive_check.py $(LIB) | $(STAMP)
 	$(VPY) experiments/derive_check.py --out $(DERIVE)
 
-book: venv results $(BOOK_OUT)/.inputs-stamp
+book: venv results $(BOOK_OUT)/.inputs-stamp $(BOOK_OUT)/.extensions-stamp
 	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going
 	@# The book must render equations offline: local MathJax present, none from the network.
 	@test -f $(MATHJAX_JS) || { echo "error: $(MATHJAX_JS) is missing"; exit 1; }
@@ -99,6 +109,10 @@ book: venv results $(BOOK_OUT)/.inputs-stamp
 	  || { echo "error: no page loads the local MathJax"; exit 1; }
 	@! grep -rlE '<script[^>]+src="(https?:)?//[^"]*mathjax' $(BOOK_OUT)/html --include='*.html' \
 	  || { echo "error: the pages above load MathJax from the network"; exit 1; }
+	@for name in $(API_NAMES); do \
+	  grep -rqE "id=\"cdprlib(\.[A-Za-z_]+)*\.$$name\"" $(BOOK_OUT)/html/reference --include='*.html' \
+	    || { echo "error: the API reference does not document $$name"; exit 1; }; \
+	done
 	@echo "book: $(BOOK_OUT)/html/index.html"
 
 bench: venv

@@ -56,11 +56,62 @@ sphinx:
   # A relative mathjax_path is resolved against _static/, so no page loads MathJax from
   # a CDN (`make book` checks that). MathJax must not go into book/_static/: Jupyter
   # Book adds every *.js file found there to every page.
+  #
+  # The API reference (reference/*.rst) is generated from the docstrings: autodoc imports
+  # cdprlib (installed in the environment), numpydoc renders the numpy-style sections,
+  # and the local extension _ext/cdprlib_reference.py documents each object once, where
+  # it is defined (see its docstring).
   extra_extensions:
     - sphinx-mathjax-offline
+    - sphinx.ext.autodoc
+    - numpydoc
+  local_extensions:
+    cdprlib_reference: _ext/
   config:
     mathjax_path: mathjax/tex-chtml.js
     nb_execution_raise_on_error: true
     nb_execution_show_tb: true
-    # nitpicky (-n) reports every unresolved cross-reference; nothing is ignored yet.
+    # nitpicky (-n) reports every unresolved cross-reference.
     nitpicky: true
+    # -- API reference ---------------------------------------------------------------
+    autodoc_member_order: bysource
+    autodoc_default_options:
+      show-inheritance: true
+    numpydoc_show_class_members: false  # autodoc :members: documents methods already
+    # Modules whose docstrings do not render cleanly yet (Sphinx warnings): their names
+    # are documented, but each docstring is shown as plain text and each signature
+    # without annotations (_ext/cdprlib_reference.py). To add once their docstrings
+    # render: delete the module from this list.
+    cdprlib_plain_modules:
+      - cdprlib
+      - cdprlib.acquisition
+      - cdprlib.calibration
+      - cdprlib.design
+      - cdprlib.equilibria
+      - cdprlib.fgs
+      - cdprlib.studies
+      - cdprlib.uncertainty
+    # External types and functions that annotations and docstrings name. The build is
+    # offline and none of the installed packages ships a Sphinx inventory (objects.inv),
+    # so intersphinx cannot link them: they are shown as plain text. Only names outside
+    # cdprlib belong here; every reference to cdprlib must resolve.
+    nitpick_ignore:
+      - [py:class, numpy.ndarray]
+      - [py:class, numpy.random._generator.Generator]   # np.random.Generator
+      - [py:class, scipy.sparse._csr.csr_matrix]         # scipy.sparse.csr_matrix
+      - [py:func, scipy.optimize.least_squares]
+      - [py:class, sympy.core.expr.Expr]
+      - [py:class, sympy.core.numbers.Rational]
+      - [py:class, sympy.core.symbol.Symbol]
+      - [py:class, sympy.matrices.dense.MutableDenseMatrix]  # sympy.Matrix
+      - [py:func, sympy.latex]
+      - [py:class, argparse.ArgumentParser]
+      - [py:class, argparse.Namespace]
+      - [py:class, collections.abc.Callable]
+      - [py:class, collections.abc.Mapping]
+      - [py:class, collections.abc.Sequence]
+      - [py:func, dataclasses.replace]
+      - [py:class, os.PathLike]
+      - [py:func, os.replace]
+      - [py:class, pathlib.Path]
+      - [py:class, random.Random]

@@ -1,16 +1,32 @@
-# Table of contents: one MyST Markdown notebook per chapter.
+# Table of contents: one MyST Markdown notebook per chapter, then the API reference.
 # Reference: https://jupyterbook.org/en/stable/structure/toc.html
 format: jb-book
 root: intro
-chapters:
-  - file: model
-  - file: derivation
-  - file: equilibria
-  - file: acquisition
-  - file: lambda_sweep
-  - file: experiments
-  - file: own_robot
-  - file: uncertainty
-  - file: identifiability
-  - file: pulley_orientation
-  - file: convergence_basin
+parts:
+  - caption: Chapters
+    chapters:
+      - file: model
+      - file: derivation
+      - file: equilibria
+      - file: acquisition
+      - file: lambda_sweep
+      - file: experiments
+      - file: own_robot
+      - file: uncertainty
+      - file: identifiability
+      - file: pulley_orientation
+      - file: convergence_basin
+  # The API reference: generated from the docstrings (autodoc, numpydoc); see
+  # reference/index.rst.
+  - caption: Reference
+    chapters:
+      - file: reference/index
+      - file: reference/model
+      - file: reference/statics
+      - file: reference/equilibria
+      - file: reference/acquisition
+      - file: reference/calibration
+      - file: reference/uncertainty
+      - file: reference/studies
+      - file: reference/symbolic
+      - file: reference/cli
