@@ -169,8 +169,11 @@ def derive_angular_velocity_map() -> tuple[sp.Matrix, sp.Matrix]:
 
     Returns
     -------
-    (H, residual) : the derived H (3 x 3), and the symmetric part of R_dot R^T, which must
-        vanish (it does: R R^T = I makes R_dot R^T skew).
+    H : sympy.Matrix, 3 x 3
+        The derived H.
+    residual : sympy.Matrix, 3 x 3
+        The symmetric part of R_dot R^T, which must vanish (it does: R R^T = I makes
+        R_dot R^T skew).
     """
     rates = sp.symbols("phidot thetadot chidot", real=True)
     R = rotation_matrix(*EPS)
@@ -426,6 +429,7 @@ class PlatformModel:
 
     @property
     def parameters(self) -> tuple[sp.Symbol, ...]:
+        """All parameter symbols of the platform: m, g, Pp'_G (3)."""
         return (self.m, self.g) + tuple(self.com_body)
 
 
