@@ -117,7 +117,7 @@ class ReexportingModuleDocumenter(ModuleDocumenter):
         by_home: dict[str, list[tuple[str, object]]] = {}
         for home, name, obj in reexports:
             by_home.setdefault(home, []).append((name, obj))
-        plain = set(self.env.config.cdprlib_plain_modules)
+        plain = set(self.env.config.cdprlib_plain_modules or ())
         lines = [
             "",
             ".. rubric:: Also exported here",
@@ -240,7 +240,7 @@ def resolve_reexport(app, env, node, contnode):
 
 def _plain_module(app, name: str, what: str) -> bool:
     """Whether the object ``name`` belongs to a module of ``cdprlib_plain_modules``."""
-    plain = set(app.config.cdprlib_plain_modules)
+    plain = set(app.config.cdprlib_plain_modules or ())
     if what == "module":
         return name in plain
     parts = name.split(".")
@@ -333,7 +333,7 @@ class CdprHelp(SphinxDirective):
 
 def setup(app):
     app.setup_extension("sphinx.ext.autodoc")
-    app.add_config_value("cdprlib_plain_modules", [], "env", [list])
+    app.add_config_value("cdprlib_plain_modules", [], "env", [list, type(None)])
     app.add_autodocumenter(ReexportingModuleDocumenter, override=True)
     app.add_autodocumenter(ClassDocumenterWithoutObjectBase, override=True)
     app.connect("config-inited", tuple_nitpick_ignore)
