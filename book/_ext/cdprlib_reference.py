@@ -17,6 +17,9 @@ module's ``__all__`` without edits. What is added to autodoc here:
 * **Every listed name.** A constant of ``__all__`` is documented even without a doc
   comment (``#:``), with its value; the names of a module come under a heading of their
   own ("Public names"), after its docstring; "Bases: object" is left out.
+* **No module left out.** Every public module of the package (no ``_`` in its dotted
+  name) must be documented by some page: the build warns about any that is not, so a
+  new or moved module cannot silently miss the reference.
 * **The command line.** The ``cdpr-help`` directive prints the ``--help`` text of the
   ``cdpr`` command and of each of its subcommands, from ``cdprlib.cli.build_parser``.
 
@@ -36,12 +39,14 @@ import argparse
 import importlib
 import inspect
 import os
+import pkgutil
 import re
 import sys
 
 from docutils import nodes
 from docutils.parsers.rst import directives
 from sphinx.ext.autodoc import ClassDocumenter, ModuleDocumenter
+from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
 from sphinx.util.inspect import stringify_signature
 
@@ -49,6 +54,7 @@ from sphinx.util.inspect import stringify_signature
 from numpydoc.numpydoc import DEDUPLICATION_TAG
 
 PACKAGE = "cdprlib"
+logger = logging.getLogger(__name__)
 
 
 def _is_public_module(name: str) -> bool:
@@ -295,6 +301,26 @@ def tuple_nitpick_ignore(app, config):
     config.nitpick_ignore = [tuple(entry) for entry in config.nitpick_ignore]
 
 
+def public_modules(package: str = PACKAGE) -> list[str]:
+    """The package and its public modules, imported or not (``__main__`` is not one)."""
+    root = importlib.import_module(package)
+    names = [package]
+    for info in pkgutil.walk_packages(root.__path__, prefix=package + "."):
+        if _is_public_module(info.name):
+            names.append(info.name)
+    return sorted(names)
+
+
+def check_every_module_documented(app, env):
+    """``env-check-consistency``: warn about each public module no page documents."""
+    documented = set(env.get_domain("py").modules)
+    for name in public_modules():
+        if name not in documented:
+            logger.warning(
+                "module %s is not in the API reference: add an automodule for it to a page "
+                "of book/reference/", name, type="cdprlib", subtype="reference")
+
+
 class CdprHelp(SphinxDirective):
     """The ``--help`` text of the ``cdpr`` command and of each subcommand.
 
@@ -342,5 +368,6 @@ def setup(app):
     app.connect("autodoc-process-docstring", plain_docstring, priority=400)
     app.connect("autodoc-process-signature", plain_signature, priority=400)
     app.connect("missing-reference", resolve_reexport)
+    app.connect("env-check-consistency", check_every_module_documented)
     app.add_directive("cdpr-help", CdprHelp)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
