@@ -45,7 +45,7 @@ import sys
 
 from docutils import nodes
 from docutils.parsers.rst import directives
-from sphinx.ext.autodoc import ClassDocumenter, ModuleDocumenter
+from sphinx.ext.autodoc import ALL, ClassDocumenter, ModuleDocumenter, bool_option
 from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
 from sphinx.util.inspect import stringify_signature
@@ -74,7 +74,13 @@ def _defined_elsewhere(obj, modname: str) -> str | None:
 
 
 class ReexportingModuleDocumenter(ModuleDocumenter):
-    """``automodule`` that documents each object once, where it is defined."""
+    """``automodule`` that documents each object once, where it is defined.
+
+    Option ``:submodules:`` (for a package): each public submodule is documented after
+    the package's own names, in a section of its own, with the same options.
+    """
+
+    option_spec = dict(ModuleDocumenter.option_spec, submodules=bool_option)
 
     def get_object_members(self, want_all):
         check_module, members = super().get_object_members(want_all)
@@ -117,6 +123,32 @@ class ReexportingModuleDocumenter(ModuleDocumenter):
 
     def document_members(self, all_members=False):
         super().document_members(all_members)
+        self._add_reexport_tables()
+        if self.options.get("submodules"):
+            self._add_submodules()
+
+    def _add_submodules(self):
+        path = getattr(self.object, "__path__", None)
+        if path is None:
+            return  # a plain module: nothing below it
+        source = self.get_sourcename()
+        for info in sorted(pkgutil.iter_modules(path), key=lambda i: i.name):
+            name = f"{self.modname}.{info.name}"
+            if not _is_public_module(name):
+                continue
+            title = f"``{name}``"
+            lines = ["", title, "-" * len(title), "", f".. automodule:: {name}"]
+            for option in ("members", "special-members", "submodules"):
+                value = self.options.get(option)
+                if value is ALL or value is True:
+                    lines.append(f"   :{option}:")
+                elif value:
+                    lines.append(f"   :{option}: {', '.join(value)}")
+            lines.append("")
+            for line in lines:
+                self.add_line(line, source)
+
+    def _add_reexport_tables(self):
         reexports = getattr(self, "_reexports", [])
         if not reexports:
             return
