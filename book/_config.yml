@@ -81,7 +81,8 @@ sphinx:
     # Modules whose docstrings do not render cleanly yet (Sphinx warnings): their names
     # are documented, but each docstring is shown as plain text and each signature
     # without annotations (_ext/cdprlib_reference.py). To add once their docstrings
-    # render: delete the module from this list (an empty list is fine).
+    # render: delete the module from this list (an empty list is fine). Exact module
+    # names: the submodules of a package are listed one by one.
     cdprlib_plain_modules:
       - cdprlib
       - cdprlib.acquisition

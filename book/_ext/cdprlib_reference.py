@@ -17,6 +17,9 @@ module's ``__all__`` without edits. What is added to autodoc here:
 * **Every listed name.** A constant of ``__all__`` is documented even without a doc
   comment (``#:``), with its value; the names of a module come under a heading of their
   own ("Public names"), after its docstring; "Bases: object" is left out.
+* **Packages.** ``:submodules:`` on the ``automodule`` of a package documents each of
+  its public submodules too (recursively), so that a module split into a package needs
+  no new entry in the pages.
 * **No module left out.** Every public module of the package (no ``_`` in its dotted
   name) must be documented by some page: the build warns about any that is not, so a
   new or moved module cannot silently miss the reference.
@@ -25,7 +28,8 @@ module's ``__all__`` without edits. What is added to autodoc here:
 
 Two configuration values (book/_config.yml, ``sphinx: config:``):
 
-* ``cdprlib_plain_modules``: modules whose docstrings do not render cleanly yet. Their
+* ``cdprlib_plain_modules``: modules (exact dotted names; a package's submodules are
+  listed one by one) whose docstrings do not render cleanly yet. Their
   objects are still documented (listed, with a link target), but each docstring is
   shown as plain text and each signature without its annotations, so that they cause
   no warning. Delete a module from the list once its docstrings render.
