@@ -5,7 +5,8 @@
 #   make lock     refresh the lock constraints.txt (see below)
 #   make results  make every results file the book reads that is out of date (see below)
 #   make book     the results, then the Jupyter Book into book/_build/html (any cell error
-#                 or Sphinx warning fails the build); `make -n book` shows what would run
+#                 or Sphinx warning fails the build; the API reference is part of it);
+#                 `make -n book` shows what would run
 #   make bench    run experiments/bench_core.py; `make bench-calibration` runs
 #                 experiments/bench_calibration.py --routes (measurements, see below)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
@@ -36,6 +37,9 @@ BOOK_OUT := $(BOOK)/_build
 # MathJax 3 ships in the sphinx-mathjax-offline wheel (the `book` extra); the Sphinx
 # extension of the same name copies it here (see book/_config.yml).
 MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
+# Names the API reference (book/reference/) must document, wherever they are defined:
+# each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
+API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
 .PHONY: venv lock test results book bench bench-calibration clean distclean FORCE
 .DEFAULT_GOAL := venv
@@ -144,7 +148,7 @@ $(VENV)/pyvenv.cfg: $(LOCK)
 $(STAMP): pyproject.toml $(LOCK) | $(VENV)/pyvenv.cfg
 	@echo "installing cdprlib[test,book] into $(VENV) with the versions of $(LOCK) (pip -q; a few minutes the first time)"
 	$(PIP) install -q --progress-bar off -c $(LOCK) -e '.[test,book]'
-	@$(PIP) list --format=freeze | grep -iE '^(numpy|scipy|sympy|matplotlib|pandas|pytest|hypothesis|jupyter-book|sphinx|myst-nb|sphinx-mathjax-offline)==' | tr '\n' ' '; echo
+	@$(PIP) list --format=freeze | grep -iE '^(numpy|scipy|sympy|matplotlib|pandas|pytest|hypothesis|jupyter-book|sphinx|myst-nb|sphinx-mathjax-offline|numpydoc)==' | tr '\n' ' '; echo
 	touch $@
 
 lock:
@@ -182,7 +186,7 @@ BOOK_INPUTS := $(sort $(shell find cdprlib data -type f -not -path '*/__pycache_
   -not -name '.*' -not -path 'data/results/*/*' 2>/dev/null) $(wildcard $(R)/derive/*) \
   $(wildcard $(BOOK)/*.py) $(RESULTS) $(MEASURED) experiments/_provenance.py experiments/deps.py \
   $(DEPS_lambda_sweep))
-BOOK_SOURCES := $(wildcard $(BOOK)/*.md $(BOOK)/*.py $(BOOK)/_config.yml $(BOOK)/_toc.yml)
+BOOK_SOURCES := $(wildcard $(BOOK)/*.md $(BOOK)/*.py $(BOOK)/_config.yml $(BOOK)/_toc.yml $(BOOK)/reference/*.rst $(BOOK)/_ext/*.py)
 BUILT := $(BOOK_OUT)/.built
 
 $(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
@@ -190,7 +194,14 @@ $(BOOK_OUT)/.inputs-stamp: $(BOOK_INPUTS) $(STAMP)
 	mkdir -p $(BOOK_OUT)
 	touch $@
 
-$(BUILT): $(BOOK_OUT)/.inputs-stamp $(BOOK_SOURCES) $(BOOK_INPUTS) | $(STAMP)
+# Sphinx does not track its local extensions (book/_ext/: the API reference): when one
+# changes, the Sphinx environment goes so that every page is read again.
+$(BOOK_OUT)/.extensions-stamp: $(wildcard $(BOOK)/_ext/*.py)
+	rm -rf $(BOOK_OUT)/.doctrees
+	mkdir -p $(BOOK_OUT)
+	touch $@
+
+$(BUILT): $(BOOK_OUT)/.inputs-stamp $(BOOK_OUT)/.extensions-stamp $(BOOK_SOURCES) $(BOOK_INPUTS) | $(STAMP)
 	$(VENV)/bin/jupyter-book build $(BOOK)/ -W -n --keep-going
 	@# The book must render equations offline: local MathJax present, none from the network.
 	@test -f $(MATHJAX_JS) || { echo "error: $(MATHJAX_JS) is missing"; exit 1; }
@@ -198,6 +209,10 @@ $(BUILT): $(BOOK_OUT)/.inputs-stamp $(BOOK_SOURCES) $(BOOK_INPUTS) | $(STAMP)
 	  || { echo "error: no page loads the local MathJax"; exit 1; }
 	@! grep -rlE '<script[^>]+src="(https?:)?//[^"]*mathjax' $(BOOK_OUT)/html --include='*.html' \
 	  || { echo "error: the pages above load MathJax from the network"; exit 1; }
+	@for name in $(API_NAMES); do \
+	  grep -rqE "id=\"cdprlib(\.[A-Za-z_]+)*\.$$name\"" $(BOOK_OUT)/html/reference --include='*.html' \
+	    || { echo "error: the API reference does not document $$name"; exit 1; }; \
+	done
 	@echo "book: $(BOOK_OUT)/html/index.html"
 	@touch $@
 

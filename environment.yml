@@ -27,6 +27,7 @@ dependencies:
   - hypothesis==6.173.2
   # book extra (Jupyter Book 1.x)
   - jupyter-book==1.0.4.post1
+  - numpydoc==1.11.0  # the API reference renders the numpy-style docstrings with it
   - pip:
       - sphinx-mathjax-offline==0.0.2   # not on conda-forge
       - -e .                     # cdprlib itself
