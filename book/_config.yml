@@ -84,14 +84,6 @@ sphinx:
     # render: delete the module from this list (an empty list is fine). Exact module
     # names: the submodules of a package are listed one by one.
     cdprlib_plain_modules:
-      - cdprlib
-      - cdprlib.acquisition
-      - cdprlib.calibration
-      - cdprlib.design
-      - cdprlib.equilibria
-      - cdprlib.fgs
-      - cdprlib.studies
-      - cdprlib.uncertainty
     # External types and functions that annotations and docstrings name. The build is
     # offline and none of the installed packages ships a Sphinx inventory (objects.inv),
     # so intersphinx cannot link them: they are shown as plain text. Only names outside

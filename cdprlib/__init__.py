@@ -1,6 +1,6 @@
 """cdprlib: initial-pose self-calibration of suspended under-actuated cable-driven parallel robots.
 
-A numeric model of a CDPR with swivel pulleys (Eqs. 1-13 of [IMC19]), its static and
+A numeric model of a CDPR with swivel pulleys (Eqs. 1-13 of [IMC19]_), its static and
 forward geometrico-static problems (Eqs. 9, 14-15), and the self-calibration of the
 start pose from incremental measurements (Eqs. 16-29).
 
@@ -25,9 +25,7 @@ imports them; the command line :mod:`cdprlib.cli` sits on top.
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_ (the Bibliography of the API reference).
 """
 
 from .robot import Robot, RobotFileError, load_robot, save_robot

@@ -58,9 +58,7 @@ effect, so turning one effect on does not change the draws of another):
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, "Automatic self-calibration of suspended
-   under-actuated cable-driven parallel robot using incremental measurements",
-   CableCon 2019, Mechanisms and Machine Science 74, Springer, 2019. Secs. 4 and 5.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Secs. 4 and 5.
 """
 
 from __future__ import annotations

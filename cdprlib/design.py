@@ -18,7 +18,7 @@ expressed in that frame's own axes,
 
     M_i = R_x(\alpha_i)\, R_y(\beta_i)\, R_z(\gamma_i), \qquad F'_i = M_i^T F_i,
 
-where the rows of F_i are (i_i, j_i, k_i) in the base frame (:attr:`cdprlib.Robot.frames`).
+where the rows of F_i are (i_i, j_i, k_i) in the base frame (``frames`` of :class:`cdprlib.Robot`).
 alpha_i tilts the swivel axis k_i about i_i (k'_i = cos alpha k_i - sin alpha j_i for
 beta = 0), beta_i then tilts it about the new j_i, and gamma_i turns i_i, j_i about the new
 k_i. F'_i is a proper rotation for any angles (a product of rotations). gamma_i changes
@@ -141,7 +141,7 @@ def rotate_pulleys(robot: Robot, angles, name: str | None = None) -> Robot:
 def axis_clearance(robot: Robot, poses) -> np.ndarray:
     """Smallest angle between each swivel axis and the line D_i A_i over ``poses``, (n,) rad.
 
-    poses : (..., 6). The angle is asin(s_i / |a_i - d_i|) with s_i = u_i . (a_i - d_i) the
+    poses : (..., 6). The angle is asin(s_i / ||a_i - d_i||) with s_i = u_i . (a_i - d_i) the
     distance of A_i from the axis (the denominator of Eq. 23), in [0, pi/2]. Near 0 the
     cable runs along the swivel axis: Eq. (3) becomes singular and sigma_i swings through
     large angles for small platform motions.
@@ -207,7 +207,7 @@ def orientation_case(robot: Robot, angles, T0, Tm, lam: int, noise: MeasurementM
 def orientation_objective(robot, tilts, T0, Tm, lam, noise, bound, key, min_clearance):
     """(log10 of metric ``key`` of :func:`cdprlib.uncertainty.conditioning`, the metric) for the
     robot with its pulleys turned by ``tilts`` ((n, 2) rad); (+inf, None) outside
-    |tilt| <= bound (rad), where the acquisition of Sec. 4 (T0 -> Tm, lam sets) fails, or
+    ||tilt|| <= bound (rad), where the acquisition of Sec. 4 (T0 -> Tm, lam sets) fails, or
     where a cable comes closer than ``min_clearance`` (rad) to its swivel axis."""
     if np.abs(tilts).max() > bound:
         return math.inf, None

@@ -22,17 +22,21 @@ coincide) and merged when their positions agree within ``merge_tol`` m and their
 rotations within ``merge_tol`` rad. A multi-start finds the equilibria whose basins it
 samples; it is not a proof that none is missing, and the number of starts is reported.
 
-Stability ([CM13]_)
--------------------
+Stability
+---------
+As in [CM13]_:
+
 * under tension control: the Hessian of V (6 x 6) is positive definite;
 * with the actuators locked: the Hessian restricted to the directions that keep every
   cable length fixed (the null space of dl/dp, of dimension 6 - n) is positive definite.
+
 The smallest eigenvalue of each is returned as the stability margin (SI units mixing
 N/m, N and N m per rad, as V is differentiated with respect to p = [x, y, z, phi, theta, chi]).
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, CableCon 2019, Sec. 4.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Sec. 4.
+
 .. [CM13] M. Carricato, J.-P. Merlet, "Stability analysis of underconstrained cable-driven
    parallel robots", IEEE Trans. Robotics 29(1), 2013.
 """
@@ -78,7 +82,7 @@ class StaticSolveResult:
     fun : (B, 6) J^T T - W at ``poses`` (inf where the cable model is invalid).
     status : (B,) codes of :data:`cdprlib.lm.STATUS_MESSAGES` (RESIDUAL_ZERO = 5 when converged).
 
-    ``cost`` is 0.5 |fun|^2 and ``message`` summarises the batch.
+    ``cost`` is 0.5 ||fun||^2 and ``message`` summarises the batch.
     """
 
     poses: np.ndarray
@@ -100,7 +104,7 @@ class StaticSolveResult:
 
     @property
     def cost(self) -> np.ndarray:
-        """(B,) 0.5 |J^T T - W|^2."""
+        """(B,) 0.5 ||J^T T - W||^2."""
         return 0.5 * np.einsum("...i,...i->...", self.fun, self.fun)
 
     @property
@@ -176,7 +180,7 @@ def solve_static(
     T : (n,) or (B, n) tensions, N, > 0.
     guess : (B, 6) starting poses (any batch shape, or a single (6,) pose).
     tol : float
-        Convergence when max |J^T T - W| <= tol * max(1, m g) (N, N m).
+        Convergence when max ||J^T T - W|| <= tol * max(1, m g) (N, N m).
     max_iter : int
 
     Returns
@@ -232,7 +236,7 @@ def stability(robot, poses, T, tol: float = 1e-9):
     eig (B, 6): eigenvalues of the Hessian of V (ascending);
     eig_locked (B, 6 - n): eigenvalues of its restriction to the null space of dl/dp;
     stable, stable_locked (B,) bool: smallest eigenvalue > tol * scale, with scale the
-    largest |eigenvalue| of the pose.
+    largest ||eigenvalue|| of the pose.
     """
     kin = inverse_kinematics(robot, poses)
     Hv = potential_hessian(robot, kin, T)
@@ -264,7 +268,7 @@ def workspace_box(robot) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sample_poses(robot, count: int, seed: int = 0) -> np.ndarray:
-    """``count`` seeded starting poses (count, 6): positions uniform in :func:`workspace_box`,
+    """``count`` seeded starting poses (count, 6): positions uniform in ``workspace_box(robot)``,
     orientations uniform over SO(3) (random unit quaternions), written as canonical angles."""
     rng = np.random.default_rng(seed)
     lower, upper = workspace_box(robot)

@@ -17,7 +17,7 @@ starting from ``guess`` or, without one, from the best of a seeded set of sample
 
 References
 ----------
-.. [IMC19] E. Idà, J.-P. Merlet, M. Carricato, CableCon 2019, Secs. 2.3 and 3.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Secs. 2.3 and 3.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ class FGSResult:
     Attributes
     ----------
     pose : (B, 6) the solution (also ``x``), m and rad.
-    residual : (B,) the Euclidean norm |F| at the solution (NaN where not converged).
+    residual : (B,) the Euclidean norm ||F|| at the solution (NaN where not converged).
     tension : (B, n) the tensions of Eq. (12) there, N.
     success : (B,) bool, status > 0.
     iterations : (B,) steps computed.
@@ -70,7 +70,7 @@ class FGSResult:
     fun : (B, 6 + n) F at the solution (Eq. 15: sigma rows rad, l rows m, F3 rows N or N m).
     status : (B,) codes of :data:`cdprlib.lm.STATUS_MESSAGES`.
 
-    ``cost`` is 0.5 |fun|^2.
+    ``cost`` is 0.5 ||fun||^2.
     """
 
     pose: np.ndarray
@@ -89,7 +89,7 @@ class FGSResult:
 
     @property
     def cost(self) -> np.ndarray:
-        """(B,) 0.5 |F|^2 at the solution."""
+        """(B,) 0.5 ||F||^2 at the solution."""
         return 0.5 * np.einsum("...i,...i->...", self.fun, self.fun)
 
 
@@ -110,10 +110,10 @@ def solve_fgs(
     ----------
     sigma, length : (n,) or (B, n) swivel angles (rad) and total cable lengths (m).
     guess : (6,) or (B, 6) starting pose(s). Without one, the best of ``starts`` seeded
-        sampled poses (by |F|) is refined, together with the next few best.
+        sampled poses (by ||F||) is refined, together with the next few best.
     split : the J_a columns of Eq. (13); default per robot.
-    tol : convergence when max |F| <= tol, or when the iteration is stationary
-        (max |J^T F| <= tol) at a nonzero residual (inconsistent data).
+    tol : convergence when max ||F|| <= tol, or when the iteration is stationary
+        (max ||J^T F|| <= tol) at a nonzero residual (inconsistent data).
 
     Returns
     -------

@@ -4,7 +4,7 @@ Used by the static solver (Eq. 9, square) and the forward geometrico-static solv
 (Eq. 15, overdetermined). Each problem b has a residual r_b(p_b) in R^m and its Jacobian
 in R^{m x 6}; one call of ``model`` evaluates the whole active batch in numpy, and each
 problem keeps its own damping factor mu_b (Marquardt's diagonal scaling). A step is
-accepted when it lowers |r_b|^2.
+accepted when it lowers ||r_b||^2.
 
 scipy's ``least_squares`` is the reference for one problem; this loop exists because the
 multi-starts and the calibration solve thousands of 6-unknown problems, where a Python
@@ -38,15 +38,15 @@ INVALID_START = -2
 STALLED = -1
 #: The iteration or evaluation limit was reached.
 LIMIT = 0
-#: ``gtol``: a stationary point (|J^T r| small).
+#: ``gtol``: a stationary point (``|J^T r|`` small).
 GTOL = 1
 #: ``ftol``: a full step lowered the cost by less than ftol times itself.
 FTOL = 2
-#: ``xtol``: the step is below xtol (xtol + |x|) (or no descent is left at that scale).
+#: ``xtol``: the step is below ``xtol (xtol + |x|)`` (or no descent is left at that scale).
 XTOL = 3
 #: ``ftol`` and ``xtol`` together (scipy's 4; not produced by cdprlib's solvers today).
 FTOL_XTOL = 4
-#: The residual tolerance was met: a zero of the residual (max |r| <= r_tol, or r == 0).
+#: The residual tolerance was met: a zero of the residual (``max |r| <= r_tol``, or r == 0).
 RESIDUAL_ZERO = 5
 
 #: What each status code means (the keys are the only codes cdprlib's solvers report).
@@ -78,7 +78,7 @@ class BatchLMResult:
     ----------
     x : (B, k) the last accepted points.
     r : (B, m) the residuals there.
-    cost : (B,) 0.5 |r|^2 (inf where the model was never defined).
+    cost : (B,) 0.5 ||r||^2 (inf where the model was never defined).
     converged : (B,) bool, status == RESIDUAL_ZERO (a zero of r).
     iterations : (B,) int, steps computed (accepted or not).
     status : (B,) int, one of :data:`STATUS_MESSAGES`: RESIDUAL_ZERO, XTOL (step
@@ -108,7 +108,7 @@ def batched_lm(
     mu0: float = 1e-3,
     g_tol: float = 0.0,
 ) -> BatchLMResult:
-    """Minimise |r_b(x_b)|^2 for every row b of x0 (B, k).
+    """Minimise ||r_b(x_b)||^2 for every row b of x0 (B, k).
 
     Parameters
     ----------
@@ -117,9 +117,9 @@ def batched_lm(
         points where the model is defined, and an opaque state reused by ``jacobian``.
     jacobian(state, mask) -> (b', m, k)
         Jacobian at the points of ``state`` selected by the boolean ``mask``.
-    r_tol : convergence when max |r_b| <= r_tol (status RESIDUAL_ZERO = 5).
-    x_tol : stop when the accepted step is below x_tol (1 + |x|) (status XTOL = 3).
-    g_tol : stop when max |J^T r| <= g_tol max(1, max|J|) max(1, max|r|) (status GTOL = 1): a
+    r_tol : convergence when max ||r_b|| <= r_tol (status RESIDUAL_ZERO = 5).
+    x_tol : stop when the accepted step is below x_tol (1 + ||x||) (status XTOL = 3).
+    g_tol : stop when max ||J^T r|| <= g_tol max(1, max||J||) max(1, max||r||) (status GTOL = 1): a
         stationary point of an overdetermined problem, relative to the sizes of J and r
         so that a nonzero residual (inconsistent data) can still converge. 0 turns it off.
 

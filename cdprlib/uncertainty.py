@@ -53,7 +53,7 @@ for the measured rows alone with B_k replaced by B_{m,k} N_k.
 
 The start pose (Eq. 15)
 -----------------------
-:func:`cdprlib.calibration.calibrate` finds p0 from sigma^0, l^0 by minimising |F(p; s)|^2,
+:func:`cdprlib.calibration.calibrate` finds p0 from sigma^0, l^0 by minimising ||F(p; s)||^2,
 F = [sigma(p) - sigma^0; l(p) - l^0; F3(p)], unweighted. Its stationarity condition
 B_0(p)^T F(p; s) = 0 (B_0 = dF/dp, (6 + n) x 6), differentiated at a consistent point
 (F = 0, as at the truth), gives B_0^T (B_0 delta p0 - E delta s) = 0 with E = [I_2n; 0]:
@@ -79,7 +79,8 @@ Carlo and design-study tasks that use this module are in :mod:`cdprlib.studies.t
 
 References
 ----------
-[IMC19]_, Secs. 3-5.
+Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Secs. 3-5; the linearised covariance as in [BW88]_.
+
 
 .. [BW88] D. M. Bates, D. G. Watts, *Nonlinear Regression Analysis and Its Applications*,
    Wiley, 1988 (the linearised covariance of a least-squares estimate).
@@ -267,7 +268,7 @@ class CovariancePrediction:
 
     @property
     def rms_position_error(self) -> float:
-        """sqrt(E |e_p|^2) = sqrt(trace of the position block of cov_p0), m."""
+        """sqrt(E ||e_p||^2) = sqrt(trace of the position block of cov_p0), m."""
         return float(math.sqrt(np.trace(self.cov_p0[:3, :3])))
 
     @property
@@ -327,13 +328,22 @@ def truth_x(acq: Acquisition) -> np.ndarray:
 class JacobianSpectrum:
     """Singular values of the Jacobian (22) and its weakest direction.
 
-    singular_values : (2n + 6 lam,) descending. condition : largest / smallest.
-    weakest : (2n + 6 lam,) unit right singular vector of the smallest singular value.
-    weakest_parts : fractions of |weakest|^2 in sigma^0, l^0, the pose positions and the
-        pose angles (they sum to 1), and ``"pose_k"``: the set k (1-based) whose pose holds
-        the largest share, with that share as ``"pose_k_share"``.
-    S_eigenvalues : (2n,) ascending eigenvalues of the reduced information S on s.
-    S_weakest : (2n,) unit eigenvector of the smallest one, [sigma^0; l^0] components.
+    Attributes
+    ----------
+    singular_values : (2n + 6 lam,) ndarray
+        Descending.
+    condition : float
+        Largest / smallest singular value.
+    weakest : (2n + 6 lam,) ndarray
+        Unit right singular vector of the smallest singular value.
+    weakest_parts : dict
+        Fractions of ``|weakest|^2`` in sigma^0, l^0, the pose positions and the pose
+        angles (they sum to 1), and ``"pose_k"``: the set k (1-based) whose pose holds the
+        largest share, with that share as ``"pose_k_share"``.
+    S_eigenvalues : (2n,) ndarray
+        Ascending eigenvalues of the reduced information S on s.
+    S_weakest : (2n,) ndarray
+        Unit eigenvector of the smallest one, [sigma^0; l^0] components.
     """
 
     singular_values: np.ndarray

@@ -9,18 +9,17 @@ the start pose p0 from sigma^0 and l^0 by Eq. (15).
 
 One module per concept:
 
-================================  ================================================================
-:mod:`~cdprlib.calibration.model`       the residual G(X) of Eqs. (18)-(21), its per-pose blocks
-                                        (Eqs. 23-28, fused), the unknowns' layout, the weights
-:mod:`~cdprlib.calibration.jacobians`   the Jacobian strategies: analytic (Eq. 22), dense and
-                                        sparse finite differences
-:mod:`~cdprlib.calibration.sparse`      the arrow structure of Eq. (22): CSR assembly and back
-:mod:`~cdprlib.calibration.solvers`     the Schur-complement Gauss-Newton and scipy's least_squares,
-                                        one common :class:`SolverRecord`
-:mod:`~cdprlib.calibration.guess`       the initial guess of Eq. (29)
-:mod:`~cdprlib.calibration.start_pose`  p0 from sigma^0, l^0 by Eq. (15)
-:mod:`~cdprlib.calibration.solve`       :func:`calibrate` and :class:`CalibrationResult`
-================================  ================================================================
+* :mod:`cdprlib.calibration.model` - the residual G(X) of Eqs. (18)-(21), its per-pose
+  blocks (Eqs. 23-28, fused), the unknowns' layout, the weights;
+* :mod:`cdprlib.calibration.jacobians` - the Jacobian strategies: analytic (Eq. 22),
+  dense and sparse finite differences;
+* :mod:`cdprlib.calibration.sparse` - the arrow structure of Eq. (22): CSR assembly and back;
+* :mod:`cdprlib.calibration.solvers` - the Schur-complement Gauss-Newton and scipy's
+  least_squares, one common :class:`~cdprlib.calibration.solvers.SolverRecord`;
+* :mod:`cdprlib.calibration.guess` - the initial guess of Eq. (29);
+* :mod:`cdprlib.calibration.start_pose` - p0 from sigma^0, l^0 by Eq. (15);
+* :mod:`cdprlib.calibration.solve` - :func:`~cdprlib.calibration.solve.calibrate` and
+  :class:`~cdprlib.calibration.solve.CalibrationResult`.
 
 The measurement-log format is described in :mod:`cdprlib.logs`; ``cdpr simulate --truth``
 writes the truth of a simulated log as ``{"p0": [6], "sigma0": [n], "l0": [n], "poses":

@@ -15,7 +15,7 @@ not defined; :data:`STRATEGIES` names them (``calibrate(jacobian=...)``):
   evaluations per Jacobian, of which the 2n reuse the kinematics of the unperturbed poses
   (only sigma^0, l^0 move).
 
-Steps are those of scipy's 2-point rule: h = sqrt(eps) max(1, |x|) with the sign of x;
+Steps are those of scipy's 2-point rule: h = sqrt(eps) max(1, ||x||) with the sign of x;
 backward where the forward point is outside the model's domain. As in scipy's ``trf``,
 the residual evaluations made for finite differences are not counted in ``nfev``.
 """

@@ -50,7 +50,7 @@ class CalibrationResult:
     l0 : (n,) start cable lengths, m.
     p0 : (6,) start pose from sigma0, l0 by Eq. (15) (NaN when the NLLS did not converge).
     poses : (lam, 6) p_1..p_lam.
-    cost : 0.5 |G(X)|^2 at the solution (weighted if weights were given).
+    cost : 0.5 ||G(X)||^2 at the solution (weighted if weights were given).
     nfev, njev : residual and Jacobian evaluations of the NLLS solver.
     time_s : wall time of the NLLS solve (Eq. 21) and the start-pose solve (Eq. 15), s;
         the guess and the reading of the log are not included.
@@ -63,7 +63,7 @@ class CalibrationResult:
     iterations : steps computed by the NLLS solver (one per normal-equation or
         trust-region solve, accepted or not; the same meaning on both paths).
     method, jacobian : what was used. guess : the :class:`CalibrationGuess`.
-    p0_residual : |F| of Eq. (15) at p0. timings : {"nlls_s", "start_pose_s"}.
+    p0_residual : ||F|| of Eq. (15) at p0. timings : {"nlls_s", "start_pose_s"}.
     """
 
     sigma0: np.ndarray

@@ -62,7 +62,7 @@ class SolverRecord:
     x : (2n + 6 lam,) the last iterate X (the solution when ``success``).
     fun : (lam, 6 + n) the weighted residual G at x, or None where it is not defined.
     jac : CSR (lam (6 + n), 2n + 6 lam) the Jacobian (22) at x (of the kind asked for), or None.
-    cost : 0.5 |fun|^2 (inf where undefined).
+    cost : 0.5 ||fun||^2 (inf where undefined).
     nfev, njev, iterations : see the module docstring.
     status : a code of :data:`cdprlib.lm.STATUS_MESSAGES`; message : what it means here.
     blocks : (A (lam, m, ns), B (lam, m, 6)) the Jacobian blocks at x (Schur path), or None.
@@ -113,8 +113,8 @@ def schur_least_squares(
         The starting point.
     ftol, xtol, gtol : float
         As in scipy's least_squares: stop when a full step lowers the cost by less than
-        ftol times itself, when the step is shorter than xtol (xtol + |X|), or when
-        max |J^T G| < gtol.
+        ftol times itself, when the step is shorter than xtol (xtol + ||X||), or when
+        max ||J^T G|| < gtol.
     max_nfev : int, optional
         Residual evaluations allowed (default 100 (ns + 6 lam), scipy's default).
     mu_min : float

@@ -34,7 +34,7 @@ __all__ = ["StartPose", "start_pose"]
 class StartPose:
     """The solution of Eq. (15) for the start pose.
 
-    x : (6,) the pose p0 (m, rad); residual : |F(p0)| (2-norm); success : bool (status > 0);
+    x : (6,) the pose p0 (m, rad); residual : ||F(p0)|| (2-norm); success : bool (status > 0);
     status : a code of :data:`cdprlib.lm.STATUS_MESSAGES`; message : str.
     """
 

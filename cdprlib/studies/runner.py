@@ -449,6 +449,7 @@ class StudyResult:
 
     @property
     def n_failed(self) -> int:
+        """Number of tasks whose record is a failure."""
         return len(self.failures)
 
     @property
@@ -462,6 +463,7 @@ class StudyResult:
         return min(self.n_tasks - self.n_ok, 125)
 
     def summary(self) -> str:
+        """One paragraph for a log: tasks ok, run now, skipped, failed (with their errors), lost chunks."""
         text = (f"{self.out_dir}: {self.n_ok}/{self.n_tasks} tasks ok "
                 f"({self.n_computed} run now, {self.n_skipped} already done; {self.mode}, "
                 f"{self.elapsed_s:.1f} s)")

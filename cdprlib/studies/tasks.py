@@ -86,11 +86,11 @@ def monte_carlo_task(params: Mapping, seed: int) -> dict:
     params : ``robot`` (file path), ``T0``, ``Tm`` (N), ``lam``, ``guess_T0`` (N or None),
     ``dl_std`` (m), ``dsigma_std`` (rad), optional ``quantize``/``drum_radius``,
     ``weighting`` ("measurement": :func:`measurement_weights`, or "none": unweighted as in
-    the paper), ``f3_weight`` (default :data:`F3_WEIGHT`), ``tol`` (ftol = xtol = gtol of
+    the paper), ``f3_weight`` (default :data:`cdprlib.uncertainty.F3_WEIGHT`), ``tol`` (ftol = xtol = gtol of
     the solver, default 1e-10).
 
-    Returns {"success", "e_p0" (6: p0,opt - p0), "e_sigma0", "e_l0" (n), "e_p" (|position
-    error|, m), "e_rot" (rotation angle between the two orientations, rad), "nfev", "cost",
+    Returns {"success", "e_p0" (6: p0,opt - p0), "e_sigma0", "e_l0" (n), "e_p" (norm of the position
+    error, m), "e_rot" (rotation angle between the two orientations, rad), "nfev", "cost",
     "status"}. Errors are NaN when the calibration failed.
     """
     robot, acq, guess = monte_carlo_case(
@@ -180,7 +180,7 @@ def design_spectrum_task(params: Mapping, seed: int) -> dict:
 
 # ------------------------------------------------------------------ pulley orientation and basin
 
-#: The success criterion of the basin study: |P0 - P0,true| below this (m), with success.
+#: The success criterion of the basin study: ``|P0 - P0,true|`` below this (m), with success.
 SUCCESS_TOL = 1e-3
 
 #: Residual-evaluation limit of each calibration in the basin study (``max_nfev``).
@@ -224,7 +224,7 @@ def orientation_task(params: Mapping, seed: int) -> dict:
 
     Returns ``ok`` (the acquisition worked), ``error`` (why not, else ""), the metric of
     :func:`cdprlib.uncertainty.conditioning`, the smallest stability margin along the acquisition, the true
-    p0 and sigma0, and the Monte Carlo statistics of |e_p| (m) and |e_eps| (rad).
+    p0 and sigma0, and the Monte Carlo statistics of ||e_p|| (m) and ||e_eps|| (rad).
     """
     robot, T0, Tm, lam, noise = _paper_setup(params)
     t = time.perf_counter()
@@ -248,9 +248,9 @@ def optimise_task(params: Mapping, seed: int) -> dict:
     """Task of the orientation study: a Nelder-Mead search of the 2n tilt angles on log10 kappa.
 
     params: ``robot``, ``start`` ((n, 2) rad, the initial simplex's centre), ``step`` (rad,
-    the initial simplex size), ``bound`` (rad, |tilt| allowed), ``maxfev``, ``key`` (the
+    the initial simplex size), ``bound`` (rad, ||tilt|| allowed), ``maxfev``, ``key`` (the
     metric of :func:`cdprlib.uncertainty.conditioning` to minimise, default ``"kappa"``), ``min_clearance``
-    (rad, default :data:`MIN_CLEARANCE`), and the acquisition parameters of
+    (rad, default :data:`cdprlib.design.MIN_CLEARANCE`), and the acquisition parameters of
     :func:`orientation_task`. Infeasible orientations (see :func:`cdprlib.design.orientation_objective`) count as
     +inf. Returns the best tilts, their metric, the evaluation count and the search
     history (log10 of the metric per evaluation, inf where infeasible).
@@ -290,9 +290,9 @@ def spin_task(params: Mapping, seed: int) -> dict:
     turned ones, then calibrates ``reps`` noisy logs (the same draws) with both robots
     (each from its own Eq. (29) guess on the log's set-points).
 
-    Returns the largest differences over the draws: ``dp0`` (max |p0' - p0|, m or rad),
-    ``dposes`` (over the lam poses), ``dsigma0_shift`` (max |wrap(sigma0' - sigma0 +
-    gamma)|, rad), ``dlog`` (max difference of the ideal increments of the two
+    Returns the largest differences over the draws: ``dp0`` (``max |p0' - p0|``, m or rad),
+    ``dposes`` (over the lam poses), ``dsigma0_shift`` (``max |wrap(sigma0' - sigma0 + gamma)|``,
+    rad), ``dlog`` (max difference of the ideal increments of the two
     acquisitions), and both kappa values.
     """
     robot, T0, Tm, lam, noise = _paper_setup(params)
@@ -326,9 +326,9 @@ def basin_task(params: Mapping, seed: int) -> dict:
     drawn from ``seed``.
 
     Returns ``delta`` and, per strategy ``S``: ``S.guess_ok``, ``S.success`` (the solver's
-    flag), ``S.ep`` (|P0 - P0,true|, m; NaN without an answer), ``S.ok`` (guess built,
-    success, and ep < :data:`SUCCESS_TOL`), ``S.nfev``, ``S.guess_ep`` (|P0,comp -
-    P0,true|, m), ``S.error``.
+    flag), ``S.ep`` (``|P0 - P0,true|``, m; NaN without an answer), ``S.ok`` (guess built,
+    success, and ep < :data:`SUCCESS_TOL`), ``S.nfev``, ``S.guess_ep`` (``|P0,comp - P0,true|``,
+    m), ``S.error``.
     """
     robot, T0, Tm, lam, _ = _paper_setup(params)
     acq = _ideal_acquisition(str(params["robot"]), tuple(T0), tuple(Tm), lam)
