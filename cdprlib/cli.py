@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 import time
@@ -183,9 +184,23 @@ def cmd_calibrate(args) -> int:
           file=sys.stderr)
     guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts)
     print(f"cdpr calibrate: solving Eq. (21) ({args.method}, {args.jacobian} Jacobian) ...", file=sys.stderr)
-    res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method)
+    noise = None
+    if args.sigma_length is not None or args.sigma_swivel is not None:
+        from .acquisition import MeasurementModel
+
+        if args.sigma_length is None or args.sigma_swivel is None:
+            raise CLIError("--sigma-length and --sigma-swivel go together: declare the noise of both sensors")
+        for name, v in (("--sigma-length", args.sigma_length), ("--sigma-swivel", args.sigma_swivel)):
+            if not (math.isfinite(v) and v > 0):
+                raise CLIError(f"{name} must be a finite number > 0, got {v}")
+        noise = MeasurementModel(dl_std=args.sigma_length, dsigma_std=args.sigma_swivel)
+    if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
+        raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
+    res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method, noise=noise,
+                    loss=args.loss, f_scale=args.loss_scale)
     out = res.to_json()
-    print(f"cdpr calibrate: {'converged' if res.success else 'NOT CONVERGED'}: cost {res.cost:.3e}, "
+    verdict = "converged" if res.success else ("NOT IDENTIFIABLE" if res.identifiable is False else "NOT CONVERGED")
+    print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)
     if args.json:
@@ -195,9 +210,16 @@ def cmd_calibrate(args) -> int:
         print("p0 [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in res.p0))
         print("sigma0 [rad]:", " ".join(f"{x:.6f}" for x in res.sigma0))
         print("l0 [m]:", " ".join(f"{x:.6f}" for x in res.l0))
+        print("p0 std [m, rad] (" + str(res.uncertainty_source) + "):", " ".join(f"{x:.2e}" for x in res.p0_std))
+        rms = res.residual_rms
+        print(f"residual RMS: lengths {rms['length_m']:.2e} m, swivel angles {rms['swivel_rad']:.2e} rad, "
+              f"equilibrium {rms['equilibrium']:.2e}; condition number {res.condition_number:.3g}; "
+              f"consistent {res.consistent}; admissible {res.admissible} (min tension {res.min_tension:.3g} N)")
+        if res.outliers:
+            print("outlier sets k:", " ".join(map(str, res.outliers)))
         print(f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
     else:
-        print(f"not converged: {res.message}")
+        print(f"{verdict.lower()}: {res.message}")
     return 0 if res.success else 1
 
 
@@ -273,8 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
     ca = sub.add_parser(
         "calibrate", help="calibrate the start pose from a measurement log (Eqs. 21, 15, 29)",
         description="Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 "
-                    "converged; 1 not converged (the JSON then has success false, the reason in message, and "
-                    "null answers); 2 bad input. time_s is the solve alone (the guess is not timed).")
+                    "converged and identifiable; 1 not converged or not identifiable (the JSON then has success "
+                    "false, the reason in message, and null answers); 2 bad input. The JSON carries the evidence: "
+                    "identifiable, condition_number, p0_std, l0_std, sigma0_std, residual_rms, outliers, "
+                    "consistent, admissible, min_tension. time_s is the solve alone (the guess is not timed).")
     ca.add_argument("--robot", required=True, help="robot file (TOML)")
     ca.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
     ca.add_argument("--guess-T0", nargs="+", type=float, metavar="T",
@@ -285,6 +309,15 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
     ca.add_argument("--method", choices=("schur", "scipy"), default="schur",
                     help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
+    ca.add_argument("--sigma-length", type=float, metavar="M",
+                    help="declared noise (std) of each cable-length increment, m: weights the fit, standardizes "
+                         "the residuals and gives the uncertainty (with --sigma-swivel)")
+    ca.add_argument("--sigma-swivel", type=float, metavar="RAD",
+                    help="declared noise (std) of each swivel-angle increment, rad (with --sigma-length)")
+    ca.add_argument("--loss", choices=("linear", "soft_l1", "huber", "cauchy"), default="linear",
+                    help="robust loss, as scipy names them (default linear: least squares)")
+    ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",
+                    help="the robust loss's scale, in standard deviations of the (declared or default) noise")
     ca.add_argument("--json", action="store_true", help="print JSON on stdout")
     ca.set_defaults(func=cmd_calibrate)
     return p

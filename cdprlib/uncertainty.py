@@ -94,8 +94,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .acquisition import Acquisition, MeasurementModel
-from .calibration import CalibrationProblem, pack_unknowns, pose_block_reference, start_pose
+# submodules, not the package: cdprlib.calibration.diagnostics uses this module
+from .calibration.model import CalibrationProblem, pack_unknowns, pose_block_reference
 from .calibration.sparse import blocks_from_jacobian
+from .calibration.start_pose import start_pose
 from .logs import MeasurementLog
 
 __all__ = [
@@ -107,10 +109,14 @@ __all__ = [
     "start_pose_map",
     "CovariancePrediction",
     "predict_covariance",
+    "covariance_from_blocks",
     "truth_x",
     "JacobianSpectrum",
     "jacobian_spectrum",
     "conditioning",
+    "Identifiability",
+    "identifiability",
+    "jackknife",
 ]
 
 #: Default weight of the static rows F3 (Eq. 13), in 1/(N m) for the paper's robot (its F3
@@ -306,14 +312,24 @@ def predict_covariance(robot, log: MeasurementLog, x, p0, model: MeasurementMode
         A, B = blocks_from_jacobian(jac, robot.n, log.lam)
     else:
         A, B = problem.blocks(x)
-    w = np.ones((log.lam, 6 + robot.n)) if problem.w is None else problem.w
+    return covariance_from_blocks(robot, A, B, p0, model, weights, split=problem.split, exact_limit=exact_limit)
+
+
+def covariance_from_blocks(robot, A, B, p0, model: MeasurementModel, weights=None, *, split=None,
+                           exact_limit: bool = False) -> CovariancePrediction:
+    """:func:`predict_covariance` from the blocks A (lam, 6 + n, 2n), B (lam, 6 + n, 6) of the
+    (weighted) Jacobian (22) at the solution, p0 (6,) and the row ``weights`` (broadcastable
+    to (lam, 6 + n), or None) the blocks were weighted with: the one covariance path."""
+    lam = A.shape[0]
+    w = np.ones((lam, 6 + robot.n)) if weights is None else np.broadcast_to(np.asarray(weights, float),
+                                                                            (lam, 6 + robot.n))
     row_std = w * residual_noise_std(model, robot.n)[None, :]
     cov_s, S = shared_covariance(A, B, row_std, exact_limit=exact_limit)
-    M = start_pose_map(robot, p0, split=problem.split)
+    M = start_pose_map(robot, p0, split=split)
     cov_p0 = M @ cov_s @ M.T
     cov_p0 = 0.5 * (cov_p0 + cov_p0.T)
-    return CovariancePrediction(cov_s=cov_s, cov_p0=cov_p0, std_p0=np.sqrt(np.diag(cov_p0)), S=S, M=M,
-                                weights=None if weights is None else np.array(weights, dtype=float),
+    return CovariancePrediction(cov_s=cov_s, cov_p0=cov_p0, std_p0=np.sqrt(np.clip(np.diag(cov_p0), 0.0, None)),
+                                S=S, M=M, weights=None if weights is None else np.array(weights, dtype=float),
                                 row_std=row_std, exact_limit=exact_limit)
 
 
@@ -428,3 +444,148 @@ def conditioning(robot, log: MeasurementLog, x, noise: MeasurementModel | None =
         out["p0_std"] = pred.rms_position_error
         out["p0_std_angle"] = pred.rms_angle_error
     return out
+
+
+# ------------------------------------------------------------ fast identifiability
+
+@dataclass(frozen=True)
+class Identifiability:
+    """The extreme singular values of the column-scaled Jacobian (22), from its blocks.
+
+    Attributes
+    ----------
+    smallest : float
+        The smallest singular value relative to the largest (1 / condition_number), of
+        J D^{-1} with D the column 2-norms (the scaling of the solvers' damping).
+    condition_number : float
+        Largest / smallest singular value (inf when a column or a pose block is zero).
+    weakest : (2n + 6 lam,) ndarray
+        Unit right singular vector of the smallest singular value, in the scaled unknowns.
+    weakest_parts : dict
+        Fractions of ``|weakest|^2`` in ``sigma0``, ``l0``, ``positions``, ``angles`` (sum 1),
+        ``pose_k`` (1-based set holding the largest share) and ``pose_k_share``.
+    """
+
+    smallest: float
+    condition_number: float
+    weakest: np.ndarray
+    weakest_parts: dict
+
+
+def _weakest_parts(v: np.ndarray, n: int) -> dict:
+    ns = 2 * n
+    P = v[ns:].reshape(-1, 6)
+    share = np.sum(P ** 2, axis=1)
+    return {"sigma0": float(v[:n] @ v[:n]), "l0": float(v[n:ns] @ v[n:ns]),
+            "positions": float(np.sum(P[:, :3] ** 2)), "angles": float(np.sum(P[:, 3:] ** 2)),
+            "pose_k": int(np.argmax(share)) + 1 if share.size else 0,
+            "pose_k_share": float(share.max()) if share.size else 0.0}
+
+
+def identifiability(A, B) -> Identifiability:
+    """Condition of the column-scaled Jacobian (22) from its blocks, without forming it.
+
+    A (lam, m, 2n), B (lam, m, 6): the (weighted) blocks. J^T J is arrow-structured, so its
+    inverse is applied by the Schur elimination of the calibration solver (one batched 6 x 6
+    solve and one 2n x 2n solve); the largest eigenvalue of J^T J and the largest of its
+    inverse come from Lanczos iterations (``scipy.sparse.linalg.eigsh``) on those
+    operators. O(lam) work, a few milliseconds at lam = 60, where a dense SVD
+    (:func:`jacobian_spectrum`) takes tens. A zero column, a singular pose block or a
+    singular Schur complement is reported as an infinite condition number with the
+    direction that causes it.
+    """
+    import scipy.sparse.linalg as sla
+
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    lam, m, ns = A.shape
+    n = ns // 2
+    size = ns + 6 * lam
+    dA = np.sqrt(np.einsum("kmi,kmi->i", A, A))
+    dB = np.sqrt(np.einsum("kmi,kmi->ki", B, B))
+    scale = np.concatenate([dA, dB.ravel()])
+    tiny = scale <= 1e-300
+    if tiny.any():
+        v = np.zeros(size)
+        v[int(np.argmax(tiny))] = 1.0
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n))
+    As, Bs = A / dA, B / dB[:, None, :]
+    V = np.swapaxes(Bs, 1, 2) @ Bs  # (lam, 6, 6)
+    W = np.swapaxes(Bs, 1, 2) @ As  # (lam, 6, ns)
+    U = np.einsum("kmi,kmj->ij", As, As)
+
+    def matvec(x):
+        x = np.asarray(x, dtype=float).ravel()
+        xs, xp = x[:ns], x[ns:].reshape(lam, 6)
+        y = np.einsum("kmi,i->km", As, xs) + np.einsum("kmj,kj->km", Bs, xp)  # J x
+        return np.concatenate([np.einsum("kmi,km->i", As, y), np.einsum("kmj,km->kj", Bs, y).ravel()])
+
+    ev_V = np.linalg.eigvalsh(V)  # (lam, 6) ascending
+    if (ev_V[:, 0] <= 1e-14 * ev_V[:, -1]).any():  # a pose not determined by its own rows
+        k = int(np.argmin(ev_V[:, 0] / ev_V[:, -1]))
+        w, vec = np.linalg.eigh(V[k])
+        v = np.zeros(size)
+        v[ns + 6 * k: ns + 6 * k + 6] = vec[:, 0]
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n))
+    Vinv = np.linalg.inv(V)
+    VW = Vinv @ W  # (lam, 6, ns)
+    S = U - np.einsum("kji,kjl->il", W, VW)
+    S = 0.5 * (S + S.T)
+    try:
+        Sinv = np.linalg.inv(S)
+    except np.linalg.LinAlgError:
+        Sinv = None
+    if Sinv is None or not np.isfinite(Sinv).all():
+        w, vec = np.linalg.eigh(S)
+        xs = vec[:, 0]
+        v = np.concatenate([xs, (-VW @ xs).ravel()])
+        v /= np.linalg.norm(v)
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n))
+
+    def solve(b):  # (J^T J)^{-1} b by the Schur elimination
+        b = np.asarray(b, dtype=float).ravel()
+        bs, bp = b[:ns], b[ns:].reshape(lam, 6)
+        z = np.einsum("kij,kj->ki", Vinv, bp)
+        xs = Sinv @ (bs - np.einsum("kji,kj->i", W, z))
+        xp = z - np.einsum("kij,j->ki", VW, xs)
+        return np.concatenate([xs, xp.ravel()])
+
+    op = sla.LinearOperator((size, size), matvec=matvec, dtype=float)
+    inv = sla.LinearOperator((size, size), matvec=solve, dtype=float)
+    v0 = np.ones(size) / math.sqrt(size)
+    lmax = float(sla.eigsh(op, k=1, which="LA", v0=v0, return_eigenvectors=False, tol=1e-6)[0])
+    mu, vec = sla.eigsh(inv, k=1, which="LA", v0=v0, tol=1e-8)
+    lmin = 1.0 / float(mu[0])
+    v = vec[:, 0] / np.linalg.norm(vec[:, 0])
+    smallest = math.sqrt(max(lmin, 0.0) / lmax)
+    return Identifiability(smallest, 1.0 / smallest if smallest > 0 else math.inf, v, _weakest_parts(v, n))
+
+
+def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
+    """Leave-one-set-out changes of [sigma0; l0] and p0, linearised at a solution.
+
+    Parameters
+    ----------
+    A : (lam, m, 2n), B : (lam, m, 6), r : (lam, m)
+        The weighted Jacobian blocks and residual at the solution of Eq. (21).
+    M : (6, 2n)
+        The start-pose map of Eq. (15) at p0 (:func:`start_pose_map`).
+
+    Returns
+    -------
+    ds : (lam, 2n), dp0 : (lam, 6)
+        The change of the shared unknowns and of p0 when set k is left out: one Gauss-Newton
+        step from the solution for the problem without set k. At the solution the gradient
+        vanishes (B_k^T r_k = 0 for every pose, sum_k A_k^T r_k = 0 for s), so without set k
+        the gradient on s is -A_k^T r_k and the step is ds_k = S_{-k}^{-1} A_k^T r_k with
+        S_{-k} = S - A_k^T Q_k A_k (the reduced information without set k).
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    r = np.asarray(r, dtype=float)
+    QA = _project_out(B, A)
+    Sk = np.einsum("kmi,kmj->kij", A, QA)  # (lam, 2n, 2n)
+    S = Sk.sum(axis=0)
+    g = np.einsum("kmi,km->ki", QA, r)  # A_k^T Q_k r_k (= A_k^T r_k at the solution)
+    ds = np.linalg.solve(S[None] - Sk, g[..., None])[..., 0]
+    return ds, ds @ np.asarray(M, dtype=float).T

@@ -391,8 +391,11 @@ def test_cli_simulate_then_calibrate(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert status == 0
     res = json.loads(out)  # stdout is exactly one JSON document
-    assert set(res) == {"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}
+    assert set(res) >= {"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message",
+                        "identifiable", "condition_number", "p0_std", "l0_std", "sigma0_std", "residual_rms",
+                        "outliers", "consistent", "admissible", "min_tension"}
     assert res["success"] is True and res["cost"] < 1e-20
+    assert res["identifiable"] and res["consistent"] and res["admissible"] and res["outliers"] == []
     assert np.abs(np.array(res["p0"]) - truth["p0"]).max() < 1e-8
     assert np.abs(np.array(res["l0"]) - truth["l0"]).max() < 1e-8
     assert np.abs(np.array(res["poses"]) - truth["poses"]).max() < 1e-8

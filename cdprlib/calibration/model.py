@@ -277,9 +277,9 @@ class CalibrationProblem:
         F3 = np.einsum("kni,kn->ki", J[..., uc], T) - W[:, uc]  # Eq. (13)
         return PoseState(kin=kin, J=J, Jinv=Jinv, T=T, F3=F3)
 
-    def residual_at(self, s, st: PoseState) -> np.ndarray | None:
-        """The weighted residual G (lam, 6 + n) for the shared unknowns s (2n,) and the
-        pose terms of ``st``; None if it is not finite."""
+    def residual_at(self, s, st: PoseState, weighted: bool = True) -> np.ndarray | None:
+        """The residual G (lam, 6 + n) for the shared unknowns s (2n,) and the pose terms of
+        ``st``, times the row weights unless ``weighted`` is False; None if it is not finite."""
         n = self.n
         r = np.empty((self.lam, self.m))
         r[:, :n] = wrap_angle(st.kin.sigma - s[:n] - self.dsigma)
@@ -287,7 +287,7 @@ class CalibrationProblem:
         r[:, 2 * n:] = st.F3
         if not np.isfinite(r).all():
             return None
-        if self.w is not None:
+        if weighted and self.w is not None:
             r *= self.w
         return r
 

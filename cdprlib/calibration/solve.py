@@ -20,8 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse
 
+from ..acquisition import MeasurementModel
 from ..fgs import wrap_angle
 from ..logs import read_log
+from .diagnostics import Diagnostics, diagnose
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
 from .model import CalibrationProblem
@@ -29,10 +31,41 @@ from .solvers import METHODS, SOLVERS, SolverRecord
 from .start_pose import StartPose
 from .start_pose import start_pose as solve_start_pose  # `start_pose` is an argument of calibrate
 
-__all__ = ["JACOBIANS", "CalibrationResult", "calibrate"]
+__all__ = ["JACOBIANS", "LOSSES", "IRLS_MAX_ROUNDS", "IRLS_TOL", "CalibrationResult", "calibrate"]
 
 #: The Jacobian strategies by the names of ``calibrate(jacobian=...)``.
 JACOBIANS = tuple(STRATEGIES)
+
+
+def _rho1(loss: str, z: np.ndarray) -> np.ndarray:
+    """rho'(z) of scipy's robust losses (z = (r / c)^2): the weight of a row in the reweighting."""
+    if loss == "linear":
+        return np.ones_like(z)
+    if loss == "soft_l1":  # rho = 2 ((1 + z)^(1/2) - 1)
+        return 1.0 / np.sqrt(1.0 + z)
+    if loss == "huber":  # rho = z for z <= 1, 2 z^(1/2) - 1 above
+        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
+    if loss == "cauchy":  # rho = ln(1 + z)
+        return 1.0 / (1.0 + z)
+    raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+
+
+def _rho(loss: str, z: np.ndarray) -> np.ndarray:
+    if loss == "linear":
+        return z
+    if loss == "soft_l1":
+        return 2.0 * (np.sqrt(1.0 + z) - 1.0)
+    if loss == "huber":
+        return np.where(z <= 1.0, z, 2.0 * np.sqrt(np.maximum(z, 1.0)) - 1.0)
+    return np.log1p(z)
+
+
+#: The robust losses of ``calibrate(loss=...)``, as scipy's least_squares names them.
+LOSSES = ("linear", "soft_l1", "huber", "cauchy")
+
+#: Rounds of reweighting allowed for a robust loss, and the change of the row weights
+#: below which the reweighting has converged.
+IRLS_MAX_ROUNDS, IRLS_TOL = 30, 1e-6
 
 _EPS = np.finfo(float).eps
 
@@ -86,6 +119,65 @@ class CalibrationResult:
     guess: CalibrationGuess
     p0_residual: float
     timings: dict = field(default_factory=dict)
+    diagnostics: Diagnostics | None = None
+
+    def _diag(self, name, default=None):
+        return default if self.diagnostics is None else getattr(self.diagnostics, name)
+
+    @property
+    def identifiable(self) -> bool | None:
+        """The column-scaled Jacobian (22) is well conditioned enough (None without diagnostics)."""
+        return self._diag("identifiable")
+
+    @property
+    def condition_number(self) -> float:
+        """Condition number of the column-scaled Jacobian (22) at the solution."""
+        return self._diag("condition_number", math.nan)
+
+    @property
+    def p0_std(self) -> np.ndarray:
+        """(6,) standard deviation of p0 (m, rad); ``uncertainty_source`` says from what."""
+        return self._diag("p0_std", np.full(6, np.nan))
+
+    @property
+    def l0_std(self) -> np.ndarray:
+        """(n,) standard deviation of l0, m."""
+        return self._diag("l0_std", np.full(len(self.l0), np.nan))
+
+    @property
+    def sigma0_std(self) -> np.ndarray:
+        """(n,) standard deviation of sigma0, rad."""
+        return self._diag("sigma0_std", np.full(len(self.sigma0), np.nan))
+
+    @property
+    def uncertainty_source(self) -> str | None:
+        """``"declared noise"``, ``"residuals"`` or ``"jackknife"``."""
+        return self._diag("uncertainty_source")
+
+    @property
+    def residual_rms(self) -> dict | None:
+        """RMS of the residuals per kind: ``{"swivel_rad", "length_m", "equilibrium"}``."""
+        return self._diag("residual_rms")
+
+    @property
+    def outliers(self) -> list:
+        """The sets k whose standardized residual exceeds the outlier threshold."""
+        return self._diag("outliers", [])
+
+    @property
+    def consistent(self) -> bool | None:
+        """The residuals agree with the declared noise (chi-square test)."""
+        return self._diag("consistent")
+
+    @property
+    def admissible(self) -> bool | None:
+        """Every cable tension of Eq. (12) at p0 and the solved poses is positive."""
+        return self._diag("admissible")
+
+    @property
+    def min_tension(self) -> float:
+        """The smallest of those tensions, N."""
+        return self._diag("min_tension", math.nan)
 
     @property
     def fun(self) -> np.ndarray:
@@ -93,20 +185,39 @@ class CalibrationResult:
         return np.asarray(self.residual).ravel()
 
     def to_json(self) -> dict:
-        """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}``;
-        the four answers are null when ``success`` is False."""
+        """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}``
+        and the evidence ``{"identifiable", "condition_number", "p0_std", "l0_std", "sigma0_std",
+        "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
+        "p_value", "admissible", "min_tension"}``; the answers are null when ``success`` is False,
+        and every non-finite number is null (the document is strict JSON)."""
         ok = bool(self.success)
 
-        def ans(a):
-            return np.asarray(a).tolist() if ok else None
+        def num(v):
+            v = float(v)
+            return v if math.isfinite(v) else None
 
-        cost = float(self.cost)
-        return {
-            "sigma0": ans(self.sigma0), "l0": ans(self.l0), "p0": ans(self.p0), "poses": ans(self.poses),
-            "cost": cost if math.isfinite(cost) else None,
-            "nfev": int(self.nfev), "njev": int(self.njev), "time_s": float(self.time_s),
+        def arr(a, show=True):
+            return [num(v) for v in np.asarray(a, float).ravel()] if show else None
+
+        d = self.diagnostics
+        out = {
+            "sigma0": arr(self.sigma0, ok), "l0": arr(self.l0, ok), "p0": arr(self.p0, ok),
+            "poses": np.asarray(self.poses).tolist() if ok else None,
+            "cost": num(self.cost), "nfev": int(self.nfev), "njev": int(self.njev), "time_s": float(self.time_s),
             "success": ok, "message": str(self.message),
+            "identifiable": None if d is None else bool(d.identifiable),
+            "condition_number": None if d is None else num(d.condition_number),
+            "p0_std": arr(self.p0_std, ok), "l0_std": arr(self.l0_std, ok), "sigma0_std": arr(self.sigma0_std, ok),
+            "uncertainty_source": self.uncertainty_source,
+            "residual_rms": None if d is None else {k: num(v) for k, v in d.residual_rms.items()},
+            "outliers": [] if d is None else [int(k) for k in d.outliers],
+            "outlier_threshold": None if d is None else float(d.outlier_threshold),
+            "consistent": None if d is None else bool(d.consistent),
+            "p_value": None if d is None else num(d.p_value),
+            "admissible": None if d is None else bool(d.admissible),
+            "min_tension": None if d is None else num(d.min_tension),
         }
+        return out
 
 
 def _check_options(jacobian, method, tolerances) -> None:
@@ -120,10 +231,11 @@ def _check_options(jacobian, method, tolerances) -> None:
 
 
 def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None, guess, method, jacobian,
-            timings) -> CalibrationResult:
-    """The :class:`CalibrationResult` of a solver record and its start pose."""
+            timings, diag: Diagnostics | None = None) -> CalibrationResult:
+    """The :class:`CalibrationResult` of a solver record, its start pose and its diagnostics."""
     s, P = problem.split_x(rec.x)
     n = problem.n
+    finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
     if not rec.success:
         message, success, p0, p0_res = f"the least-squares solve (Eq. 21) did not converge: {rec.message}", False, \
             np.full(6, np.nan), math.nan
@@ -133,14 +245,60 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
     else:
         message, success, p0, p0_res = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual:.2e})", True, \
             sp.x, sp.residual
+        if diag is not None and not diag.identifiable:
+            success = False
+        if not finite:
+            success, message = False, message + "; but the answer has non-finite numbers"
+        if diag is not None and diag.notes:
+            message = message + "; " + "; ".join(diag.notes)
     r = rec.fun if rec.fun is not None else np.full((problem.lam, problem.m), np.nan)
     return CalibrationResult(
         sigma0=wrap_angle(s[:n]), l0=np.array(s[n:]), p0=p0, poses=np.array(P), cost=float(rec.cost),
         nfev=int(rec.nfev), njev=int(rec.njev), time_s=timings["nlls_s"] + timings["start_pose_s"],
         success=bool(success), message=message, jac=rec.jac, x=np.array(rec.x), residual=np.array(r),
         status=int(rec.status), iterations=int(rec.iterations), method=method, jacobian=jacobian, guess=guess,
-        p0_residual=p0_res, timings=timings,
+        p0_residual=p0_res, timings=timings, diagnostics=diag,
     )
+
+
+def _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian, max_nfev, tol):
+    """Iteratively reweighted least squares for a robust loss (see :func:`calibrate`), from a plain solution."""
+    from .diagnostics import DEFAULT_NOISE
+
+    n, lam = problem.n, problem.lam
+    sd = noise if noise is not None else DEFAULT_NOISE
+    c = np.full((lam, problem.m), np.inf)  # F3 rows: never down-weighted
+    c[:, :n], c[:, n:2 * n] = f_scale * sd.dsigma_std, f_scale * sd.dl_std
+    base = np.ones((lam, problem.m)) if problem.w is None else problem.w
+    omega = np.ones((lam, problem.m))
+    nfev, njev = rec.nfev, rec.njev
+    for _ in range(IRLS_MAX_ROUNDS):
+        s, P = problem.split_x(rec.x)
+        st = problem.evaluate(P)
+        r = problem.residual_at(s, st, weighted=False) if st is not None else None
+        if r is None:
+            break
+        new = _rho1(loss, (r / c) ** 2)
+        if np.abs(new - omega).max() < IRLS_TOL:
+            break
+        omega = new
+        problem = CalibrationProblem(robot, log, split=split, weights=base * np.sqrt(omega))
+        rec = SOLVERS[method](problem, rec.x, jacobian=jacobian, max_nfev=max_nfev, **tol)
+        nfev, njev = nfev + rec.nfev, njev + rec.njev
+        if not rec.success:
+            break
+    else:
+        rec.status, rec.message = 0, f"the reweighting of the {loss} loss did not settle in {IRLS_MAX_ROUNDS} rounds"
+    s, P = problem.split_x(rec.x)
+    st = problem.evaluate(P)
+    r = problem.residual_at(s, st, weighted=False) if st is not None else None
+    if r is not None:
+        finite = np.isfinite(c)
+        cs = np.where(finite, c, 1.0)
+        rec.cost = float(0.5 * np.sum(np.where(finite, cs ** 2 * _rho(loss, (r / cs) ** 2), (r * base) ** 2)))
+    rec.nfev, rec.njev = nfev, njev
+    rec.message = f"{rec.message} ({loss} loss, f_scale {f_scale:g} sigma, reweighted)"
+    return problem, rec
 
 
 def calibrate(
@@ -153,6 +311,10 @@ def calibrate(
     jacobian: str = "analytic",
     method: str = "schur",
     weights=None,
+    noise: MeasurementModel | None = None,
+    loss: str = "linear",
+    f_scale: float = 3.0,
+    diagnostics: bool = True,
     split=None,
     ftol: float = 1e-12,
     xtol: float = 1e-12,
@@ -173,8 +335,28 @@ def calibrate(
     jacobian : "analytic" (default), "fd" (dense finite differences) or "fd-sparse".
     method : "schur" (default, the arrow-structured damped Gauss-Newton) or "scipy"
         (least_squares, trf): the same problem, the same tolerances.
-    weights : optional row weights, broadcastable to (lam, 6 + n); default unweighted. They
-        weight Eq. (21) only; the start pose (Eq. 15) is solved unweighted.
+    weights : optional row weights, broadcastable to (lam, 6 + n); default unweighted (or,
+        with ``noise``, :func:`cdprlib.uncertainty.measurement_weights` of it). They weight
+        Eq. (21) only; the start pose (Eq. 15) is solved unweighted.
+    noise : the declared measurement noise (a :class:`cdprlib.acquisition.MeasurementModel`:
+        ``dl_std`` m, ``dsigma_std`` rad): it sets the weights (unless ``weights`` is given),
+        standardizes the residuals and gives the uncertainty
+        (:mod:`cdprlib.calibration.diagnostics`). Without it the residuals are
+        standardized by :data:`~cdprlib.calibration.diagnostics.DEFAULT_NOISE` and the
+        uncertainty comes from the residuals.
+    loss, f_scale : a robust loss (:data:`LOSSES`: ``"soft_l1"``, ``"huber"``, ``"cauchy"``;
+        default ``"linear"``, plain least squares) and its scale in standard deviations of
+        the noise (declared, or the default one). Row i of the measured rows then costs
+        c_i^2 rho((r_i / c_i)^2), c_i = f_scale x (the noise std of its kind); the static rows
+        F3 are model equations and keep the plain square. Both solvers minimise it by
+        iteratively reweighted least squares: each round solves Eq. (21) with the row
+        weights multiplied by sqrt(rho'(z_i)) of the previous solution, warm-started, until
+        the weights change by less than :data:`IRLS_TOL` (at most :data:`IRLS_MAX_ROUNDS`
+        rounds; ``nfev`` and ``njev`` add up the rounds).
+    diagnostics : compute the evidence (:func:`~cdprlib.calibration.diagnostics.diagnose`,
+        a few milliseconds). Without it ``success`` only means converged, and the evidence
+        attributes are None / NaN: for Monte Carlo studies of problems known to be
+        identifiable.
     split : J_a columns of Eq. (13); default per robot.
     ftol, xtol, gtol, max_nfev : termination, as in scipy's least_squares (the tolerances
         are tighter than scipy's defaults so that ideal data reach a numerical zero).
@@ -183,8 +365,9 @@ def calibrate(
     Returns
     -------
     CalibrationResult. ``success`` is False (with the reason in ``message``) when the NLLS
-    solver hit its evaluation limit or stalled, or when Eq. (15) for the start pose did not
-    converge; such a result is not an answer.
+    solver hit its evaluation limit or stalled, when Eq. (15) for the start pose did not
+    converge, or when the problem is not identifiable; such a result is not an answer. The
+    evidence for an answer is in ``diagnostics`` (and the attributes it feeds).
 
     Raises
     ------
@@ -194,19 +377,35 @@ def calibrate(
     _check_options(jacobian, method, {"ftol": ftol, "xtol": xtol, "gtol": gtol})
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
+    if noise is not None and weights is None:
+        from ..uncertainty import measurement_weights
+
+        weights = measurement_weights(noise, robot.n)
     problem = CalibrationProblem(robot, log, split=split, weights=weights)
     if guess is None:
         guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose, starts=starts, seed=seed)
     elif guess.poses.shape != (log.lam + 1, 6):
         raise ValueError(f"guess has {guess.poses.shape[0] - 1} poses, the log has lam = {log.lam}")
+    if loss not in LOSSES:
+        raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
+    if not (isinstance(f_scale, (int, float)) and math.isfinite(f_scale) and f_scale > 0):
+        raise ValueError(f"f_scale must be a finite number > 0, got {f_scale!r}")
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
     t0 = time.perf_counter()
     rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, **tol)
+    if loss != "linear" and rec.success:
+        problem, rec = _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian,
+                                   max_nfev, tol)
     t1 = time.perf_counter()
     sp = None
     if rec.success:
         s, P = problem.split_x(rec.x)
         sp = solve_start_pose(problem, wrap_angle(s[:robot.n]), s[robot.n:], P, fallback=guess.p0, **tol)
     t2 = time.perf_counter()
-    return _result(problem, rec, sp, guess, method, jacobian, {"nlls_s": t1 - t0, "start_pose_s": t2 - t1})
+    diag = None
+    if diagnostics and rec.success and sp.success and rec.jac is not None:
+        diag = diagnose(problem, rec.x, rec.jac, sp.x, noise)
+    t3 = time.perf_counter()
+    return _result(problem, rec, sp, guess, method, jacobian,
+                   {"nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}, diag)
 

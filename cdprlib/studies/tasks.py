@@ -107,7 +107,7 @@ def monte_carlo_task(params: Mapping, seed: int) -> dict:
     else:
         raise ValueError(f"weighting must be 'measurement' or 'none', got {weighting!r}")
     tol = float(params.get("tol", 1e-10))
-    res = calibrate(robot, log, guess=guess, weights=w, ftol=tol, xtol=tol, gtol=tol)
+    res = calibrate(robot, log, guess=guess, weights=w, ftol=tol, xtol=tol, gtol=tol, diagnostics=False)
     nan = [math.nan] * 6
     ok = bool(res.success)
     e = (res.p0 - acq.p0) if ok else np.array(nan)
@@ -202,7 +202,7 @@ def _mc_errors(case: OrientationCase, noise: MeasurementModel, reps: int, seed: 
     p0 = case.acq.p0
     ep, ea, ok = [], [], 0
     for rep_seed in repetition_seeds(seed, reps):
-        res = calibrate(case.robot, noisy_log(case.acq, noise, rep_seed), guess=case.guess)
+        res = calibrate(case.robot, noisy_log(case.acq, noise, rep_seed), guess=case.guess, diagnostics=False)
         if res.success:
             ok += 1
             ep.append(float(np.linalg.norm(res.p0[:3] - p0[:3])))
@@ -305,8 +305,8 @@ def spin_task(params: Mapping, seed: int) -> dict:
     dp0 = dposes = dshift = 0.0
     for rep_seed in repetition_seeds(seed, int(params.get("reps", 5))):
         log = noisy_log(a.acq, noise, rep_seed)
-        ra = calibrate(a.robot, log, guess=a.guess)
-        rb = calibrate(b.robot, log, guess=b.guess)
+        ra = calibrate(a.robot, log, guess=a.guess, diagnostics=False)
+        rb = calibrate(b.robot, log, guess=b.guess, diagnostics=False)
         if not (ra.success and rb.success):
             raise RuntimeError(f"calibration failed: {ra.message} / {rb.message}")
         dp0 = max(dp0, float(np.abs(ra.p0 - rb.p0).max()))
@@ -347,7 +347,7 @@ def basin_task(params: Mapping, seed: int) -> dict:
             g = make_guess(strat, robot, log, T0, delta)
             rec["guess_ok"] = True
             rec["guess_ep"] = float(np.linalg.norm(g.p0[:3] - acq.p0[:3]))
-            res = calibrate(robot, log, guess=g, max_nfev=BASIN_MAX_NFEV)
+            res = calibrate(robot, log, guess=g, max_nfev=BASIN_MAX_NFEV, diagnostics=False)
             rec["success"] = bool(res.success)
             rec["nfev"] = int(res.nfev)
             if res.success:

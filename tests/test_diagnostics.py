@@ -1,0 +1,219 @@
+"""The evidence a calibration answer carries (cdprlib.calibration.diagnostics), and robust losses.
+
+Known failure modes of an unguarded least-squares answer, each with the evidence that must
+come with it: a log with no increments (not identifiable), a jump in one increment
+(outliers, robust losses), swapped cables and a flipped swivel sign (inconsistent),
+undeclared noise (uncertainty from the residuals), a cable that would have to push.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import cdprlib
+from cdprlib import cli
+from cdprlib.acquisition import MeasurementModel, noisy_log
+from cdprlib.calibration import CalibrationProblem, blocks_from_jacobian, calibrate, initial_guess
+from cdprlib.calibration.diagnostics import DEFAULT_NOISE, IDENTIFIABILITY_TOL, OUTLIER_THRESHOLD, diagnose
+from cdprlib.logs import MeasurementLog, write_log
+from cdprlib.uncertainty import identifiability, jackknife, jacobian_spectrum, start_pose_map, truth_x
+
+from conftest import PAPER_ROBOT, T0, T0_PERT, TM
+
+
+@pytest.fixture(scope="module")
+def case60(robot):
+    acq = cdprlib.simulate_acquisition(robot, T0, TM, 60)
+    return acq, initial_guess(robot, acq.to_log(), guess_T0=T0_PERT)
+
+
+@pytest.fixture(scope="module")
+def case24(robot):
+    acq = cdprlib.simulate_acquisition(robot, T0, TM, 24)
+    return acq, initial_guess(robot, acq.to_log(), guess_T0=T0_PERT)
+
+
+def _with(log, dl=None, dsigma=None):
+    return MeasurementLog(T=log.T, dl=log.dl if dl is None else dl, dsigma=log.dsigma if dsigma is None else dsigma)
+
+
+def _ep(res, acq):
+    return float(np.linalg.norm(res.p0[:3] - acq.p0[:3]))
+
+
+def test_ideal_log_is_identifiable_consistent_admissible(robot, case60):
+    acq, guess = case60
+    res = calibrate(robot, acq.to_log(), guess=guess)
+    assert res.success and res.identifiable and res.consistent and res.admissible
+    assert res.condition_number == pytest.approx(510.07, rel=1e-3)  # the pulley-orientation study's kappa
+    assert res.outliers == [] and res.residual_rms["length_m"] < 1e-10
+    assert res.min_tension > 0 and np.all(res.p0_std < 1e-9)  # perfect data, no uncertainty
+    doc = json.dumps(res.to_json(), allow_nan=False)  # strict JSON
+    assert json.loads(doc)["identifiable"] is True
+
+
+def test_identifiability_estimate_matches_the_dense_svd(robot, case24):
+    acq, _ = case24
+    A, B = CalibrationProblem(robot, acq.to_log()).blocks(truth_x(acq))
+    dA = np.sqrt(np.einsum("kmi,kmi->i", A, A))
+    dB = np.sqrt(np.einsum("kmi,kmi->ki", B, B))
+    dense = jacobian_spectrum(A / dA, B / dB[:, None, :])
+    fast = identifiability(A, B)
+    assert fast.condition_number == pytest.approx(dense.condition, rel=1e-4)
+    assert abs(float(fast.weakest @ dense.weakest)) == pytest.approx(1.0, abs=1e-4)  # the same direction
+
+
+def test_zero_increments_are_not_identifiable(robot, case60, tmp_path, capsys):
+    acq, guess = case60
+    log = acq.to_log()
+    zero = _with(log, np.zeros_like(log.dl), np.zeros_like(log.dsigma))
+    res = calibrate(robot, zero, guess=guess)
+    assert not res.success and res.identifiable is False
+    assert res.condition_number > 1 / IDENTIFIABILITY_TOL
+    assert "not identifiable" in res.message and "all increments are zero" in res.message
+    assert np.isnan(res.p0_std).all() and res.uncertainty_source == "not identifiable"
+    path = tmp_path / "zero.csv"
+    write_log(zero, path)
+    code = cli.main(["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path), "--guess-T0",
+                     *map(str, T0_PERT), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 1 and out["success"] is False and out["identifiable"] is False and out["p0"] is None
+
+
+@pytest.mark.parametrize("rows", [[30], [30, 45]])
+def test_a_jump_is_named_and_a_robust_loss_removes_it(robot, case60, rows):
+    acq, guess = case60
+    log = acq.to_log()
+    dl = log.dl.copy()
+    for j, k in enumerate(rows):
+        dl[k, j] += 0.2  # 0.2 m jump in one cable's increment at row k
+    bad = _with(log, dl)
+    plain = calibrate(robot, bad, guess=guess)
+    assert plain.success and not plain.consistent
+    worst = sorted(plain.diagnostics.rows, key=lambda r: -r["max_standardized"])[: len(rows)]
+    assert sorted(r["k"] for r in worst) == rows  # the jump rows stand out ...
+    assert set(rows) <= set(plain.outliers)  # ... and are named among the outliers
+    assert _ep(plain, acq) > 5e-3
+    for method in ("schur", "scipy"):
+        robust = calibrate(robot, bad, guess=guess, loss="cauchy", method=method)
+        assert robust.success and _ep(robust, acq) < 1e-3, method
+        assert robust.outliers == rows  # only the jumps are left with large residuals
+    soft = calibrate(robot, bad, guess=guess, loss="soft_l1")
+    assert soft.success and _ep(soft, acq) < 1.5e-3 and _ep(soft, acq) < 0.2 * _ep(plain, acq)
+
+
+def test_robust_loss_on_clean_data_changes_nothing(robot, case24):
+    acq, guess = case24
+    res = calibrate(robot, acq.to_log(), guess=guess, loss="huber")
+    assert res.success and _ep(res, acq) < 1e-8
+
+
+@pytest.mark.parametrize("mangle", ["swap", "flip"])
+def test_swapped_cables_and_a_flipped_sign_are_inconsistent(robot, case24, mangle):
+    acq, guess = case24
+    log = acq.to_log()
+    if mangle == "swap":
+        bad = _with(log, log.dl[:, [1, 0, 2]], log.dsigma[:, [1, 0, 2]])
+    else:
+        bad = _with(log, None, -log.dsigma)
+    res = calibrate(robot, bad, guess=guess, max_nfev=3000)
+    if mangle == "swap":
+        assert res.success  # the solver converges to an answer that the evidence disowns
+    if res.success:
+        assert res.consistent is False and "not consistent" in res.message
+        assert max(r["max_standardized"] for r in res.diagnostics.rows) > 100
+        assert len(res.outliers) > res.poses.shape[0] // 2
+    else:  # the flipped sign at lam = 24: no answer at all within the evaluation limit
+        assert "did not converge" in res.message and res.to_json()["p0"] is None
+
+
+def test_undeclared_noise_gives_an_uncertainty_from_the_residuals(robot, case60):
+    acq, guess = case60
+    res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 7), guess=guess)
+    assert res.success and res.uncertainty_source in ("residuals", "jackknife")
+    assert np.all(np.isfinite(res.p0_std)) and np.all(res.p0_std > 0)
+    # the error is of the size of the stated uncertainty
+    e = np.abs(res.p0 - acq.p0)
+    assert np.all(e < 5 * res.p0_std)
+
+
+def test_declared_noise_weights_the_fit_and_passes_the_chi_square(robot, case60):
+    acq, guess = case60
+    noise = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
+    res = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=noise)
+    assert res.success and res.consistent and res.diagnostics.noise_declared
+    assert res.uncertainty_source in ("declared noise", "jackknife")
+    d = res.diagnostics
+    assert d.dof == 3 * (60 - 2) and 0.001 <= d.p_value <= 1.0
+    # ten times less noise declared than there is: inconsistent, reported, still an answer
+    res2 = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=MeasurementModel(dl_std=1e-5,
+                                                                                          dsigma_std=1e-4))
+    assert res2.success and res2.consistent is False
+
+
+def test_coverage_of_the_predicted_uncertainty_under_declared_noise(robot, case60):
+    """Under a moderate declared noise the reported standard deviation covers the error: about
+    95 % of 200 errors within 2 sigma, per component."""
+    acq, guess = case60
+    noise = MeasurementModel(dl_std=2e-4, dsigma_std=2e-3)
+    inside = []
+    for seed in range(200):
+        res = calibrate(robot, noisy_log(acq, noise, seed), guess=guess, noise=noise)
+        assert res.success
+        inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
+    frac = np.mean(inside, axis=0)
+    assert np.all(frac > 0.88), frac
+
+
+def test_linearised_jackknife_matches_leaving_a_set_out(robot, case24):
+    acq, guess = case24
+    log = noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 5)
+    res = calibrate(robot, log, guess=guess)
+    A, B = blocks_from_jacobian(res.jac, 3, log.lam)
+    _, dp0 = jackknife(A, B, res.residual, start_pose_map(robot, res.p0))
+    for k in (3, 11, 20):  # refit without set k (rows k of the log are 1-based sets)
+        keep = [i for i in range(log.lam + 1) if i != k]
+        sub = MeasurementLog(T=log.T[keep], dl=log.dl[keep], dsigma=log.dsigma[keep])
+        g = initial_guess(robot, sub, start_pose=guess.p0)
+        r = calibrate(robot, sub, guess=g)
+        exact = r.p0 - res.p0
+        assert np.linalg.norm(dp0[k - 1][:3] - exact[:3]) < 0.2 * np.linalg.norm(exact[:3]) + 1e-6
+
+
+def test_a_cable_that_would_push_is_not_admissible(robot, case24):
+    acq, guess = case24
+    problem = CalibrationProblem(robot, acq.to_log())
+    x = truth_x(acq)
+    # a start pose where Eq. (12) needs a negative tension: far to the side of cable 1
+    bad = None
+    for dx in np.linspace(0.2, 2.0, 10):
+        for sgn in (1.0, -1.0):
+            p = acq.p0.copy()
+            p[0] += sgn * dx
+            st = problem.evaluate(p[None])
+            if st is not None and (st.T < 0).any():
+                bad = p
+                break
+        if bad is not None:
+            break
+    assert bad is not None
+    d = diagnose(problem, x, problem.jacobian(x), bad, None)
+    assert not d.admissible and d.min_tension < 0 and d.min_tension_at[0] == 0
+    assert any("not admissible" in note and "at p0" in note for note in d.notes)
+
+
+def test_failed_results_are_strict_json(robot, case24):
+    acq, guess = case24
+    res = calibrate(robot, acq.to_log(), guess=guess, max_nfev=2)
+    assert not res.success
+    doc = json.loads(json.dumps(res.to_json(), allow_nan=False))
+    assert doc["p0"] is None and doc["identifiable"] is None
+
+
+def test_default_noise_and_threshold_are_stated():
+    assert DEFAULT_NOISE.dl_std == 1e-4 and DEFAULT_NOISE.dsigma_std == 1e-3
+    assert OUTLIER_THRESHOLD == 4.0 and math.isclose(IDENTIFIABILITY_TOL, 1e-6)
