@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 import time
@@ -31,9 +32,30 @@ def _floats(values, name: str, count: int | None = None) -> np.ndarray:
     return arr
 
 
+def _non_finite(obj, path: str = ""):
+    """(path, value) of the first NaN or infinity in a JSON-like object, or None."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (path, obj)
+    if isinstance(obj, dict):
+        items = ((f"{path}.{k}" if path else str(k), v) for k, v in obj.items())
+    elif isinstance(obj, (list, tuple)):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(obj))
+    else:
+        return None
+    for where, value in items:
+        found = _non_finite(value, where)
+        if found is not None:
+            return found
+    return None
+
+
 def _dump(obj) -> None:
-    json.dump(obj, sys.stdout, indent=2, allow_nan=False)
-    sys.stdout.write("\n")
+    """Print ``obj`` as one JSON document, or nothing: a NaN or infinity is an error naming the field."""
+    bad = _non_finite(obj)
+    if bad is not None:
+        raise CLIError(f"the result is not finite, nothing printed: {bad[0]} = {bad[1]!r}")
+    text = json.dumps(obj, indent=2, allow_nan=False)  # the whole document before any of it
+    sys.stdout.write(text + "\n")
 
 
 def _robot(args):

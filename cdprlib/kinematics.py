@@ -73,6 +73,7 @@ INVALID_REASONS = {
     0: "valid",
     1: "the attachment point lies on the swivel axis (swivel angle undefined)",
     2: "the attachment point lies inside the pulley circle (the cable cannot leave the pulley)",
+    3: "the pose is too far from the pulley for floating point (the model overflows)",
     4: "the pose is not finite",
 }
 
@@ -179,8 +180,8 @@ def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
     s = np.hypot(vi, vj)  # u . (a - d) >= 0
     r = robot.radius
     q = s - r
-    R0sq = q * q + h * h
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        R0sq = q * q + h * h
         rho_norm = np.sqrt(R0sq - r * r)
         cs = vi / s
         ss = vj / s
@@ -190,8 +191,11 @@ def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
     psi = np.arctan2(spsi, cpsi)  # in (-pi, pi) whenever s > 0 (see the module docstring)
     bad_axis = ~(s > 1e-12)
     bad_inside = ~(R0sq > r * r * (1.0 + 1e-12))
+    # a finite pose far enough away overflows (R0sq, rho_norm = inf; cpsi, spsi = NaN)
+    overflow = ~(np.isfinite(sigma) & np.isfinite(R0sq) & np.isfinite(psi))
     reason = np.zeros(v.shape[:-1], dtype=np.int8)
-    if bad_axis.any() or bad_inside.any() or not finite.all():
+    if bad_axis.any() or bad_inside.any() or overflow.any() or not finite.all():
+        reason[overflow] = 3
         reason[bad_inside] = 2
         reason[bad_axis] = 1
         reason[~np.broadcast_to(finite[..., None], reason.shape)] = 4
@@ -217,7 +221,7 @@ def inverse_kinematics(robot, poses, check: bool = True) -> Kinematics:
             idx = np.argwhere(~valid)[0]
             pose_idx, cable = tuple(int(x) for x in idx[:-1]), int(idx[-1])
             code = int(reason[tuple(idx)])
-            where = f"pose {list(poses[pose_idx])}" + (f" (index {pose_idx})" if pose_idx else "")
+            where = f"pose {poses[pose_idx].tolist()}" + (f" (index {pose_idx})" if pose_idx else "")
             raise KinematicsError(
                 f"{where}: cable {cable + 1}: {INVALID_REASONS[code]}"
                 f" ({int((~valid).sum())} invalid cable-pose pair(s) in all)"

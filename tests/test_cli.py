@@ -1,6 +1,7 @@
 """The cdpr command: JSON keys, exit statuses, no tracebacks."""
 
 import json
+import math
 import subprocess
 import sys
 
@@ -88,3 +89,30 @@ def test_negative_numbers_in_scientific_notation(capsys):
     # a lone negative value in scientific notation is a value, not an option
     code3, out3, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-5.57e-01", "--json")
     assert code3 == 0 and json.loads(out3) == json.loads(out2)
+
+
+def strict_json(text):
+    """The one JSON document of ``text``; NaN and Infinity are refused (they are not JSON)."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_ik_pose_too_far_is_reported_invalid_and_prints_nothing(capsys):
+    code, out, err = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", "1e300", "0", "0", "0", "0", "0",
+                         "--json")
+    assert (code, out) == (2, "")
+    assert "cable 1" in err and "floating point" in err and "np.float64" not in err and err.count("\n") == 1
+
+
+def test_json_writer_refuses_non_finite_values_naming_the_field(capsys):
+    from cdprlib.cli import CLIError, _dump
+
+    with pytest.raises(CLIError, match=r"solutions\[1\]\.min_eigenvalue_locked = inf"):
+        _dump({"solutions": [{"min_eigenvalue_locked": 1.0}, {"pose": [0.0], "min_eigenvalue_locked": math.inf}]})
+    with pytest.raises(CLIError, match=r"not finite.*: l\[2\] = nan"):
+        _dump({"l": [1.0, 2.0, math.nan]})
+    assert capsys.readouterr().out == ""  # nothing at all, not half a document
+    _dump({"l": [1.0, 2.0], "ok": True, "none": None})
+    assert strict_json(capsys.readouterr().out) == {"l": [1.0, 2.0], "ok": True, "none": None}

@@ -254,3 +254,15 @@ def test_rotation_distance_small_and_large_angles():
 
         other = angles_from_rotation(dR @ rotation_matrix(eps))
         assert rotation_distance(eps, other) == pytest.approx(angle, rel=1e-6, abs=1e-15)
+
+
+@pytest.mark.parametrize("x", [1e300, -1e300, 1e155])
+def test_pose_too_far_for_floating_point_is_reported_not_nan(paper_robot, x):
+    """A finite pose whose model overflows (l or psi not finite) is invalid, never a silent NaN."""
+    pose = [x, 0.0, 0.0, 0.0, 0.0, 0.0]
+    with pytest.raises(KinematicsError, match=r"cable 1: .*floating point") as info:
+        inverse_kinematics(paper_robot, pose)
+    assert "np.float64" not in str(info.value) and f"pose [{x!r}, 0.0" in str(info.value)
+    kin = inverse_kinematics(paper_robot, pose, check=False)
+    assert not kin.valid.any() and (kin.invalid_reason == 3).all()
+    assert np.isnan(kin.l).all()
