@@ -74,6 +74,10 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 __all__ = [
     "FRAME_TOLERANCE",
+    "GRAVITY_RANGE",
+    "MASS_RANGE",
+    "MAX_CABLES",
+    "MAX_COORDINATE",
     "Robot",
     "RobotFileError",
     "load_robot",
@@ -83,6 +87,15 @@ __all__ = [
 #: Tolerance of the pulley-frame check: ``| |v| - 1 |``, ``|x . y|`` (and the
 #: other pairs) and ``|x x y - z|`` must all be at most this.
 FRAME_TOLERANCE = 1e-6
+
+#: The model holds for n = 1..MAX_CABLES cables: under-actuated, the split of Eq. (13)
+#: needs n < 6 (statics.default_split).
+MAX_CABLES = 5
+#: Largest |component| of d, attachment and center_of_mass, and largest radius, m.
+MAX_COORDINATE = 1e3
+#: Platform mass (kg) and gravity (m/s^2) allowed, inclusive.
+MASS_RANGE = (1e-6, 1e6)
+GRAVITY_RANGE = (1e-3, 1e3)
 
 #: What messages call a robot that was not loaded from a file.
 _NO_FILE = "<in-memory robot>"
@@ -221,6 +234,9 @@ class Robot:
             value = _scalar(getattr(self, attr), where, field)
             if value <= 0.0:
                 fail(f"must be > 0 {unit}, got {value!r}", field=field)
+            lo, hi = MASS_RANGE if attr == "mass" else GRAVITY_RANGE
+            if not lo <= value <= hi:
+                fail(f"must be in {lo:g} .. {hi:g} {unit}, got {value!r}", field=field)
             object.__setattr__(self, attr, value)
 
         # arrays: convert, check shapes
@@ -230,6 +246,9 @@ class Robot:
         n = d.shape[0]
         if n == 0:
             fail("at least one cable is required, got 0", field="cables")
+        if n > MAX_CABLES:
+            fail(f"n = {n} cables: the model holds for n = 1..{MAX_CABLES} (under-actuated: the split of "
+                 "Eq. (13) needs n < 6)", field="cables")
         com = _array(self.center_of_mass, where, "platform.center_of_mass")
         radius = _array(self.radius, where, "radius")
         attachment = _array(self.attachment, where, "attachment")
@@ -244,15 +263,22 @@ class Robot:
                 fail(f"expected shape {shape} (n = {n} cables), got {arr.shape}", field=field)
 
         # values
+        big = f"|coordinates| <= {MAX_COORDINATE:g} m"
         if not np.all(np.isfinite(com)):
             fail(f"must be finite, got {com.tolist()}", field="platform.center_of_mass")
+        if np.abs(com).max() > MAX_COORDINATE:
+            fail(f"must be within {big}, got {com.tolist()}", field="platform.center_of_mass")
         for i in range(n):
             c = i + 1
             for arr, field in ((d, "d"), (attachment, "attachment")):
                 if not np.all(np.isfinite(arr[i])):
                     fail(f"must be finite, got {arr[i].tolist()}", cable=c, field=field)
+                if np.abs(arr[i]).max() > MAX_COORDINATE:
+                    fail(f"must be within {big}, got {arr[i].tolist()}", cable=c, field=field)
             if not math.isfinite(radius[i]) or radius[i] <= 0.0:
                 fail(f"must be finite and > 0 m, got {float(radius[i])!r}", cable=c, field="radius")
+            if radius[i] > MAX_COORDINATE:
+                fail(f"must be <= {MAX_COORDINATE:g} m, got {float(radius[i])!r}", cable=c, field="radius")
             for k, field in enumerate(_FRAME_KEYS):
                 if not np.all(np.isfinite(frames[i, k])):
                     fail(f"must be finite, got {frames[i, k].tolist()}", cable=c, field=field)
@@ -418,6 +444,8 @@ def load_robot(path: str | os.PathLike) -> Robot:
         raise RobotFileError(
             f"not UTF-8 text (invalid byte at offset {exc.start})", source=source
         ) from None
+    if text.startswith("\ufeff"):  # a UTF-8 byte order mark, as the log reader accepts
+        text = text[1:]
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -116,3 +116,23 @@ def test_json_writer_refuses_non_finite_values_naming_the_field(capsys):
     assert capsys.readouterr().out == ""  # nothing at all, not half a document
     _dump({"l": [1.0, 2.0], "ok": True, "none": None})
     assert strict_json(capsys.readouterr().out) == {"l": [1.0, 2.0], "ok": True, "none": None}
+
+
+def test_absurd_robot_files_are_refused_at_load_naming_file_and_field(tmp_path, capsys):
+    text = PAPER_ROBOT.read_text(encoding="utf-8")
+    far = tmp_path / "far.toml"
+    far.write_text(text.replace("d = [-2.030, -0.170, 0.806]", "d = [-1e300, 0, 0]", 1), encoding="utf-8")
+    assert far.read_text() != text
+    code, out, err = run(capsys, "ik", "--robot", str(far), "--pose", *P0, "--json")
+    assert (code, out) == (2, "")
+    assert "far.toml" in err and "cable 1" in err and "'d'" in err and err.count("\n") == 1
+    # seven cables: the paper's three, repeated (the model holds for n = 1..5)
+    head, _, cables = text.partition("[[cables]]")
+    seven = tmp_path / "seven.toml"
+    seven.write_text(head + "[[cables]]" + ("[[cables]]".join([cables] * 3)).rsplit("[[cables]]", 2)[0],
+                     encoding="utf-8")
+    assert seven.read_text().count("[[cables]]") == 7
+    code, out, err = run(capsys, "static", "--robot", str(seven), "--tension", *["40"] * 7, "--starts", "5",
+                         "--json")
+    assert (code, out) == (2, "")
+    assert "seven.toml" in err and "'cables'" in err and "1..5" in err and err.count("\n") == 1

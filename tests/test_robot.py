@@ -584,8 +584,8 @@ def test_save_escapes_awkward_names(tmp_path):
 
 def test_save_keeps_extreme_floats(tmp_path):
     kwargs = robot_kwargs()
-    kwargs["d"] = np.array([[5e-324, -0.0, 1e300], [0.1 + 0.2, -1e-5, 123456789.123456789]])
-    kwargs["radius"] = np.array([2.2250738585072014e-308, 1e10])
+    kwargs["d"] = np.array([[5e-324, -0.0, 1e3], [0.1 + 0.2, -1e-5, 123.456789123456789]])
+    kwargs["radius"] = np.array([2.2250738585072014e-308, 999.9999999999999])
     robot = Robot(**kwargs)
     path = tmp_path / "extreme.toml"
     save_robot(robot, path)
@@ -610,8 +610,10 @@ def rotations(draw):
     )
 
 
-coords = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
-positive = st.floats(min_value=0.0, max_value=1e6, exclude_min=True, allow_nan=False, allow_infinity=False)
+coords = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False, allow_infinity=False)
+positive = st.floats(min_value=0.0, max_value=1e3, exclude_min=True, allow_nan=False, allow_infinity=False)
+masses = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False, allow_infinity=False)
+gravities = st.floats(min_value=1e-3, max_value=1e3, allow_nan=False, allow_infinity=False)
 vec3 = st.lists(coords, min_size=3, max_size=3)
 
 
@@ -620,8 +622,8 @@ def robots(draw):
     n = draw(st.integers(min_value=1, max_value=5))
     return Robot(
         name=draw(st.text(st.characters(codec="utf-8"), min_size=1, max_size=20).filter(str.strip)),
-        gravity=draw(positive),
-        mass=draw(positive),
+        gravity=draw(gravities),
+        mass=draw(masses),
         center_of_mass=np.array(draw(vec3)),
         d=np.array(draw(st.lists(vec3, min_size=n, max_size=n))),
         radius=np.array(draw(st.lists(positive, min_size=n, max_size=n))),
@@ -711,3 +713,64 @@ def test_describe_mentions_name_cables_and_source():
     assert "8 kg" in text and "9.81" in text
     assert [ln.strip().split(":")[0] for ln in lines[2:]] == ["cable 1", "cable 2", "cable 3"]
     assert "-0.211" in lines[4]
+
+
+# --------------------------------------------------------------------------- limits of the model
+def _cable(k: int) -> dict:
+    """A valid cable table, pulleys spread around the platform."""
+    a = 2 * math.pi * k / 7
+    return {"d": [2 * math.cos(a), 2 * math.sin(a), 1.0], "radius": 0.02,
+            "attachment": [0.2 * math.cos(a), 0.2 * math.sin(a), 0.1], "x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1]}
+
+
+@pytest.mark.parametrize("n", [6, 7, 12])
+def test_more_than_five_cables_is_rejected_at_load(tmp_path, n):
+    path = write(tmp_path, broken(lambda d: d.update(cables=[_cable(k) for k in range(n)])))
+    assert_rejected(path, field="cables", match=f"n = {n} cables")
+    assert "1..5" in str(pytest.raises(RobotFileError, load_robot, path).value)
+
+
+def test_five_cables_load(tmp_path):
+    assert load_robot(write(tmp_path, broken(lambda d: d.update(cables=[_cable(k) for k in range(5)])))).n == 5
+
+
+@pytest.mark.parametrize("bad", [-1e300, 1000.5, -2e3])
+@pytest.mark.parametrize("key", ["d", "attachment"])
+def test_coordinates_beyond_1e3_m_are_rejected(tmp_path, key, bad):
+    path = write(tmp_path, broken(lambda d: d["cables"][1].update({key: [0.0, bad, 0.0]})))
+    msg = assert_rejected(path, cable=2, field=key, match="<= 1000 m")
+    assert repr(bad) in msg
+
+
+def test_center_of_mass_and_radius_beyond_1e3_m_are_rejected(tmp_path):
+    path = write(tmp_path, broken(lambda d: d["platform"].update(center_of_mass=[0.0, 0.0, 1e4])))
+    assert_rejected(path, field="platform.center_of_mass", match="<= 1000 m")
+    path = write(tmp_path, broken(lambda d: d["cables"][0].update(radius=1e300)))
+    assert_rejected(path, cable=1, field="radius", match="<= 1000 m")
+
+
+def test_coordinates_at_the_bound_load(tmp_path):
+    data = valid_dict()
+    data["cables"][0]["d"] = [-1e3, 1e3, 5e-324]
+    data["platform"]["center_of_mass"] = [0.0, 0.0, -1e3]
+    assert load_robot(write(tmp_path, data)).d[0, 0] == -1e3
+
+
+@pytest.mark.parametrize("field,value,match", [
+    ("platform.mass", 1e-7, "1e-06 .. 1e+06 kg"), ("platform.mass", 1e300, "1e-06 .. 1e+06 kg"),
+    ("gravity", 1e-4, "0.001 .. 1000 m/s^2"), ("gravity", 1e4, "0.001 .. 1000 m/s^2"),
+])
+def test_mass_and_gravity_outside_their_range_are_rejected(tmp_path, field, value, match):
+    def edit(d):
+        if field == "gravity":
+            d["gravity"] = value
+        else:
+            d["platform"]["mass"] = value
+    assert_rejected(write(tmp_path, broken(edit)), field=field, match=match)
+
+
+def test_utf8_byte_order_mark_is_accepted(tmp_path):
+    """A BOM (as some editors write it) is accepted, as the log reader does."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + to_toml(valid_dict()).encode("utf-8"))
+    assert load_robot(path).n == 2
