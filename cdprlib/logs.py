@@ -196,7 +196,7 @@ def _check_values(T, dl, dsigma, source, lines) -> None:
         bad = ~np.isfinite(a)
         if bad.any():
             k, i = (int(x) for x in np.argwhere(bad)[0])
-            raise LogError(f"value is not finite: {a[k, i]!r}", source=source, line=line(k), k=k, column=f"{name}_{i + 1}")
+            raise LogError(f"value is not finite: {float(a[k, i])!r}", source=source, line=line(k), k=k, column=f"{name}_{i + 1}")
     bad = ~(T > 0)
     if bad.any():
         k, i = (int(x) for x in np.argwhere(bad)[0])
@@ -279,6 +279,7 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
             LogWarning, stacklevel=2)
     col = {name: seen[name] for name in wanted}
     width = len(names)
+    n_rows = len(numbered) - 1
     by_k: dict[int, tuple[int, list[float]]] = {}
     for ln, row in numbered[1:]:
         if len(row) != width:
@@ -286,6 +287,10 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
         ks = row[col["k"]].strip()
         if not re.fullmatch(r"[0-9]+", ks):
             raise LogError(f"k must be a non-negative integer, got {ks!r}", source=source, line=ln, column="k")
+        if len(ks.lstrip("0")) > len(str(n_rows)):  # k >= 10**digits > n_rows - 1: no int, no set of that size
+            shown = ks if len(ks) <= 24 else f"{ks[:12]}...({len(ks)} digits)"
+            raise LogError(f"k = {shown} is out of range: the log has {n_rows} data rows, so k is in "
+                           f"0..{n_rows - 1}", source=source, line=ln, column="k")
         k = int(ks)
         if k in by_k:
             raise LogError(f"k = {k} is repeated (first on line {by_k[k][0]})", source=source, line=ln, k=k, column="k")
@@ -305,13 +310,13 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     if not by_k:
         raise LogError("no data rows after the header", source=source, line=hline)
     kmax = max(by_k)
-    missing = sorted(set(range(kmax + 1)) - set(by_k))
-    if missing:
-        k = missing[0]
+    n_missing = kmax + 1 - len(by_k)  # the k are distinct: a gap iff kmax > rows - 1
+    if n_missing:
+        k = next(j for j in range(len(by_k)) if j not in by_k)  # bounded by the rows, not by kmax
         what = " (the start row)" if k == 0 else ""
         raise LogError(
             f"k = {k}{what} is missing: rows must be k = 0..lam without gaps, here lam = {kmax}"
-            + (f" and {len(missing)} k are missing" if len(missing) > 1 else ""),
+            + (f" and {n_missing} k are missing" if n_missing > 1 else ""),
             source=source, column="k")
     order = sorted(by_k)
     lines = [by_k[k][0] for k in order]

@@ -277,3 +277,36 @@ def test_cli_prints_a_notice_for_ignored_columns(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert status == 2
     assert "cdpr: notice:" in err and "'note'" in err
+
+
+def _peak_bytes(fn):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        fn()
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    return peak
+
+
+def test_a_large_k_is_rejected_in_bounded_memory():
+    """k = 2,000,000 in place of k = 3 in a 7-row log: rejected without a set of 2e6 ints."""
+    text = _text(_set(_lines(), 5, "k", "2000000"))  # line 5 is k = 3
+    peak = _peak_bytes(lambda: _reject(text, match=r"k = 2000000 is out of range", line=5, column="k"))
+    assert peak < 2_000_000, f"{peak} bytes to reject a 7-row log"
+
+
+@pytest.mark.parametrize("value", ["99999999999999999999", "1" + "0" * 5000, "10"])
+def test_an_absurd_k_is_rejected_at_once(value):
+    """A k with more digits than the row count can have is out of range, before any int or set of that size."""
+    text = _text(_set(_lines(), 4, "k", value))
+    err = _reject(text, match=r"out of range: the log has 7 data rows, so k is in 0\.\.6", line=4, column="k")
+    assert len(str(err)) < 300  # the message quotes a long k shortened
+
+
+def test_a_k_just_past_the_rows_is_reported_as_the_missing_k():
+    text = _text(_set(_lines(), 5, "k", "8"))  # 7 rows, k = 3 replaced by 8
+    _reject(text, match=r"k = 3 is missing: rows must be k = 0\.\.lam without gaps, here lam = 8 and 2 k are missing",
+            column="k")
