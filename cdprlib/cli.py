@@ -94,8 +94,6 @@ def cmd_static(args) -> int:
 
     robot = _robot(args)
     T = check_tensions(robot, _floats(args.tension, "--tension", robot.n))
-    if args.starts < 0:
-        raise CLIError("--starts must be >= 0")
     print(f"cdpr static: {args.starts} seeded starts (seed {args.seed}) ...", file=sys.stderr)
     eqs = static_equilibria(robot, T, starts=args.starts, seed=args.seed)
     print(f"cdpr static: {len(eqs)} distinct equilibria, {sum(e.stable for e in eqs)} stable", file=sys.stderr)
@@ -223,16 +221,62 @@ def cmd_calibrate(args) -> int:
     return 0 if res.success else 1
 
 
-_NEG_SCI = re.compile(r"^-(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+#: What argparse itself reads as a negative number (its own pattern); other negative numbers
+#: (-1.2e-05, -inf, -nan, -1.) it takes for options.
+_ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")
+#: Options whose value is a file or folder name, never a number.
+_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex"})
+
+#: Bounds of the counts, stated in the help and the README: the multi-start size (the
+#: paper's case takes 0.5 s for 400 starts, about 2 min for the largest) and lambda of
+#: ``simulate`` (one row per set in the log: ~100 MB at the largest).
+MAX_STARTS = 100_000
+MAX_LAMBDA = 1_000_000
 
 
 def _positional_negatives(argv: list[str]) -> list[str]:
-    """Rewrite negative numbers in scientific notation (-1.2e-05) positionally (-0.000012).
+    """Make every negative number a value: ``-1.2e-05``, ``-inf`` become `` -1.2e-05``, `` -inf``.
 
-    argparse takes such a token for an option and stops reading the values of --pose,
-    --sigma, ... there; the positional form is the same float (shortest exact digits).
+    argparse takes a token that starts with '-' and is not a plain decimal for an option
+    and stops reading the values of --pose, --sigma, ... there. With a leading space it
+    is a value, and ``float``/``int`` read it as the same number (they ignore spaces).
     """
-    return [np.format_float_positional(float(a), unique=True, trim="-") if _NEG_SCI.match(a) else a for a in argv]
+    out = []
+    for i, a in enumerate(argv):
+        prev = argv[i - 1] if i else ""
+        if a.startswith("-") and not a.startswith("--") and not _ARGPARSE_NEGATIVE.match(a) \
+                and prev not in _PATH_OPTIONS and _is_float(a):
+            a = " " + a
+        out.append(a)
+    return out
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _int_in(name: str, lo: int, hi: int | None = None, what: str = ""):
+    """An argparse type: an integer in lo..hi, else an error that names the option and the range."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text.strip()!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            rng = f"{lo}..{hi}" if hi is not None else f">= {lo}"
+            raise argparse.ArgumentTypeError(f"must be {what or 'an integer'} in {rng}, got {value}")
+        return value
+
+    parse.__name__ = name  # argparse names the type in some messages
+    return parse
+
+
+_STARTS = _int_in("starts", 0, MAX_STARTS)
+_SEED = _int_in("seed", 0, what="a non-negative integer")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -251,8 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("static", help="all equilibria for assigned tensions (Eq. 9), with stability")
     st.add_argument("--robot", required=True)
     st.add_argument("--tension", required=True, nargs="+", type=float, metavar="T")
-    st.add_argument("--starts", type=int, default=400, help="number of seeded random starts (default 400)")
-    st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--starts", type=_STARTS, default=400,
+                    help=f"number of seeded random starts, 0..{MAX_STARTS} (default 400)")
+    st.add_argument("--seed", type=_SEED, default=0, help="seed of the starts, a non-negative integer (default 0)")
     st.add_argument("--json", action="store_true")
     st.set_defaults(func=cmd_static)
 
@@ -274,12 +319,13 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--robot", required=True, help="robot file (TOML)")
     sm.add_argument("--T0", required=True, nargs="+", type=float, metavar="T", help="start tensions, N")
     sm.add_argument("--Tm", required=True, nargs="+", type=float, metavar="T", help="maximum tensions, N")
-    sm.add_argument("--lambda", dest="lam", required=True, type=int, metavar="L",
-                    help="number of measurement sets, a multiple of 2n")
-    sm.add_argument("--seed", type=int, default=0, help="seed of the measurement errors (default 0)")
+    sm.add_argument("--lambda", dest="lam", required=True, type=_int_in("lambda", 1, MAX_LAMBDA), metavar="L",
+                    help=f"number of measurement sets, a multiple of 2n, at most {MAX_LAMBDA}")
+    sm.add_argument("--seed", type=_SEED, default=0, help="seed of the measurement errors (default 0)")
     sm.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
                     help="picks the start equilibrium when T0 has several stable ones")
-    sm.add_argument("--starts", type=int, default=400, help="multi-start size for the start equilibrium")
+    sm.add_argument("--starts", type=_STARTS, default=400,
+                    help=f"multi-start size for the start equilibrium, 0..{MAX_STARTS} (default 400)")
     sm.add_argument("--dl-std", type=float, default=0.0, metavar="M", help="Gaussian error on each dl, m")
     sm.add_argument("--dsigma-std", type=float, default=0.0, metavar="RAD", help="Gaussian error on each dsigma, rad")
     sm.add_argument("--tension-std", type=float, default=0.0, metavar="N", help="error on each tension set-point, N")
@@ -302,7 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="assumed start tension for the guess: the set-points are rebuilt by Sec. 4 from it")
     ca.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
                     help="picks the guess's start equilibrium when several are stable")
-    ca.add_argument("--starts", type=int, default=400, help="multi-start size for the guess's start equilibrium")
+    ca.add_argument("--starts", type=_STARTS, default=400,
+                    help=f"multi-start size for the guess's start equilibrium, 0..{MAX_STARTS} (default 400)")
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
     ca.add_argument("--method", choices=("schur", "scipy"), default="schur",
                     help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")

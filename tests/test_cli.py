@@ -136,3 +136,66 @@ def test_absurd_robot_files_are_refused_at_load_naming_file_and_field(tmp_path, 
                          "--json")
     assert (code, out) == (2, "")
     assert "seven.toml" in err and "'cables'" in err and "1..5" in err and err.count("\n") == 1
+
+
+def run_argv(capsys, *argv):
+    """main(argv) with argparse's exit (SystemExit) turned into the status, like the shell sees it."""
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("argv", [
+    ["static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "1000000000", "--json"],
+    ["simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80", "80", "80", "--lambda",
+     "12", "--starts", "100001", "--out", "{tmp}/never-written.csv"],
+    ["calibrate", "--robot", str(PAPER_ROBOT), "--log", "{tmp}/never-read.csv", "--starts", "-3"],
+])
+def test_starts_is_bounded(capsys, tmp_path, argv):
+    code, out, err = run_argv(capsys, *(a.replace("{tmp}", str(tmp_path)) for a in argv))
+    assert not list(tmp_path.iterdir())
+    assert (code, out) == (2, "")
+    assert "argument --starts" in err and "0..100000" in err and "Traceback" not in err
+
+
+def test_lambda_is_bounded(capsys, tmp_path):
+    code, out, err = run_argv(capsys, "simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm",
+                              "80", "80", "80", "--lambda", "6000000000", "--out", str(tmp_path / "x.csv"))
+    assert (code, out) == (2, "")
+    assert "argument --lambda" in err and "1000000" in err and not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("command", [
+    ["static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "3"],
+    ["simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80", "80", "80", "--lambda",
+     "12", "--out", "{tmp}/never-written.csv"],
+])
+def test_negative_seed_names_the_option(capsys, tmp_path, command):
+    code, out, err = run_argv(capsys, *(a.replace("{tmp}", str(tmp_path)) for a in command), "--seed", "-1")
+    assert not list(tmp_path.iterdir())
+    assert (code, out) == (2, "")
+    assert "argument --seed" in err and "non-negative" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("value", ["-inf", "-Infinity", "-nan"])
+def test_negative_non_finite_numbers_are_values_not_options(capsys, value):
+    code, out, err = run_argv(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", value, *P0[1:], "--json")
+    assert (code, out) == (2, "")
+    assert "--pose must be finite numbers" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("value,same", [("-1.", "-1.0"), ("-1_3.63e-1", "-1.363")])
+def test_negative_numbers_in_any_float_syntax_are_values(capsys, value, same):
+    code, out, err = run_argv(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", value, *P0[1:], "--json")
+    code2, out2, _ = run_argv(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", same, *P0[1:], "--json")
+    assert code == code2 == 0, err
+    assert strict_json(out) == strict_json(out2)
+
+
+def test_negative_numbers_keep_their_exact_value(capsys):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-5.57e-01", "--json")
+    code2, out2, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-0.557", "--json")
+    assert code == code2 == 0 and strict_json(out) == strict_json(out2)
