@@ -117,10 +117,16 @@ def cmd_fgs(args) -> int:
     sigma = _floats(args.sigma, "--sigma", robot.n)
     length = _floats(args.length, "--length", robot.n)
     guess = None if args.guess is None else _floats(args.guess, "--guess", 6)
-    res = solve_fgs(robot, sigma, length, guess=guess)
-    if not bool(res.success):
-        raise CLIError(f"the forward geometrico-static problem did not converge: {res.message}")
-    out = {"pose": res.pose.tolist(), "residual": float(res.residual), "tension": res.tension.tolist()}
+    if not (math.isfinite(args.max_residual) and args.max_residual > 0):
+        raise CLIError(f"--max-residual must be a finite number > 0, got {args.max_residual!r}")
+    res = solve_fgs(robot, sigma, length, guess=guess, tol=FGS_TOL)
+    residual = float(np.linalg.norm(res.fun)) if np.isfinite(res.fun).all() else math.inf
+    if not bool(res.success) or not residual <= args.max_residual:
+        why = res.message if not bool(res.success) else "the solver stopped at a nonzero residual"
+        print(f"cdpr: fgs: no solution: {why}: residual |F| = {residual:.3g} > {args.max_residual:g} "
+              "(inconsistent sigma and l, or a local minimum: try --guess)", file=sys.stderr)
+        return 1
+    out = {"pose": res.pose.tolist(), "residual": residual, "tension": res.tension.tolist()}
     if args.json:
         _dump(out)
     else:
@@ -232,6 +238,10 @@ _PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex"})
 #: ``simulate`` (one row per set in the log: ~100 MB at the largest).
 MAX_STARTS = 100_000
 MAX_LAMBDA = 1_000_000
+#: The forward problem (Eq. 15): the solver's residual tolerance (max |F|), and the largest
+#: |F| (2-norm) accepted as a solution, its square root: data consistent to about six digits.
+FGS_TOL = 1e-12
+FGS_MAX_RESIDUAL = math.sqrt(FGS_TOL)
 
 
 def _positional_negatives(argv: list[str]) -> list[str]:
@@ -301,11 +311,19 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--json", action="store_true")
     st.set_defaults(func=cmd_static)
 
-    fg = sub.add_parser("fgs", help="forward geometrico-static problem (Eq. 15): pose from sigma and l")
+    fg = sub.add_parser(
+        "fgs", help="forward geometrico-static problem (Eq. 15): pose from sigma and l",
+        description="Forward geometrico-static problem (Eq. 15): the pose from swivel angles and cable lengths. "
+                    f"The solver's tolerance is max |F| <= {FGS_TOL:g}; a pose is an answer only when it "
+                    f"converged with |F| <= --max-residual (default {FGS_MAX_RESIDUAL:g}, the square root of "
+                    "that tolerance: sigma and l consistent to about six digits). Exit status: 0 solved; 1 no "
+                    "solution (the residual in the message, nothing on stdout); 2 bad input.")
     fg.add_argument("--robot", required=True)
     fg.add_argument("--sigma", required=True, nargs="+", type=float)
     fg.add_argument("--length", required=True, nargs="+", type=float)
     fg.add_argument("--guess", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"))
+    fg.add_argument("--max-residual", type=float, default=FGS_MAX_RESIDUAL, metavar="F",
+                    help=f"largest |F| (2-norm of Eq. 15: rad, m, N, N m) accepted (default {FGS_MAX_RESIDUAL:g})")
     fg.add_argument("--json", action="store_true")
     fg.set_defaults(func=cmd_fgs)
 

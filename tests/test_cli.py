@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -44,8 +45,18 @@ def test_static_table(capsys):
     assert code == 0 and "stable" in out and "min eig" in out
 
 
-def test_fgs_json(capsys):
-    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0, "--json")
+@pytest.fixture(scope="module")
+def p_eq():
+    """The stable equilibrium for T0 = 40 N as command-line words (the printed p0 is rounded: it is
+    no exact equilibrium, so sigma and l of it are inconsistent with Eq. 15 at the 1e-4 level)."""
+    from cdprlib import load_robot
+    from cdprlib.acquisition import start_equilibrium
+
+    return [repr(float(v)) for v in start_equilibrium(load_robot(PAPER_ROBOT), [40.0, 40.0, 40.0], starts=100)]
+
+
+def test_fgs_json(capsys, p_eq):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *p_eq, "--json")
     ik = json.loads(out)
     code, out, _ = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(str, ik["sigma"]),
                        "--length", *map(str, ik["l"]), "--guess", *P0, "--json")
@@ -199,3 +210,51 @@ def test_negative_numbers_keep_their_exact_value(capsys):
     code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-5.57e-01", "--json")
     code2, out2, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-0.557", "--json")
     assert code == code2 == 0 and strict_json(out) == strict_json(out2)
+
+
+def test_fgs_that_stops_at_a_nonzero_residual_is_a_failure(capsys):
+    """Lengths no pose can have: the solver stops at a stationary point; that is no answer."""
+    code, out, err = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", "0", "0", "0",
+                         "--length", "1e9", "1e9", "1e9", "--json")
+    assert (code, out) == (1, "")
+    assert "residual |F| = " in err and "> 1e-06" in err and err.count("\n") == 1
+    m = re.search(r"residual \|F\| = ([0-9.e+-]+)", err)
+    assert float(m.group(1)) > 1e-6
+
+
+def _ik_json(capsys, pose):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *pose, "--json")
+    assert code == 0
+    return strict_json(out)
+
+
+def test_fgs_residual_threshold_is_an_option(capsys, p_eq):
+    ik = _ik_json(capsys, p_eq)
+    length = [repr(v + (1e-4 if i == 0 else 0.0)) for i, v in enumerate(ik["l"])]  # 0.1 mm inconsistent
+    argv = ["fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(repr, ik["sigma"]), "--length", *length,
+            "--guess", *P0, "--json"]
+    code, out, err = run(capsys, *argv)
+    assert (code, out) == (1, "") and "> 1e-06" in err
+    code, out, err = run(capsys, *argv, "--max-residual", "1e-3")
+    res = strict_json(out)
+    assert code == 0 and 1e-6 < res["residual"] <= 1e-3
+
+
+def test_fgs_consistent_data_reach_the_solver_tolerance(capsys, p_eq):
+    ik = _ik_json(capsys, p_eq)
+    data = ["fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(repr, ik["sigma"]), "--length", *map(repr, ik["l"])]
+    for guess in (["--guess", *P0], []):  # near the answer, and the multi-start
+        code, out, err = run(capsys, *data, *guess, "--json")
+        res = strict_json(out)
+        assert code == 0 and res["residual"] < 1e-9, err
+        np.testing.assert_allclose(res["pose"], [float(v) for v in p_eq], atol=1e-8)
+
+
+def test_fgs_of_the_rounded_printed_pose_is_no_solution(capsys):
+    """sigma, l of the printed (rounded) p0 with Eq. (15)'s statics: the least-squares
+    minimum is |F| = 2e-4, inconsistent data, which is reported, not printed as an answer."""
+    ik = _ik_json(capsys, P0)
+    code, out, err = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(repr, ik["sigma"]),
+                         "--length", *map(repr, ik["l"]), "--guess", *P0, "--json")
+    assert (code, out) == (1, "")
+    assert re.search(r"residual \|F\| = 0\.000205 > 1e-06", err)
