@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "print_json"]
 
 
 class CLIError(Exception):
@@ -49,7 +49,7 @@ def _non_finite(obj, path: str = ""):
     return None
 
 
-def _dump(obj) -> None:
+def print_json(obj) -> None:
     """Print ``obj`` as one JSON document, or nothing: a NaN or infinity is an error naming the field."""
     bad = _non_finite(obj)
     if bad is not None:
@@ -79,7 +79,7 @@ def cmd_ik(args) -> int:
         "static_residual": static_residual(robot, kin).tolist(),
     }
     if args.json:
-        _dump(out)
+        print_json(out)
     else:
         print(f"robot {robot.name}: pose {pose.tolist()}")
         print(f"{'cable':>5} {'l [m]':>12} {'sigma [rad]':>12} {'psi [rad]':>12} {'T (Eq.12) [N]':>14}")
@@ -98,7 +98,7 @@ def cmd_static(args) -> int:
     eqs = static_equilibria(robot, T, starts=args.starts, seed=args.seed)
     print(f"cdpr static: {len(eqs)} distinct equilibria, {sum(e.stable for e in eqs)} stable", file=sys.stderr)
     if args.json:
-        _dump({"solutions": [e.to_json() for e in eqs]})
+        print_json({"solutions": [e.to_json() for e in eqs]})
     else:
         print(f"robot {robot.name}, tensions {T.tolist()} N: {len(eqs)} equilibria")
         hdr = f"{'#':>3} {'x':>8} {'y':>8} {'z':>8} {'phi':>8} {'theta':>8} {'chi':>8} {'stable':>7} {'locked':>7} {'min eig':>10} {'residual':>9}"
@@ -128,7 +128,7 @@ def cmd_fgs(args) -> int:
         return 1
     out = {"pose": res.pose.tolist(), "residual": residual, "tension": res.tension.tolist()}
     if args.json:
-        _dump(out)
+        print_json(out)
     else:
         print("pose [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in out["pose"]))
         print(f"residual |F|: {out['residual']:.3e}")
@@ -215,7 +215,7 @@ def cmd_calibrate(args) -> int:
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)
     if args.json:
-        _dump(out)
+        print_json(out)
     elif res.success:
         print(f"robot {robot.name}, log {args.log}: lambda = {log.lam}")
         print("p0 [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in res.p0))

@@ -118,14 +118,14 @@ def test_ik_pose_too_far_is_reported_invalid_and_prints_nothing(capsys):
 
 
 def test_json_writer_refuses_non_finite_values_naming_the_field(capsys):
-    from cdprlib.cli import CLIError, _dump
+    from cdprlib.cli import CLIError, print_json
 
     with pytest.raises(CLIError, match=r"solutions\[1\]\.min_eigenvalue_locked = inf"):
-        _dump({"solutions": [{"min_eigenvalue_locked": 1.0}, {"pose": [0.0], "min_eigenvalue_locked": math.inf}]})
+        print_json({"solutions": [{"min_eigenvalue_locked": 1.0}, {"pose": [0.0], "min_eigenvalue_locked": math.inf}]})
     with pytest.raises(CLIError, match=r"not finite.*: l\[2\] = nan"):
-        _dump({"l": [1.0, 2.0, math.nan]})
+        print_json({"l": [1.0, 2.0, math.nan]})
     assert capsys.readouterr().out == ""  # nothing at all, not half a document
-    _dump({"l": [1.0, 2.0], "ok": True, "none": None})
+    print_json({"l": [1.0, 2.0], "ok": True, "none": None})
     assert strict_json(capsys.readouterr().out) == {"l": [1.0, 2.0], "ok": True, "none": None}
 
 
