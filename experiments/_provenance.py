@@ -51,6 +51,17 @@ SCHEME = 3
 MACHINERY = frozenset({pathlib.Path(__file__).resolve(), pathlib.Path(deps.__file__).resolve()})
 
 
+def results_dir(out, default_out) -> pathlib.Path:
+    """Where a study script writes its summary files (CSV, JSON, meta): ``data/results/`` when
+    its study folder is the default one, else the ``--out`` folder itself. So an exploratory
+    run with ``--out scratch/x`` writes everything under ``scratch/x`` and never overwrites
+    the results the book reads, which only the default run writes."""
+    out = pathlib.Path(out)
+    if str(out) == str(default_out) or out.resolve() == pathlib.Path(default_out).resolve():
+        return RESULTS
+    return out
+
+
 def code_text(path) -> bytes:
     """What of a Python source a result depends on: its syntax tree, docstrings removed."""
     tree = ast.parse(pathlib.Path(path).read_text(encoding="utf-8"))

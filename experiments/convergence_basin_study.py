@@ -19,7 +19,11 @@ reported separately.
 Outputs: ``data/results/convergence_basin.csv`` (one row per draw and strategy),
 ``data/results/convergence_basin.meta.json`` (provenance; the script returns at once when
 its inputs are unchanged, ``--force`` reruns); the study directory
-``data/results/convergence_basin/`` (resumable).
+``data/results/convergence_basin/`` (resumable; a folder of other inputs is replaced, under
+the study's lock, never while another run holds it). With ``--out DIR`` every output goes
+into DIR (the study and ``convergence_basin.csv``, ``.meta.json``): only the default run
+writes the results the book reads. A study folder that is locked or damaged is refused
+with a one-line error, exit status 2.
 
 Run: ``python experiments/convergence_basin_study.py --workers 2`` (about 2 min on two
 shared cores with the defaults).
@@ -29,7 +33,6 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import shutil
 import sys
 import time
 
@@ -39,10 +42,11 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from _provenance import RESULTS, Provenance  # noqa: E402
+from _provenance import RESULTS, Provenance, results_dir  # noqa: E402
 
 from cdprlib import design  # noqa: E402
-from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import (  # noqa: E402
+    StudyError, add_study_arguments, atomic_write_text, collect, run_study, study_options)
 from cdprlib.studies import tasks as study_tasks  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
@@ -63,8 +67,10 @@ def main(argv=None) -> int:
     add_study_arguments(ap, default_out=RESULTS / NAME)
     args = ap.parse_args(argv)
 
-    csv_out = RESULTS / f"{NAME}.csv"
-    prov = Provenance(NAME, script=__file__, data=[ROBOT], params={k: getattr(args, k) for k in STUDY_KEYS})
+    where = results_dir(args.out, RESULTS / NAME)
+    csv_out = where / f"{NAME}.csv"
+    prov = Provenance(NAME, script=__file__, data=[ROBOT], params={k: getattr(args, k) for k in STUDY_KEYS},
+                      results_dir=where)
     if not args.force and prov.is_fresh([csv_out]):
         return 0
     t0 = time.perf_counter()
@@ -74,15 +80,16 @@ def main(argv=None) -> int:
 
     opts = study_options(args)
     out_dir = pathlib.Path(opts["out_dir"])
-    man = out_dir / "manifest.json"
-    if out_dir.exists() and (not man.exists() or prov.digest not in man.read_text(encoding="utf-8")):
-        shutil.rmtree(out_dir)  # results of other inputs: never resumed
-    res = run_study(study_tasks.basin_task, tasks, params={"input_digest": prov.digest}, seed=args.seed,
-                    desc="convergence basin", **opts)
-    print(res.summary(), file=sys.stderr)
-    if not res.complete:
-        return res.exit_status
-    df = collect(out_dir)
+    try:  # results of other inputs are never resumed: replaced, under the lock
+        res = run_study(study_tasks.basin_task, tasks, params={"input_digest": prov.digest}, seed=args.seed,
+                        desc="convergence basin", replace=True, **opts)
+        print(res.summary(), file=sys.stderr)
+        if not res.complete:
+            return res.exit_status
+        df = collect(out_dir)
+    except (StudyError, OSError) as exc:
+        print(f"{NAME}: error: {exc}", file=sys.stderr)
+        return 2
 
     rows = []
     for _, r in df.iterrows():

@@ -24,7 +24,10 @@ One task per design (:func:`cdprlib.studies.tasks.design_spectrum_task`); T0 = [
 A design whose equilibria cannot be followed (a fold, an unstable pose) is recorded with
 its error. Writes ``data/results/identifiability.csv`` (one row per design and scaling),
 ``data/results/identifiability.json`` (the same with the singular values) and
-``data/results/identifiability.meta.json``; skips when the inputs are unchanged.
+``data/results/identifiability.meta.json``; skips when the inputs are unchanged. With
+``--out DIR`` the study and every output go into DIR: only the default run writes the
+results the book reads. A locked or damaged study folder is refused with a one-line error,
+exit status 2.
 """
 
 from __future__ import annotations
@@ -39,11 +42,11 @@ import sys
 
 import numpy as np
 
-from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options
+from cdprlib.studies import StudyError, add_study_arguments, atomic_write_text, collect, run_study, study_options
 from cdprlib.studies.tasks import design_spectrum_task
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _provenance import RESULTS, ROOT, Provenance  # noqa: E402
+from _provenance import RESULTS, ROOT, Provenance, results_dir  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 LAMBDAS = (12, 24, 36, 60, 120, 240, 372)
@@ -84,16 +87,21 @@ def main(argv=None) -> int:
     add_study_arguments(ap, default_out="auto")
     args = ap.parse_args(argv)
     keep = {"dl_std": args.dl_std, "dsigma_std": args.dsigma_std}
-    prov = Provenance("identifiability", script=__file__, data=[ROBOT], params=keep)
-    out_csv, out_json = RESULTS / "identifiability.csv", RESULTS / "identifiability.json"
+    where = results_dir(args.out, "auto")
+    prov = Provenance("identifiability", script=__file__, data=[ROBOT], params=keep, results_dir=where)
+    out_csv, out_json = where / "identifiability.csv", where / "identifiability.json"
     if prov.is_fresh([out_csv, out_json]) and not args.force:
         return 0
     if str(args.out) == "auto":
         args.out = RESULTS / "cache" / f"identifiability-{prov.digest[:12]}"
     tasks = build_tasks(args)
-    result = run_study(design_spectrum_task, tasks, params=keep, desc="identifiability", **study_options(args))
-    print(result.summary(), file=sys.stderr)
-    df = collect(args.out)
+    try:
+        result = run_study(design_spectrum_task, tasks, params=keep, desc="identifiability", **study_options(args))
+        print(result.summary(), file=sys.stderr)
+        df = collect(args.out)
+    except (StudyError, OSError) as exc:
+        print(f"identifiability_study: error: {exc}", file=sys.stderr)
+        return 2
     records, rows = [], []
     for r in df.to_dict("records"):
         rec = {k: r[k] for k in ("task_id", "group", "kind", "lam", "Tm", "label", "feasible", "error")}
@@ -127,7 +135,7 @@ def main(argv=None) -> int:
     prov.write_meta(extra={"script": "experiments/identifiability_study.py", "tasks": result.n_tasks,
                            "ok": result.n_ok, "infeasible": infeasible, "study_s": result.elapsed_s,
                            "mode": result.mode, "T0_N": list(T0), "guess_T0_N": list(T0_PERT)})
-    print(f"wrote {out_csv.relative_to(ROOT)} ({len(rows)} rows) and {out_json.name}")
+    print(f"wrote {out_csv} ({len(rows)} rows) and {out_json.name}")
     return result.exit_status
 
 

@@ -22,7 +22,11 @@ Delta l*). Four stages, each a :func:`cdprlib.studies.run_study` (resumable) in
 Outputs: ``data/results/pulley_orientation.csv`` (stages 1-2, one row per orientation),
 ``data/results/pulley_orientation.json`` (stages 1, 3, 4) and
 ``data/results/pulley_orientation.meta.json`` (provenance; the script returns at once when
-its inputs are unchanged, ``--force`` reruns).
+its inputs are unchanged, ``--force`` reruns). A stage folder of other inputs is replaced,
+under the stage's lock, never while another run holds it; a locked or damaged folder is
+refused with a one-line error, exit status 2. With ``--out DIR`` every output goes into
+DIR (the stages and the CSV, JSON and meta files): only the default run writes the results
+the book reads.
 
 Run: ``python experiments/pulley_orientation_study.py --workers 2``. Sized for at most
 5 min on two shared cores: 145 sweep orientations x 10 draws, two searches of 100
@@ -36,7 +40,6 @@ import argparse
 import json
 import math
 import pathlib
-import shutil
 import sys
 import time
 
@@ -47,11 +50,12 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from _provenance import RESULTS, Provenance  # noqa: E402
+from _provenance import RESULTS, Provenance, results_dir  # noqa: E402
 
 import cdprlib  # noqa: E402
 from cdprlib import design  # noqa: E402
-from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options  # noqa: E402
+from cdprlib.studies import (  # noqa: E402
+    StudyError, add_study_arguments, atomic_write_text, collect, run_study, study_options)
 from cdprlib.studies import tasks as study_tasks  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
@@ -60,19 +64,12 @@ STUDY_KEYS = ("grid", "max_tilt", "sweep_reps", "confirm_reps", "confirm_tasks",
               "seed", "lam")
 
 
-def _stage_dir(root: pathlib.Path, stage: str, digest: str) -> pathlib.Path:
-    """The study directory of a stage; emptied when it holds results of other inputs."""
-    d = root / stage
-    man = d / "manifest.json"
-    if d.exists() and (not man.exists() or digest not in man.read_text(encoding="utf-8")):
-        shutil.rmtree(d)
-    return d
-
-
 def _run(fn, tasks, root, stage, prov, args, desc):
+    """One stage in ``root/stage``; a folder of other inputs is replaced (by the runner, under its lock)."""
     opts = study_options(args)
-    opts["out_dir"] = _stage_dir(root, stage, prov.digest)
-    res = run_study(fn, tasks, params={"input_digest": prov.digest}, seed=args.seed, desc=desc, **opts)
+    opts["out_dir"] = root / stage
+    res = run_study(fn, tasks, params={"input_digest": prov.digest}, seed=args.seed, desc=desc, replace=True,
+                    **opts)
     print(f"{stage}: {res.summary()}", file=sys.stderr)
     if not res.complete:
         raise SystemExit(f"{stage}: {res.n_tasks - res.n_ok} tasks without a result")
@@ -80,6 +77,14 @@ def _run(fn, tasks, root, stage, prov, args, desc):
 
 
 def main(argv=None) -> int:
+    try:
+        return _main(argv)
+    except (StudyError, OSError) as exc:  # a locked or damaged stage folder: one line, no traceback
+        print(f"{NAME}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=int, default=7, help="tilt values per axis in the sweep (odd: includes 0)")
     ap.add_argument("--max-tilt", type=float, default=60.0, help="largest tilt of the sweep and the search, deg")
@@ -96,8 +101,10 @@ def main(argv=None) -> int:
     add_study_arguments(ap, default_out=RESULTS / NAME)
     args = ap.parse_args(argv)
 
-    csv_out, json_out = RESULTS / f"{NAME}.csv", RESULTS / f"{NAME}.json"
-    prov = Provenance(NAME, script=__file__, data=[ROBOT], params={k: getattr(args, k) for k in STUDY_KEYS})
+    where = results_dir(args.out, RESULTS / NAME)
+    csv_out, json_out = where / f"{NAME}.csv", where / f"{NAME}.json"
+    prov = Provenance(NAME, script=__file__, data=[ROBOT], params={k: getattr(args, k) for k in STUDY_KEYS},
+                      results_dir=where)
     if not args.force and prov.is_fresh([csv_out, json_out]):
         return 0
     t_start = time.perf_counter()

@@ -30,7 +30,9 @@ Writes ``data/results/uncertainty_mc.csv`` (one row per calibration),
 noise model). The study directory (resumable parts) is
 ``data/results/cache/uncertainty_study-<key>/``, the key a digest of the library, the data
 files, the task list and the parameters (:func:`mc_key`). Skips when the inputs are unchanged
-(``--force`` reruns).
+(``--force`` reruns). With ``--out DIR`` the study and every output go into DIR: only the
+default run writes the results the book reads. A locked or damaged study folder is refused
+with a one-line error, exit status 2.
 """
 
 from __future__ import annotations
@@ -52,11 +54,11 @@ from cdprlib.acquisition import MeasurementModel, noisy_log, simulate_acquisitio
 from cdprlib.calibration import calibrate, initial_guess
 from cdprlib.paperdata import read_paper_values
 from cdprlib.rotation import rotation_distance
-from cdprlib.studies import add_study_arguments, atomic_write_text, collect, run_study, study_options
+from cdprlib.studies import StudyError, add_study_arguments, atomic_write_text, collect, run_study, study_options
 from cdprlib.studies import tasks as study_tasks
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from _provenance import RESULTS, ROOT, Provenance, files_digest, library_files  # noqa: E402
+from _provenance import RESULTS, ROOT, Provenance, files_digest, library_files, results_dir  # noqa: E402
 
 ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
 PAPER = ROOT / "data" / "paper" / "section5.csv"
@@ -184,9 +186,10 @@ def main(argv=None) -> int:
     add_study_arguments(ap, default_out="auto")
     args = ap.parse_args(argv)
     keep = ("dl_std", "dsigma_std", "reps", "reps_unweighted", "reps_lam", "reps_scale", "tol", "seed")
+    where = results_dir(args.out, "auto")
     prov = Provenance("uncertainty_study", script=__file__, data=[ROBOT, PAPER],
-                      params={k: getattr(args, k) for k in keep})
-    out_mc, out_pred = RESULTS / "uncertainty_mc.csv", RESULTS / "uncertainty_pred.csv"
+                      params={k: getattr(args, k) for k in keep}, results_dir=where)
+    out_mc, out_pred = where / "uncertainty_mc.csv", where / "uncertainty_pred.csv"
     if prov.is_fresh([out_mc, out_pred]) and not args.force:
         return 0
     tasks = build_tasks(args)
@@ -196,10 +199,14 @@ def main(argv=None) -> int:
     pred = predictions(args)
     t_pred = time.perf_counter() - t0
     write_csv(out_pred, pred)
-    result = run_study(study_tasks.monte_carlo_task, tasks, params={k: getattr(args, k) for k in keep}, seed=args.seed,
-                       desc="uncertainty MC", **study_options(args))
-    print(result.summary(), file=sys.stderr)
-    df = collect(args.out, meta=True)
+    try:
+        result = run_study(study_tasks.monte_carlo_task, tasks, params={k: getattr(args, k) for k in keep},
+                           seed=args.seed, desc="uncertainty MC", **study_options(args))
+        print(result.summary(), file=sys.stderr)
+        df = collect(args.out, meta=True)
+    except (StudyError, OSError) as exc:
+        print(f"uncertainty_study: error: {exc}", file=sys.stderr)
+        return 2
     rows = []
     for r in df.itertuples(index=False):
         d = {"group": r.group, "lam": int(r.lam), "weighting": r.weighting, "scale": float(r.scale), "rep": int(r.rep),
@@ -220,7 +227,7 @@ def main(argv=None) -> int:
         "study_dir": _rel(args.out),
         "cdprlib": cdprlib.__version__,
     })
-    print(f"wrote {out_mc.relative_to(ROOT)} ({len(rows)} rows), {out_pred.relative_to(ROOT)} ({len(pred)} rows)")
+    print(f"wrote {_rel(out_mc)} ({len(rows)} rows), {_rel(out_pred)} ({len(pred)} rows)")
     return result.exit_status
 
 

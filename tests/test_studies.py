@@ -317,3 +317,70 @@ def test_a_chunk_lost_with_its_worker_is_reported_not_recorded(tmp_path):
     assert result.n_ok == 8 - len(lost) and f"{len(lost)} not done" in result.summary()
     assert list(collect(tmp_path)["task_id"]) == [t for t in range(8) if t not in lost]
     assert failures(tmp_path).empty
+
+
+# --- a fresh directory, asked of the runner under the lock ---------------------------------
+
+
+def _snapshot(out_dir):
+    return {str(p.relative_to(out_dir)): p.read_bytes() for p in sorted(out_dir.rglob("*")) if p.is_file()
+            and p.name != ".lock"}
+
+
+def test_replace_clears_another_study_under_the_lock_and_only_the_runners_files(tmp_path):
+    tasks = toy_tasks(4, n=20)
+    run_study(toy_task, tasks, tmp_path, seed=1, params={"v": 1}, serial=True, chunk=1, progress=False)
+    (tmp_path / "notes.txt").write_text("mine\n")
+    (tmp_path / "parts" / "README").write_text("not a part\n")
+    with pytest.raises(StudyMismatchError):  # without replace: refused, as before
+        run_study(toy_task, tasks, tmp_path, seed=1, params={"v": 2}, serial=True, progress=False)
+    res = run_study(toy_task, tasks, tmp_path, seed=1, params={"v": 2}, serial=True, chunk=2, progress=False,
+                    replace=True)
+    assert (res.n_skipped, res.n_computed, res.complete) == (0, 4, True)
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["identity"]["params"] == {"v": 2} and [r["run"] for r in manifest["runs"]] == [1]
+    assert [p.name for p in parts(tmp_path)] == ["part-0001-00000.jsonl", "part-0001-00001.jsonl"]
+    assert (tmp_path / "notes.txt").read_text() == "mine\n"  # not the runner's: kept
+    assert (tmp_path / "parts" / "README").read_text() == "not a part\n"
+
+
+def test_replace_resumes_the_same_study(tmp_path):
+    tasks = toy_tasks(4, n=20)
+    run_study(toy_task, tasks, tmp_path, seed=1, serial=True, progress=False)
+    again = run_study(toy_task, tasks, tmp_path, seed=1, serial=True, progress=False, replace=True)
+    assert (again.n_skipped, again.n_computed) == (4, 0)
+
+
+def test_replace_clears_a_damaged_directory_but_not_a_damaged_part_of_this_study(tmp_path):
+    tasks = toy_tasks(4, n=20)
+    run_study(toy_task, tasks, tmp_path / "a", serial=True, chunk=2, progress=False)
+    (tmp_path / "a" / "manifest.json").write_text("{not json")
+    assert run_study(toy_task, tasks, tmp_path / "a", serial=True, progress=False, replace=True).n_computed == 4
+    (tmp_path / "a" / "manifest.json").unlink()  # parts without a manifest
+    assert run_study(toy_task, tasks, tmp_path / "a", serial=True, progress=False, replace=True).n_computed == 4
+    p = parts(tmp_path / "a")[0]
+    p.write_bytes(p.read_bytes()[:-5])  # this study's own part, damaged: an error, not a reason to delete
+    with pytest.raises(StudyError, match="truncated"):
+        run_study(toy_task, tasks, tmp_path / "a", serial=True, progress=False, replace=True)
+    assert p.exists()
+
+
+def test_replace_never_touches_a_directory_another_run_holds(tmp_path):
+    tasks = toy_tasks(4, n=20)
+    run_study(toy_task, tasks, tmp_path, seed=1, params={"v": 1}, serial=True, progress=False)
+    before = _snapshot(tmp_path)
+    with open(tmp_path / ".lock", "a+") as f:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(StudyLockedError, match="another process"):
+            run_study(toy_task, tasks, tmp_path, seed=1, params={"v": 2}, serial=True, progress=False,
+                      replace=True)
+    assert _snapshot(tmp_path) == before
+
+
+def test_a_manifest_that_is_not_one_is_a_study_error(tmp_path):
+    tasks = toy_tasks(2, n=10)
+    run_study(toy_task, tasks, tmp_path, serial=True, progress=False)
+    (tmp_path / "manifest.json").write_text("[1, 2]\n")
+    with pytest.raises(StudyError, match="not a study manifest"):
+        run_study(toy_task, tasks, tmp_path, serial=True, progress=False)
+    assert run_study(toy_task, tasks, tmp_path, serial=True, progress=False, replace=True).n_computed == 2

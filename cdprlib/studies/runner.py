@@ -360,7 +360,10 @@ def _open_manifest(out_dir: Path, identity: dict, tasks: list[tuple[TaskId, Mapp
     path = out_dir / MANIFEST
     if path.exists():
         manifest = _read_json(path)
-        diffs = _describe_mismatch(manifest.get("identity", {}), identity)
+        if not (isinstance(manifest, dict) and isinstance(manifest.get("identity"), dict)
+                and isinstance(manifest.get("runs"), list)):
+            raise StudyError(f"{path}: not a study manifest (no identity and runs); the file was damaged")
+        diffs = _describe_mismatch(manifest["identity"], identity)
         if diffs:
             raise StudyMismatchError(
                 f"{out_dir} holds another study: " + "; ".join(diffs)
@@ -374,6 +377,30 @@ def _open_manifest(out_dir: Path, identity: dict, tasks: list[tuple[TaskId, Mapp
     atomic_write_text(out_dir / TASKS, _task_lines(tasks))  # first: the manifest vouches for it
     atomic_write_text(path, json.dumps(manifest, indent=1) + "\n")
     return manifest
+
+
+def _holds_study(out_dir: Path, identity: dict) -> bool:
+    """True if out_dir is empty of study files or holds (a readable manifest of) this very study."""
+    path = out_dir / MANIFEST
+    if not path.exists():
+        return not (out_dir / TASKS).exists() and not any((out_dir / PARTS).glob("part-*.jsonl"))
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    old = manifest.get("identity") if isinstance(manifest, dict) else None
+    return isinstance(old, dict) and not _describe_mismatch(old, identity)
+
+
+def _clear_study(out_dir: Path) -> None:
+    """Remove the runner's files from out_dir (the caller holds the lock): the manifest first,
+    so that a clear cut short leaves parts without a manifest, which no run adds to."""
+    for path in (out_dir / MANIFEST, out_dir / TASKS):
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+    for path in (out_dir / PARTS).glob("part-*.jsonl"):
+        path.unlink()
+    _remove_stale_temporaries(out_dir)
 
 
 def _now() -> str:
@@ -502,6 +529,7 @@ def run_study(
     retry_failed: bool = False,
     progress: bool = True,
     desc: str | None = None,
+    replace: bool = False,
 ) -> StudyResult:
     """Run ``fn(params, seed)`` over ``tasks``, writing results to ``out_dir``; resumable.
 
@@ -535,6 +563,13 @@ def run_study(
         Run again the tasks recorded as failed (by default they count as done).
     progress, desc
         A tqdm progress bar on stderr, and its label.
+    replace
+        When ``out_dir`` holds another study (a mismatch) or a damaged one (an unreadable
+        manifest, parts without a manifest), clear it and start afresh, instead of raising.
+        This is done under the lock, so a directory that another run holds is never
+        touched (:class:`StudyLockedError`), and only the runner's own files go (the
+        manifest, the task list, the parts and temporary files); a damaged part of *this*
+        study is still an error.
 
     Returns
     -------
@@ -561,9 +596,12 @@ def run_study(
     task_list = _normalise_tasks(tasks)
     identity = _identity(fn, task_list, seed, params)
     out_dir = Path(out_dir)
-    (out_dir / PARTS).mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)  # to hold the lock file: nothing else before the lock
 
     with _locked(out_dir):
+        if replace and not _holds_study(out_dir, identity):
+            _clear_study(out_dir)
+        (out_dir / PARTS).mkdir(exist_ok=True)
         manifest = _open_manifest(out_dir, identity, task_list)
         _remove_stale_temporaries(out_dir)
         records = _scan_parts(out_dir, known={tid for tid, _ in task_list})
