@@ -447,3 +447,21 @@ def test_cli_not_converged_exits_1(tmp_path, capsys, robot, monkeypatch):
     assert res["success"] is False and res["p0"] is None and "did not converge" in res["message"]
     assert "NOT CONVERGED" in err
     assert math.isfinite(res["cost"])
+
+
+@pytest.mark.parametrize("other", ["chi + 2 pi", "chi - 2 pi", "other triple"])
+def test_p0_angles_are_canonical_whatever_the_start_pose(robot, other):
+    """A start pose given with its angles a turn away (chi + 2 pi, or the other angle triple of
+    the same rotation) leads to the same p0, written canonically: theta in [-pi/2, pi/2],
+    phi and chi in (-pi, pi], as the equilibria are."""
+    acq, log, _ = paper_case(robot, 12)
+    start = acq.p0.copy()
+    phi, theta, chi = start[3:]
+    start[3:] = {"chi + 2 pi": (phi, theta, chi + 2 * np.pi), "chi - 2 pi": (phi, theta, chi - 2 * np.pi),
+                 "other triple": (phi + np.pi, np.pi - theta, chi + np.pi)}[other]
+    np.testing.assert_allclose(cdprlib.inverse_kinematics(robot, start).l, acq.l[0], atol=1e-12)  # the same pose
+    res = calibrate(robot, log, start_pose=start)
+    assert res.success, res.message
+    phi, theta, chi = res.p0[3:]
+    assert -np.pi < phi <= np.pi and -np.pi / 2 <= theta <= np.pi / 2 and -np.pi < chi <= np.pi
+    assert np.abs(res.p0 - acq.p0).max() < 1e-8

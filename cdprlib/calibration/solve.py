@@ -22,6 +22,7 @@ import scipy.sparse
 
 from ..fgs import wrap_angle
 from ..logs import read_log
+from ..rotation import canonical_angles
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
 from .model import CalibrationProblem
@@ -48,7 +49,8 @@ class CalibrationResult:
     ----------
     sigma0 : (n,) start swivel angles, rad, wrapped to (-pi, pi].
     l0 : (n,) start cable lengths, m.
-    p0 : (6,) start pose from sigma0, l0 by Eq. (15) (NaN when the NLLS did not converge).
+    p0 : (6,) start pose from sigma0, l0 by Eq. (15) (NaN when the NLLS did not converge), its
+        angles canonical as the equilibria's: theta in [-pi/2, pi/2], phi and chi in (-pi, pi].
     poses : (lam, 6) p_1..p_lam.
     cost : 0.5 |G(X)|^2 at the solution (weighted if weights were given).
     nfev, njev : residual and Jacobian evaluations of the NLLS solver.
@@ -119,6 +121,18 @@ def _check_options(jacobian, method, tolerances) -> None:
             raise ValueError(f"{name} must be a finite number >= machine epsilon, got {v!r}")
 
 
+def _canonical_pose(p: np.ndarray) -> np.ndarray:
+    """p (6,) with its angles in the canonical form of the equilibria (theta in [-pi/2, pi/2], phi
+    and chi in (-pi, pi]; :func:`cdprlib.rotation.canonical_angles`). Angles already in that
+    range are kept bit for bit; NaN stays NaN."""
+    p = np.array(p, dtype=float)
+    phi, theta, chi = p[3:]
+    if np.isfinite(p).all() and not (-np.pi < phi <= np.pi and -np.pi / 2 <= theta <= np.pi / 2
+                                     and -np.pi < chi <= np.pi):
+        p[3:] = canonical_angles(p[3:])
+    return p
+
+
 def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None, guess, method, jacobian,
             timings) -> CalibrationResult:
     """The :class:`CalibrationResult` of a solver record and its start pose."""
@@ -129,10 +143,10 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
             np.full(6, np.nan), math.nan
     elif not sp.success:
         message, success, p0, p0_res = (f"{rec.message}; but the start pose from sigma0, l0 (Eq. 15) did not "
-                                        f"converge: {sp.message}"), False, sp.x, sp.residual
+                                        f"converge: {sp.message}"), False, _canonical_pose(sp.x), sp.residual
     else:
         message, success, p0, p0_res = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual:.2e})", True, \
-            sp.x, sp.residual
+            _canonical_pose(sp.x), sp.residual
     r = rec.fun if rec.fun is not None else np.full((problem.lam, problem.m), np.nan)
     return CalibrationResult(
         sigma0=wrap_angle(s[:n]), l0=np.array(s[n:]), p0=p0, poses=np.array(P), cost=float(rec.cost),
