@@ -66,6 +66,7 @@ References
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from numbers import Integral
 
@@ -304,6 +305,7 @@ def follow_equilibria(
     tol: float = 1e-10,
     max_halvings: int = 10,
     what: str = "set-point",
+    progress: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Follow the equilibria of Eq. (9) through the set-points ``T`` quasi-statically.
 
@@ -318,6 +320,7 @@ def follow_equilibria(
     max_halvings : the smallest sub-step is 2**-max_halvings of a set-point increment;
         an equilibrium that needs a smaller one counts as lost.
     what : how messages call the rows ("set-point", "guess set-point", ...).
+    progress : a progress bar over the set-points on stderr (tqdm); off by default.
 
     Returns
     -------
@@ -338,10 +341,15 @@ def follow_equilibria(
     K = T.shape[0] - 1
     poses = np.empty((K + 1, 6))
     poses[0] = p
+    from tqdm import tqdm
+
+    bar = tqdm(total=K, desc=f"continuation over the {what}s", unit=what.split()[-1], file=sys.stderr,
+               disable=not progress, dynamic_ncols=True, mininterval=0.5)
     for k in range(1, K + 1):
         Ta, Tb = T[k - 1], T[k]
         if np.array_equal(Ta, Tb):
             poses[k] = p
+            bar.update(1)
             continue
         frac, done = 1.0, 0.0
         min_frac = 0.5 ** max_halvings
@@ -368,6 +376,7 @@ def follow_equilibria(
                 frac = min(1.0, 2.0 * step)  # let the step grow back
             elif step / 2.0 < min_frac * (1.0 - 1e-12):
                 # every accepted sub-step is >= min_frac, so this loop ends
+                bar.close()
                 raise AcquisitionError(
                     f"k = {k}: the equilibrium was lost between {what}s k = {k - 1} and k = {k} "
                     f"(T from {Ta.tolist()} to {Tb.tolist()} N; continuation failed at "
@@ -378,6 +387,8 @@ def follow_equilibria(
             else:
                 frac = step / 2.0
         poses[k] = p
+        bar.update(1)
+    bar.close()
     eig, _, stable, _ = stability(robot, poses, T)
     if not stable.all():
         k = int(np.flatnonzero(~stable)[0])
@@ -550,6 +561,7 @@ def simulate_acquisition(
     starts: int = 400,
     equilibria_seed: int = 0,
     tol: float = 1e-12,
+    progress: bool = False,
 ) -> Acquisition:
     """Simulate the acquisition procedure of Sec. 4 on ``robot``.
 
@@ -566,6 +578,7 @@ def simulate_acquisition(
         equilibrium for the commanded T0.
     starts, equilibria_seed : the multi-start of :func:`static_equilibria` for the start.
     tol : static-solve tolerance (relative to m g).
+    progress : a progress bar of the continuation over the set-points on stderr; off by default.
 
     Returns
     -------
@@ -592,7 +605,7 @@ def simulate_acquisition(
         # the real platform settles under the perturbed start tension: follow it there
         path = np.stack([T[0], T_act[0]])
         p_start = follow_equilibria(robot, path, p_start, tol=tol, what="start tension")[0][1]
-    poses, margin = follow_equilibria(robot, T_act, p_start, tol=tol)
+    poses, margin = follow_equilibria(robot, T_act, p_start, tol=tol, progress=progress)
     kin = inverse_kinematics(robot, poses)
     sigma = unwrapped_sigma(kin.sigma)
     l = kin.l

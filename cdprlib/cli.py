@@ -172,7 +172,8 @@ def cmd_simulate(args) -> int:
     print(f"cdpr simulate: lambda = {args.lam}, T0 = {T0.tolist()} N, Tm = {Tm.tolist()} N"
           + ("" if model.ideal else f", measurement model {model.to_json()} (seed {args.seed})"), file=sys.stderr)
     acq = simulate_acquisition(robot, T0, Tm, args.lam, model=model, seed=args.seed, start_pose=start,
-                               starts=args.starts)
+                               starts=args.starts,
+                               progress=sys.stderr.isatty() if args.progress is None else args.progress)
     log = acq.to_log(source=args.out)
     write_log(log, args.out)
     print(f"cdpr simulate: start pose {np.round(acq.p0, 6).tolist()}, smallest stability margin "
@@ -207,9 +208,10 @@ def cmd_calibrate(args) -> int:
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}; initial guess (Eq. 29) by continuation"
           + (f" from guess T0 = {guess_T0.tolist()} N" if guess_T0 is not None else " over the log's set-points"),
           file=sys.stderr)
-    guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts, progress=progress)
     print(f"cdpr calibrate: solving Eq. (21) ({args.method}, {args.jacobian} Jacobian) ...", file=sys.stderr)
-    res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method)
+    res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method, progress=progress)
     out = res.to_json()
     print(f"cdpr calibrate: {'converged' if res.success else 'NOT CONVERGED'}: cost {res.cost:.3e}, "
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
@@ -353,6 +355,9 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--drum-radius", type=float, metavar="M", help="winch drum radius, m (needed by --quantize)")
     sm.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
     sm.add_argument("--truth", metavar="TRUTH.json", help="also write the truth (p0, sigma0, l0, poses) as JSON")
+    sm.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="a progress bar of the continuation over the set-points on stderr "
+                         "(default: when stderr is a terminal)")
     sm.set_defaults(func=cmd_simulate)
 
     ca = sub.add_parser(
@@ -372,6 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--method", choices=("schur", "scipy"), default="schur",
                     help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
     ca.add_argument("--json", action="store_true", help="print JSON on stdout")
+    ca.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="progress bars on stderr of the guess's continuation over the set-points and of the "
+                         "solver's iterations (default: when stderr is a terminal)")
     ca.set_defaults(func=cmd_calibrate)
     return p
 

@@ -465,3 +465,41 @@ def test_p0_angles_are_canonical_whatever_the_start_pose(robot, other):
     phi, theta, chi = res.p0[3:]
     assert -np.pi < phi <= np.pi and -np.pi / 2 <= theta <= np.pi / 2 and -np.pi < chi <= np.pi
     assert np.abs(res.p0 - acq.p0).max() < 1e-8
+
+
+# ------------------------------------------------------------------ progress on stderr
+
+@pytest.mark.parametrize("method", ["schur", "scipy"])
+def test_progress_of_the_guess_and_the_solver_on_stderr_only_when_asked(robot, capsys, method):
+    _, log, _ = paper_case(robot, 12)
+    quiet = calibrate(robot, log, guess_T0=T0_PERT, method=method)
+    out, err = capsys.readouterr()
+    assert (out, err) == ("", "")  # the library is quiet by default
+    loud = calibrate(robot, log, guess_T0=T0_PERT, method=method, progress=True)
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert "guess set-point" in err and "12/12" in err  # the continuation over the set-points
+    assert "Eq. (21)" in err and "cost" in err  # the solver's iterations
+    np.testing.assert_array_equal(loud.p0, quiet.p0)  # progress changes nothing else
+    guess = initial_guess(robot, log, progress=True)
+    assert "guess set-point" in capsys.readouterr().err and guess.poses.shape == (13, 6)
+
+
+def test_cli_calibrate_progress_option(tmp_path, capsys, robot):
+    _, log, _ = paper_case(robot, 12)
+    path = tmp_path / "log.csv"
+    cdprlib.write_log(log, path)
+    argv = ["calibrate", "--robot", str(ROBOT), "--log", str(path), "--json"]
+    assert cli.main(argv) == 0
+    err = capsys.readouterr().err
+    assert "guess set-point" not in err  # stderr is not a terminal here
+    assert cli.main(argv + ["--progress"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["success"] and "guess set-point" in err and "Eq. (21)" in err
+
+
+def test_cli_simulate_progress_option(tmp_path, capsys):
+    argv = ["simulate", "--robot", str(ROBOT), "--T0", "40", "40", "40", "--Tm", "80", "80", "80", "--lambda", "12",
+            "--out", str(tmp_path / "log.csv")]
+    assert cli.main(argv) == 0 and "set-points" not in capsys.readouterr().err
+    assert cli.main(argv + ["--progress"]) == 0 and "continuation over the set-points" in capsys.readouterr().err

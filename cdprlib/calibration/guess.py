@@ -56,7 +56,7 @@ class CalibrationGuess:
 
 
 def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, starts: int = 400,
-                  seed: int = 0) -> CalibrationGuess:
+                  seed: int = 0, progress: bool = False) -> CalibrationGuess:
     """The initial guess of Eq. (29) for ``log``.
 
     Parameters
@@ -70,6 +70,7 @@ def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, st
     start_pose : (6,) optional; picks the start equilibrium when the start tension has
         several stable ones.
     starts, seed : the multi-start for the start equilibrium.
+    progress : a progress bar of the continuation over the set-points on stderr; off by default.
 
     Raises
     ------
@@ -88,7 +89,7 @@ def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, st
             raise ValueError(f"guess_T0 has {T.shape[1]} values, the robot has {robot.n} cables")
     try:
         p0 = start_equilibrium(robot, T[0], start_pose=start_pose, starts=starts, seed=seed)
-        poses, margin = follow_equilibria(robot, T, p0, what="guess set-point")
+        poses, margin = follow_equilibria(robot, T, p0, what="guess set-point", progress=progress)
     except AcquisitionError as exc:
         raise AcquisitionError(f"initial guess (Eq. 29): {exc}", k=exc.k) from None
     kin = inverse_kinematics(robot, poses[0])

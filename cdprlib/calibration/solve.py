@@ -174,6 +174,7 @@ def calibrate(
     max_nfev: int | None = None,
     starts: int = 400,
     seed: int = 0,
+    progress: bool = False,
 ) -> CalibrationResult:
     """Calibrate the start pose from a measurement log (Secs. 3-4 of [IMC19]_).
 
@@ -193,6 +194,8 @@ def calibrate(
     ftol, xtol, gtol, max_nfev : termination, as in scipy's least_squares (the tolerances
         are tighter than scipy's defaults so that ideal data reach a numerical zero).
     starts, seed : multi-start for the guess's start equilibrium.
+    progress : progress bars on stderr (tqdm) of the guess's continuation over the set-points
+        and of the solver's iterations; off by default (the library is quiet).
 
     Returns
     -------
@@ -210,12 +213,13 @@ def calibrate(
         log = read_log(log, robot=robot)
     problem = CalibrationProblem(robot, log, split=split, weights=weights)
     if guess is None:
-        guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose, starts=starts, seed=seed)
+        guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose, starts=starts, seed=seed,
+                              progress=progress)
     elif guess.poses.shape != (log.lam + 1, 6):
         raise ValueError(f"guess has {guess.poses.shape[0] - 1} poses, the log has lam = {log.lam}")
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
     t0 = time.perf_counter()
-    rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, **tol)
+    rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, progress=progress, **tol)
     t1 = time.perf_counter()
     sp = None
     if rec.success:

@@ -37,6 +37,7 @@ one per trust-region step, i.e. ``nfev - 1``.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,6 +98,8 @@ def schur_least_squares(
     mu_min: float = 1e-10,
     armijo: float = 1e-4,
     max_backtracks: int = 12,
+    progress: bool = False,
+    desc: str = "least squares",
 ) -> SolverRecord:
     """Damped Gauss-Newton with a line search for arrow-structured least squares (Eq. 22).
 
@@ -121,6 +124,8 @@ def schur_least_squares(
         The damping that is always present, relative to diag(J^T J).
     armijo, max_backtracks : float, int
         Sufficient-decrease constant and halvings of the line search.
+    progress, desc : bool, str
+        A progress bar of the iterations (and the cost) on stderr, and its label; off by default.
 
     Returns
     -------
@@ -175,7 +180,9 @@ def schur_least_squares(
     mu = mu_min
     status, message, iters = LIMIT, "", 0
     eye6 = np.eye(6)
+    bar = _bar(progress, desc, "it")
     while True:
+        bar.set_postfix_str(f"cost {F:.3e}", refresh=False)
         gnorm = max(float(np.abs(gs).max(initial=0.0)), float(np.abs(gp).max(initial=0.0)))
         if gnorm < gtol:
             status, message = GTOL, f"`gtol` termination condition is satisfied (max |J^T G| = {gnorm:.2e})"
@@ -187,6 +194,7 @@ def schur_least_squares(
             status, message = LIMIT, f"the maximum number of residual evaluations ({max_nfev}) was reached"
             break
         iters += 1
+        bar.update(1)
         floor = 1e-12 * max(float(Ds.max(initial=0.0)), float(Dp.max(initial=0.0)), 1e-300)
         ds_ = np.maximum(Ds, floor)
         dp_ = np.maximum(Dp, floor)
@@ -247,7 +255,16 @@ def schur_least_squares(
         if step_norm < xtol * (xtol + x_norm):
             status, message = XTOL, "`xtol` termination condition is satisfied"
             break
+    bar.set_postfix_str(f"cost {F:.3e}")
+    bar.close()
     return _record(s, P, r, (A, B), F, nfev, njev, iters, status, message)
+
+
+def _bar(progress: bool, desc: str, unit: str):
+    """A tqdm bar of unknown length on stderr (a no-op one unless ``progress``)."""
+    from tqdm import tqdm
+
+    return tqdm(desc=desc, unit=unit, file=sys.stderr, disable=not progress, dynamic_ncols=True, mininterval=0.5)
 
 
 def _record(s, P, r, blocks, cost, nfev, njev, iterations, status, message) -> SolverRecord:
@@ -256,21 +273,26 @@ def _record(s, P, r, blocks, cost, nfev, njev, iterations, status, message) -> S
 
 
 def solve_schur(problem: CalibrationProblem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
-                xtol: float = 1e-12, gtol: float = 1e-12, max_nfev: int | None = None) -> SolverRecord:
+                xtol: float = 1e-12, gtol: float = 1e-12, max_nfev: int | None = None,
+                progress: bool = False) -> SolverRecord:
     """Solve Eq. (21) from x0 (2n + 6 lam,) by :func:`schur_least_squares` with the Jacobian
-    strategy ``jacobian`` (:data:`cdprlib.calibration.jacobians.STRATEGIES`)."""
+    strategy ``jacobian`` (:data:`cdprlib.calibration.jacobians.STRATEGIES`); ``progress``: a
+    bar of the iterations on stderr."""
     strategy = STRATEGIES[jacobian]
     s0, P0 = problem.split_x(x0)
     rec = schur_least_squares(problem.residual_state, lambda point: strategy(problem, point), s0, P0,
-                              ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev)
+                              ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev, progress=progress,
+                              desc="calibration, Eq. (21)")
     if rec.blocks is not None:
         rec.jac = problem.assemble(*rec.blocks)
     return rec
 
 
 def solve_scipy(problem: CalibrationProblem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
-                xtol: float = 1e-12, gtol: float = 1e-12, max_nfev: int | None = None) -> SolverRecord:
-    """Solve Eq. (21) from x0 by :func:`scipy.optimize.least_squares` (trf), the reference path.
+                xtol: float = 1e-12, gtol: float = 1e-12, max_nfev: int | None = None,
+                progress: bool = False) -> SolverRecord:
+    """Solve Eq. (21) from x0 by :func:`scipy.optimize.least_squares` (trf), the reference path;
+    ``progress``: a bar of the residual evaluations (and the cost) on stderr.
 
     Raises ValueError when the model is not defined at x0 (scipy would fail obscurely).
     """
@@ -288,7 +310,18 @@ def solve_scipy(problem: CalibrationProblem, x0, *, jacobian: str = "analytic", 
         kw.update(jac="2-point", tr_solver="exact")
     else:
         raise ValueError(f"unknown jacobian {jacobian!r}")
-    res = scipy.optimize.least_squares(problem.residual, x0, **kw)
+    fun = problem.residual
+    bar = _bar(progress, "calibration, Eq. (21), scipy", "eval")
+    if progress:
+        def fun(x):
+            r = problem.residual(x)
+            bar.update(1)
+            bar.set_postfix_str(f"cost {0.5 * float(r @ r):.3e}", refresh=False)
+            return r
+    try:
+        res = scipy.optimize.least_squares(fun, x0, **kw)
+    finally:
+        bar.close()
     nfev = int(res.nfev)
     return SolverRecord(x=res.x, fun=res.fun.reshape(problem.lam, problem.m), jac=scipy.sparse.csr_matrix(res.jac),
                         cost=float(res.cost), nfev=nfev, njev=int(res.njev) if res.njev is not None else 0,
