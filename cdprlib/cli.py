@@ -71,12 +71,17 @@ def cmd_ik(args) -> int:
     robot = _robot(args)
     pose = _floats(args.pose, "--pose", 6)
     kin = inverse_kinematics(robot, pose)
+    try:
+        T, F3 = tensions(robot, kin), static_residual(robot, kin)
+    except np.linalg.LinAlgError as exc:
+        raise CLIError(f"pose {pose.tolist()}: the statics of Eq. (12) is singular there (the cable wrenches "
+                       f"J_a are dependent: no tensions; {exc})") from None
     out = {
         "l": kin.l.tolist(),
         "sigma": kin.sigma.tolist(),
         "psi": kin.psi.tolist(),
-        "tension": tensions(robot, kin).tolist(),
-        "static_residual": static_residual(robot, kin).tolist(),
+        "tension": T.tolist(),
+        "static_residual": F3.tolist(),
     }
     if args.json:
         print_json(out)
@@ -119,7 +124,12 @@ def cmd_fgs(args) -> int:
     guess = None if args.guess is None else _floats(args.guess, "--guess", 6)
     if not (math.isfinite(args.max_residual) and args.max_residual > 0):
         raise CLIError(f"--max-residual must be a finite number > 0, got {args.max_residual!r}")
-    res = solve_fgs(robot, sigma, length, guess=guess, tol=FGS_TOL)
+    try:
+        res = solve_fgs(robot, sigma, length, guess=guess, tol=FGS_TOL)
+    except np.linalg.LinAlgError as exc:
+        print(f"cdpr: fgs: no solution: the solver met a pose where the statics of Eq. (12) is singular ({exc})",
+              file=sys.stderr)
+        return 1
     residual = float(np.linalg.norm(res.fun)) if np.isfinite(res.fun).all() else math.inf
     if not bool(res.success) or not residual <= args.max_residual:
         why = res.message if not bool(res.success) else "the solver stopped at a nonzero residual"
@@ -271,7 +281,7 @@ def _is_float(text: str) -> bool:
     return True
 
 
-def _int_in(name: str, lo: int, hi: int | None = None, what: str = ""):
+def _int_in(name: str, lo: int, hi: int | None = None, what: str = "an integer in"):
     """An argparse type: an integer in lo..hi, else an error that names the option and the range."""
     def parse(text: str) -> int:
         try:
@@ -279,8 +289,8 @@ def _int_in(name: str, lo: int, hi: int | None = None, what: str = ""):
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be an integer, got {text.strip()!r}") from None
         if value < lo or (hi is not None and value > hi):
-            rng = f"{lo}..{hi}" if hi is not None else f">= {lo}"
-            raise argparse.ArgumentTypeError(f"must be {what or 'an integer'} in {rng}, got {value}")
+            rng = f"{lo}..{hi}" if hi is not None else ""
+            raise argparse.ArgumentTypeError(f"must be {what}{' ' + rng if rng else ''}, got {value}")
         return value
 
     parse.__name__ = name  # argparse names the type in some messages
@@ -391,12 +401,15 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_positional_negatives(sys.argv[1:] if argv is None else list(argv)))
     try:
-        return args.func(args)
+        with np.errstate(all="ignore"):  # non-finite results are reported, not warned about
+            return args.func(args)
+    except np.linalg.LinAlgError as exc:  # a ValueError too: first
+        robot = f"{args.robot}: " if getattr(args, "robot", None) else ""
+        print(f"cdpr: error: {robot}singular configuration: a linear system of the model (the statics, "
+              f"Eq. 12) has no unique solution at this input ({exc})", file=sys.stderr)
+        return 2
     except (CLIError, RobotFileError, KinematicsError, ValueError, OSError) as exc:
         print(f"cdpr: error: {exc}", file=sys.stderr)
-        return 2
-    except np.linalg.LinAlgError as exc:
-        print(f"cdpr: error: singular configuration ({exc})", file=sys.stderr)
         return 2
 
 

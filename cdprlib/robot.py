@@ -283,6 +283,10 @@ class Robot:
                 if not np.all(np.isfinite(frames[i, k])):
                     fail(f"must be finite, got {frames[i, k].tolist()}", cable=c, field=field)
             _check_frame(frames[i], where, c)
+            for j in range(i):  # one cable twice: J_a of Eq. (12) is singular at every pose
+                if np.array_equal(d[i], d[j]) and np.array_equal(attachment[i], attachment[j]):
+                    fail(f"coincides with cable {j + 1} (the same d and attachment): the statics of "
+                         "Eq. (12) is singular at every pose", cable=c, field="d")
 
         for attr, arr in (
             ("center_of_mass", com),

@@ -258,3 +258,45 @@ def test_fgs_of_the_rounded_printed_pose_is_no_solution(capsys):
                          "--length", *map(repr, ik["l"]), "--guess", *P0, "--json")
     assert (code, out) == (1, "")
     assert re.search(r"residual \|F\| = 0\.000205 > 1e-06", err)
+
+
+def test_a_robot_with_one_cable_twice_is_refused_at_load(tmp_path, capsys):
+    """Two cables through the same pulley point to the same attachment: J_a (Eq. 12) is singular everywhere."""
+    text = PAPER_ROBOT.read_text(encoding="utf-8")
+    bad = tmp_path / "twins.toml"
+    # cable 2 gets cable 1's pulley point, and its attachment point a' is that of cable 1 too
+    bad.write_text(text.replace("d = [0.066, 0.920, 0.757]", "d = [-2.030, -0.170, 0.806]", 1)
+                   .replace("attachment = [0.251, 0.153, 0.250]", "attachment = [0.020, -0.287, 0.25]", 1),
+                   encoding="utf-8")
+    code, out, err = run(capsys, "ik", "--robot", str(bad), "--pose", *P0, "--json")
+    assert (code, out) == (2, "")
+    assert "twins.toml" in err and "cable 2" in err and err.count("\n") == 1
+
+
+def test_a_singular_linear_system_is_reported_with_the_robot_file(capsys, monkeypatch):
+    """Any LinAlgError (a ValueError too) is reported as what it is, naming the robot file."""
+    import cdprlib.equilibria
+
+    def singular(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(cdprlib.equilibria, "static_equilibria", singular)
+    code, out, err = run(capsys, "static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--json")
+    assert (code, out) == (2, "")
+    last = err.splitlines()[-1]  # after the progress line of `static`
+    assert last.startswith(f"cdpr: error: {PAPER_ROBOT}: singular configuration") and "Singular matrix" in last
+
+
+def test_a_pose_where_the_statics_is_singular_is_named(capsys):
+    # 1e20 m away every cable points the same way: J_a (Eq. 12) is singular in floating point
+    code, out, err = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", "-1.363", "1e20", "1e20", "0", "0", "0",
+                         "--json")
+    assert (code, out) == (2, "")
+    assert "pose [-1.363, 1e+20, 1e+20, 0.0, 0.0, 0.0]" in err and "singular" in err and err.count("\n") == 1
+
+
+def test_fgs_that_meets_a_singular_pose_has_no_solution(capsys):
+    code, out, err = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", "0.85", "0.69", "-0.76",
+                         "--length", "1.47", "1.51", "1e20", "--json")
+    assert (code, out) == (1, "")
+    assert err.startswith("cdpr: fgs: no solution") and err.count("\n") == 1

@@ -625,7 +625,7 @@ def robots(draw):
         gravity=draw(gravities),
         mass=draw(masses),
         center_of_mass=np.array(draw(vec3)),
-        d=np.array(draw(st.lists(vec3, min_size=n, max_size=n))),
+        d=np.array(draw(st.lists(vec3, min_size=n, max_size=n, unique_by=tuple))),  # no two cables coincide
         radius=np.array(draw(st.lists(positive, min_size=n, max_size=n))),
         attachment=np.array(draw(st.lists(vec3, min_size=n, max_size=n))),
         frames=np.array(draw(st.lists(rotations(), min_size=n, max_size=n))),
@@ -774,3 +774,12 @@ def test_utf8_byte_order_mark_is_accepted(tmp_path):
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + to_toml(valid_dict()).encode("utf-8"))
     assert load_robot(path).n == 2
+
+
+def test_coinciding_cables_are_rejected_at_load(tmp_path):
+    """Two cables with the same pulley point and attachment are one cable twice: Eq. (12) is singular everywhere."""
+    path = write(tmp_path, broken(lambda d: d["cables"].append(copy.deepcopy(d["cables"][0]))))
+    assert_rejected(path, cable=3, field="d", match="coincides with cable 1")
+    # the same pulley point with another attachment is a robot
+    data = broken(lambda d: d["cables"].append(dict(copy.deepcopy(d["cables"][0]), attachment=[0.1, 0.1, 0.1])))
+    assert load_robot(write(tmp_path, data)).n == 3
