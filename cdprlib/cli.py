@@ -189,9 +189,13 @@ def cmd_simulate(args) -> int:
     print(f"cdpr simulate: start pose {np.round(acq.p0, 6).tolist()}, smallest stability margin "
           f"{acq.margin.min():.4g}; log written to {args.out}", file=sys.stderr)
     if args.truth:
+        truth = acq.truth()
+        bad = _non_finite(truth)
+        if bad is not None:
+            raise CLIError(f"the truth is not finite, {args.truth} not written: {bad[0]} = {bad[1]!r}")
+        text = json.dumps(truth, indent=2, allow_nan=False) + "\n"  # the whole document, then the file
         with open(args.truth, "w", encoding="utf-8") as fh:
-            json.dump(acq.truth(), fh, indent=2, allow_nan=False)
-            fh.write("\n")
+            fh.write(text)
         print(f"cdpr simulate: truth written to {args.truth}", file=sys.stderr)
     return 0
 

@@ -300,3 +300,15 @@ def test_fgs_that_meets_a_singular_pose_has_no_solution(capsys):
                          "--length", "1.47", "1.51", "1e20", "--json")
     assert (code, out) == (1, "")
     assert err.startswith("cdpr: fgs: no solution") and err.count("\n") == 1
+
+
+def test_simulate_truth_with_a_non_finite_value_is_not_written(tmp_path, capsys, monkeypatch):
+    from cdprlib.acquisition import Acquisition
+
+    monkeypatch.setattr(Acquisition, "truth", lambda self: {"p0": [0.0, math.nan], "poses": []})
+    truth = tmp_path / "truth.json"
+    code, out, err = run(capsys, "simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80",
+                         "80", "80", "--lambda", "12", "--start-pose", *P0, "--out", str(tmp_path / "log.csv"),
+                         "--truth", str(truth))
+    assert (code, out) == (2, "") and not truth.exists()
+    assert "p0[1] = nan" in err.splitlines()[-1] and "truth.json not written" in err
