@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "print_json"]
 
 
 class CLIError(Exception):
@@ -32,9 +32,30 @@ def _floats(values, name: str, count: int | None = None) -> np.ndarray:
     return arr
 
 
-def _dump(obj) -> None:
-    json.dump(obj, sys.stdout, indent=2, allow_nan=False)
-    sys.stdout.write("\n")
+def _non_finite(obj, path: str = ""):
+    """(path, value) of the first NaN or infinity in a JSON-like object, or None."""
+    if isinstance(obj, float):
+        return None if math.isfinite(obj) else (path, obj)
+    if isinstance(obj, dict):
+        items = ((f"{path}.{k}" if path else str(k), v) for k, v in obj.items())
+    elif isinstance(obj, (list, tuple)):
+        items = ((f"{path}[{i}]", v) for i, v in enumerate(obj))
+    else:
+        return None
+    for where, value in items:
+        found = _non_finite(value, where)
+        if found is not None:
+            return found
+    return None
+
+
+def print_json(obj) -> None:
+    """Print ``obj`` as one JSON document, or nothing: a NaN or infinity is an error naming the field."""
+    bad = _non_finite(obj)
+    if bad is not None:
+        raise CLIError(f"the result is not finite, nothing printed: {bad[0]} = {bad[1]!r}")
+    text = json.dumps(obj, indent=2, allow_nan=False)  # the whole document before any of it
+    sys.stdout.write(text + "\n")
 
 
 def _robot(args):
@@ -50,15 +71,20 @@ def cmd_ik(args) -> int:
     robot = _robot(args)
     pose = _floats(args.pose, "--pose", 6)
     kin = inverse_kinematics(robot, pose)
+    try:
+        T, F3 = tensions(robot, kin), static_residual(robot, kin)
+    except np.linalg.LinAlgError as exc:
+        raise CLIError(f"pose {pose.tolist()}: the statics of Eq. (12) is singular there (the cable wrenches "
+                       f"J_a are dependent: no tensions; {exc})") from None
     out = {
         "l": kin.l.tolist(),
         "sigma": kin.sigma.tolist(),
         "psi": kin.psi.tolist(),
-        "tension": tensions(robot, kin).tolist(),
-        "static_residual": static_residual(robot, kin).tolist(),
+        "tension": T.tolist(),
+        "static_residual": F3.tolist(),
     }
     if args.json:
-        _dump(out)
+        print_json(out)
     else:
         print(f"robot {robot.name}: pose {pose.tolist()}")
         print(f"{'cable':>5} {'l [m]':>12} {'sigma [rad]':>12} {'psi [rad]':>12} {'T (Eq.12) [N]':>14}")
@@ -73,13 +99,11 @@ def cmd_static(args) -> int:
 
     robot = _robot(args)
     T = check_tensions(robot, _floats(args.tension, "--tension", robot.n))
-    if args.starts < 0:
-        raise CLIError("--starts must be >= 0")
     print(f"cdpr static: {args.starts} seeded starts (seed {args.seed}) ...", file=sys.stderr)
     eqs = static_equilibria(robot, T, starts=args.starts, seed=args.seed)
     print(f"cdpr static: {len(eqs)} distinct equilibria, {sum(e.stable for e in eqs)} stable", file=sys.stderr)
     if args.json:
-        _dump({"solutions": [e.to_json() for e in eqs]})
+        print_json({"solutions": [e.to_json() for e in eqs]})
     else:
         print(f"robot {robot.name}, tensions {T.tolist()} N: {len(eqs)} equilibria")
         hdr = f"{'#':>3} {'x':>8} {'y':>8} {'z':>8} {'phi':>8} {'theta':>8} {'chi':>8} {'stable':>7} {'locked':>7} {'min eig':>10} {'residual':>9}"
@@ -98,12 +122,23 @@ def cmd_fgs(args) -> int:
     sigma = _floats(args.sigma, "--sigma", robot.n)
     length = _floats(args.length, "--length", robot.n)
     guess = None if args.guess is None else _floats(args.guess, "--guess", 6)
-    res = solve_fgs(robot, sigma, length, guess=guess)
-    if not bool(res.success):
-        raise CLIError(f"the forward geometrico-static problem did not converge: {res.message}")
-    out = {"pose": res.pose.tolist(), "residual": float(res.residual), "tension": res.tension.tolist()}
+    if not (math.isfinite(args.max_residual) and args.max_residual > 0):
+        raise CLIError(f"--max-residual must be a finite number > 0, got {args.max_residual!r}")
+    try:
+        res = solve_fgs(robot, sigma, length, guess=guess, tol=FGS_TOL)
+    except np.linalg.LinAlgError as exc:
+        print(f"cdpr: fgs: no solution: the solver met a pose where the statics of Eq. (12) is singular ({exc})",
+              file=sys.stderr)
+        return 1
+    residual = float(np.linalg.norm(res.fun)) if np.isfinite(res.fun).all() else math.inf
+    if not bool(res.success) or not residual <= args.max_residual:
+        why = res.message if not bool(res.success) else "the solver stopped at a nonzero residual"
+        print(f"cdpr: fgs: no solution: {why}: residual |F| = {residual:.3g} > {args.max_residual:g} "
+              "(inconsistent sigma and l, or a local minimum: try --guess)", file=sys.stderr)
+        return 1
+    out = {"pose": res.pose.tolist(), "residual": residual, "tension": res.tension.tolist()}
     if args.json:
-        _dump(out)
+        print_json(out)
     else:
         print("pose [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in out["pose"]))
         print(f"residual |F|: {out['residual']:.3e}")
@@ -147,15 +182,20 @@ def cmd_simulate(args) -> int:
     print(f"cdpr simulate: lambda = {args.lam}, T0 = {T0.tolist()} N, Tm = {Tm.tolist()} N"
           + ("" if model.ideal else f", measurement model {model.to_json()} (seed {args.seed})"), file=sys.stderr)
     acq = simulate_acquisition(robot, T0, Tm, args.lam, model=model, seed=args.seed, start_pose=start,
-                               starts=args.starts)
+                               starts=args.starts,
+                               progress=sys.stderr.isatty() if args.progress is None else args.progress)
     log = acq.to_log(source=args.out)
     write_log(log, args.out)
     print(f"cdpr simulate: start pose {np.round(acq.p0, 6).tolist()}, smallest stability margin "
           f"{acq.margin.min():.4g}; log written to {args.out}", file=sys.stderr)
     if args.truth:
+        truth = acq.truth()
+        bad = _non_finite(truth)
+        if bad is not None:
+            raise CLIError(f"the truth is not finite, {args.truth} not written: {bad[0]} = {bad[1]!r}")
+        text = json.dumps(truth, indent=2, allow_nan=False) + "\n"  # the whole document, then the file
         with open(args.truth, "w", encoding="utf-8") as fh:
-            json.dump(acq.truth(), fh, indent=2, allow_nan=False)
-            fh.write("\n")
+            fh.write(text)
         print(f"cdpr simulate: truth written to {args.truth}", file=sys.stderr)
     return 0
 
@@ -182,7 +222,8 @@ def cmd_calibrate(args) -> int:
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}; initial guess (Eq. 29) by continuation"
           + (f" from guess T0 = {guess_T0.tolist()} N" if guess_T0 is not None else " over the log's set-points"),
           file=sys.stderr)
-    guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts, progress=progress)
     print(f"cdpr calibrate: solving Eq. (21) ({args.method}, {args.jacobian} Jacobian) ...", file=sys.stderr)
     noise = None
     if args.sigma_length is not None or args.sigma_swivel is not None:
@@ -197,14 +238,14 @@ def cmd_calibrate(args) -> int:
     if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
         raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
     res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method, noise=noise,
-                    loss=args.loss, f_scale=args.loss_scale)
+                    loss=args.loss, f_scale=args.loss_scale, progress=progress)
     out = res.to_json()
     verdict = "converged" if res.success else ("NOT IDENTIFIABLE" if res.identifiable is False else "NOT CONVERGED")
     print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)
     if args.json:
-        _dump(out)
+        print_json(out)
     elif res.success:
         print(f"robot {robot.name}, log {args.log}: lambda = {log.lam}")
         print("p0 [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in res.p0))
@@ -223,16 +264,66 @@ def cmd_calibrate(args) -> int:
     return 0 if res.success else 1
 
 
-_NEG_SCI = re.compile(r"^-(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+#: What argparse itself reads as a negative number (its own pattern); other negative numbers
+#: (-1.2e-05, -inf, -nan, -1.) it takes for options.
+_ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")
+#: Options whose value is a file or folder name, never a number.
+_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex"})
+
+#: Bounds of the counts, stated in the help and the README: the multi-start size (the
+#: paper's case takes 0.5 s for 400 starts, about 2 min for the largest) and lambda of
+#: ``simulate`` (one row per set in the log: ~100 MB at the largest).
+MAX_STARTS = 100_000
+MAX_LAMBDA = 1_000_000
+#: The forward problem (Eq. 15): the solver's residual tolerance (max |F|), and the largest
+#: |F| (2-norm) accepted as a solution, its square root: data consistent to about six digits.
+FGS_TOL = 1e-12
+FGS_MAX_RESIDUAL = math.sqrt(FGS_TOL)
 
 
 def _positional_negatives(argv: list[str]) -> list[str]:
-    """Rewrite negative numbers in scientific notation (-1.2e-05) positionally (-0.000012).
+    """Make every negative number a value: ``-1.2e-05``, ``-inf`` become `` -1.2e-05``, `` -inf``.
 
-    argparse takes such a token for an option and stops reading the values of --pose,
-    --sigma, ... there; the positional form is the same float (shortest exact digits).
+    argparse takes a token that starts with '-' and is not a plain decimal for an option
+    and stops reading the values of --pose, --sigma, ... there. With a leading space it
+    is a value, and ``float``/``int`` read it as the same number (they ignore spaces).
     """
-    return [np.format_float_positional(float(a), unique=True, trim="-") if _NEG_SCI.match(a) else a for a in argv]
+    out = []
+    for i, a in enumerate(argv):
+        prev = argv[i - 1] if i else ""
+        if a.startswith("-") and not a.startswith("--") and not _ARGPARSE_NEGATIVE.match(a) \
+                and prev not in _PATH_OPTIONS and _is_float(a):
+            a = " " + a
+        out.append(a)
+    return out
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _int_in(name: str, lo: int, hi: int | None = None, what: str = "an integer in"):
+    """An argparse type: an integer in lo..hi, else an error that names the option and the range."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text.strip()!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            rng = f"{lo}..{hi}" if hi is not None else ""
+            raise argparse.ArgumentTypeError(f"must be {what}{' ' + rng if rng else ''}, got {value}")
+        return value
+
+    parse.__name__ = name  # argparse names the type in some messages
+    return parse
+
+
+_STARTS = _int_in("starts", 0, MAX_STARTS)
+_SEED = _int_in("seed", 0, what="a non-negative integer")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -252,16 +343,25 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("static", help="all equilibria for assigned tensions (Eq. 9), with stability")
     st.add_argument("--robot", required=True)
     st.add_argument("--tension", required=True, nargs="+", type=float, metavar="T")
-    st.add_argument("--starts", type=int, default=400, help="number of seeded random starts (default 400)")
-    st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--starts", type=_STARTS, default=400,
+                    help=f"number of seeded random starts, 0..{MAX_STARTS} (default 400)")
+    st.add_argument("--seed", type=_SEED, default=0, help="seed of the starts, a non-negative integer (default 0)")
     st.add_argument("--json", action="store_true")
     st.set_defaults(func=cmd_static)
 
-    fg = sub.add_parser("fgs", help="forward geometrico-static problem (Eq. 15): pose from sigma and l")
+    fg = sub.add_parser(
+        "fgs", help="forward geometrico-static problem (Eq. 15): pose from sigma and l",
+        description="Forward geometrico-static problem (Eq. 15): the pose from swivel angles and cable lengths. "
+                    f"The solver's tolerance is max |F| <= {FGS_TOL:g}; a pose is an answer only when it "
+                    f"converged with |F| <= --max-residual (default {FGS_MAX_RESIDUAL:g}, the square root of "
+                    "that tolerance: sigma and l consistent to about six digits). Exit status: 0 solved; 1 no "
+                    "solution (the residual in the message, nothing on stdout); 2 bad input.")
     fg.add_argument("--robot", required=True)
     fg.add_argument("--sigma", required=True, nargs="+", type=float)
     fg.add_argument("--length", required=True, nargs="+", type=float)
     fg.add_argument("--guess", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"))
+    fg.add_argument("--max-residual", type=float, default=FGS_MAX_RESIDUAL, metavar="F",
+                    help=f"largest |F| (2-norm of Eq. 15: rad, m, N, N m) accepted (default {FGS_MAX_RESIDUAL:g})")
     fg.add_argument("--json", action="store_true")
     fg.set_defaults(func=cmd_fgs)
 
@@ -275,12 +375,13 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--robot", required=True, help="robot file (TOML)")
     sm.add_argument("--T0", required=True, nargs="+", type=float, metavar="T", help="start tensions, N")
     sm.add_argument("--Tm", required=True, nargs="+", type=float, metavar="T", help="maximum tensions, N")
-    sm.add_argument("--lambda", dest="lam", required=True, type=int, metavar="L",
-                    help="number of measurement sets, a multiple of 2n")
-    sm.add_argument("--seed", type=int, default=0, help="seed of the measurement errors (default 0)")
+    sm.add_argument("--lambda", dest="lam", required=True, type=_int_in("lambda", 1, MAX_LAMBDA), metavar="L",
+                    help=f"number of measurement sets, a multiple of 2n, at most {MAX_LAMBDA}")
+    sm.add_argument("--seed", type=_SEED, default=0, help="seed of the measurement errors (default 0)")
     sm.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
                     help="picks the start equilibrium when T0 has several stable ones")
-    sm.add_argument("--starts", type=int, default=400, help="multi-start size for the start equilibrium")
+    sm.add_argument("--starts", type=_STARTS, default=400,
+                    help=f"multi-start size for the start equilibrium, 0..{MAX_STARTS} (default 400)")
     sm.add_argument("--dl-std", type=float, default=0.0, metavar="M", help="Gaussian error on each dl, m")
     sm.add_argument("--dsigma-std", type=float, default=0.0, metavar="RAD", help="Gaussian error on each dsigma, rad")
     sm.add_argument("--tension-std", type=float, default=0.0, metavar="N", help="error on each tension set-point, N")
@@ -290,6 +391,9 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--drum-radius", type=float, metavar="M", help="winch drum radius, m (needed by --quantize)")
     sm.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
     sm.add_argument("--truth", metavar="TRUTH.json", help="also write the truth (p0, sigma0, l0, poses) as JSON")
+    sm.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="a progress bar of the continuation over the set-points on stderr "
+                         "(default: when stderr is a terminal)")
     sm.set_defaults(func=cmd_simulate)
 
     ca = sub.add_parser(
@@ -305,7 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="assumed start tension for the guess: the set-points are rebuilt by Sec. 4 from it")
     ca.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
                     help="picks the guess's start equilibrium when several are stable")
-    ca.add_argument("--starts", type=int, default=400, help="multi-start size for the guess's start equilibrium")
+    ca.add_argument("--starts", type=_STARTS, default=400,
+                    help=f"multi-start size for the guess's start equilibrium, 0..{MAX_STARTS} (default 400)")
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
     ca.add_argument("--method", choices=("schur", "scipy"), default="schur",
                     help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
@@ -319,6 +424,9 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",
                     help="the robust loss's scale, in standard deviations of the (declared or default) noise")
     ca.add_argument("--json", action="store_true", help="print JSON on stdout")
+    ca.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="progress bars on stderr of the guess's continuation over the set-points and of the "
+                         "solver's iterations (default: when stderr is a terminal)")
     ca.set_defaults(func=cmd_calibrate)
     return p
 
@@ -344,12 +452,15 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_positional_negatives(sys.argv[1:] if argv is None else list(argv)))
     try:
-        return args.func(args)
+        with np.errstate(all="ignore"):  # non-finite results are reported, not warned about
+            return args.func(args)
+    except np.linalg.LinAlgError as exc:  # a ValueError too: first
+        robot = f"{args.robot}: " if getattr(args, "robot", None) else ""
+        print(f"cdpr: error: {robot}singular configuration: a linear system of the model (the statics, "
+              f"Eq. 12) has no unique solution at this input ({exc})", file=sys.stderr)
+        return 2
     except (CLIError, RobotFileError, KinematicsError, ValueError, OSError) as exc:
         print(f"cdpr: error: {exc}", file=sys.stderr)
-        return 2
-    except np.linalg.LinAlgError as exc:
-        print(f"cdpr: error: singular configuration ({exc})", file=sys.stderr)
         return 2
 
 

@@ -1,6 +1,8 @@
 """The cdpr command: JSON keys, exit statuses, no tracebacks."""
 
 import json
+import math
+import re
 import subprocess
 import sys
 
@@ -43,8 +45,18 @@ def test_static_table(capsys):
     assert code == 0 and "stable" in out and "min eig" in out
 
 
-def test_fgs_json(capsys):
-    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0, "--json")
+@pytest.fixture(scope="module")
+def p_eq():
+    """The stable equilibrium for T0 = 40 N as command-line words (the printed p0 is rounded: it is
+    no exact equilibrium, so sigma and l of it are inconsistent with Eq. 15 at the 1e-4 level)."""
+    from cdprlib import load_robot
+    from cdprlib.acquisition import start_equilibrium
+
+    return [repr(float(v)) for v in start_equilibrium(load_robot(PAPER_ROBOT), [40.0, 40.0, 40.0], starts=100)]
+
+
+def test_fgs_json(capsys, p_eq):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *p_eq, "--json")
     ik = json.loads(out)
     code, out, _ = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(str, ik["sigma"]),
                        "--length", *map(str, ik["l"]), "--guess", *P0, "--json")
@@ -88,3 +100,215 @@ def test_negative_numbers_in_scientific_notation(capsys):
     # a lone negative value in scientific notation is a value, not an option
     code3, out3, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-5.57e-01", "--json")
     assert code3 == 0 and json.loads(out3) == json.loads(out2)
+
+
+def strict_json(text):
+    """The one JSON document of ``text``; NaN and Infinity are refused (they are not JSON)."""
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_ik_pose_too_far_is_reported_invalid_and_prints_nothing(capsys):
+    code, out, err = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", "1e300", "0", "0", "0", "0", "0",
+                         "--json")
+    assert (code, out) == (2, "")
+    assert "cable 1" in err and "floating point" in err and "np.float64" not in err and err.count("\n") == 1
+
+
+def test_json_writer_refuses_non_finite_values_naming_the_field(capsys):
+    from cdprlib.cli import CLIError, print_json
+
+    with pytest.raises(CLIError, match=r"solutions\[1\]\.min_eigenvalue_locked = inf"):
+        print_json({"solutions": [{"min_eigenvalue_locked": 1.0}, {"pose": [0.0], "min_eigenvalue_locked": math.inf}]})
+    with pytest.raises(CLIError, match=r"not finite.*: l\[2\] = nan"):
+        print_json({"l": [1.0, 2.0, math.nan]})
+    assert capsys.readouterr().out == ""  # nothing at all, not half a document
+    print_json({"l": [1.0, 2.0], "ok": True, "none": None})
+    assert strict_json(capsys.readouterr().out) == {"l": [1.0, 2.0], "ok": True, "none": None}
+
+
+def test_absurd_robot_files_are_refused_at_load_naming_file_and_field(tmp_path, capsys):
+    text = PAPER_ROBOT.read_text(encoding="utf-8")
+    far = tmp_path / "far.toml"
+    far.write_text(text.replace("d = [-2.030, -0.170, 0.806]", "d = [-1e300, 0, 0]", 1), encoding="utf-8")
+    assert far.read_text() != text
+    code, out, err = run(capsys, "ik", "--robot", str(far), "--pose", *P0, "--json")
+    assert (code, out) == (2, "")
+    assert "far.toml" in err and "cable 1" in err and "'d'" in err and err.count("\n") == 1
+    # seven cables: the paper's three, repeated (the model holds for n = 1..5)
+    head, _, cables = text.partition("[[cables]]")
+    seven = tmp_path / "seven.toml"
+    seven.write_text(head + "[[cables]]" + ("[[cables]]".join([cables] * 3)).rsplit("[[cables]]", 2)[0],
+                     encoding="utf-8")
+    assert seven.read_text().count("[[cables]]") == 7
+    code, out, err = run(capsys, "static", "--robot", str(seven), "--tension", *["40"] * 7, "--starts", "5",
+                         "--json")
+    assert (code, out) == (2, "")
+    assert "seven.toml" in err and "'cables'" in err and "1..5" in err and err.count("\n") == 1
+
+
+def run_argv(capsys, *argv):
+    """main(argv) with argparse's exit (SystemExit) turned into the status, like the shell sees it."""
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("argv", [
+    ["static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "1000000000", "--json"],
+    ["simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80", "80", "80", "--lambda",
+     "12", "--starts", "100001", "--out", "{tmp}/never-written.csv"],
+    ["calibrate", "--robot", str(PAPER_ROBOT), "--log", "{tmp}/never-read.csv", "--starts", "-3"],
+])
+def test_starts_is_bounded(capsys, tmp_path, argv):
+    code, out, err = run_argv(capsys, *(a.replace("{tmp}", str(tmp_path)) for a in argv))
+    assert not list(tmp_path.iterdir())
+    assert (code, out) == (2, "")
+    assert "argument --starts" in err and "0..100000" in err and "Traceback" not in err
+
+
+def test_lambda_is_bounded(capsys, tmp_path):
+    code, out, err = run_argv(capsys, "simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm",
+                              "80", "80", "80", "--lambda", "6000000000", "--out", str(tmp_path / "x.csv"))
+    assert (code, out) == (2, "")
+    assert "argument --lambda" in err and "1000000" in err and not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("command", [
+    ["static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "3"],
+    ["simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80", "80", "80", "--lambda",
+     "12", "--out", "{tmp}/never-written.csv"],
+])
+def test_negative_seed_names_the_option(capsys, tmp_path, command):
+    code, out, err = run_argv(capsys, *(a.replace("{tmp}", str(tmp_path)) for a in command), "--seed", "-1")
+    assert not list(tmp_path.iterdir())
+    assert (code, out) == (2, "")
+    assert "argument --seed" in err and "non-negative" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("value", ["-inf", "-Infinity", "-nan"])
+def test_negative_non_finite_numbers_are_values_not_options(capsys, value):
+    code, out, err = run_argv(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", value, *P0[1:], "--json")
+    assert (code, out) == (2, "")
+    assert "--pose must be finite numbers" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("value,same", [("-1.", "-1.0"), ("-1_3.63e-1", "-1.363")])
+def test_negative_numbers_in_any_float_syntax_are_values(capsys, value, same):
+    code, out, err = run_argv(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", value, *P0[1:], "--json")
+    code2, out2, _ = run_argv(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", same, *P0[1:], "--json")
+    assert code == code2 == 0, err
+    assert strict_json(out) == strict_json(out2)
+
+
+def test_negative_numbers_keep_their_exact_value(capsys):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-5.57e-01", "--json")
+    code2, out2, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0[:5], "-0.557", "--json")
+    assert code == code2 == 0 and strict_json(out) == strict_json(out2)
+
+
+def test_fgs_that_stops_at_a_nonzero_residual_is_a_failure(capsys):
+    """Lengths no pose can have: the solver stops at a stationary point; that is no answer."""
+    code, out, err = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", "0", "0", "0",
+                         "--length", "1e9", "1e9", "1e9", "--json")
+    assert (code, out) == (1, "")
+    assert "residual |F| = " in err and "> 1e-06" in err and err.count("\n") == 1
+    m = re.search(r"residual \|F\| = ([0-9.e+-]+)", err)
+    assert float(m.group(1)) > 1e-6
+
+
+def _ik_json(capsys, pose):
+    code, out, _ = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *pose, "--json")
+    assert code == 0
+    return strict_json(out)
+
+
+def test_fgs_residual_threshold_is_an_option(capsys, p_eq):
+    ik = _ik_json(capsys, p_eq)
+    length = [repr(v + (1e-4 if i == 0 else 0.0)) for i, v in enumerate(ik["l"])]  # 0.1 mm inconsistent
+    argv = ["fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(repr, ik["sigma"]), "--length", *length,
+            "--guess", *P0, "--json"]
+    code, out, err = run(capsys, *argv)
+    assert (code, out) == (1, "") and "> 1e-06" in err
+    code, out, err = run(capsys, *argv, "--max-residual", "1e-3")
+    res = strict_json(out)
+    assert code == 0 and 1e-6 < res["residual"] <= 1e-3
+
+
+def test_fgs_consistent_data_reach_the_solver_tolerance(capsys, p_eq):
+    ik = _ik_json(capsys, p_eq)
+    data = ["fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(repr, ik["sigma"]), "--length", *map(repr, ik["l"])]
+    for guess in (["--guess", *P0], []):  # near the answer, and the multi-start
+        code, out, err = run(capsys, *data, *guess, "--json")
+        res = strict_json(out)
+        assert code == 0 and res["residual"] < 1e-9, err
+        np.testing.assert_allclose(res["pose"], [float(v) for v in p_eq], atol=1e-8)
+
+
+def test_fgs_of_the_rounded_printed_pose_is_no_solution(capsys):
+    """sigma, l of the printed (rounded) p0 with Eq. (15)'s statics: the least-squares
+    minimum is |F| = 2e-4, inconsistent data, which is reported, not printed as an answer."""
+    ik = _ik_json(capsys, P0)
+    code, out, err = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", *map(repr, ik["sigma"]),
+                         "--length", *map(repr, ik["l"]), "--guess", *P0, "--json")
+    assert (code, out) == (1, "")
+    assert re.search(r"residual \|F\| = 0\.000205 > 1e-06", err)
+
+
+def test_a_robot_with_one_cable_twice_is_refused_at_load(tmp_path, capsys):
+    """Two cables through the same pulley point to the same attachment: J_a (Eq. 12) is singular everywhere."""
+    text = PAPER_ROBOT.read_text(encoding="utf-8")
+    bad = tmp_path / "twins.toml"
+    # cable 2 gets cable 1's pulley point, and its attachment point a' is that of cable 1 too
+    bad.write_text(text.replace("d = [0.066, 0.920, 0.757]", "d = [-2.030, -0.170, 0.806]", 1)
+                   .replace("attachment = [0.251, 0.153, 0.250]", "attachment = [0.020, -0.287, 0.25]", 1),
+                   encoding="utf-8")
+    code, out, err = run(capsys, "ik", "--robot", str(bad), "--pose", *P0, "--json")
+    assert (code, out) == (2, "")
+    assert "twins.toml" in err and "cable 2" in err and err.count("\n") == 1
+
+
+def test_a_singular_linear_system_is_reported_with_the_robot_file(capsys, monkeypatch):
+    """Any LinAlgError (a ValueError too) is reported as what it is, naming the robot file."""
+    import cdprlib.equilibria
+
+    def singular(*args, **kwargs):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(cdprlib.equilibria, "static_equilibria", singular)
+    code, out, err = run(capsys, "static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--json")
+    assert (code, out) == (2, "")
+    last = err.splitlines()[-1]  # after the progress line of `static`
+    assert last.startswith(f"cdpr: error: {PAPER_ROBOT}: singular configuration") and "Singular matrix" in last
+
+
+def test_a_pose_where_the_statics_is_singular_is_named(capsys):
+    # 1e20 m away every cable points the same way: J_a (Eq. 12) is singular in floating point
+    code, out, err = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", "-1.363", "1e20", "1e20", "0", "0", "0",
+                         "--json")
+    assert (code, out) == (2, "")
+    assert "pose [-1.363, 1e+20, 1e+20, 0.0, 0.0, 0.0]" in err and "singular" in err and err.count("\n") == 1
+
+
+def test_fgs_that_meets_a_singular_pose_has_no_solution(capsys):
+    code, out, err = run(capsys, "fgs", "--robot", str(PAPER_ROBOT), "--sigma", "0.85", "0.69", "-0.76",
+                         "--length", "1.47", "1.51", "1e20", "--json")
+    assert (code, out) == (1, "")
+    assert err.startswith("cdpr: fgs: no solution") and err.count("\n") == 1
+
+
+def test_simulate_truth_with_a_non_finite_value_is_not_written(tmp_path, capsys, monkeypatch):
+    from cdprlib.acquisition import Acquisition
+
+    monkeypatch.setattr(Acquisition, "truth", lambda self: {"p0": [0.0, math.nan], "poses": []})
+    truth = tmp_path / "truth.json"
+    code, out, err = run(capsys, "simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80",
+                         "80", "80", "--lambda", "12", "--start-pose", *P0, "--out", str(tmp_path / "log.csv"),
+                         "--truth", str(truth))
+    assert (code, out) == (2, "") and not truth.exists()
+    assert "p0[1] = nan" in err.splitlines()[-1] and "truth.json not written" in err

@@ -24,6 +24,7 @@ from ..acquisition import MeasurementModel
 from ..fgs import wrap_angle
 from ..logs import read_log
 from .diagnostics import Diagnostics, diagnose
+from ..rotation import canonical_angles
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
 from .model import CalibrationProblem
@@ -81,7 +82,8 @@ class CalibrationResult:
     ----------
     sigma0 : (n,) start swivel angles, rad, wrapped to (-pi, pi].
     l0 : (n,) start cable lengths, m.
-    p0 : (6,) start pose from sigma0, l0 by Eq. (15) (NaN when the NLLS did not converge).
+    p0 : (6,) start pose from sigma0, l0 by Eq. (15) (NaN when the NLLS did not converge), its
+        angles canonical as the equilibria's: theta in [-pi/2, pi/2], phi and chi in (-pi, pi].
     poses : (lam, 6) p_1..p_lam.
     cost : 0.5 ||G(X)||^2 at the solution (weighted if weights were given).
     nfev, njev : residual and Jacobian evaluations of the NLLS solver.
@@ -230,6 +232,18 @@ def _check_options(jacobian, method, tolerances) -> None:
             raise ValueError(f"{name} must be a finite number >= machine epsilon, got {v!r}")
 
 
+def _canonical_pose(p: np.ndarray) -> np.ndarray:
+    """p (6,) with its angles in the canonical form of the equilibria (theta in [-pi/2, pi/2], phi
+    and chi in (-pi, pi]; :func:`cdprlib.rotation.canonical_angles`). Angles already in that
+    range are kept bit for bit; NaN stays NaN."""
+    p = np.array(p, dtype=float)
+    phi, theta, chi = p[3:]
+    if np.isfinite(p).all() and not (-np.pi < phi <= np.pi and -np.pi / 2 <= theta <= np.pi / 2
+                                     and -np.pi < chi <= np.pi):
+        p[3:] = canonical_angles(p[3:])
+    return p
+
+
 def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None, guess, method, jacobian,
             timings, diag: Diagnostics | None = None) -> CalibrationResult:
     """The :class:`CalibrationResult` of a solver record, its start pose and its diagnostics."""
@@ -241,10 +255,10 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
             np.full(6, np.nan), math.nan
     elif not sp.success:
         message, success, p0, p0_res = (f"{rec.message}; but the start pose from sigma0, l0 (Eq. 15) did not "
-                                        f"converge: {sp.message}"), False, sp.x, sp.residual
+                                        f"converge: {sp.message}"), False, _canonical_pose(sp.x), sp.residual
     else:
         message, success, p0, p0_res = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual:.2e})", True, \
-            sp.x, sp.residual
+            _canonical_pose(sp.x), sp.residual
         if diag is not None and not diag.identifiable:
             success = False
         if not finite:
@@ -322,6 +336,7 @@ def calibrate(
     max_nfev: int | None = None,
     starts: int = 400,
     seed: int = 0,
+    progress: bool = False,
 ) -> CalibrationResult:
     """Calibrate the start pose from a measurement log (Secs. 3-4 of [IMC19]_).
 
@@ -361,6 +376,8 @@ def calibrate(
     ftol, xtol, gtol, max_nfev : termination, as in scipy's least_squares (the tolerances
         are tighter than scipy's defaults so that ideal data reach a numerical zero).
     starts, seed : multi-start for the guess's start equilibrium.
+    progress : progress bars on stderr (tqdm) of the guess's continuation over the set-points
+        and of the solver's iterations; off by default (the library is quiet).
 
     Returns
     -------
@@ -383,7 +400,8 @@ def calibrate(
         weights = measurement_weights(noise, robot.n)
     problem = CalibrationProblem(robot, log, split=split, weights=weights)
     if guess is None:
-        guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose, starts=starts, seed=seed)
+        guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose, starts=starts, seed=seed,
+                              progress=progress)
     elif guess.poses.shape != (log.lam + 1, 6):
         raise ValueError(f"guess has {guess.poses.shape[0] - 1} poses, the log has lam = {log.lam}")
     if loss not in LOSSES:
@@ -392,7 +410,7 @@ def calibrate(
         raise ValueError(f"f_scale must be a finite number > 0, got {f_scale!r}")
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
     t0 = time.perf_counter()
-    rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, **tol)
+    rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, progress=progress, **tol)
     if loss != "linear" and rec.success:
         problem, rec = _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian,
                                    max_nfev, tol)
