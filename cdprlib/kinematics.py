@@ -22,14 +22,15 @@ For each cable i (base frame, metres):
   arc from D_i to B_i).
 
 A pose is *invalid* for a cable when the model has no meaning there, and it is reported,
-never turned into a NaN silently: the swivel angle is undefined (A_i on the swivel
-axis, s = 0), or A_i lies inside or on the pulley circle (R0 <= r).
+never turned into a NaN silently (the codes of :data:`INVALID_REASONS`): the swivel angle
+is undefined (A_i on the swivel axis, s = 0), A_i lies inside or on the pulley circle
+(R0 <= r), the pose is so far away that floating point overflows, or it is not finite.
 
 The wrap angle pi - psi stays in (0, 2 pi): sigma is chosen so that s = u . (a - d) >= 0,
 i.e. A_i is on the pulley's side of the swivel axis, and the swivel axis is the tangent
 to the pulley circle at D_i; the tangent point B_i of the "+" root then never passes D_i
-(psi -> pi only as A_i approaches the axis on the +k side, psi -> -pi on the -k side).
-There is no third failure mode to report.
+(psi -> pi only as A_i approaches the axis on the +k side, psi -> -pi on the -k side):
+the geometry has no other failure mode.
 
 First-order derivatives with respect to the pose p = [p_P, eps] (rows of length 6, the
 angle columns carry the map H of Eq. 24, because d a_i = d p_P + omega x a'_i with
@@ -41,9 +42,7 @@ omega = H d eps):
 
 (-x^T ã' = (a' x x)^T, which is how the paper's -w^T ã' H reads.)
 
-References
-----------
-Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
+The equations are those of Sec. 2.1 and 3 of Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 """
 
 from __future__ import annotations

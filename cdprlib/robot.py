@@ -88,7 +88,7 @@ FRAME_TOLERANCE = 1e-6
 #: The model holds for n = 1..MAX_CABLES cables: under-actuated, the split of Eq. (13)
 #: needs n < 6 (statics.default_split).
 MAX_CABLES = 5
-#: Largest |component| of d, attachment and center_of_mass, and largest radius, m.
+#: Largest absolute component of d, attachment and center_of_mass, and largest radius, m.
 MAX_COORDINATE = 1e3
 #: Platform mass (kg) and gravity (m/s^2) allowed, inclusive.
 MASS_RANGE = (1e-6, 1e6)

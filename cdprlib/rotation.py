@@ -20,9 +20,7 @@ H is singular at cos(theta) = 0 (gimbal lock); none of the robots studied here g
 
 Every function is batched over leading axes: ``eps`` has shape ``(..., 3)``.
 
-References
-----------
-Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
+The angle convention is that of [IMC19]_ (Sec. 2.1).
 """
 
 from __future__ import annotations

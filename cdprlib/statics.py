@@ -28,9 +28,8 @@ coordinates) is therefore chosen once per robot by :func:`default_split` and hel
 so F3 stays a smooth function of p; any split with J_a invertible has the same zeros.
 Every function takes ``split=`` to override it.
 
-References
-----------
-Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
+Eqs. (9)-(13) and their derivatives (25), (28) follow Sec. 2.2 and 3 of [IMC19]_, where
+the statics of the suspended robot are set out.
 """
 
 from __future__ import annotations

@@ -212,6 +212,8 @@ def main(argv=None) -> int:
         d = {"group": r.group, "lam": int(r.lam), "weighting": r.weighting, "scale": float(r.scale), "rep": int(r.rep),
              "success": bool(r.success), "nfev": int(r.nfev)}
         d.update({f"e_{k}": float(v) for k, v in zip(COMP, r.e_p0)})
+        d.update({f"own_std_{k}": float(v) for k, v in zip(COMP, r.p0_std)})  # the result's own uncertainty
+        d["uncertainty_source"] = r.uncertainty_source
         d.update(e_p=float(r.e_p), e_rot=float(r.e_rot), elapsed_s=float(r.elapsed_s))
         rows.append(d)
     write_csv(out_mc, rows)

@@ -169,6 +169,23 @@ def test_coverage_of_the_predicted_uncertainty_under_declared_noise(robot, case6
     assert np.all(frac > 0.88), frac
 
 
+def test_coverage_of_a_large_declared_noise(robot, case60):
+    """The noisy log of the known failure list: 0.05 m of noise on every length increment. With
+    the noise declared (the fit weighted by it) the reported standard deviation covers the
+    error: at least 90 % of 200 errors within 2 sigma in every component (about 95 % seen).
+    Undeclared, the paper's unweighted fit has a 26 mm bias in z at this noise, which no
+    linearised standard deviation covers (x, y and the angles are covered, z at 56-79 %)."""
+    acq, guess = case60
+    declared = MeasurementModel(dl_std=0.05, dsigma_std=1e-3)
+    inside = []
+    for seed in range(200):
+        res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=0.05), seed), guess=guess, noise=declared)
+        assert res.success
+        inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
+    frac = np.mean(inside, axis=0)
+    assert np.all(frac >= 0.9), frac
+
+
 def test_linearised_jackknife_matches_leaving_a_set_out(robot, case24):
     acq, guess = case24
     log = noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 5)

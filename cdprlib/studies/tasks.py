@@ -91,7 +91,8 @@ def monte_carlo_task(params: Mapping, seed: int) -> dict:
 
     Returns {"success", "e_p0" (6: p0,opt - p0), "e_sigma0", "e_l0" (n), "e_p" (norm of the position
     error, m), "e_rot" (rotation angle between the two orientations, rad), "nfev", "cost",
-    "status"}. Errors are NaN when the calibration failed.
+    "status", "p0_std" (6: the result's own standard deviation of p0, from the declared
+    noise), "uncertainty_source"}. Errors are NaN when the calibration failed.
     """
     robot, acq, guess = monte_carlo_case(
         str(params["robot"]), tuple(map(float, params["T0"])), tuple(map(float, params["Tm"])), int(params["lam"]),
@@ -103,15 +104,18 @@ def monte_carlo_task(params: Mapping, seed: int) -> dict:
     if weighting == "measurement":
         w = measurement_weights(model, robot.n, float(params.get("f3_weight", F3_WEIGHT)))
     elif weighting == "none":
-        w = None
+        w = np.ones(6 + robot.n)  # unweighted as in the paper; the noise is still declared below
     else:
         raise ValueError(f"weighting must be 'measurement' or 'none', got {weighting!r}")
     tol = float(params.get("tol", 1e-10))
-    res = calibrate(robot, log, guess=guess, weights=w, ftol=tol, xtol=tol, gtol=tol, diagnostics=False)
+    declared = model if model.dl_std > 0 and model.dsigma_std > 0 else None
+    res = calibrate(robot, log, guess=guess, weights=w, noise=declared, ftol=tol, xtol=tol, gtol=tol)
     nan = [math.nan] * 6
     ok = bool(res.success)
     e = (res.p0 - acq.p0) if ok else np.array(nan)
     return {
+        "p0_std": [float(v) for v in res.p0_std] if ok else nan,
+        "uncertainty_source": str(res.uncertainty_source) if ok else "",
         "success": ok,
         "e_p0": e.tolist(),
         "e_sigma0": (wrap_angle(res.sigma0 - acq.sigma0) if ok else np.full(robot.n, math.nan)).tolist(),

@@ -47,9 +47,7 @@ H of Eq. (24) is *derived* here from R: with R depending on time, the skew matri
 :math:`\tilde\omega = \dot R R^T` gives omega, and H is the Jacobian of omega with
 respect to the angle rates.
 
-References
-----------
-Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
+The model is built from the definitions of [IMC19]_, never from its printed derivatives.
 """
 
 from __future__ import annotations

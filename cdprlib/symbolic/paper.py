@@ -22,9 +22,7 @@ p = [x, y, z, phi, theta, chi]):
 :data:`PAPER` bundles them; :func:`dataclasses.replace` on it gives a deliberately altered
 set, which is how the tests make sure the check can fail.
 
-References
-----------
-Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
+As printed in [IMC19]_, Sec. 3 (Eqs. 23-28), transcribed once for the check.
 """
 
 from __future__ import annotations
