@@ -210,7 +210,11 @@ def make_include() -> str:
 
 
 def _write_if_changed(path: pathlib.Path, text: str) -> None:
-    """Write atomically; a file with the same text is left alone apart from its time."""
+    """Write atomically; a file with the same text is left alone apart from its time.
+
+    Not cdprlib.studies.atomic_write_text on purpose: make runs this script with the
+    system Python before .venv exists, where cdprlib (and numpy) cannot be imported.
+    """
     if path.exists() and path.read_text(encoding="utf-8") == text:
         os.utime(path)  # up to date for make, contents unchanged
         return
