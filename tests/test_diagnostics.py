@@ -234,3 +234,15 @@ def test_failed_results_are_strict_json(robot, case24):
 def test_default_noise_and_threshold_are_stated():
     assert DEFAULT_NOISE.dl_std == 1e-4 and DEFAULT_NOISE.dsigma_std == 1e-3
     assert OUTLIER_THRESHOLD == 4.0 and math.isclose(IDENTIFIABILITY_TOL, 1e-6)
+
+
+def test_diagnose_from_the_solver_blocks_equals_from_the_jacobian(robot, case24):
+    acq, guess = case24
+    log = noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 2)
+    res = calibrate(robot, log, guess=guess)
+    problem = CalibrationProblem(robot, log)
+    from_jac = diagnose(problem, res.x, res.jac, res.p0, None)
+    from_blocks = diagnose(problem, res.x, res.jac, res.p0, None, blocks=blocks_from_jacobian(res.jac, 3, log.lam))
+    assert from_blocks.condition_number == pytest.approx(from_jac.condition_number, rel=1e-6)
+    np.testing.assert_allclose(from_blocks.p0_std, from_jac.p0_std, rtol=1e-9)
+    np.testing.assert_allclose(res.p0_std, from_jac.p0_std, rtol=1e-9)  # calibrate passes the solver's blocks

@@ -159,12 +159,15 @@ def _std_from(cov_s, cov_p0, n):
     return np.sqrt(np.clip(np.diag(cov_p0), 0.0, None)), d[n:], d[:n]
 
 
-def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | None = None) -> Diagnostics:
+def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | None = None,
+             blocks=None) -> Diagnostics:
     """The evidence for the solution ``x`` (2n + 6 lam,) of ``problem``, with its Jacobian
     ``jac`` (22) (weighted as the problem) and its start pose ``p0`` (6,).
 
     noise : the declared measurement noise, or None (then :data:`DEFAULT_NOISE` standardizes
         the residuals and the uncertainty comes from the residuals).
+    blocks : optional (A, B), the blocks ``jac`` was assembled from (the Schur solver keeps
+        them: ``SolverRecord.blocks``); without them they are taken out of ``jac``.
     """
     from ..uncertainty import covariance_from_blocks, identifiability, jackknife, start_pose_map
 
@@ -175,7 +178,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     notes: list[str] = []
 
     # identifiability
-    A, B = blocks_from_jacobian(jac, n, lam)
+    A, B = blocks if blocks is not None else blocks_from_jacobian(jac, n, lam)
     ident = identifiability(A, B)
     identifiable = bool(ident.smallest >= IDENTIFIABILITY_TOL)
     if not identifiable:

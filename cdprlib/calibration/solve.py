@@ -422,7 +422,7 @@ def calibrate(
     t2 = time.perf_counter()
     diag = None
     if diagnostics and rec.success and sp.success and rec.jac is not None:
-        diag = diagnose(problem, rec.x, rec.jac, sp.x, noise)
+        diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
     t3 = time.perf_counter()
     return _result(problem, rec, sp, guess, method, jacobian,
                    {"nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}, diag)
