@@ -26,7 +26,6 @@ import json
 import math
 import tomllib
 
-import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
@@ -37,6 +36,7 @@ from cdprlib.logs import format_log
 from cdprlib.robot import load_robot
 
 from conftest import PAPER_ROBOT, T0, TM
+from tomlwriter import to_toml
 
 ROBOT_TEXT = PAPER_ROBOT.read_text(encoding="utf-8")
 ROBOT_DICT = tomllib.loads(ROBOT_TEXT)
@@ -50,41 +50,6 @@ SETTINGS = dict(deadline=None, derandomize=True, suppress_health_check=[HealthCh
 
 
 # --- a TOML writer for any value the mutations put in --------------------------------------------
-
-
-def toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(str(k))} = {toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(v)
-
-
-def to_toml(data: dict) -> str:
-    lines, tables, arrays = [], [], []
-    for key, value in data.items():
-        if isinstance(value, dict):
-            tables.append((key, value))
-        elif isinstance(value, list) and value and all(isinstance(x, dict) for x in value):
-            arrays.append((key, value))
-        else:
-            lines.append(f"{json.dumps(key)} = {toml_value(value)}")
-    for key, table in tables:
-        lines.append(f"[{json.dumps(key)}]")
-        lines += [f"{json.dumps(str(k))} = {toml_value(v)}" for k, v in table.items()]
-    for key, items in arrays:
-        for item in items:
-            lines.append(f"[[{json.dumps(key)}]]")
-            lines += [f"{json.dumps(str(k))} = {toml_value(v)}" for k, v in item.items()]
-    return "\n".join(lines) + "\n"
 
 
 # --- mutations -------------------------------------------------------------------------------------

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import functools
-import json
 import math
 import pickle
 import re
@@ -21,6 +20,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cdprlib.robot import FRAME_TOLERANCE, Robot, RobotFileError, load_robot, save_robot
+
+from tomlwriter import to_toml
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "robots"
 PAPER = DATA / "cablecon2019.toml"
@@ -53,40 +54,6 @@ def valid_dict() -> dict:
             },
         ],
     }
-
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)  # repr gives nan / inf / -inf, which TOML accepts
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(v)
-
-
-def to_toml(data: dict) -> str:
-    """A tiny TOML writer for the test files: scalars, [tables], [[arrays of tables]]."""
-    lines, tables, arrays = [], [], []
-    for key, value in data.items():
-        if isinstance(value, dict):
-            tables.append((key, value))
-        elif isinstance(value, list) and value and all(isinstance(x, dict) for x in value):
-            arrays.append((key, value))
-        else:
-            lines.append(f"{key} = {_toml_value(value)}")
-    for key, table in tables:
-        lines.append(f"[{key}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
-    for key, items in arrays:
-        for item in items:
-            lines.append(f"[[{key}]]")
-            lines += [f"{k} = {_toml_value(v)}" for k, v in item.items()]
-    return "\n".join(lines) + "\n"
 
 
 def write(tmp_path: Path, data: dict | str, name: str = "robot.toml") -> Path:
