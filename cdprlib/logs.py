@@ -19,6 +19,14 @@ UTF-8 text, comma-separated, one header line, then one line per measurement set:
 * ``dsigma_i``: the measured swivel-angle increment Delta sigma*_{i,k} (Eq. 16), rad,
   *unwrapped* (an encoder count, so it may leave (-pi, pi]).
 
+Lines that start with ``#`` are comments. Before the header, a comment of the form
+``# tension_unit: <unit>`` records the unit of the T columns: ``N`` (newtons, the
+default when the line is absent) or another unit written by an importer of a real
+controller's log (e.g. ``permille_rated_torque``, a motor torque in per mille of its
+rated torque, signed as the controller logs it). Only tensions in newtons can build the
+guess of Eq. (29); a log in another unit is calibrated from a search or an explicit
+start pose. The other columns are always SI units.
+
 Columns may come in any order. Any other column is ignored with a notice (a
 :class:`LogWarning`; the ``cdpr`` command prints it on stderr). Blank lines are skipped.
 Numbers are anything Python's ``float`` reads (``1e-3``, ``-0.5``); the writer uses the
@@ -31,7 +39,7 @@ column, and in the ``cdpr`` command with exit status 2:
 * a missing or repeated column (``k``, and T, dl, dsigma for every cable 1..n);
 * a line with too few or too many fields;
 * a value that is empty, not a number, NaN or infinite; a k that is not a non-negative
-  integer; a tension that is not > 0; a nonzero increment in the start row k = 0;
+  integer; a tension (in N) that is not > 0; a nonzero increment in the start row k = 0;
 * a missing or repeated k;
 * a log whose number of cables n differs from the robot's;
 * lam < 3 measurement sets: Eq. (20) has lam (6 + n) equations in 6 lam + 2 n unknowns,
@@ -60,6 +68,7 @@ __all__ = [
     "LogWarning",
     "MeasurementLog",
     "MIN_LAMBDA",
+    "NEWTON",
     "log_columns",
     "parse_log",
     "read_log",
@@ -69,6 +78,12 @@ __all__ = [
 
 #: The smallest number of measurement sets for which Eq. (21) is overdetermined (lam > 2).
 MIN_LAMBDA = 3
+
+#: The tension unit of a log whose T columns are cable tensions in newtons.
+NEWTON = "N"
+
+_UNIT = re.compile(r"^[A-Za-z][A-Za-z0-9_./-]{0,63}$")
+_META = re.compile(r"^#\s*tension_unit\s*:\s*(.*?)\s*$")
 
 _NAME = re.compile(r"^(T|dl|dsigma)_([1-9][0-9]*)$")
 
@@ -138,23 +153,32 @@ class MeasurementLog:
     Attributes
     ----------
     T : ndarray, shape (lam + 1, n)
-        Tension set-points, N; row 0 = T0.
+        Tension set-points in ``tension_unit`` (N unless the log says otherwise); row 0 = T0.
     dl : ndarray, shape (lam + 1, n)
         Cable-length increments Delta l*_k, m; row 0 is zero.
     dsigma : ndarray, shape (lam + 1, n)
         Unwrapped swivel-angle increments Delta sigma*_k, rad; row 0 is zero.
     source : str or None
         Where it came from, for messages.
+    tension_unit : str
+        The unit of ``T``: ``"N"`` (:data:`NEWTON`) for cable tensions, or another unit
+        name (a letter, then letters, digits or ``_./-``) for logs whose T columns hold
+        something else (e.g. a controller's motor torques). Only a log in newtons can
+        build the guess of Eq. (29), and only there must T be > 0.
     """
 
     T: np.ndarray
     dl: np.ndarray
     dsigma: np.ndarray
     source: str | None = None
+    tension_unit: str = NEWTON
 
     def __post_init__(self) -> None:
         src = None if self.source is None else os.fspath(self.source)
         object.__setattr__(self, "source", src)
+        if not isinstance(self.tension_unit, str) or not _UNIT.match(self.tension_unit):
+            raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', "
+                           f"got {self.tension_unit!r}", source=src)
         arrs = {}
         for name in ("T", "dl", "dsigma"):
             try:
@@ -168,7 +192,7 @@ class MeasurementLog:
         for name in ("dl", "dsigma"):
             if arrs[name].shape != T.shape:
                 raise LogError(f"{name} must have the shape of T {T.shape}, got {arrs[name].shape}", source=src)
-        _check_values(arrs["T"], arrs["dl"], arrs["dsigma"], src, lines=None)
+        _check_values(arrs["T"], arrs["dl"], arrs["dsigma"], src, lines=None, unit=self.tension_unit)
         for name, a in arrs.items():
             a.setflags(write=False)
             object.__setattr__(self, name, a)
@@ -184,18 +208,23 @@ class MeasurementLog:
         return int(self.T.shape[0] - 1)
 
     @property
+    def in_newtons(self) -> bool:
+        """Whether the T columns are tensions in newtons (``tension_unit == "N"``)."""
+        return self.tension_unit == NEWTON
+
+    @property
     def T0(self) -> np.ndarray:
-        """(n,) the start tensions (row k = 0), N."""
+        """(n,) the start tensions (row k = 0), in ``tension_unit``."""
         return self.T[0]
 
     @property
     def Tm(self) -> np.ndarray:
-        """(n,) the largest set-point of each actuator, N (the Tm of Sec. 4 for a log made by its schedule)."""
+        """(n,) the largest set-point of each actuator, in ``tension_unit`` (the Tm of Sec. 4 for a log made by its schedule)."""
         return self.T.max(axis=0)
 
 
-def _check_values(T, dl, dsigma, source, lines) -> None:
-    """Finite values, T > 0, zero increments in row 0, lam >= MIN_LAMBDA. ``lines[k]`` = file line of row k."""
+def _check_values(T, dl, dsigma, source, lines, unit=NEWTON) -> None:
+    """Finite values, T > 0 (in N), zero increments in row 0, lam >= MIN_LAMBDA. ``lines[k]`` = file line of row k."""
     n = T.shape[1]
 
     def line(k):
@@ -206,7 +235,7 @@ def _check_values(T, dl, dsigma, source, lines) -> None:
         if bad.any():
             k, i = (int(x) for x in np.argwhere(bad)[0])
             raise LogError(f"value is not finite: {float(a[k, i])!r}", source=source, line=line(k), k=k, column=f"{name}_{i + 1}")
-    bad = ~(T > 0)
+    bad = ~(T > 0) if unit == NEWTON else np.zeros(T.shape, bool)
     if bad.any():
         k, i = (int(x) for x in np.argwhere(bad)[0])
         raise LogError(f"tension must be > 0 N, got {float(T[k, i])!r}", source=source, line=line(k), k=k, column=f"T_{i + 1}")
@@ -265,6 +294,24 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     # row index is the line number; a log never has quoted multi-line fields.
     numbered = [(i + 1, row) for i, row in enumerate(rows)]
     numbered = [(ln, row) for ln, row in numbered if row and any(c.strip() for c in row)]
+    unit, unit_line = NEWTON, None
+    body = []
+    for ln, row in numbered:
+        first = row[0].lstrip()
+        if not first.startswith("#"):
+            body.append((ln, row))
+            continue
+        m = _META.match(",".join(row).strip())
+        if m is not None:
+            if body:
+                raise LogError("'# tension_unit:' must come before the header line", source=source, line=ln)
+            if unit_line is not None:
+                raise LogError(f"'# tension_unit:' is repeated (first on line {unit_line})", source=source, line=ln)
+            unit, unit_line = m.group(1), ln
+            if not _UNIT.match(unit):
+                raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', got {unit!r}",
+                               source=source, line=ln)
+    numbered = body
     if not numbered:
         raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
     hline, header = numbered[0]
@@ -341,8 +388,8 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     lines = [by_k[k][0] for k in order]
     data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), 3 * n_log)
     T, dl, dsigma = data[:, :n_log], data[:, n_log:2 * n_log], data[:, 2 * n_log:]
-    _check_values(T, dl, dsigma, source, lines)
-    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source)
+    _check_values(T, dl, dsigma, source, lines, unit=unit)
+    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit)
 
 
 def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
@@ -383,8 +430,10 @@ def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
 
 
 def format_log(log: MeasurementLog) -> str:
-    """The CSV text of a log: header, then rows k = 0..lam, numbers in shortest round-trip form."""
+    """The CSV text of a log: the ``# tension_unit:`` line unless it is N, the header, then rows k = 0..lam, numbers in shortest round-trip form."""
     out = io.StringIO()
+    if not log.in_newtons:
+        out.write(f"# tension_unit: {log.tension_unit}\n")
     out.write(",".join(log_columns(log.n)) + "\n")
     data = np.concatenate([log.T, log.dl, log.dsigma], axis=1)
     for k, row in enumerate(data):

@@ -8,8 +8,10 @@ computed at a pose lives in other modules, as free functions ``f(robot, ...)``.
 
 Frames and symbols (Section 2.1 of [IMC19]_):
 
-* ``Oxyz`` is the fixed base frame; gravity acts along ``-z`` with magnitude
-  ``gravity`` (m/s^2).
+* ``Oxyz`` is the fixed base frame. Gravity is the vector ``gravity_vector`` (m/s^2,
+  base frame); the robot file gives it either as a number g (gravity along ``-z``,
+  ``gravity_vector = [0, 0, -g]``, the paper's case) or as a 3-vector (for a base frame
+  that is not levelled). ``gravity`` is its magnitude.
 * ``Px'y'z'`` is the platform frame.  ``center_of_mass`` is ``P p'_G`` and
   ``attachment[i]`` is ``P a'_i``, both in the platform frame, in metres, so that
   at a pose (Eq. (1))::
@@ -32,7 +34,8 @@ The robot file is TOML; ``data/robots/README.md`` documents it.  Its keys are
 exactly::
 
     name = "..."                 # non-empty string
-    gravity = 9.81               # m/s^2, > 0, along -z of the base frame
+    gravity = 9.81               # m/s^2, > 0, along -z of the base frame; or
+    gravity = [gx, gy, gz]       # the gravity vector, base frame, m/s^2
     [platform]
     mass = 8.0                   # kg, > 0
     center_of_mass = [x, y, z]   # P p'_G, platform frame, m
@@ -57,7 +60,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field as _dc_field
 from numbers import Real
 from pathlib import Path
 from typing import Any
@@ -77,6 +80,7 @@ __all__ = [
     "MAX_COORDINATE",
     "Robot",
     "RobotFileError",
+    "gravity_vector",
     "load_robot",
     "save_robot",
 ]
@@ -170,8 +174,14 @@ class Robot:
     name : str
         Non-blank name.
     gravity : float
-        Gravitational acceleration in m/s^2 (> 0); it acts along ``-z`` of the
-        base frame.
+        The magnitude of the gravitational acceleration, m/s^2 (> 0). Built from
+        a number g (gravity along ``-z`` of the base frame) or from a 3-vector (the
+        gravity vector in the base frame); either way ``gravity`` is then the
+        magnitude and ``gravity_vector`` the vector.
+    gravity_vector : ndarray, shape (3,)
+        The gravitational acceleration in the base frame, m/s^2: ``[0, 0, -g]``
+        for gravity along ``-z``. Everything that uses gravity (the wrench of
+        Eq. (9), its derivative in Eq. (25), the potential energy) uses this.
     mass : float
         Platform mass in kg (> 0).
     center_of_mass : ndarray, shape (3,)
@@ -199,6 +209,7 @@ class Robot:
     attachment: np.ndarray
     frames: np.ndarray
     source: str | None = None
+    gravity_vector: np.ndarray | None = _dc_field(default=None, repr=False)
 
     # ------------------------------------------------------------------ checks
     def __post_init__(self) -> None:
@@ -227,14 +238,32 @@ class Robot:
             fail("must be valid Unicode text (no lone surrogates)", field="name")
 
         # scalars
-        for attr, field, unit in (("gravity", "gravity", "m/s^2"), ("mass", "platform.mass", "kg")):
-            value = _scalar(getattr(self, attr), where, field)
+        gvec = _gravity(self.gravity, where)
+        if self.gravity_vector is not None:  # e.g. dataclasses.replace: gravity (the norm) and the vector
+            given = _gravity(self.gravity_vector, where)
+            if given.shape != (3,) or np.ndim(self.gravity_vector) != 1:
+                fail("gravity_vector must be a vector of 3 numbers", field="gravity")
+            if not math.isclose(float(np.linalg.norm(given)), float(np.linalg.norm(gvec)), rel_tol=1e-12) or (
+                    np.ndim(self.gravity) == 1 and not np.array_equal(given, gvec)):
+                fail(f"gravity = {np.asarray(self.gravity).tolist()} and gravity_vector = {given.tolist()} "
+                     "disagree (give one of them)", field="gravity")
+            gvec = given
+        for attr, key, unit in (("gravity", "gravity", "m/s^2"), ("mass", "platform.mass", "kg")):
+            value = getattr(self, attr)
+            if attr == "gravity":
+                value = float(np.linalg.norm(gvec))
+            else:
+                value = _scalar(value, where, key)
             if value <= 0.0:
-                fail(f"must be > 0 {unit}, got {value!r}", field=field)
+                fail(f"must be > 0 {unit}" + (" in magnitude" if attr == "gravity" else "")
+                     + f", got {value!r}", field=key)
             lo, hi = MASS_RANGE if attr == "mass" else GRAVITY_RANGE
             if not lo <= value <= hi:
-                fail(f"must be in {lo:g} .. {hi:g} {unit}, got {value!r}", field=field)
+                fail(f"must be in {lo:g} .. {hi:g} {unit}" + (" in magnitude" if attr == "gravity" else "")
+                     + f", got {value!r}", field=key)
             object.__setattr__(self, attr, value)
+        gvec.setflags(write=False)
+        object.__setattr__(self, "gravity_vector", gvec)
 
         # arrays: convert, check shapes
         d = _array(self.d, where, "d")
@@ -301,6 +330,24 @@ class Robot:
         """Number of cables."""
         return int(self.d.shape[0])
 
+    @property
+    def gravity_tilt_deg(self) -> float:
+        """The angle between gravity and the base frame's ``-z`` axis, degrees."""
+        c = float(-self.gravity_vector[2] / self.gravity)
+        return math.degrees(math.acos(min(1.0, max(-1.0, c))))
+
+    @property
+    def gravity_along_minus_z(self) -> bool:
+        """Whether gravity is exactly along ``-z`` of the base frame (the paper's case)."""
+        gv = self.gravity_vector
+        return bool(gv[0] == 0.0 and gv[1] == 0.0 and gv[2] < 0.0)
+
+    def gravity_file_value(self) -> float | list[float]:
+        """``gravity`` as the robot file writes it: the number g when gravity is along ``-z``, else the vector."""
+        if self.gravity_along_minus_z:
+            return float(-self.gravity_vector[2])
+        return self.gravity_vector.tolist()
+
     # ------------------------------------------------------------- conversion
     @classmethod
     def from_dict(cls, data: dict, source: str | None = None) -> Robot:
@@ -335,7 +382,8 @@ class Robot:
         name = data["name"]
         if not isinstance(name, str):
             fail(f"must be a string, got {_describe_value(name)}", field="name")
-        gravity = _number(data["gravity"], where, None, "gravity")
+        g = data["gravity"]
+        gravity = _vector(g, where, None, "gravity") if isinstance(g, list) else _number(g, where, None, "gravity")
 
         platform = data["platform"]
         if not isinstance(platform, dict):
@@ -380,7 +428,7 @@ class Robot:
         """
         return {
             "name": self.name,
-            "gravity": float(self.gravity),
+            "gravity": self.gravity_file_value(),
             "platform": {
                 "mass": float(self.mass),
                 "center_of_mass": self.center_of_mass.tolist(),
@@ -404,7 +452,9 @@ class Robot:
             f"Robot {self.name!r}: {self.n} cable{'s' if self.n != 1 else ''}"
             + (f", from {self.source}" if self.source is not None else ""),
             f"  platform: mass {_g(self.mass)} kg, P->G = {_v(self.center_of_mass)} m (platform frame),"
-            f" gravity {_g(self.gravity)} m/s^2 along -z",
+            f" gravity {_g(self.gravity)} m/s^2 "
+            + ("along -z" if self.gravity_along_minus_z else
+               f"along {_v(self.gravity_vector / self.gravity)} ({_g(self.gravity_tilt_deg)} deg from -z)"),
         ]
         for i in range(self.n):
             lines.append(
@@ -468,7 +518,9 @@ def _to_toml(robot: Robot) -> str:
     data = robot.to_dict()
     out = [
         f"name = {_toml_string(data['name'])}",
-        f"gravity = {_toml_float(data['gravity'])}  # m/s^2, along -z of the base frame",
+        (f"gravity = {_toml_float(data['gravity'])}  # m/s^2, along -z of the base frame"
+         if not isinstance(data["gravity"], list) else
+         f"gravity = {_toml_vector(data['gravity'])}  # gravity vector, base frame, m/s^2"),
         "",
         "[platform]",
         f"mass = {_toml_float(data['platform']['mass'])}  # kg",
@@ -586,6 +638,35 @@ def _scalar(value: Any, where: str, field: str) -> float:
     if not math.isfinite(x):
         raise RobotFileError(f"must be finite, got {x!r}", source=where, field=field)
     return x
+
+
+def gravity_vector(gravity) -> np.ndarray:
+    """The gravity vector (3,), base frame, m/s^2, of a robot-file ``gravity`` value.
+
+    A number g means gravity along ``-z``: ``[0, 0, -g]``; a 3-vector is the vector itself.
+    No range check (the :class:`Robot` does that).
+    """
+    return _gravity(gravity, _NO_FILE)
+
+
+def _gravity(value: Any, where: str) -> np.ndarray:
+    """``value`` (a number g, or a 3-vector) as a fresh finite gravity vector (3,)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise RobotFileError(f"expected a number or 3 numbers, got {_describe_value(value)}", source=where, field="gravity")
+    scalar = isinstance(value, Real) and not isinstance(value, np.ndarray)
+    arr = None if scalar else _array(value, where, "gravity")
+    if scalar or arr.shape == ():
+        g = _scalar(value if scalar else float(arr), where, "gravity")
+        if not g > 0.0:
+            raise RobotFileError(f"must be > 0 m/s^2 (a number is the magnitude of gravity along -z), got {g!r}",
+                                 source=where, field="gravity")
+        return np.array([0.0, 0.0, -g])
+    if arr.shape != (3,):
+        raise RobotFileError(f"expected a number or a vector of 3 numbers, got shape {arr.shape}",
+                             source=where, field="gravity")
+    if not np.all(np.isfinite(arr)):
+        raise RobotFileError(f"must be finite, got {arr.tolist()}", source=where, field="gravity")
+    return arr
 
 
 def _array(value: Any, where: str, field: str) -> np.ndarray:

@@ -310,3 +310,38 @@ def test_a_k_just_past_the_rows_is_reported_as_the_missing_k():
     text = _text(_set(_lines(), 5, "k", "8"))  # 7 rows, k = 3 replaced by 8
     _reject(text, match=r"k = 3 is missing: rows must be k = 0\.\.lam without gaps, here lam = 8 and 2 k are missing",
             column="k")
+
+
+# ------------------------------------------------------------------ tension unit
+def test_tension_unit_round_trips_and_allows_signed_torques(tmp_path):
+    base = _log()
+    log = MeasurementLog(T=-base.T, dl=base.dl, dsigma=base.dsigma, tension_unit="permille_rated_torque")
+    assert not log.in_newtons
+    text = format_log(log)
+    assert text.splitlines()[0] == "# tension_unit: permille_rated_torque"
+    back = parse_log(text, source="log.csv", n=3)
+    assert back.tension_unit == "permille_rated_torque"
+    np.testing.assert_array_equal(back.T, log.T)
+    assert parse_log(format_log(base), n=3).in_newtons  # no line: newtons
+
+
+def test_tension_unit_newtons_still_needs_positive_tensions():
+    lines = _set(_lines(), 3, "T_1", "-5.0")
+    _reject(_text(["# tension_unit: N"] + lines), match="> 0 N", column="T_1")
+
+
+def test_tension_unit_line_must_precede_the_header_and_be_a_unit():
+    lines = _lines()
+    _reject(_text(lines[:1] + ["# tension_unit: N"] + lines[1:]), match="before the header", line=2)
+    _reject(_text(["# tension_unit: 4 N"] + lines), match="unit name", line=1)
+    _reject(_text(["# tension_unit: N", "# tension_unit: N"] + lines), match="repeated", line=2)
+    plain = parse_log(_text(["# a comment", lines[0], "# another"] + lines[1:]), n=3)
+    assert plain.in_newtons and plain.lam == 6
+
+
+def test_eq29_guess_refuses_a_log_not_in_newtons(robot):
+    from cdprlib.calibration import initial_guess
+    base = _log()
+    log = MeasurementLog(T=base.T, dl=base.dl, dsigma=base.dsigma, tension_unit="permille_rated_torque")
+    with pytest.raises(ValueError, match="not newtons.*search"):
+        initial_guess(robot, log)

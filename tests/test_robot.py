@@ -750,3 +750,43 @@ def test_coinciding_cables_are_rejected_at_load(tmp_path):
     # the same pulley point with another attachment is a robot
     data = broken(lambda d: d["cables"].append(dict(copy.deepcopy(d["cables"][0]), attachment=[0.1, 0.1, 0.1])))
     assert load_robot(write(tmp_path, data)).n == 3
+
+
+# --------------------------------------------------------------------------- gravity vector
+def test_gravity_as_a_vector_round_trips(tmp_path):
+    g = [-0.0692, 0.1535, -9.8052]  # about 1 deg from -z, as a base frame that is not levelled
+    path = write(tmp_path, broken(lambda d: d.update(gravity=g)))
+    robot = load_robot(path)
+    np.testing.assert_array_equal(robot.gravity_vector, g)
+    assert robot.gravity == pytest.approx(float(np.linalg.norm(g)), rel=1e-15)
+    assert not robot.gravity_along_minus_z and 0.9 < robot.gravity_tilt_deg < 1.1
+    assert "deg from -z" in robot.describe()
+    save_robot(robot, tmp_path / "again.toml")
+    again = load_robot(tmp_path / "again.toml")
+    np.testing.assert_array_equal(again.gravity_vector, g)
+    assert "gravity = [" in (tmp_path / "again.toml").read_text()
+
+
+def test_gravity_number_means_minus_z_and_is_written_as_a_number(tmp_path):
+    robot = load_robot(PAPER)
+    np.testing.assert_array_equal(robot.gravity_vector, [0.0, 0.0, -9.81])
+    assert robot.gravity_along_minus_z and robot.gravity_tilt_deg == 0.0
+    assert robot.to_dict()["gravity"] == 9.81
+
+
+def test_dataclasses_replace_keeps_the_gravity_vector():
+    import dataclasses
+    tilted = dataclasses.replace(load_robot(PAPER), gravity=[0.1, 0.2, -9.8], gravity_vector=None)
+    again = dataclasses.replace(tilted, name="renamed")
+    np.testing.assert_array_equal(again.gravity_vector, [0.1, 0.2, -9.8])
+    with pytest.raises(RobotFileError, match="disagree"):
+        dataclasses.replace(tilted, gravity=5.0)
+
+
+@pytest.mark.parametrize("bad, match", [
+    ([0.0, 0.0], "3 numbers"), ([0.0, 0.0, float("nan")], "finite"), ([0.0, 0.0, 0.0], "> 0"),
+    ([0.0, True, -9.81], "must be a number"), ([0.0, 0.0, -1e5], "0.001 .. 1000"),
+])
+def test_bad_gravity_vectors_are_rejected(tmp_path, bad, match):
+    path = write(tmp_path, broken(lambda d: d.update(gravity=bad)))
+    assert_rejected(path, field="gravity", match=match)

@@ -78,6 +78,11 @@ def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, st
     continuation loses an equilibrium or meets an unstable one.
     """
     check_log(robot, log)
+    if not log.in_newtons:
+        raise ValueError(
+            f"{log.source or 'the log'}: its T columns are in {log.tension_unit!r}, not newtons: the guess of "
+            "Eq. (29) needs cable tensions in N. Calibrate it from a search (guess='search', "
+            "cdpr calibrate --guess search), which uses no tension, or from an explicit start pose")
     if guess_T0 is None:
         T = np.array(log.T)
     else:
