@@ -3,7 +3,7 @@ r"""The static problem with assigned tensions, Eq. (9): every equilibrium, and i
 With the cable tensions held at set-points T (force control), the platform is in
 equilibrium where the wrench residual r(p) = J^T T - W (Eq. 9) vanishes: six equations in
 the six pose coordinates. These are the critical points of the potential
-V(p) = m g z_G + sum_i T_i l_i(p), since grad V = D^T r with D = blockdiag(I, H).
+V(p) = -m g . p_G + sum_i T_i l_i(p) (m g z_G for gravity along -z), since grad V = D^T r with D = blockdiag(I, H).
 
 Solver
 ------
@@ -255,10 +255,12 @@ def stability(robot, poses, T, tol: float = 1e-9):
 def workspace_box(robot) -> tuple[np.ndarray, np.ndarray]:
     """Sampling box for positions (lower (3,), upper (3,)), m: around and below the pulleys.
 
-    x, y: the span of the D_i widened by a quarter of the span (at least 0.25 m) on each
-    side; z: from the lowest D_i down by 1.5 times the horizontal span (at least 1 m).
+    In the robot's level frame (``robot.level_rotation``, gravity along -z there; it is the
+    base frame when gravity is along -z): x, y: the span of the D_i widened by a quarter
+    of the span (at least 0.25 m) on each side; z: from the lowest D_i down by 1.5 times
+    the horizontal span (at least 1 m). :func:`sample_poses` maps its samples to the base frame.
     """
-    d = robot.d
+    d = robot.d if robot.gravity_along_minus_z else robot.d @ robot.level_rotation.T
     lo, hi = d[:, :2].min(0), d[:, :2].max(0)
     span = float(max((hi - lo).max(), 1.0 / 1.5))
     m = max(0.25 * span, 0.25)
@@ -273,6 +275,8 @@ def sample_poses(robot, count: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     lower, upper = workspace_box(robot)
     pos = lower + (upper - lower) * rng.random((count, 3))
+    if not robot.gravity_along_minus_z:
+        pos = pos @ robot.level_rotation  # level frame -> base frame: Q^T pos
     q = rng.normal(size=(count, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     R = quaternion_to_matrix(q)

@@ -331,6 +331,17 @@ class Robot:
         return int(self.d.shape[0])
 
     @property
+    def level_rotation(self) -> np.ndarray:
+        """Q (3, 3): base-frame vectors to a *level* frame, in which gravity is along -z.
+
+        The smallest such rotation (:func:`cdprlib.rotation.alignment_rotation`); exactly
+        the identity when gravity is along -z of the base frame. "Below the pulleys" and
+        "hanging level" (starting poses, the sampling box) are meant in the level frame.
+        """
+        from .rotation import alignment_rotation
+        return alignment_rotation(self.gravity_vector, np.array([0.0, 0.0, -1.0]))
+
+    @property
     def gravity_tilt_deg(self) -> float:
         """The angle between gravity and the base frame's ``-z`` axis, degrees."""
         c = float(-self.gravity_vector[2] / self.gravity)

@@ -36,6 +36,7 @@ __all__ = [
     "canonical_angles",
     "rotation_distance",
     "quaternion_to_matrix",
+    "alignment_rotation",
 ]
 
 
@@ -197,3 +198,23 @@ def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
     R[..., 2, 1] = 2 * (y * z + x * w)
     R[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+def alignment_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation Q (3, 3) with Q a/|a| = b/|b| (Rodrigues' formula about a x b).
+
+    a, b : (3,) nonzero vectors. Exactly the identity when a and b point the same way.
+    Antiparallel vectors get a half turn about an axis normal to a.
+    """
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    c = float(a @ b)
+    if np.array_equal(a, b):
+        return np.eye(3)
+    if c < -1.0 + 1e-12:
+        axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    v = np.cross(a, b)
+    K = skew(v)
+    return np.eye(3) + K + K @ K / (1.0 + c)

@@ -5,7 +5,8 @@ Wrench coordinates are [force; moment about P], both in base-frame components (N
 * Row i of the geometric Jacobian is J_i = [t_i^T, (a'_i x t_i)^T] (the paper writes
   [t^T, -t^T ã'], the same row), so a cable of tension T_i pulls the platform with the
   wrench -T_i J_i^T.
-* Gravity, acting at G along -z: W = -m g [k; p'_G x k] with k = e_z.
+* Gravity g (``robot.gravity_vector``, base frame), acting at G: W = m [g; p'_G x g];
+  for gravity along -z (g = -g k, k = e_z) this is the paper's W = -m g [k; p'_G x k].
 * Eq. (9): J^T T - W = 0. Its derivative with T held fixed,
 
   .. math:: K(p, T) = \sum_i T_i \, \partial J_i^T/\partial p - \partial W/\partial p,
@@ -15,7 +16,8 @@ Wrench coordinates are [force; moment about P], both in base-frame components (N
   J forming J_a, invertible) and 6 - n "u" coordinates, T = J_a^{-T} W_a (Eq. 12) and the
   static constraint F3 = J_u^T J_a^{-T} W_a - W_u = 0 (Eq. 13).
 * Eq. (25): dJ_i^T/dp = [dt_i/dp; a' x dt_i/dp - t_i x da'_i/dp] with
-  da'_i/dp = [0, -ã'_i H] (Eq. 26), and dW/dp = -m g [0; k̃ p̃'_G H].
+  da'_i/dp = [0, -ã'_i H] (Eq. 26), and dW/dp = m [0; g̃ p̃'_G H] (the paper's -m g [0; k̃ p̃'_G H]
+  for g = -g k).
 * Eq. (28): with T = J_a^{-T} W_a, dF3/dp = K_u - J_u^T J_a^{-T} K_a, which expands to
   (dJ_u^T/dp - J_u^T J_a^{-T} dJ_a^T/dp) T + J_u^T J_a^{-T} dW_a/dp - dW_u/dp.
 
@@ -40,7 +42,7 @@ import itertools
 import numpy as np
 
 from .kinematics import Kinematics, dpsi_dp, dsigma_dp, dt_dp, inverse_kinematics
-from .rotation import cross
+from .rotation import angles_from_rotation, cross
 
 __all__ = [
     "WRENCH_LABELS",
@@ -91,24 +93,31 @@ def complement(split: tuple[int, ...]) -> tuple[int, ...]:
 
 
 def reference_pose(robot) -> np.ndarray:
-    """A hanging pose used only to choose the split: P below the pulleys' centroid, level.
+    """A hanging pose used only to choose the split (and as one start): P below the pulleys' centroid, level.
 
-    x, y: centroid of the D_i; z: below the lowest D_i by max(0.5 m, the horizontal
-    spread of the D_i); orientation zero. Shape (6,).
+    In the robot's level frame (``robot.level_rotation``: gravity along -z there; the base
+    frame itself when gravity is along -z): x, y the centroid of the D_i; z below the
+    lowest D_i by max(0.5 m, the horizontal spread of the D_i); the platform frame
+    aligned with the level frame. Shape (6,), base frame.
     """
-    d = robot.d
+    Q = robot.level_rotation
+    d = robot.d @ Q.T  # level-frame coordinates
     centroid = d[:, :2].mean(axis=0)
     spread = float(np.max(np.linalg.norm(d[:, :2] - centroid, axis=1), initial=0.0))
     z = d[:, 2].min() - max(0.5, spread)
-    return np.array([centroid[0], centroid[1], z, 0.0, 0.0, 0.0])
+    if robot.gravity_along_minus_z:
+        return np.array([centroid[0], centroid[1], z, 0.0, 0.0, 0.0])
+    p = Q.T @ np.array([centroid[0], centroid[1], z])
+    return np.concatenate([p, angles_from_rotation(Q.T)])
 
 
 @functools.lru_cache(maxsize=256)
 def default_split(robot) -> tuple[int, ...]:
     """The n wrench coordinates forming J_a in Eqs. (10)-(13), fixed per robot.
 
-    Rule: the vertical force f_z is always among them (at every equilibrium of a suspended
-    robot the vertical force row balances gravity, so it never vanishes); the other n - 1
+    Rule: the force coordinate most nearly along gravity (f_z when gravity is along -z, or
+    tilted from it by less than 45 degrees) is always among them (at every equilibrium of a
+    suspended robot that force row balances gravity, so it never vanishes); the other n - 1
     are the subset that maximises the smallest singular value of J_a at
     ``reference_pose(robot)``, a level pose below the centroid of the D_i. For the paper's 3-cable robot this gives the paper's choice,
     the three force columns. Deterministic: ties go to the lexicographically first subset.
@@ -116,14 +125,15 @@ def default_split(robot) -> tuple[int, ...]:
     n = robot.n
     if n >= 6:
         raise ValueError("the split of Eq. (13) needs n < 6 cables")
+    down = int(np.argmax(np.abs(robot.gravity_vector)))  # 2 (f_z) unless tilted by >= 45 degrees
     kin = inverse_kinematics(robot, reference_pose(robot), check=False)
     if not kin.valid.all():
-        return tuple(sorted((2,) + tuple(c for c in (0, 1, 3, 4, 5)[: n - 1])))
+        return tuple(sorted((down,) + tuple(c for c in range(6) if c != down)[: n - 1]))
     J = geometric_jacobian(kin)
     best, best_val = None, -1.0
-    others = [c for c in range(6) if c != 2]
+    others = [c for c in range(6) if c != down]
     for extra in itertools.combinations(others, n - 1):
-        cols = tuple(sorted((2,) + extra))
+        cols = tuple(sorted((down,) + extra))
         val = np.linalg.svd(J[:, cols], compute_uv=False).min()
         if val > best_val * (1 + 1e-9):
             best, best_val = cols, val
@@ -136,14 +146,16 @@ def geometric_jacobian(kin: Kinematics) -> np.ndarray:
 
 
 def external_wrench(robot, kin: Kinematics) -> np.ndarray:
-    """W = -m g [k; p'_G x k] (Sec. 2.2), shape (B, 6), N and N m about P."""
-    mg = robot.mass * robot.gravity
+    """W = m [g; p'_G x g] (Sec. 2.2), shape (B, 6), N and N m about P, base frame.
+
+    g is ``robot.gravity_vector`` (m/s^2, base frame); for gravity along -z,
+    g = -g e_z and this is the paper's W = -m g [k; p'_G x k].
+    """
+    mgv = robot.mass * robot.gravity_vector  # (3,)
     gr = kin.g_rel
-    W = np.zeros(gr.shape[:-1] + (6,))
-    W[..., 2] = -mg
-    # p'_G x e_z = (g_y, -g_x, 0)
-    W[..., 3] = -mg * gr[..., 1]
-    W[..., 4] = mg * gr[..., 0]
+    W = np.empty(gr.shape[:-1] + (6,))
+    W[..., :3] = mgv
+    W[..., 3:] = cross(gr, np.broadcast_to(mgv, gr.shape))
     return W
 
 
@@ -206,14 +218,18 @@ def dJT_dp(kin: Kinematics, dt: np.ndarray | None = None) -> np.ndarray:
 
 
 def dW_dp(robot, kin: Kinematics) -> np.ndarray:
-    """Eq. (25): dW/dp = -m g [0; k̃ p̃'_G H] (only the moment rows, angle columns), shape (B, 6, 6)."""
-    mg = robot.mass * robot.gravity
+    """Eq. (25): dW/dp, shape (B, 6, 6): only the moment rows and angle columns are nonzero.
+
+    The moment p'_G x (m g) changes with the orientation through p'_G = R P p'_G, whose
+    derivative along the angle column j is h_j x p'_G (h_j the j-th column of H), so
+    d(p'_G x m g)/d(angle_j) = (h_j x p'_G) x m g = m g x (p'_G x h_j), i.e.
+    m g̃ p̃'_G H. With g = -g e_z this is the paper's -m g k̃ p̃'_G H.
+    """
+    mgv = robot.mass * robot.gravity_vector
     H = kin.H
-    # p'_G x H_col, then e_z x that: e_z x v = (-v_y, v_x, 0)
-    gH = cross(kin.g_rel[..., :, None], H, axis=-2)  # (B, 3, 3)
+    gH = cross(kin.g_rel[..., :, None], H, axis=-2)  # (B, 3, 3): column j = p'_G x h_j
     out = np.zeros(H.shape[:-2] + (6, 6))
-    out[..., 3, 3:] = -mg * (-gH[..., 1, :])
-    out[..., 4, 3:] = -mg * gH[..., 0, :]
+    out[..., 3:, 3:] = cross(np.broadcast_to(mgv[:, None], gH.shape), gH, axis=-2)
     return out
 
 
@@ -251,9 +267,12 @@ def _pose_map(kin: Kinematics) -> np.ndarray:
 
 
 def potential(robot, kin: Kinematics, T) -> np.ndarray:
-    """V(p) = m g z_G + sum_i T_i l_i, shape (B,), J. Its critical points are the solutions of Eq. (9)."""
-    zG = kin.poses[..., 2] + kin.g_rel[..., 2]
-    return robot.mass * robot.gravity * zG + np.einsum("...n,...n->...", np.asarray(T, float), kin.l)
+    """V(p) = -m g . p_G + sum_i T_i l_i, shape (B,), J. Its critical points are the solutions of Eq. (9).
+
+    g is ``robot.gravity_vector``; for gravity along -z the first term is m g z_G.
+    """
+    pG = kin.poses[..., :3] + kin.g_rel
+    return -robot.mass * (pG @ robot.gravity_vector) + np.einsum("...n,...n->...", np.asarray(T, float), kin.l)
 
 
 def potential_gradient(robot, kin: Kinematics, T) -> np.ndarray:

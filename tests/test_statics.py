@@ -110,7 +110,7 @@ def test_two_cable_force_block_is_singular_at_equilibrium():
     """With n = 2, cables and gravity are coplanar at an equilibrium, so the
     horizontal-force columns of J are singular; the default split avoids them."""
     rng = np.random.default_rng(3)
-    robot = make_random_robot(rng, 2)
+    robot = make_random_robot(rng, 2, gravity=9.81)  # the horizontal plane is the x-y plane
     split = default_split(robot)
     assert 2 in split and split != (0, 1)
     eqs = static_equilibria(robot, [0.8 * robot.mass * 9.81] * 2, starts=200)

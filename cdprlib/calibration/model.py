@@ -173,11 +173,10 @@ def fused_pose_block(robot, st: PoseState, split) -> np.ndarray:
     ta = np.einsum("kni,kni->k", Ta, t)
     M = np.swapaxes(Ta, 1, 2) @ t  # sum_i T_i a'_i t_i^T, (lam, 3, 3)
     bot[..., 3:] -= ta[:, None, None] * H - M @ H
-    # - dW/dp (Eq. 25): only the mx, my rows, angle columns: -m g e_z x (p'_G x h_c)
-    mg = robot.mass * robot.gravity
-    g = kin.g_rel
-    bot[:, 0, 3:] -= mg * (g[:, 2, None] * H[:, 0, :] - g[:, 0, None] * H[:, 2, :])
-    bot[:, 1, 3:] += mg * (g[:, 1, None] * H[:, 2, :] - g[:, 2, None] * H[:, 1, :])
+    # - dW/dp (Eq. 25): the moment rows, angle columns: m g x (p'_G x h_j), g = robot.gravity_vector
+    gH = cross(kin.g_rel[:, :, None], H, axis=-2)  # (lam, 3, 3): column j = p'_G x h_j
+    mgv = np.broadcast_to((robot.mass * robot.gravity_vector)[:, None], gH.shape)
+    bot[..., 3:] -= cross(mgv, gH, axis=-2)
     K = np.concatenate([top, bot], axis=1)  # (lam, 6, 6)
     dF3 = K[:, uc, :] - np.swapaxes(st.J[..., uc], -1, -2) @ (st.Jinv @ K[:, ac, :])  # Eq. (28)
     return np.concatenate([dsig, dl, dF3], axis=1)

@@ -310,9 +310,10 @@ def _symbolic_checks(forms: PaperForms) -> dict[str, list[_Sub]]:
 
     # (25), right: dW/dp.
     def dw25():
-        d = plat.W.jacobian(M.POSE) - forms.dW_dp(plat.m, plat.g, plat.g_rel, H)
+        d = plat.W.jacobian(M.POSE) - forms.dW_dp(plat.m, plat.gvec, plat.g_rel, H)
         ok = _is_zero(d, M.EPS)
-        return ok, "dW/dp: Jacobian of -m g [k; p'_G x k] equals the printed form" if ok else "dW/dp differs"
+        return ok, ("dW/dp: Jacobian of m [g; p'_G x g] (any gravity vector g) equals the printed form"
+                    if ok else "dW/dp differs")
 
     timed("(25)", "dW/dp", dw25)
 
@@ -447,14 +448,14 @@ def _exact_checks(forms: PaperForms, points: list[ExactPoint], splits: list[list
             da_p = forms.da_rel_dp(cb["a_rel"], H_printed)
             comp_dJT.append(forms.dJT_dp(dt_p, cb["a_rel"], cb["t"], da_p))
         t0 = time.perf_counter()
-        dW_printed = forms.dW_dp(pt.subs[M.platform_model().m], pt.subs[M.platform_model().g],
-                                 dv["g_rel"], H)
+        plat = M.platform_model()
+        gvec = plat.gvec.xreplace(pt.subs)
+        dW_printed = forms.dW_dp(pt.subs[plat.m], gvec, dv["g_rel"], H)
         accs["(25)"][1].compare(dv["dW"], dW_printed, where)
         seconds["(25)"] += time.perf_counter() - t0
         t0 = time.perf_counter()
         dJT = [cb["dJT"] for cb in dv["cables"]]
-        dW_comp = forms.dW_dp(pt.subs[M.platform_model().m], pt.subs[M.platform_model().g],
-                              dv["g_rel"], H_printed)
+        dW_comp = forms.dW_dp(pt.subs[plat.m], gvec, dv["g_rel"], H_printed)
         for split in pt_splits:
             derived = _derived_dF3(dv["J"], dv["W"], dJT, dv["dW"], split)
             accs["(28)"][0].compare(derived, forms.dF3_dp(dv["J"], dv["W"], dJT, dv["dW"], split),

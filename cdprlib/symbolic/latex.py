@@ -103,17 +103,25 @@ $$
 \quad (6 \times 6).
 $$
 
-Gravity gives $W = -m g\,[\,k;\; p'_G \times k\,]$ with $p'_G = R\,{{}}^P p'_G$. Only the
-moment depends on the pose, through $\mathrm{{d}}p'_G = -\tilde p'_G H\,\mathrm{{d}}\epsilon$,
-and $\mathrm{{d}}(p'_G\times k) = -\tilde k\,\mathrm{{d}}p'_G$:
+Gravity gives $W = m\,[\,g;\; p'_G \times g\,]$ with $p'_G = R\,{{}}^P p'_G$ and $g$ the
+gravity vector of the robot file (base frame); the paper's case is $g = -g\,k$, for which
+$W = -m g\,[\,k;\; p'_G \times k\,]$. Only the moment depends on the pose, through
+$\mathrm{{d}}p'_G = -\tilde p'_G H\,\mathrm{{d}}\epsilon$, and
+$\mathrm{{d}}(p'_G\times g) = -\tilde g\,\mathrm{{d}}p'_G$:
 
 $$
-\frac{{\partial W}}{{\partial p}} = -m g
+\frac{{\partial W}}{{\partial p}} = m
+\begin{{bmatrix}} 0_{{3\times3}} & 0_{{3\times3}} \\ 0_{{3\times3}} & \tilde g\,\tilde p'_G H
+\end{{bmatrix}}
+\;\overset{{g = -g k}}{{=}}\; -m g
 \begin{{bmatrix}} 0_{{3\times3}} & 0_{{3\times3}} \\ 0_{{3\times3}} & \tilde k\,\tilde p'_G H
 \end{{bmatrix}},
 \qquad
 \tilde k\,\tilde p'_G H = {_gravity_block_latex()} .
 $$
+
+The check below uses a general gravity vector (up to about 15° from $-z$) at every
+random point, so it covers a base frame that is not levelled as well as the paper's.
 
 (The text extraction of the paper shows this block as $\tilde k \tilde r' H$ under a
 $0_{{3\times1}}$; the blocks above are the ones that check.)

@@ -38,7 +38,8 @@ algebraic cosines and sines, e.g. cos(atan2(Y, X)) = X / sqrt(X^2 + Y^2): identi
 derivative formulas.
 
 Statics (:func:`robot_model`, n cables): J_i = [t_i^T, (a'_i x t_i)^T] (wrench
-coordinates: force, then moment about P), W = -m g [k; p'_G x k], T = J_a^{-T} W_a
+coordinates: force, then moment about P), W = m [g; p'_G x g] for the gravity vector g
+(the paper's -m g [k; p'_G x k] when g = -g k), T = J_a^{-T} W_a
 (Eq. 12), F3 = J_u^T J_a^{-T} W_a - W_u (Eq. 13), where "a" is a tuple of n wrench
 coordinates (the split, by default the first n: for n = 3 the force columns) and "u" the
 others in increasing order.
@@ -89,7 +90,7 @@ x, y, z, phi, theta, chi = sp.symbols("x y z phi theta chi", real=True)
 POSE = sp.Matrix([x, y, z, phi, theta, chi])
 #: The angles eps = [phi, theta, chi].
 EPS = (phi, theta, chi)
-#: The vertical unit vector k = e_z of the base frame (gravity acts along -E_Z).
+#: The vertical unit vector k = e_z of the base frame (the paper's gravity acts along -E_Z).
 E_Z = sp.Matrix([0, 0, 1])
 
 
@@ -409,37 +410,42 @@ class PlatformModel:
 
     Attributes
     ----------
-    m, g : sympy.Symbol
-        Mass (kg) and gravitational acceleration (m/s^2).
+    m : sympy.Symbol
+        Mass (kg).
+    gvec : sympy.Matrix, 3 x 1
+        The gravity vector g (m/s^2, base frame), symbols ``g_x, g_y, g_z``: a general
+        direction; the paper's case is g = -g k.
     com_body : sympy.Matrix, 3 x 1
-        Pp'_G, platform frame.
+        Pp'_G, platform frame (symbols ``gx, gy, gz``).
     g_rel : sympy.Matrix, 3 x 1
         p'_G = R Pp'_G, base frame.
     W : sympy.Matrix, 6 x 1
-        -m g [k; p'_G x k], force then moment about P.
+        m [g; p'_G x g], force then moment about P (the paper's -m g [k; p'_G x k]
+        for g = -g k).
     """
 
     m: sp.Symbol
-    g: sp.Symbol
+    gvec: sp.Matrix
     com_body: sp.Matrix
     g_rel: sp.Matrix
     W: sp.Matrix
 
     @property
     def parameters(self) -> tuple[sp.Symbol, ...]:
-        """All parameter symbols of the platform: m, g, Pp'_G (3)."""
-        return (self.m, self.g) + tuple(self.com_body)
+        """All parameter symbols of the platform: m, g (3), Pp'_G (3)."""
+        return (self.m,) + tuple(self.gvec) + tuple(self.com_body)
 
 
 @functools.lru_cache(maxsize=None)
 def platform_model() -> PlatformModel:
     """The (cached) platform model."""
     pm = pose_model()
-    m, g = sp.symbols("m g", positive=True)
+    m = sp.Symbol("m", positive=True)
+    gvec = sp.Matrix(sp.symbols("g_x g_y g_z", real=True))
     com_body = sp.Matrix(sp.symbols("gx gy gz", real=True))
     g_rel = pm.R * com_body
-    W = -m * g * E_Z.col_join(g_rel.cross(E_Z))
-    return PlatformModel(m=m, g=g, com_body=com_body, g_rel=g_rel, W=W)
+    W = m * gvec.col_join(g_rel.cross(gvec))
+    return PlatformModel(m=m, gvec=gvec, com_body=com_body, g_rel=g_rel, W=W)
 
 
 def complement(split) -> tuple[int, ...]:

@@ -192,7 +192,7 @@ def reference(robot, poses, split=None) -> dict:
         per["constraint_residual"].append(cf["constraints"](*args)[..., 0])
     out = {k: np.stack(v, axis=len(batch)) for k, v in per.items()}
     pf = _platform_functions()
-    pp = [robot.mass, robot.gravity] + list(robot.center_of_mass)
+    pp = [robot.mass] + list(robot.gravity_vector) + list(robot.center_of_mass)
     out["W"] = pf["W"](*pv, *pp)[..., 0]
     out["dW_dp"] = pf["W_p"](*pv, *pp)
     out["g_rel"] = pf["g_rel"](*pv, *pp)[..., 0]

@@ -32,7 +32,7 @@ from typing import Callable
 
 import sympy as sp
 
-from .model import E_Z, complement, skew
+from .model import complement, skew
 
 __all__ = [
     "dsigma_dp",
@@ -81,10 +81,15 @@ def dJT_dp(dt, a_rel, t, da_rel) -> sp.Matrix:
     return dt.col_join(skew(a_rel) * dt - skew(t) * da_rel)
 
 
-def dW_dp(m, g, g_rel, H) -> sp.Matrix:
-    """Eq. (25), right: -m g [0_{3x6}; 0_{3x3}, k̃ p̃'_G H] (6 x 6)."""
-    lower = sp.zeros(3, 3).row_join(skew(E_Z) * skew(g_rel) * H)
-    return -m * g * sp.zeros(3, 6).col_join(lower)
+def dW_dp(m, gvec, g_rel, H) -> sp.Matrix:
+    """Eq. (25), right: m [0_{3x6}; 0_{3x3}, g̃ p̃'_G H] (6 x 6), g the gravity vector (3 x 1).
+
+    As printed, for gravity along -z (g = -g k): -m g [0; 0, k̃ p̃'_G H]; the printed
+    form with -g k written as the vector g, which is what a base frame that is not
+    levelled needs.
+    """
+    lower = sp.zeros(3, 3).row_join(skew(gvec) * skew(g_rel) * H)
+    return m * sp.zeros(3, 6).col_join(lower)
 
 
 def dt_dp(w, n, sin_psi, dsigma, dpsi) -> sp.Matrix:

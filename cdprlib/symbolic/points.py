@@ -126,16 +126,18 @@ def random_exact_point(rng: random.Random, n: int = 3, max_tries: int = 200) -> 
     position = sp.Matrix(pose_pos)
 
     m = _rat(rng, 1, 20, 8)
-    g = sp.Rational(981, 100)
+    # a general gravity vector: up to about 15 degrees from -z (a base frame not levelled)
+    g = sp.Matrix([_rat(rng, -1.8, 1.8), _rat(rng, -1.8, 1.8), -sp.Rational(981, 100)])
     com = sp.Matrix([_rat(rng, -0.3, 0.3) for _ in range(3)])
-    subs[plat.m], subs[plat.g] = m, g
+    subs[plat.m] = m
+    subs.update(dict(zip(plat.gvec, g)))
     subs.update(dict(zip(plat.com_body, com)))
 
     cable_subs, values = [], []
     fl = {
         "pose": [float(v) for v in pose_pos] + pose_angles,
         "d": [], "radius": [], "frames": [], "attachment": [], "sigma": [], "psi": [], "l": [],
-        "mass": float(m), "gravity": float(g), "center_of_mass": [float(v) for v in com],
+        "mass": float(m), "gravity": [float(v) for v in g], "center_of_mass": [float(v) for v in com],
     }
     for _ in range(n):
         for _try in range(max_tries):
