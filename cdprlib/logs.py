@@ -74,6 +74,7 @@ __all__ = [
     "read_log",
     "format_log",
     "write_log",
+    "with_start_as_set",
 ]
 
 #: The smallest number of measurement sets for which Eq. (21) is overdetermined (lam > 2).
@@ -439,6 +440,23 @@ def format_log(log: MeasurementLog) -> str:
     for k, row in enumerate(data):
         out.write(str(k) + "," + ",".join(repr(float(x)) for x in row) + "\n")
     return out.getvalue()
+
+
+def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
+    """The log with its start row repeated as the first measurement set, shape (lam + 2, n).
+
+    Row k = 0 stays the start; row k = 1 is the start again (zero increments, the start
+    tensions); the old rows k = 1..lam become k = 2..lam + 1. Calibrating this log puts
+    the start equilibrium's own measurements and its equilibrium condition into the fit
+    of Eq. (21), next to the lam measured sets, instead of using them only afterwards in
+    Eq. (15) for p0: the fitted pose of set k = 1 is then the start pose. (This is how the
+    IRMA lab's own homing code treats a run: its first logged equilibrium is a measured
+    set of the fit, with lengths and angles relative to the controller's zero.)
+    """
+    def rep(a):
+        return np.concatenate([a[:1], a], axis=0)
+    return MeasurementLog(T=rep(log.T), dl=rep(log.dl), dsigma=rep(log.dsigma), source=log.source,
+                          tension_unit=log.tension_unit)
 
 
 def write_log(log: MeasurementLog, path) -> None:

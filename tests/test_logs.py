@@ -345,3 +345,14 @@ def test_eq29_guess_refuses_a_log_not_in_newtons(robot):
     log = MeasurementLog(T=base.T, dl=base.dl, dsigma=base.dsigma, tension_unit="permille_rated_torque")
     with pytest.raises(ValueError, match="not newtons.*search"):
         initial_guess(robot, log)
+
+
+def test_with_start_as_set_repeats_the_start_row():
+    from cdprlib.logs import with_start_as_set
+    log = _log()
+    aug = with_start_as_set(log)
+    assert aug.lam == log.lam + 1 and aug.tension_unit == log.tension_unit
+    for a, b in ((aug.T, log.T), (aug.dl, log.dl), (aug.dsigma, log.dsigma)):
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[0])
+        np.testing.assert_array_equal(a[2:], b[1:])
