@@ -21,7 +21,8 @@ Solvers report scipy's ``OptimizeResult`` vocabulary (``x``, ``fun``, ``cost``, 
 The layers: the numeric modules (robot, rotation, kinematics, statics, equilibria, fgs,
 lm, acquisition, logs, calibration, uncertainty, design, symbolic) import each other
 bottom-up and never the study layer :mod:`cdprlib.studies` (runner, files, tasks), which
-imports them; the command line :mod:`cdprlib.cli` sits on top.
+imports them; the readers of other programs' files (:mod:`cdprlib.irma`) use robot and
+logs only; the command line :mod:`cdprlib.cli` sits on top.
 
 References
 ----------
