@@ -264,11 +264,45 @@ def cmd_calibrate(args) -> int:
     return 0 if res.success else 1
 
 
+def _print_report(report, args, out_path: str) -> None:
+    """The report of an import: its lines on stdout, or with --json one JSON document (plus ``"out"``)."""
+    if args.json:
+        print_json({**report.to_dict(), "out": out_path})
+    else:
+        print("\n".join(report.lines()))
+
+
+def cmd_import_robot(args) -> int:
+    """Convert another program's robot description into a robot file (TOML)."""
+    from .irma import read_irma_robot
+    from .robot import save_robot
+
+    robot, report = read_irma_robot(args.config)  # --format irma-json: the only choice
+    save_robot(robot, args.out)
+    print(f"cdpr import-robot: {robot.n} cables; robot file written to {args.out}", file=sys.stderr)
+    _print_report(report, args, args.out)
+    return 0
+
+
+def cmd_import_log(args) -> int:
+    """Convert a controller's log into a measurement log (CSV)."""
+    from .irma import read_irma_log
+    from .logs import write_log
+
+    robot = _robot(args)
+    log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config)  # --format irma-log
+    write_log(log, args.out)
+    print(f"cdpr import-log: n = {log.n}, lambda = {log.lam}, T in {log.tension_unit}; measurement log written "
+          f"to {args.out}", file=sys.stderr)
+    _print_report(report, args, args.out)
+    return 0
+
+
 #: What argparse itself reads as a negative number (its own pattern); other negative numbers
 #: (-1.2e-05, -inf, -nan, -1.) it takes for options.
 _ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")
 #: Options whose value is a file or folder name, never a number.
-_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex"})
+_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex", "--config"})
 
 #: Bounds of the counts, stated in the help and the README: the multi-start size (the
 #: paper's case takes 0.5 s for 400 starts, about 2 min for the largest) and lambda of
@@ -428,6 +462,39 @@ def build_parser() -> argparse.ArgumentParser:
                     help="progress bars on stderr of the guess's continuation over the set-points and of the "
                          "solver's iterations (default: when stderr is a terminal)")
     ca.set_defaults(func=cmd_calibrate)
+
+    ir = sub.add_parser(
+        "import-robot", help="convert another program's robot description into a robot file (TOML)",
+        description="Convert another program's robot description into a robot file (TOML). --format irma-json: "
+                    "the IRMA lab's JSON configuration (active actuators in their order, pulley frames made "
+                    "orthonormal, gravity from grav_ax); prints what was found and every key not used "
+                    "(cdprlib.irma). Exit status 0, or 2 on bad input (file, line and key named).")
+    ir.add_argument("--format", required=True, choices=("irma-json",), help="the input's format")
+    ir.add_argument("config", metavar="CONFIG.json", help="the robot description to convert")
+    ir.add_argument("--out", required=True, metavar="ROBOT.toml", help="the robot file to write")
+    ir.add_argument("--json", action="store_true", help="print the report as JSON")
+    ir.set_defaults(func=cmd_import_robot)
+
+    il = sub.add_parser(
+        "import-log", help="convert a controller's log into a measurement log (CSV)",
+        description="Convert a controller's log into a measurement log (CSV). --format irma-log: the IRMA lab's "
+                    "controller log (11 fields per line, one line per drive per equilibrium); the T columns are "
+                    "the motor torques as logged ('# tension_unit: permille_rated_torque'), dl and dsigma are "
+                    "relative to the first equilibrium. Prints the checks (drives, speeds, modes, near-duplicate "
+                    "equilibria, and with --config the transmission ratios; cdprlib.irma). Exit status 0, or 2 on "
+                    "bad input (file, line and field named).")
+    il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
+    il.add_argument("log", metavar="LOG", help="the controller log to convert")
+    il.add_argument("--robot", required=True, metavar="ROBOT.toml", help="robot file (TOML): its number of cables")
+    il.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
+    il.add_argument("--config", metavar="CONFIG.json",
+                    help="the robot's IRMA configuration: the drive ids of the cables (its active actuators) and "
+                         "the transmission ratios to check the log against")
+    il.add_argument("--drives", nargs="+", type=_int_in("drives", 0, what="a non-negative integer"), metavar="ID",
+                    help="the drive id of each cable, in cable order (default: from --config, else the log's ids "
+                         "in ascending order)")
+    il.add_argument("--json", action="store_true", help="print the report as JSON")
+    il.set_defaults(func=cmd_import_log)
     return p
 
 
