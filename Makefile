@@ -3,7 +3,8 @@
 #   make test     create .venv if needed, install cdprlib[test,book] into it with the
 #                 versions of the lock (constraints.txt), run pytest
 #   make lock     refresh the lock constraints.txt (see below)
-#   make results  make every results file the book reads that is out of date (see below)
+#   make results  make every results file the book reads that is out of date (see below),
+#                 and the converted real data (data/real/)
 #   make book     the results, then the Jupyter Book into book/_build/html (any cell error
 #                 or Sphinx warning fails the build; the API reference is part of it);
 #                 `make -n book` shows what would run
@@ -109,6 +110,21 @@ $(eval $(call result,pulley_orientation_study,pulley_orientation.csv pulley_orie
 $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_basin.meta.json,\
   $(ROBOT),$(STUDY_ARGS)))
 
+# Real data converted into the project's formats: the IRMA lab's files of a homing run of
+# the GRAB prototype (data/real/grab33_2019/, GPL-3.0: see the README there) made into a
+# robot file and a measurement log by the two import commands, committed so that the book
+# can read them. Prerequisites: the raw files and the modules that convert them (the
+# readers of cdprlib/irma.py, the writers of robot.py and logs.py, the command). The
+# conversion is deterministic: tests/test_irma.py checks it gives the committed files.
+REAL := data/real/grab33_2019
+IMPORT_MODULES := cdprlib/irma.py cdprlib/robot.py cdprlib/logs.py cdprlib/cli.py cdprlib/__main__.py
+CONVERTED := $(REAL)/grab33.toml $(REAL)/grab33_log.csv
+$(REAL)/grab33.toml: $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
+	$(VPY) -m cdprlib import-robot --format irma-json $< --out $@
+$(REAL)/grab33_log.csv: $(REAL)/data.log $(REAL)/grab33.toml $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
+	$(VPY) -m cdprlib import-log --format irma-log $< --robot $(REAL)/grab33.toml \
+	  --config $(REAL)/Grab_prototype_33.json --out $@
+
 # Measurements, not derived results: the timings of experiments/bench_calibration.py (the
 # lambda-sweep chapter shows them as "another moment, on a less loaded machine"). They
 # describe the machine at one moment as much as the code, so a code change does not
@@ -120,9 +136,9 @@ $(MEASURED) &: | $(STAMP)
 
 # Tracked files: never deleted by make, even when their recipe fails or is interrupted
 # (the scripts write atomically; derive_check.py writes its files on failure on purpose).
-.PRECIOUS: $(RESULTS) $(MEASURED)
+.PRECIOUS: $(RESULTS) $(MEASURED) $(CONVERTED)
 
-results: $(RESULTS)
+results: $(RESULTS) $(CONVERTED)
 
 # --- the virtual environment ---------------------------------------------------------------
 #
