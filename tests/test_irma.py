@@ -1,0 +1,371 @@
+"""The IRMA lab's formats (cdprlib.irma): the real files of data/real/grab33_2019/, bad input, round trips."""
+
+import json
+import math
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+from cdprlib.cli import main
+from cdprlib.irma import G0, TENSION_UNIT, IrmaFormatError, read_irma_log, read_irma_robot
+from cdprlib.logs import read_log, write_log
+from cdprlib.robot import FRAME_TOLERANCE, load_robot, save_robot
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+REAL = ROOT / "data" / "real" / "grab33_2019"
+CONFIG = REAL / "Grab_prototype_33.json"
+LOG = REAL / "data.log"
+ROBOT_TOML = REAL / "grab33.toml"
+LOG_CSV = REAL / "grab33_log.csv"
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def imported():
+    return read_irma_robot(CONFIG)
+
+
+@pytest.fixture(scope="module")
+def imported_log(imported):
+    robot, report = imported
+    return read_irma_log(LOG, robot, config=CONFIG)
+
+
+# ------------------------------------------------------------------ the real robot
+def test_real_robot_active_actuators_in_order(imported):
+    robot, report = imported
+    assert robot.n == 3 and report.drive_ids == (0, 4, 6)
+    cfg = json.loads(CONFIG.read_text())
+    for i, idx in enumerate(report.drive_ids):
+        act = cfg["actuator"][idx]
+        assert act["active"] is True
+        np.testing.assert_array_equal(robot.d[i], np.ravel(act["pulley"]["pos_OD_glob"]))
+        np.testing.assert_array_equal(robot.attachment[i], np.ravel(act["winch"]["pos_PA_loc"]))
+        assert robot.radius[i] == act["pulley"]["radius"]
+        np.testing.assert_array_equal(robot.frames[i, 2] * np.linalg.norm(np.ravel(act["pulley"]["vers_k"])),
+                                      np.ravel(act["pulley"]["vers_k"]))
+        assert report.winch_ratio[i] == act["winch"]["transmission_ratio"]
+        assert report.pulley_ratio[i] == act["pulley"]["transmission_ratio"]
+    assert robot.mass == cfg["platform"]["mass"]
+    np.testing.assert_array_equal(robot.center_of_mass, np.ravel(cfg["platform"]["pos_PG_loc"]))
+    assert "Grab_prototype_33.json" in robot.name
+
+
+def test_real_robot_frames_orthonormal_and_the_correction(imported):
+    robot, report = imported
+    for fr in robot.frames:
+        np.testing.assert_allclose(fr @ fr.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(fr) == pytest.approx(1.0, abs=1e-12)
+    # the correction is the change from the stored frames, computed here again
+    change = np.abs(robot.frames - report.raw_frames)
+    assert report.max_correction == pytest.approx(change.max(), rel=1e-12)
+    assert 1e-4 < report.max_correction < 1e-2  # about 1e-3: the stored vectors are that far off
+    assert report.max_correction == pytest.approx(max(report.frame_errors), rel=1e-3)
+    i, a = np.unravel_index(np.argmax(change.max(axis=2)), change.shape[:2])
+    assert report.correction_at == (report.drive_ids[i], ("vers_i", "vers_j", "vers_k")[a])
+    assert "largest change" in "\n".join(report.lines())
+
+
+def test_real_robot_strict_frames_are_refused():
+    with pytest.raises(IrmaFormatError, match=r"line 24: field 'actuator\[0\]\.pulley\.vers_k'.*orthonormal only"):
+        read_irma_robot(CONFIG, orthonormalise=False)
+
+
+def test_real_robot_gravity(imported):
+    robot, report = imported
+    assert robot.gravity == pytest.approx(G0, rel=1e-15) and G0 == 9.80665
+    grav_ax = np.ravel(json.loads(CONFIG.read_text())["platform"]["grav_ax"])
+    np.testing.assert_allclose(robot.gravity_vector, -G0 * grav_ax / np.linalg.norm(grav_ax), rtol=1e-15)
+    assert 0.5 < robot.gravity_tilt_deg < 1.5
+    assert report.gravity_tilt_deg == robot.gravity_tilt_deg
+
+
+def test_real_robot_reports_unmapped_keys(imported):
+    _, report = imported
+    keys = dict(report.unmapped)
+    for key in ("platform.inertia_mat_G_loc", "platform.ext_force_loc", "platform.ext_torque_loc",
+                "actuator[0].winch.l0", "actuator[4].winch.transmission_ratio",
+                "actuator[6].pulley.transmission_ratio", "actuator[1]", "actuator[7]"):
+        assert key in keys, key
+    assert "inactive" in keys["actuator[3]"]
+    assert report.warnings == ()  # the external load is zero in this file
+    d = report.to_dict()
+    json.dumps(d, allow_nan=False)
+    assert {"key": "platform.inertia_mat_G_loc", "why": keys["platform.inertia_mat_G_loc"]} in d["unmapped"]
+
+
+# -------------------------------------------------------------------- the real log
+def test_real_log_shape_and_unit(imported_log):
+    log, report = imported_log
+    assert (log.lam, log.n) == (26, 3) and report.lam == 26
+    assert log.tension_unit == TENSION_UNIT == "permille_rated_torque"
+    assert np.all(log.dl[0] == 0) and np.all(log.dsigma[0] == 0)
+    assert np.all(log.T < 0)  # as logged: negative pulls
+    assert report.drive_ids == (0, 4, 6) and report.n_lines == 81
+    assert list(report.timestamps) == sorted(report.timestamps)
+    # row 4: drive 0 at its largest torque, its cable pulled in by about 0.26 m
+    assert log.T[4, 0] == -442 and log.dl[4, 0] == pytest.approx(-0.261521 + 5.9936e-08)
+
+
+def test_real_log_checks(imported_log):
+    _, report = imported_log
+    assert report.modes == (10,) and report.states == (1,)
+    assert 0 < report.max_speed == 1143 < report.speed_limit
+    assert report.max_speed_at == (1, 0, 4)
+    ks = [nd.k for nd in report.near_duplicates]
+    # the friction "return" equilibria (a torque stepped back down) are among them
+    assert {5, 6, 7, 14, 15, 23, 24} <= set(ks)
+    assert all(nd.step.endswith("down") for nd in report.near_duplicates if nd.k in (5, 14, 23))
+    tl, ta = report.duplicate_tolerance
+    assert all(nd.max_dl <= tl and nd.max_dsigma <= ta for nd in report.near_duplicates)
+    assert 4 not in ks and 13 not in ks and 22 not in ks  # the big steps up are not
+
+
+def test_real_log_transmission_ratios(imported_log):
+    _, report = imported_log
+    checks = {(rc.drive_id, rc.quantity): rc for rc in report.ratio_checks}
+    assert len(checks) == 6
+    for d in (0, 4, 6):
+        w, p = checks[(d, "cable length")], checks[(d, "pulley angle")]
+        # the controller used a winch ratio 0.9 .. 1.6 % larger than the configuration's
+        assert 0.008 < w.relative_difference < 0.017
+        assert w.log_ratio == pytest.approx(5.9936e-08, rel=1e-5)
+        assert 2e-3 < w.max_mismatch < 5e-3 and w.fit_residual < 1e-6
+        # the pulley: 2 pi times the stored ratio (turns per count), to the log's rounding
+        assert p.stored_factor == pytest.approx(2 * math.pi, rel=1e-5)
+        assert abs(p.relative_difference) < 1e-5 and p.max_mismatch < 1e-6
+    text = "\n".join(report.lines())
+    assert "largest cable length mismatch" in text and "largest pulley angle mismatch" in text
+    json.dumps(report.to_dict(), allow_nan=False)
+
+
+def test_real_log_drive_ids_without_config(imported):
+    robot, _ = imported
+    a, ra = read_irma_log(LOG, robot)
+    b, rb = read_irma_log(LOG, robot, drives=[0, 4, 6])
+    assert ra.ratio_checks is None and "ascending" in ra.drive_ids_from
+    np.testing.assert_array_equal(a.dl, b.dl)
+    # renumbered: the cables in another order
+    c, rc = read_irma_log(LOG, robot, drives=[6, 0, 4])
+    np.testing.assert_array_equal(c.dl[:, 0], a.dl[:, 2])
+    assert rc.drive_ids == (6, 0, 4)
+
+
+# -------------------------------------------------------------------- round trips
+def test_round_trips(imported, imported_log, tmp_path):
+    robot, _ = imported
+    save_robot(robot, tmp_path / "r.toml")
+    back = load_robot(tmp_path / "r.toml")
+    for attr in ("d", "radius", "attachment", "frames", "center_of_mass", "gravity_vector"):
+        np.testing.assert_array_equal(getattr(back, attr), getattr(robot, attr))
+    assert (back.name, back.mass) == (robot.name, robot.mass)
+    log, _ = imported_log
+    write_log(log, tmp_path / "l.csv")
+    again = read_log(tmp_path / "l.csv", robot=back)
+    for attr in ("T", "dl", "dsigma"):
+        np.testing.assert_array_equal(getattr(again, attr), getattr(log, attr))
+    assert again.tension_unit == TENSION_UNIT
+
+
+def test_committed_conversions_are_reproduced(tmp_path, capsys):
+    """The make rule's two commands give the committed files byte for byte."""
+    out_robot, out_log = tmp_path / "grab33.toml", tmp_path / "grab33_log.csv"
+    code, out, err = run(capsys, "import-robot", "--format", "irma-json", CONFIG, "--out", out_robot)
+    assert code == 0 and "largest change" in out and "deg from -z" in out and "inertia_mat_G_loc" in out
+    code, out, err = run(capsys, "import-log", "--format", "irma-log", LOG, "--robot", ROBOT_TOML,
+                         "--config", CONFIG, "--out", out_log)
+    assert code == 0 and "near-duplicate" in out and "largest cable length mismatch" in out
+    assert out_robot.read_bytes() == ROBOT_TOML.read_bytes()
+    assert out_log.read_bytes() == LOG_CSV.read_bytes()
+    assert LOG_CSV.read_text().startswith(f"# tension_unit: {TENSION_UNIT}\n")
+
+
+def test_cli_json_and_drives(tmp_path, capsys):
+    code, out, _ = run(capsys, "import-robot", "--format", "irma-json", CONFIG, "--out", tmp_path / "r.toml", "--json")
+    assert code == 0 and json.loads(out)["drive_ids"] == [0, 4, 6]
+    code, out, _ = run(capsys, "import-log", "--format", "irma-log", LOG, "--robot", tmp_path / "r.toml",
+                       "--out", tmp_path / "l.csv", "--drives", "0", "4", "6", "--json")
+    d = json.loads(out)
+    assert code == 0 and d["lam"] == 26 and d["drive_ids_from"] == "the drives given" and d["ratio_checks"] is None
+
+
+def test_cli_format_is_required_and_checked(tmp_path, capsys):
+    for argv in (["import-robot", CONFIG, "--out", tmp_path / "r.toml"],
+                 ["import-robot", "--format", "irma-log", CONFIG, "--out", tmp_path / "r.toml"],
+                 ["import-log", "--format", "csv", LOG, "--robot", ROBOT_TOML, "--out", tmp_path / "l.csv"]):
+        with pytest.raises(SystemExit) as exc:
+            main([str(a) for a in argv])
+        assert exc.value.code == 2
+    assert "--format" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+# -------------------------------------------------------------------- bad input
+def _log_lines():
+    return LOG.read_text().splitlines()
+
+
+def _write(tmp_path, lines, name="bad.log"):
+    p = tmp_path / name
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def _mutate(lines, line, field, value):
+    out = list(lines)
+    f = out[line - 1].split(",")
+    f[field - 1] = value
+    out[line - 1] = ",".join(f)
+    return out
+
+
+BAD_LOGS = {
+    # name: (make the lines, line, field number or None, message)
+    "non-numeric torque": (lambda L: _mutate(L, 8, 7, "abc"), 8, 7, "not a number"),
+    "non-finite length": (lambda L: _mutate(L, 9, 8, "nan"), 9, 8, "not finite"),
+    "non-integer counts": (lambda L: _mutate(L, 5, 5, "5.5"), 5, 5, "expected an integer"),
+    "wrong field count": (lambda L: L[:10] + [L[10] + ",7"] + L[11:], 11, None, "expected 11 comma-separated fields"),
+    "wrong message type": (lambda L: _mutate(L, 3, 1, "4"), 3, 1, "message type"),
+    "drive missing": (lambda L: L[:5] + L[6:], 4, 3, "no line for drive"),
+    "duplicate drive": (lambda L: _mutate(L, 6, 3, "4"), 6, 3, "appears twice"),
+    "unknown drive": (lambda L: _mutate(L, 3, 3, "7"), 3, 3, "unknown drive id 7"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_LOGS))
+def test_bad_logs(case, tmp_path, capsys, imported):
+    make, line, field, message = BAD_LOGS[case]
+    path = _write(tmp_path, make(_log_lines()))
+    robot, report = imported
+    with pytest.raises(IrmaFormatError, match=message) as exc:
+        read_irma_log(path, robot, config=report)
+    e = exc.value
+    assert (e.source, e.line, e.field_number) == (str(path), line, field)
+    assert f"line {line}" in str(e) and (field is None or f"field {field} (" in str(e))
+    code, out, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML,
+                         "--config", CONFIG, "--out", tmp_path / "out.csv")
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert err.startswith("cdpr: error: ") and f"line {line}" in err and err.count("\n") == 1
+    assert not (tmp_path / "out.csv").exists()
+
+
+@pytest.mark.parametrize("which", ["robot toml", "project csv log", "json"])
+def test_other_files_given_as_log(which, tmp_path, capsys):
+    path = {"robot toml": ROBOT_TOML, "project csv log": LOG_CSV, "json": CONFIG}[which]
+    code, out, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML,
+                         "--out", tmp_path / "out.csv")
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert "line 1" in err and "IRMA controller log" in err
+
+
+def test_log_robot_and_drives_must_agree(tmp_path, imported):
+    robot, _ = imported
+    paper = load_robot(ROOT / "data" / "robots" / "example_4cables.toml")
+    with pytest.raises(IrmaFormatError, match="3 drive id"):
+        read_irma_log(LOG, paper)
+    with pytest.raises(ValueError, match="repeated"):
+        read_irma_log(LOG, robot, drives=[0, 0, 4])
+    with pytest.raises(IrmaFormatError, match=r"line 3: field 3 \(drive id\): unknown drive id 6"):
+        read_irma_log(LOG, robot, drives=[0, 4, 5])
+
+
+def _config():
+    return json.loads(CONFIG.read_text())
+
+
+def _bad_config(edit):
+    def make():
+        cfg = _config()
+        edit(cfg)
+        return json.dumps(cfg, indent=2)
+    return make
+
+
+def _set(path_keys, value):
+    def edit(cfg):
+        obj = cfg
+        for k in path_keys[:-1]:
+            obj = obj[k]
+        obj[path_keys[-1]] = value
+    return edit
+
+
+def _no_active(cfg):
+    for act in cfg["actuator"]:
+        act["active"] = False
+
+
+BAD_CONFIGS = {
+    # name: (text, key path named, message)
+    "robot toml": (lambda: ROBOT_TOML.read_text(), None, "not JSON"),
+    "not an irma config": (lambda: json.dumps({"name": "x", "cables": []}), None, "not an IRMA robot configuration"),
+    "no active actuator": (_bad_config(_no_active), "actuator", "no active actuator"),
+    "non-numeric radius": (_bad_config(_set(["actuator", 4, "pulley", "radius"], "big")),
+                           "actuator[4].pulley.radius", "expected a number"),
+    "negative radius": (_bad_config(_set(["actuator", 6, "pulley", "radius"], -0.01)),
+                        "actuator[6].pulley.radius", "> 0"),
+    "short vector": (_bad_config(_set(["actuator", 0, "winch", "pos_PA_loc"], [[1.0], [2.0]])),
+                     "actuator[0].winch.pos_PA_loc", "3-vector"),
+    "other angles": (_bad_config(_set(["rotation_parametrization"], "RPY")), "rotation_parametrization", "TAYT_BRYAN"),
+    "missing mass": (_bad_config(lambda c: c["platform"].pop("mass")), "platform.mass", "missing"),
+    "left-handed frame": (_bad_config(_set(["actuator", 4, "pulley", "vers_i"], [[1.0], [0.0], [0.0]])),
+                          "actuator[4].pulley.vers_i", "not nearly orthonormal"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CONFIGS))
+def test_bad_configs(case, tmp_path, capsys):
+    make, key, message = BAD_CONFIGS[case]
+    path = tmp_path / "bad.json"
+    path.write_text(make())
+    with pytest.raises(IrmaFormatError, match=message) as exc:
+        read_irma_robot(path)
+    e = exc.value
+    assert e.source == str(path) and e.field == key
+    assert e.line is not None or case == "not an irma config"
+    if key is not None:  # the line is where that key's value starts (for a missing key: its object's)
+        named = key.rsplit(".", 1)[0] if message == "missing" else key
+        last = re.sub(r"\[[0-9]+\]$", "", named.rsplit(".", 1)[-1])
+        line = path.read_text().splitlines()[e.line - 1]
+        assert f'"{last}"' in line, (line, key)
+    code, out, err = run(capsys, "import-robot", "--format", "irma-json", path, "--out", tmp_path / "r.toml")
+    assert code == 2 and out == "" and "Traceback" not in err and err.count("\n") == 1
+    assert not (tmp_path / "r.toml").exists()
+
+
+def test_config_external_load_is_a_warning(tmp_path):
+    cfg = _config()
+    cfg["platform"]["ext_force_loc"] = [[0.0], [0.0], [-5.0]]
+    path = tmp_path / "load.json"
+    path.write_text(json.dumps(cfg))
+    _, report = read_irma_robot(path)
+    assert any("ext_force_loc" in w and "no external load" in w for w in report.warnings)
+
+
+def test_config_drive_count_against_the_robot(tmp_path):
+    cfg = _config()
+    cfg["actuator"][1]["active"] = True  # four cables in the configuration (not one twice)
+    cfg["actuator"][1]["pulley"]["pos_OD_glob"] = [[0.0], [0.0], [0.8]]
+    path = tmp_path / "four.json"
+    path.write_text(json.dumps(cfg))
+    robot4, report4 = read_irma_robot(path)
+    assert report4.drive_ids == (0, 1, 4, 6) and robot4.n == 4
+    robot3 = load_robot(ROBOT_TOML)
+    with pytest.raises(IrmaFormatError, match="4 active actuator"):
+        read_irma_log(LOG, robot3, config=path)
+
+
+def test_error_pickles():
+    import pickle
+
+    e = IrmaFormatError("bad", source="f", line=3, field="motor torque", field_number=7)
+    back = pickle.loads(pickle.dumps(e))
+    assert str(back) == str(e) == "f: line 3: field 7 (motor torque): bad"
+    assert FRAME_TOLERANCE == 1e-6
