@@ -928,7 +928,8 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
     config : str, path-like or IrmaRobotReport, optional
         The robot's IRMA configuration (or the report of :func:`read_irma_robot` on it):
         the drive ids, unless ``drives`` is given, and the transmission ratios checked
-        against the log.
+        against the log; given as a file (and without ``drives``), its geometry is also
+        compared with ``robot``'s (a warning when they differ).
     duplicate_tolerance : (float, float), default (1e-4, 1e-4)
         Two consecutive equilibria whose cable lengths agree within the first (m) and
         pulley angles within the second (rad) are reported as near-duplicates.
@@ -961,9 +962,12 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
     source, text = _read_text(path)
     rows = _parse_lines(text, source)
     n = robot.n
-    cfg_report = None
+    cfg_report, cfg_robot = None, None
     if config is not None:
-        cfg_report = config if isinstance(config, IrmaRobotReport) else read_irma_robot(config)[1]
+        if isinstance(config, IrmaRobotReport):
+            cfg_report = config
+        else:
+            cfg_robot, cfg_report = read_irma_robot(config)
     if drives is not None:
         ids = [int(x) for x in drives]
         if len(set(ids)) != len(ids):
@@ -1023,6 +1027,12 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
     dc, da = counts - counts[0], aux - aux[0]
 
     warns: list[str] = []
+    if cfg_robot is not None and cfg_robot.n == n and drives is None:
+        diff = max(float(np.abs(getattr(cfg_robot, a) - getattr(robot, a)).max())
+                   for a in ("d", "attachment", "radius", "frames"))
+        if diff > 1e-9:
+            warns.append(f"the robot {robot.source or robot.name} is not the configuration's geometry (a value "
+                         f"differs by {diff:.3g}): is it the robot of this log?")
     k_s, i_s = np.unravel_index(int(np.argmax(np.abs(speed))), speed.shape)
     max_speed = float(abs(speed[k_s, i_s]))
     if max_speed > speed_limit:

@@ -265,6 +265,13 @@ def test_other_files_given_as_log(which, tmp_path, capsys):
     assert "line 1" in err and "IRMA controller log" in err
 
 
+def test_log_with_another_robot_is_a_warning(imported_log):
+    assert not any("geometry" in w for w in imported_log[1].warnings)
+    other = load_robot(ROOT / "data" / "robots" / "cablecon2019.toml")
+    _, report = read_irma_log(LOG, other, config=CONFIG)
+    assert any("not the configuration's geometry" in w for w in report.warnings)
+
+
 def test_log_robot_and_drives_must_agree(tmp_path, imported):
     robot, _ = imported
     paper = load_robot(ROOT / "data" / "robots" / "example_4cables.toml")
