@@ -11,6 +11,7 @@ parts:
       - file: acquisition
       - file: lambda_sweep
       - file: experiments
+      - file: real_robot
       - file: own_robot
       - file: uncertainty
       - file: identifiability

@@ -96,7 +96,7 @@ VARIANT_COLUMNS = (
        "rms_length_mm", "rms_swivel_deg", "rms_equilibrium", "max_length_mm", "max_swivel_deg",
        "cost", "condition_number", "p0_std_x_mm", "p0_std_y_mm", "p0_std_z_mm",
        "p0_std_phi_deg", "p0_std_theta_deg", "p0_std_chi_deg", "uncertainty_source",
-       "consistent", "admissible", "min_tension", "search_starts", "search_reached_best",
+       "consistent", "admissible", "min_tension", "search_starts", "search_reached_best", "search_minima",
        "search_next_best_cost", "search_next_best_distance_mm", "search_skipped_inadmissible", "time_s"]
 )
 
@@ -195,7 +195,9 @@ def variant_row(res, r, lab, formulation, weighting, frames, gravity) -> dict:
         "search_starts": "" if s is None else s.starts,
         "search_reached_best": "" if s is None else s.reached_best,
         "search_next_best_cost": "" if s is None else _f(s.next_best_cost),
-        "search_next_best_distance_mm": "" if s is None else _f(1e3 * s.next_best_p0_distance),
+        "search_minima": "" if s is None else s.minima,
+        "search_next_best_distance_mm": "" if s is None or s.next_best_p0_distance is None
+        else _f(1e3 * s.next_best_p0_distance),
         "search_skipped_inadmissible": "" if s is None else s.skipped_inadmissible,
         "time_s": _f(res.time_s),
     }
