@@ -49,7 +49,7 @@ import numpy as np
 
 from .lm import batched_lm
 from .kinematics import inverse_kinematics, dl_dp
-from .rotation import angles_from_rotation, canonical_angles, quaternion_to_matrix, rotation_distance
+from .rotation import angles_from_rotation, canonical_angles, quaternion_to_matrix, rotation_matrix
 from .statics import (
     potential,
     potential_hessian,
@@ -280,17 +280,27 @@ def sample_poses(robot, count: int, seed: int = 0) -> np.ndarray:
 
 
 def _merge(poses: np.ndarray, tol: float) -> np.ndarray:
-    """Indices of distinct poses (first of each cluster); same rotation counts as the same pose."""
+    """Indices of distinct poses (first of each cluster); same rotation counts as the same pose.
+
+    Greedy in index order: a pose is kept unless it is within ``tol`` (position, m, and
+    rotation, rad) of a pose kept before it. Done one cluster at a time: the first pose
+    not yet placed is kept and takes every later unplaced pose within ``tol`` of it, which
+    keeps the same poses (a pose is taken by the first kept pose near it, and every pose
+    kept before it was placed before it).
+    """
+    B = poses.shape[0]
+    R = rotation_matrix(poses[:, 3:])
+    placed = np.zeros(B, dtype=bool)
     keep: list[int] = []
-    for i in range(poses.shape[0]):
-        if keep:
-            kp = poses[keep]
-            same = (np.abs(kp[:, :3] - poses[i, :3]).max(1) <= tol) & (
-                rotation_distance(kp[:, 3:], poses[i, 3:]) <= tol
-            )
-            if same.any():
-                continue
+    while not placed.all():
+        i = int(np.argmin(placed))
         keep.append(i)
+        rest = np.flatnonzero(~placed)
+        dR = R[rest] - R[i]
+        angle = 2.0 * np.arcsin(np.clip(np.sqrt(np.einsum("bij,bij->b", dR, dR)) / (2.0 * np.sqrt(2.0)), 0.0, 1.0))
+        same = (np.abs(poses[rest, :3] - poses[i, :3]).max(1) <= tol) & (angle <= tol)
+        placed[rest[same]] = True
+        placed[i] = True
     return np.array(keep, dtype=int)
 
 
