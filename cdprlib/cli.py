@@ -208,7 +208,7 @@ def cmd_calibrate(args) -> int:
     """
     import warnings
 
-    from .calibration import calibrate, initial_guess
+    from .calibration import SEARCH_STARTS, calibrate
     from .logs import read_log
 
     robot = _robot(args)
@@ -219,12 +219,17 @@ def cmd_calibrate(args) -> int:
         print(f"cdpr: notice: {w.message}", file=sys.stderr)
     guess_T0 = None if args.guess_T0 is None else _floats(args.guess_T0, "--guess-T0", robot.n)
     start = None if args.start_pose is None else _floats(args.start_pose, "--start-pose", 6)
-    print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}; initial guess (Eq. 29) by continuation"
-          + (f" from guess T0 = {guess_T0.tolist()} N" if guess_T0 is not None else " over the log's set-points"),
-          file=sys.stderr)
+    mode = args.guess if args.guess is not None else ("pose" if start is not None and not log.in_newtons else "eq29")
+    if mode == "eq29":
+        how = "initial guess (Eq. 29) by continuation" + (
+            f" from guess T0 = {guess_T0.tolist()} N" if guess_T0 is not None else " over the log's set-points")
+    elif mode == "search":
+        how = (f"initial guess by a search over {args.starts if args.starts is not None else SEARCH_STARTS} start "
+               f"poses (seed {args.seed}; no tension used)")
+    else:
+        how = "initial guess from the start pose (no tension used)"
+    print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}; {how}", file=sys.stderr)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start, starts=args.starts, progress=progress)
-    print(f"cdpr calibrate: solving Eq. (21) ({args.method}, {args.jacobian} Jacobian) ...", file=sys.stderr)
     noise = None
     if args.sigma_length is not None or args.sigma_swivel is not None:
         from .acquisition import MeasurementModel
@@ -237,8 +242,11 @@ def cmd_calibrate(args) -> int:
         noise = MeasurementModel(dl_std=args.sigma_length, dsigma_std=args.sigma_swivel)
     if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
         raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
-    res = calibrate(robot, log, guess=guess, jacobian=args.jacobian, method=args.method, noise=noise,
-                    loss=args.loss, f_scale=args.loss_scale, progress=progress)
+    res = calibrate(robot, log, guess=mode, guess_T0=guess_T0, start_pose=start, starts=args.starts, seed=args.seed,
+                    jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss, f_scale=args.loss_scale,
+                    progress=progress)
+    print(f"cdpr calibrate: guess {res.timings.get('guess_s', 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, "
+          f"{args.jacobian} Jacobian)", file=sys.stderr)
     out = res.to_json()
     verdict = "converged" if res.success else ("NOT IDENTIFIABLE" if res.identifiable is False else "NOT CONVERGED")
     print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
@@ -323,6 +331,12 @@ def _int_in(name: str, lo: int, hi: int | None = None, what: str = "an integer i
 
 
 _STARTS = _int_in("starts", 0, MAX_STARTS)
+
+
+def _search_starts() -> int:
+    from .calibration.search import SEARCH_STARTS
+
+    return SEARCH_STARTS
 _SEED = _int_in("seed", 0, what="a non-negative integer")
 
 
@@ -402,15 +416,28 @@ def build_parser() -> argparse.ArgumentParser:
                     "converged and identifiable; 1 not converged or not identifiable (the JSON then has success "
                     "false, the reason in message, and null answers); 2 bad input. The JSON carries the evidence: "
                     "identifiable, condition_number, p0_std, l0_std, sigma0_std, residual_rms, outliers, "
-                    "consistent, admissible, min_tension. time_s is the solve alone (the guess is not timed).")
+                    "consistent, admissible, min_tension; guess (eq29, pose, search) and, for a tension-free guess, "
+                    "search (starts, converged, reached_best, tolerance, minima, best_cost, next_best_cost, "
+                    "next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed). time_s is "
+                    "the solve alone (the guess is not timed).")
     ca.add_argument("--robot", required=True, help="robot file (TOML)")
     ca.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
+    ca.add_argument("--guess", choices=("eq29", "search", "pose"), default=None,
+                    help="the initial guess: eq29, the equilibria of the set-points by continuation (Eq. 29; needs "
+                         "the log's T columns in newtons); search, a seeded multi-start over start poses that uses "
+                         "no tension (--starts, --seed; --start-pose adds one start); pose, the same from "
+                         "--start-pose alone. Default: eq29, or pose for a log not in newtons given --start-pose")
     ca.add_argument("--guess-T0", nargs="+", type=float, metavar="T",
-                    help="assumed start tension for the guess: the set-points are rebuilt by Sec. 4 from it")
+                    help="assumed start tension for the guess of Eq. (29): the set-points are rebuilt by Sec. 4 "
+                         "from it")
     ca.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
-                    help="picks the guess's start equilibrium when several are stable")
-    ca.add_argument("--starts", type=_STARTS, default=400,
-                    help=f"multi-start size for the guess's start equilibrium, 0..{MAX_STARTS} (default 400)")
+                    help="with eq29: picks the guess's start equilibrium when several are stable; with pose (or a "
+                         "log not in newtons): the start of the tension-free guess; with search: one more start")
+    ca.add_argument("--starts", type=_STARTS, default=None,
+                    help=f"eq29: multi-start size for the guess's start equilibrium (default 400); search: the "
+                         f"number of start poses (default {_search_starts()}); 0..{MAX_STARTS}")
+    ca.add_argument("--seed", type=_SEED, default=0,
+                    help="seed of those starts, a non-negative integer (default 0)")
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
     ca.add_argument("--method", choices=("schur", "scipy"), default="schur",
                     help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")

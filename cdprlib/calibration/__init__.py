@@ -17,6 +17,8 @@ One module per concept:
 * :mod:`cdprlib.calibration.solvers` - the Schur-complement Gauss-Newton and scipy's
   least_squares, one common :class:`~cdprlib.calibration.solvers.SolverRecord`;
 * :mod:`cdprlib.calibration.guess` - the initial guess of Eq. (29);
+* :mod:`cdprlib.calibration.search` - the guess that needs no tension: a multi-start over
+  the start pose (``guess="search"``);
 * :mod:`cdprlib.calibration.start_pose` - p0 from sigma^0, l^0 by Eq. (15);
 * :mod:`cdprlib.calibration.solve` - :func:`~cdprlib.calibration.solve.calibrate` and
   :class:`~cdprlib.calibration.solve.CalibrationResult`.
@@ -36,7 +38,8 @@ from .jacobians import (
     fd_sparse_blocks,
 )
 from .model import CalibrationProblem, PoseState, check_log, fused_pose_block, pack_unknowns, pose_block_reference
-from .solve import JACOBIANS, CalibrationResult, calibrate
+from .search import SEARCH_STARTS, SearchSummary, choose_minimum, pose_guess, sample_start_poses, search_guess
+from .solve import GUESSES, JACOBIANS, CalibrationResult, calibrate
 from .solvers import METHODS, SOLVERS, SolverRecord, schur_least_squares, solve_schur, solve_scipy
 from .sparse import ArrowPattern, blocks_from_jacobian
 from .start_pose import StartPose, start_pose
@@ -44,6 +47,7 @@ from .start_pose import StartPose, start_pose
 __all__ = [
     "JACOBIANS", "METHODS", "STRATEGIES", "SOLVERS",
     "CalibrationGuess", "initial_guess",
+    "GUESSES", "SEARCH_STARTS", "SearchSummary", "search_guess", "pose_guess", "sample_start_poses", "choose_minimum",
     "CalibrationProblem", "PoseState", "check_log", "pack_unknowns", "fused_pose_block", "pose_block_reference",
     "EvaluatedPoint", "analytic_blocks", "fd_sparse_blocks", "fd_dense_blocks", "fd_dense_jacobian",
     "ArrowPattern", "blocks_from_jacobian",

@@ -35,7 +35,11 @@ class CalibrationGuess:
     T : (lam + 1, n) set-points the guess was computed for, N (row 0: the start tension).
     poses : (lam + 1, 6) equilibria p_k,comp; row 0 is p_0,comp.
     sigma0, l0 : (n,) swivel angles (rad, in (-pi, pi]) and cable lengths (m) at p_0,comp.
-    margin : (lam + 1,) stability margins of the guess equilibria.
+    margin : (lam + 1,) stability margins of the guess equilibria (NaN for a guess that
+        computes no equilibrium).
+    source : how it was made: ``"eq29"`` (:func:`initial_guess`), ``"pose"`` (from a start
+        pose, no tension: :func:`cdprlib.calibration.search.pose_guess`) or ``"search"``
+        (:func:`cdprlib.calibration.search.search_guess`).
     """
 
     T: np.ndarray
@@ -43,6 +47,7 @@ class CalibrationGuess:
     sigma0: np.ndarray
     l0: np.ndarray
     margin: np.ndarray
+    source: str = "eq29"
 
     @property
     def p0(self) -> np.ndarray:

@@ -26,13 +26,21 @@ from ..logs import read_log
 from .diagnostics import Diagnostics, diagnose
 from ..rotation import canonical_angles
 from .guess import CalibrationGuess, initial_guess
+from .search import SEARCH_STARTS, SearchSummary, pose_guess, search_guess
 from .jacobians import STRATEGIES
 from .model import CalibrationProblem
 from .solvers import METHODS, SOLVERS, SolverRecord
 from .start_pose import StartPose
 from .start_pose import start_pose as solve_start_pose  # `start_pose` is an argument of calibrate
 
-__all__ = ["JACOBIANS", "LOSSES", "IRLS_MAX_ROUNDS", "IRLS_TOL", "CalibrationResult", "calibrate"]
+__all__ = ["JACOBIANS", "LOSSES", "GUESSES", "EQ29_STARTS", "IRLS_MAX_ROUNDS", "IRLS_TOL", "CalibrationResult",
+           "calibrate"]
+
+#: The guesses by the names of ``calibrate(guess=...)`` (or a :class:`CalibrationGuess`).
+GUESSES = ("eq29", "search", "pose")
+#: Default multi-start size of the start equilibrium of Eq. (29) (``starts=None``); the
+#: search's default is :data:`cdprlib.calibration.search.SEARCH_STARTS`.
+EQ29_STARTS = 400
 
 #: The Jacobian strategies by the names of ``calibrate(jacobian=...)``.
 JACOBIANS = tuple(STRATEGIES)
@@ -97,8 +105,12 @@ class CalibrationResult:
         outside the model's domain).
     iterations : steps computed by the NLLS solver (one per normal-equation or
         trust-region solve, accepted or not; the same meaning on both paths).
-    method, jacobian : what was used. guess : the :class:`CalibrationGuess`.
-    p0_residual : ||F|| of Eq. (15) at p0. timings : {"nlls_s", "start_pose_s"}.
+    method, jacobian : what was used. guess : the :class:`CalibrationGuess` (``guess.source``
+        says which: ``"eq29"``, ``"pose"``, ``"search"``).
+    p0_residual : ||F|| of Eq. (15) at p0. timings : {"guess_s" (when calibrate built the
+        guess), "nlls_s", "start_pose_s", "diagnostics_s"}.
+    search : the :class:`~cdprlib.calibration.search.SearchSummary` of a tension-free guess
+        (``guess="search"`` or ``"pose"``), else None.
     """
 
     sigma0: np.ndarray
@@ -122,6 +134,7 @@ class CalibrationResult:
     p0_residual: float
     timings: dict = field(default_factory=dict)
     diagnostics: Diagnostics | None = None
+    search: SearchSummary | None = None
 
     def _diag(self, name, default=None):
         return default if self.diagnostics is None else getattr(self.diagnostics, name)
@@ -190,8 +203,10 @@ class CalibrationResult:
         """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}``
         and the evidence ``{"identifiable", "condition_number", "p0_std", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
-        "p_value", "admissible", "min_tension"}``; the answers are null when ``success`` is False,
-        and every non-finite number is null (the document is strict JSON)."""
+        "p_value", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
+        :meth:`SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one); the
+        answers are null when ``success`` is False, and every non-finite number is null (the
+        document is strict JSON)."""
         ok = bool(self.success)
 
         def num(v):
@@ -218,6 +233,8 @@ class CalibrationResult:
             "p_value": None if d is None else num(d.p_value),
             "admissible": None if d is None else bool(d.admissible),
             "min_tension": None if d is None else num(d.min_tension),
+            "guess": str(getattr(self.guess, "source", "eq29")),
+            "search": None if self.search is None else self.search.to_json(),
         }
         return out
 
@@ -245,7 +262,7 @@ def _canonical_pose(p: np.ndarray) -> np.ndarray:
 
 
 def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None, guess, method, jacobian,
-            timings, diag: Diagnostics | None = None) -> CalibrationResult:
+            timings, diag: Diagnostics | None = None, search: SearchSummary | None = None) -> CalibrationResult:
     """The :class:`CalibrationResult` of a solver record, its start pose and its diagnostics."""
     s, P = problem.split_x(rec.x)
     n = problem.n
@@ -265,14 +282,58 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
             success, message = False, message + "; but the answer has non-finite numbers"
         if diag is not None and diag.notes:
             message = message + "; " + "; ".join(diag.notes)
+    if search is not None:
+        message = message + "; " + _search_sentence(search)
     r = rec.fun if rec.fun is not None else np.full((problem.lam, problem.m), np.nan)
     return CalibrationResult(
         sigma0=wrap_angle(s[:n]), l0=np.array(s[n:]), p0=p0, poses=np.array(P), cost=float(rec.cost),
         nfev=int(rec.nfev), njev=int(rec.njev), time_s=timings["nlls_s"] + timings["start_pose_s"],
         success=bool(success), message=message, jac=rec.jac, x=np.array(rec.x), residual=np.array(r),
         status=int(rec.status), iterations=int(rec.iterations), method=method, jacobian=jacobian, guess=guess,
-        p0_residual=p0_res, timings=timings, diagnostics=diag,
+        p0_residual=p0_res, timings=timings, diagnostics=diag, search=search,
     )
+
+
+def _search_sentence(sm: SearchSummary) -> str:
+    """What the search found, for the result's message."""
+    text = (f"guess by a search over {sm.starts} start pose(s) (seed {sm.seed}): {sm.reached_best} reached this "
+            f"minimum, {sm.converged} converged, {sm.minima} distinct minim{'um' if sm.minima == 1 else 'a'}")
+    if sm.next_best_cost is not None:
+        text += (f"; the next best costs {sm.next_best_cost:.3g} with its start pose {sm.next_best_p0_distance:.3g} m "
+                 f"and {sm.next_best_p0_angle:.3g} rad away")
+    if sm.skipped_inadmissible:
+        text += f"; {sm.skipped_inadmissible} lower minim{'um' if sm.skipped_inadmissible == 1 else 'a'} skipped: not " \
+                "admissible (a cable would push)"
+    if not sm.admissible:
+        text += "; no admissible minimum was found: this one is the lowest"
+    return text
+
+
+def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress):
+    """(CalibrationGuess, SearchSummary or None) for calibrate's ``guess`` (see there)."""
+    if isinstance(guess, CalibrationGuess):
+        if guess.poses.shape != (log.lam + 1, 6):
+            raise ValueError(f"guess has {guess.poses.shape[0] - 1} poses, the log has lam = {log.lam}")
+        return guess, None
+    if guess is None:
+        guess = "pose" if (start_pose is not None and not log.in_newtons) else "eq29"
+    if not isinstance(guess, str) or guess not in GUESSES:
+        raise ValueError(f"guess must be one of {', '.join(GUESSES)} or a CalibrationGuess, got {guess!r}")
+    if starts is not None and (isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 0):
+        raise ValueError(f"starts must be a non-negative integer, got {starts!r}")
+    if guess == "eq29":
+        g = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose,
+                          starts=EQ29_STARTS if starts is None else starts, seed=seed, progress=progress)
+        return g, None
+    if guess_T0 is not None:
+        raise ValueError(f"guess_T0 is the assumed start tension of the guess of Eq. (29); guess={guess!r} uses no "
+                         "tension")
+    if guess == "pose":
+        if start_pose is None:
+            raise ValueError("guess='pose' needs the start pose (start_pose=, --start-pose)")
+        return pose_guess(robot, log, start_pose, problem=problem)
+    return search_guess(robot, log, starts=SEARCH_STARTS if starts is None else starts, seed=seed, problem=problem,
+                        start_pose=start_pose)
 
 
 def _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian, max_nfev, tol):
@@ -321,7 +382,7 @@ def calibrate(
     *,
     guess_T0=None,
     start_pose=None,
-    guess: CalibrationGuess | None = None,
+    guess: CalibrationGuess | str | None = None,
     jacobian: str = "analytic",
     method: str = "schur",
     weights=None,
@@ -334,7 +395,7 @@ def calibrate(
     xtol: float = 1e-12,
     gtol: float = 1e-12,
     max_nfev: int | None = None,
-    starts: int = 400,
+    starts: int | None = None,
     seed: int = 0,
     progress: bool = False,
 ) -> CalibrationResult:
@@ -344,9 +405,26 @@ def calibrate(
     ----------
     robot : Robot
     log : MeasurementLog, or a path to a log file (read with :func:`cdprlib.logs.read_log`).
-    guess_T0 : (n,) optional assumed start tension for the guess (see :func:`initial_guess`).
-    start_pose : (6,) optional, picks the start equilibrium of the guess when ambiguous.
-    guess : a precomputed :class:`CalibrationGuess` (then guess_T0 / start_pose are unused).
+    guess : how to build the initial guess X_guess of Eq. (21):
+
+        * ``"eq29"``: the guess of Eq. (29) (:func:`initial_guess`): the equilibria of the
+          log's set-points (or of the schedule from ``guess_T0``), by continuation from the
+          start equilibrium, which ``start_pose`` picks when it is ambiguous. It needs the T
+          columns in newtons: ValueError for a log that is not (``log.tension_unit``).
+        * ``"search"``: the tension-free search (:func:`cdprlib.calibration.search.search_guess`):
+          ``starts`` seeded start poses (and ``start_pose`` as one more, if given), each
+          solved, the lowest admissible minimum taken; ``result.search`` says what it found.
+          The T columns are not read (any unit).
+        * ``"pose"``: the same from ``start_pose`` alone (required), the tension-free guess of
+          one start (:func:`cdprlib.calibration.search.pose_guess`).
+        * None (default): ``"eq29"``, except for a log not in newtons with a ``start_pose``:
+          ``"pose"`` (the start pose is then where to start, not which equilibrium to pick).
+        * a precomputed :class:`CalibrationGuess` (then guess_T0, start_pose, starts are unused).
+    guess_T0 : (n,) optional assumed start tension for the guess of Eq. (29) (see
+        :func:`initial_guess`); ValueError with the tension-free guesses.
+    start_pose : (6,) optional: with Eq. (29), picks the start equilibrium when ambiguous;
+        with ``"pose"`` (or a log not in newtons), the start of the tension-free guess; with
+        ``"search"``, one more start.
     jacobian : "analytic" (default), "fd" (dense finite differences) or "fd-sparse".
     method : "schur" (default, the arrow-structured damped Gauss-Newton) or "scipy"
         (least_squares, trf): the same problem, the same tolerances.
@@ -375,7 +453,9 @@ def calibrate(
     split : J_a columns of Eq. (13); default per robot.
     ftol, xtol, gtol, max_nfev : termination, as in scipy's least_squares (the tolerances
         are tighter than scipy's defaults so that ideal data reach a numerical zero).
-    starts, seed : multi-start for the guess's start equilibrium.
+    starts, seed : with Eq. (29), the multi-start of its start equilibrium (default
+        :data:`EQ29_STARTS`); with ``"search"``, the number of start poses (default
+        :data:`~cdprlib.calibration.search.SEARCH_STARTS`) and their seed.
     progress : progress bars on stderr (tqdm) of the guess's continuation over the set-points
         and of the solver's iterations; off by default (the library is quiet).
 
@@ -388,8 +468,9 @@ def calibrate(
 
     Raises
     ------
-    ValueError for bad arguments or logs (LogError), AcquisitionError naming k when the
-    guess cannot be built.
+    ValueError for bad arguments or logs (LogError), for Eq. (29) on a log not in newtons, and
+    when no start of the search converged; AcquisitionError naming k when the guess of
+    Eq. (29) cannot be built.
     """
     _check_options(jacobian, method, {"ftol": ftol, "xtol": xtol, "gtol": gtol})
     if isinstance(log, (str, os.PathLike)):
@@ -399,16 +480,13 @@ def calibrate(
 
         weights = measurement_weights(noise, robot.n)
     problem = CalibrationProblem(robot, log, split=split, weights=weights)
-    if guess is None:
-        guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start_pose, starts=starts, seed=seed,
-                              progress=progress)
-    elif guess.poses.shape != (log.lam + 1, 6):
-        raise ValueError(f"guess has {guess.poses.shape[0] - 1} poses, the log has lam = {log.lam}")
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (isinstance(f_scale, (int, float)) and math.isfinite(f_scale) and f_scale > 0):
         raise ValueError(f"f_scale must be a finite number > 0, got {f_scale!r}")
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
+    tg = time.perf_counter()
+    guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress)
     t0 = time.perf_counter()
     rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, progress=progress, **tol)
     if loss != "linear" and rec.success:
@@ -425,5 +503,6 @@ def calibrate(
         diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
     t3 = time.perf_counter()
     return _result(problem, rec, sp, guess, method, jacobian,
-                   {"nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}, diag)
+                   {"guess_s": t0 - tg, "nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}, diag,
+                   search)
 
