@@ -33,10 +33,16 @@ with K the derivative of J^T T - W with T held fixed (:func:`cdprlib.statics.wre
 then corrected by :func:`cdprlib.equilibria.solve_static`. The step is accepted when the
 corrector converges and moves the pose by at most half the predicted step (the error of a
 first-order prediction shrinks quadratically with the step; a much larger correction means
-the solver landed on another branch). Otherwise the tension increment is halved, up to
-down to 2^-max_halvings of the increment (after a success it may double again). A set-point whose equilibrium cannot be reached this way is
-*lost* (a fold of the equilibrium branch: the real platform would jump), and that is an
-error that names k; so is a reached equilibrium that is not stable under tension control.
+the solver landed on another branch). Otherwise the tension increment is halved, down to
+2^-max_halvings of the increment (after a success it may double again). A set-point whose
+equilibrium cannot be reached this way is *lost* (a fold of the equilibrium branch: the
+real platform would jump), and that is an error that names k; so is a reached equilibrium
+that is not stable under tension control.
+
+The continuation is sequential, its static solves are not: :func:`follow_equilibria`
+makes candidate equilibria for every set-point at once, checks every step k - 1 -> k of
+the continuation at once (the same predictor, corrector and test, from candidate k - 1),
+and takes the sequential path only for a set-point whose step fails (see its Notes).
 
 Measurement models (Sec. 5.2)
 -----------------------------
@@ -82,6 +88,7 @@ __all__ = [
     "check_lambda",
     "start_equilibrium",
     "follow_equilibria",
+    "SAME_EQUILIBRIUM_TOL",
     "simulate_acquisition",
     "measure",
     "noisy_log",
@@ -362,6 +369,8 @@ SAME_EQUILIBRIUM_TOL = 1e-7
 _REBUILD_AFTER = 4
 
 
+#: Iterations allowed to the corrector of a step of :func:`_homotopy` (candidates only).
+_HOMOTOPY_ITER = 8
 #: Sweeps of :func:`_chain` that replace a candidate by the corrector from its predecessor.
 _SWEEPS = 8
 
@@ -407,7 +416,9 @@ def _homotopy(robot, T_base, base, T_to, tol, max_halvings):
         T_step = np.where(end[:, None], T_to[act], T_base + (tau[act] + s)[:, None] * dT[act])
         dp = _tangent_step(robot, P[act], T_from, T_step)
         pred = P[act] + dp
-        sol = solve_static(robot, T_step, pred, tol=tol)
+        # a step whose corrector needs many iterations lands far from its prediction and
+        # would fail the test anyway: it is halved after _HOMOTOPY_ITER instead
+        sol = solve_static(robot, T_step, pred, tol=tol, max_iter=_HOMOTOPY_ITER)
         acc = _accepted(sol, pred, dp)
         i = act[acc]
         P[i] = sol.poses[acc]

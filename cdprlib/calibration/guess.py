@@ -28,12 +28,14 @@ __all__ = ["CalibrationGuess", "initial_guess"]
 
 @dataclass(frozen=True)
 class CalibrationGuess:
-    """The initial guess of Eq. (29).
+    """An initial guess X_guess of Eq. (21): Eq. (29), or one that needs no tension (``source``).
 
     Attributes
     ----------
-    T : (lam + 1, n) set-points the guess was computed for, N (row 0: the start tension).
-    poses : (lam + 1, 6) equilibria p_k,comp; row 0 is p_0,comp.
+    T : (lam + 1, n) set-points the guess was computed for, N (row 0: the start tension); for a
+        tension-free guess the log's T columns as they are (not used).
+    poses : (lam + 1, 6) equilibria p_k,comp (row 0 is p_0,comp); for a tension-free guess the
+        poses of the search's solution, row 0 its start pose by Eq. (15).
     sigma0, l0 : (n,) swivel angles (rad, in (-pi, pi]) and cable lengths (m) at p_0,comp.
     margin : (lam + 1,) stability margins of the guess equilibria (NaN for a guess that
         computes no equilibrium).

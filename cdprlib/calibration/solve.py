@@ -204,7 +204,7 @@ class CalibrationResult:
         and the evidence ``{"identifiable", "condition_number", "p0_std", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
         "p_value", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
-        :meth:`SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one); the
+        :meth:`cdprlib.calibration.search.SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one); the
         answers are null when ``success`` is False, and every non-finite number is null (the
         document is strict JSON)."""
         ok = bool(self.success)
@@ -302,8 +302,8 @@ def _search_sentence(sm: SearchSummary) -> str:
         text += (f"; the next best costs {sm.next_best_cost:.3g} with its start pose {sm.next_best_p0_distance:.3g} m "
                  f"and {sm.next_best_p0_angle:.3g} rad away")
     if sm.skipped_inadmissible:
-        text += f"; {sm.skipped_inadmissible} lower minim{'um' if sm.skipped_inadmissible == 1 else 'a'} skipped: not " \
-                "admissible (a cable would push)"
+        what = "minimum" if sm.skipped_inadmissible == 1 else "minima"
+        text += f"; {sm.skipped_inadmissible} lower {what} skipped: not admissible (a cable would push)"
     if not sm.admissible:
         text += "; no admissible minimum was found: this one is the lowest"
     return text
