@@ -531,8 +531,11 @@ def identifiability(A, B) -> Identifiability:
     VW = Vinv @ W  # (lam, 6, ns)
     S = U - np.einsum("kji,kjl->il", W, VW)
     S = 0.5 * (S + S.T)
+    ev_S = np.linalg.eigvalsh(S)
     try:
-        Sinv = np.linalg.inv(S)
+        # numerically singular (its smallest eigenvalue can come out <= 0 by roundoff: the
+        # Lanczos iteration on its inverse below would then miss that direction)
+        Sinv = None if ev_S[0] <= 1e-14 * ev_S[-1] else np.linalg.inv(S)
     except np.linalg.LinAlgError:
         Sinv = None
     if Sinv is None or not np.isfinite(Sinv).all():
