@@ -8,7 +8,8 @@
 #                 or Sphinx warning fails the build; the API reference is part of it);
 #                 `make -n book` shows what would run
 #   make bench    run experiments/bench_core.py; `make bench-calibration` runs
-#                 experiments/bench_calibration.py --routes (measurements, see below)
+#                 experiments/bench_calibration.py --routes, `make bench-guess`
+#                 experiments/bench_guess.py (measurements, see below)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -41,7 +42,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -108,6 +109,10 @@ $(eval $(call result,pulley_orientation_study,pulley_orientation.csv pulley_orie
   pulley_orientation.meta.json,$(ROBOT),$(STUDY_ARGS)))
 $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_basin.meta.json,\
   $(ROBOT),$(STUDY_ARGS)))
+# the tension-free search (calibrate(guess="search")): recovery of the truth over 100 seeds
+# on the paper robot and the 4-cable example (about 2-3 min)
+$(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.json,\
+  $(ROBOT) data/robots/example_4cables.toml))
 
 # Measurements, not derived results: the timings of experiments/bench_calibration.py (the
 # lambda-sweep chapter shows them as "another moment, on a less loaded machine"). They
@@ -117,10 +122,16 @@ $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_b
 MEASURED := $(R)/bench_calibration.csv $(R)/bench_calibration_routes.csv $(R)/bench_calibration.meta.json
 $(MEASURED) &: | $(STAMP)
 	$(VPY) experiments/bench_calibration.py --routes
+# The same kind of measurement for the guesses (Eq. 29 sequential and batched, the solve,
+# the search): made when missing, measured again with `make bench-guess` (a few minutes:
+# the sequential continuation at lambda = 10,002 alone takes about 10 s a run).
+MEASURED_GUESS := $(R)/bench_guess.csv $(R)/bench_guess.meta.json
+$(MEASURED_GUESS) &: | $(STAMP)
+	$(VPY) experiments/bench_guess.py
 
 # Tracked files: never deleted by make, even when their recipe fails or is interrupted
 # (the scripts write atomically; derive_check.py writes its files on failure on purpose).
-.PRECIOUS: $(RESULTS) $(MEASURED)
+.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS)
 
 results: $(RESULTS)
 
@@ -225,6 +236,9 @@ bench: venv
 
 bench-calibration: venv
 	$(VPY) experiments/bench_calibration.py --routes
+
+bench-guess: venv
+	$(VPY) experiments/bench_guess.py
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)

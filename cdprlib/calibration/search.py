@@ -508,8 +508,8 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
                          "another seed, or give a start pose")
     groups1 = _distinct(s1[conv], cost1[conv], n, tol)
 
-    # stage 2: the lowest few distinct minima with every set (each pose from Eq. 15 for the
-    # minimum's sigma0 + dsigma_k, l0 + dl_k, solved from the nearest pose of stage 1)
+    # stage 2: the lowest few distinct minima with every set, each pose from the stage-1 pose
+    # of the nearest set
     follow = groups1[:STAGE2_MINIMA]
     if ks.size == lam:  # stage 1 had every set already
         s2, P2, cost2, status2 = (s1[conv[[g[0] for g in follow]]], P1[conv[[g[0] for g in follow]]],
