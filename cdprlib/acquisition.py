@@ -42,7 +42,7 @@ that is not stable under tension control.
 The continuation is sequential, its static solves are not: :func:`follow_equilibria`
 makes candidate equilibria for every set-point at once, checks every step k - 1 -> k of
 the continuation at once (the same predictor, corrector and test, from candidate k - 1),
-and takes the sequential path only for a set-point whose step fails (see its Notes).
+and takes the sequential path only for a set-point whose step fails (its docstring says how).
 
 Measurement models (Sec. 5.2)
 -----------------------------

@@ -208,7 +208,7 @@ def cmd_calibrate(args) -> int:
     """
     import warnings
 
-    from .calibration import SEARCH_STARTS, calibrate
+    from .calibration import EQ29_STARTS, SEARCH_STARTS, calibrate, initial_guess
     from .logs import read_log
 
     robot = _robot(args)
@@ -242,10 +242,17 @@ def cmd_calibrate(args) -> int:
         noise = MeasurementModel(dl_std=args.sigma_length, dsigma_std=args.sigma_swivel)
     if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
         raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
-    res = calibrate(robot, log, guess=mode, guess_T0=guess_T0, start_pose=start, starts=args.starts, seed=args.seed,
-                    jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss, f_scale=args.loss_scale,
-                    progress=progress)
-    print(f"cdpr calibrate: guess {res.timings.get('guess_s', 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, "
+    t = time.perf_counter()
+    guess = mode
+    if mode == "eq29":  # built here, as before the tension-free guesses existed (errors before any solve)
+        guess = initial_guess(robot, log, guess_T0=guess_T0, start_pose=start,
+                              starts=EQ29_STARTS if args.starts is None else args.starts, seed=args.seed,
+                              progress=progress)
+    res = calibrate(robot, log, guess=guess, guess_T0=None if mode == "eq29" else guess_T0, start_pose=start,
+                    starts=args.starts, seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise,
+                    loss=args.loss, f_scale=args.loss_scale, progress=progress)
+    guess_s = res.timings.get("guess_s", 0.0) if mode != "eq29" else time.perf_counter() - t - res.time_s
+    print(f"cdpr calibrate: guess {max(guess_s, 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, "
           f"{args.jacobian} Jacobian)", file=sys.stderr)
     out = res.to_json()
     verdict = "converged" if res.success else ("NOT IDENTIFIABLE" if res.identifiable is False else "NOT CONVERGED")

@@ -39,7 +39,7 @@ from .jacobians import (
 )
 from .model import CalibrationProblem, PoseState, check_log, fused_pose_block, pack_unknowns, pose_block_reference
 from .search import SEARCH_STARTS, SearchSummary, choose_minimum, pose_guess, sample_start_poses, search_guess
-from .solve import GUESSES, JACOBIANS, CalibrationResult, calibrate
+from .solve import EQ29_STARTS, GUESSES, JACOBIANS, CalibrationResult, calibrate
 from .solvers import METHODS, SOLVERS, SolverRecord, schur_least_squares, solve_schur, solve_scipy
 from .sparse import ArrowPattern, blocks_from_jacobian
 from .start_pose import StartPose, start_pose
@@ -47,7 +47,8 @@ from .start_pose import StartPose, start_pose
 __all__ = [
     "JACOBIANS", "METHODS", "STRATEGIES", "SOLVERS",
     "CalibrationGuess", "initial_guess",
-    "GUESSES", "SEARCH_STARTS", "SearchSummary", "search_guess", "pose_guess", "sample_start_poses", "choose_minimum",
+    "GUESSES", "EQ29_STARTS", "SEARCH_STARTS", "SearchSummary", "search_guess", "pose_guess", "sample_start_poses",
+    "choose_minimum",
     "CalibrationProblem", "PoseState", "check_log", "pack_unknowns", "fused_pose_block", "pose_block_reference",
     "EvaluatedPoint", "analytic_blocks", "fd_sparse_blocks", "fd_dense_blocks", "fd_dense_jacobian",
     "ArrowPattern", "blocks_from_jacobian",
