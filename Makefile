@@ -9,7 +9,8 @@
 #                 or Sphinx warning fails the build; the API reference is part of it);
 #                 `make -n book` shows what would run
 #   make bench    run experiments/bench_core.py; `make bench-calibration` runs
-#                 experiments/bench_calibration.py --routes (measurements, see below)
+#                 experiments/bench_calibration.py --routes, `make bench-guess`
+#                 experiments/bench_guess.py (measurements, see below)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -42,7 +43,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -109,6 +110,10 @@ $(eval $(call result,pulley_orientation_study,pulley_orientation.csv pulley_orie
   pulley_orientation.meta.json,$(ROBOT),$(STUDY_ARGS)))
 $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_basin.meta.json,\
   $(ROBOT),$(STUDY_ARGS)))
+# the tension-free search (calibrate(guess="search")): recovery of the truth over 100 seeds
+# on the paper robot and the 4-cable example (about 2-3 min)
+$(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.json,\
+  $(ROBOT) data/robots/example_4cables.toml))
 
 # Real data converted into the project's formats: the IRMA lab's files of a homing run of
 # the GRAB prototype (data/real/grab33_2019/, GPL-3.0: see the README there) made into a
@@ -124,6 +129,11 @@ $(REAL)/grab33.toml: $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
 $(REAL)/grab33_log.csv: $(REAL)/data.log $(REAL)/grab33.toml $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
 	$(VPY) -m cdprlib import-log --format irma-log $< --robot $(REAL)/grab33.toml \
 	  --config $(REAL)/Grab_prototype_33.json --out $@
+# the 2019 run calibrated under every combination of the choices, its residuals and its
+# leave-one-out fits (about a minute): the real-robot chapter
+$(eval $(call result,real_robot_study,real_robot_variants.csv real_robot_residuals.csv real_robot_loo.csv \
+  real_robot.json real_robot.meta.json,$(CONVERTED) $(REAL)/data.log $(REAL)/Grab_prototype_33.json \
+  $(REAL)/results.json))
 
 # Measurements, not derived results: the timings of experiments/bench_calibration.py (the
 # lambda-sweep chapter shows them as "another moment, on a less loaded machine"). They
@@ -133,10 +143,16 @@ $(REAL)/grab33_log.csv: $(REAL)/data.log $(REAL)/grab33.toml $(REAL)/Grab_protot
 MEASURED := $(R)/bench_calibration.csv $(R)/bench_calibration_routes.csv $(R)/bench_calibration.meta.json
 $(MEASURED) &: | $(STAMP)
 	$(VPY) experiments/bench_calibration.py --routes
+# The same kind of measurement for the guesses (Eq. 29 sequential and batched, the solve,
+# the search): made when missing, measured again with `make bench-guess` (a few minutes:
+# the sequential continuation at lambda = 10,002 alone takes about 10 s a run).
+MEASURED_GUESS := $(R)/bench_guess.csv $(R)/bench_guess.meta.json
+$(MEASURED_GUESS) &: | $(STAMP)
+	$(VPY) experiments/bench_guess.py
 
 # Tracked files: never deleted by make, even when their recipe fails or is interrupted
 # (the scripts write atomically; derive_check.py writes its files on failure on purpose).
-.PRECIOUS: $(RESULTS) $(MEASURED) $(CONVERTED)
+.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(CONVERTED)
 
 results: $(RESULTS) $(CONVERTED)
 
@@ -241,6 +257,9 @@ bench: venv
 
 bench-calibration: venv
 	$(VPY) experiments/bench_calibration.py --routes
+
+bench-guess: venv
+	$(VPY) experiments/bench_guess.py
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)
