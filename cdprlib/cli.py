@@ -209,7 +209,7 @@ def cmd_calibrate(args) -> int:
     import warnings
 
     from .calibration import EQ29_STARTS, SEARCH_STARTS, calibrate, initial_guess
-    from .logs import read_log
+    from .logs import read_log, with_start_as_set
 
     robot = _robot(args)
     with warnings.catch_warnings(record=True) as caught:
@@ -217,6 +217,10 @@ def cmd_calibrate(args) -> int:
         log = read_log(args.log, robot=robot)
     for w in caught:
         print(f"cdpr: notice: {w.message}", file=sys.stderr)
+    if args.start_as_set:
+        log = with_start_as_set(log)
+        print("cdpr calibrate: the start (k = 0) is also measurement set k = 1 of the fit; the log's sets "
+              f"k = 1..{log.lam - 1} are k = 2..{log.lam} in the output", file=sys.stderr)
     guess_T0 = None if args.guess_T0 is None else _floats(args.guess_T0, "--guess-T0", robot.n)
     start = None if args.start_pose is None else _floats(args.start_pose, "--start-pose", 6)
     mode = args.guess if args.guess is not None else ("pose" if start is not None and not log.in_newtons else "eq29")
@@ -477,6 +481,10 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--starts", type=_STARTS, default=None,
                     help=f"eq29: multi-start size for the guess's start equilibrium (default 400); search: the "
                          f"number of start poses (default {_search_starts()}); 0..{MAX_STARTS}")
+    ca.add_argument("--start-as-set", action="store_true",
+                    help="put the start equilibrium into the fit of Eq. (21) as a measured set too (its increments "
+                         "are zero), instead of using it only in Eq. (15) for p0; the log's sets k = 1..lam are then "
+                         "numbered k = 2..lam + 1 in the output (this is how the IRMA lab's homing code treats a run)")
     ca.add_argument("--seed", type=_SEED, default=0,
                     help="seed of those starts, a non-negative integer (default 0)")
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
