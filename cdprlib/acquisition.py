@@ -204,7 +204,12 @@ class MeasurementModel:
         Standard deviation of the Gaussian error on each Delta sigma*, rad.
     tension_std : float
         Standard deviation of the error on each tension set-point (all rows, k = 0
-        included), N.
+        included), N. For the calibration's ``"tension"`` sensor it is the noise of the T
+        columns against the true tensions (a load cell's, or the set-point's error).
+    acc_std : float
+        Standard deviation of the error on each accelerometer component, m/s^2 (the
+        calibration's ``"accelerometer"`` sensor; :func:`cdprlib.calibration.sensors.sensor_log`
+        draws it).
     """
 
     quantize: bool = False
@@ -214,13 +219,14 @@ class MeasurementModel:
     dl_std: float = 0.0
     dsigma_std: float = 0.0
     tension_std: float = 0.0
+    acc_std: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("swivel_bits", "motor_bits"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, Integral) or not 1 <= int(v) <= 62:
                 raise ValueError(f"{name} must be an integer in 1..62, got {v!r}")
-        for name in ("dl_std", "dsigma_std", "tension_std"):
+        for name in ("dl_std", "dsigma_std", "tension_std", "acc_std"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -234,7 +240,8 @@ class MeasurementModel:
     @property
     def ideal(self) -> bool:
         """True when no effect is on (perfect measurements, exact set-points)."""
-        return not self.quantize and self.dl_std == 0 and self.dsigma_std == 0 and self.tension_std == 0
+        return (not self.quantize and self.dl_std == 0 and self.dsigma_std == 0 and self.tension_std == 0
+                and self.acc_std == 0)
 
     @property
     def swivel_resolution(self) -> float:
@@ -252,7 +259,7 @@ class MeasurementModel:
         return {
             "quantize": self.quantize, "swivel_bits": int(self.swivel_bits), "motor_bits": int(self.motor_bits),
             "drum_radius": self.drum_radius, "dl_std": self.dl_std, "dsigma_std": self.dsigma_std,
-            "tension_std": self.tension_std,
+            "tension_std": self.tension_std, "acc_std": self.acc_std,
         }
 
 

@@ -18,6 +18,16 @@ UTF-8 text, comma-separated, one header line, then one line per measurement set:
 * ``dl_i``: the measured cable-length increment Delta l*_{i,k} = l_{i,k} - l^0_i (Eq. 17), m.
 * ``dsigma_i``: the measured swivel-angle increment Delta sigma*_{i,k} (Eq. 16), rad,
   *unwrapped* (an encoder count, so it may leave (-pi, pi]).
+* ``acc_x, acc_y, acc_z`` (optional): a platform accelerometer / inclinometer at rest,
+  m/s^2: the specific force f_k = R_k^T (-g) in the platform frame (axes along the
+  platform frame; g = ``robot.gravity_vector``). An absolute reading, not an increment:
+  row k = 0 holds the start's reading.
+
+Sensors a robot does not have may be left out: a log without the ``dsigma_i`` columns is a
+robot without swivel encoders, one without the ``dl_i`` columns a robot without winch
+encoders (:attr:`MeasurementLog.sensors` says which the log holds). A sensor's columns
+come all or none (``dl_1`` without ``dl_2`` is a missing column), and at least one of
+the increment sensors must be there.
 
 Lines that start with ``#`` are comments. Before the header, a comment of the form
 ``# tension_unit: <unit>`` records the unit of the T columns: ``N`` (newtons, the
@@ -36,7 +46,8 @@ Reading rejects, with a :class:`LogError` (a ``ValueError``) that names the line
 column, and in the ``cdpr`` command with exit status 2:
 
 * a file that is not CSV text (binary data, not UTF-8, empty, no header);
-* a missing or repeated column (``k``, and T, dl, dsigma for every cable 1..n);
+* a missing or repeated column (``k`` and T for every cable 1..n; dl, dsigma for every
+  cable when any of them is there, and one of the two; acc_x, acc_y, acc_z all or none);
 * a line with too few or too many fields;
 * a value that is empty, not a number, NaN or infinite; a k that is not a non-negative
   integer; a tension (in N) that is not > 0; a nonzero increment in the start row k = 0;
@@ -70,6 +81,8 @@ __all__ = [
     "MIN_LAMBDA",
     "NEWTON",
     "log_columns",
+    "ACC_COLUMNS",
+    "LOG_SENSORS",
     "parse_log",
     "read_log",
     "format_log",
@@ -87,6 +100,13 @@ _UNIT = re.compile(r"^[A-Za-z][A-Za-z0-9_./-]{0,63}$")
 _META = re.compile(r"^#\s*tension_unit\s*:\s*(.*?)\s*$")
 
 _NAME = re.compile(r"^(T|dl|dsigma)_([1-9][0-9]*)$")
+
+#: The accelerometer columns of a log (m/s^2, platform frame).
+ACC_COLUMNS = ("acc_x", "acc_y", "acc_z")
+
+#: The sensors a log can hold, by the names of ``calibrate(sensors=...)``: ``"swivel"``
+#: (dsigma_i), ``"length"`` (dl_i), ``"accelerometer"`` (acc_x, acc_y, acc_z).
+LOG_SENSORS = ("swivel", "length", "accelerometer")
 
 
 class LogError(ValueError):
@@ -138,9 +158,12 @@ class LogWarning(UserWarning):
     """A notice about a log that is still valid (e.g. an ignored column)."""
 
 
-def log_columns(n: int) -> list[str]:
-    """The header of an n-cable log: ``k, T_1..T_n, dl_1..dl_n, dsigma_1..dsigma_n``."""
-    return ["k"] + [f"{q}_{i}" for q in ("T", "dl", "dsigma") for i in range(1, n + 1)]
+def log_columns(n: int, length: bool = True, swivel: bool = True, accelerometer: bool = False) -> list[str]:
+    """The header of an n-cable log: ``k, T_1..T_n, dl_1..dl_n, dsigma_1..dsigma_n`` (the dl
+    or dsigma part left out without that sensor), then ``acc_x, acc_y, acc_z`` with an accelerometer."""
+    kinds = ("T",) + (("dl",) if length else ()) + (("dsigma",) if swivel else ())
+    cols = ["k"] + [f"{q}_{i}" for q in kinds for i in range(1, n + 1)]
+    return cols + (list(ACC_COLUMNS) if accelerometer else [])
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,10 +178,11 @@ class MeasurementLog:
     ----------
     T : ndarray, shape (lam + 1, n)
         Tension set-points in ``tension_unit`` (N unless the log says otherwise); row 0 = T0.
-    dl : ndarray, shape (lam + 1, n)
-        Cable-length increments Delta l*_k, m; row 0 is zero.
-    dsigma : ndarray, shape (lam + 1, n)
-        Unwrapped swivel-angle increments Delta sigma*_k, rad; row 0 is zero.
+    dl : ndarray, shape (lam + 1, n), or None
+        Cable-length increments Delta l*_k, m; row 0 is zero. None: no winch encoders.
+    dsigma : ndarray, shape (lam + 1, n), or None
+        Unwrapped swivel-angle increments Delta sigma*_k, rad; row 0 is zero. None: no
+        swivel encoders. (At least one of dl, dsigma is given.)
     source : str or None
         Where it came from, for messages.
     tension_unit : str
@@ -166,13 +190,17 @@ class MeasurementLog:
         name (a letter, then letters, digits or ``_./-``) for logs whose T columns hold
         something else (e.g. a controller's motor torques). Only a log in newtons can
         build the guess of Eq. (29), and only there must T be > 0.
+    acc : ndarray, shape (lam + 1, 3), or None
+        Accelerometer readings at rest, m/s^2, platform frame (absolute, row 0 included);
+        None without an accelerometer.
     """
 
     T: np.ndarray
-    dl: np.ndarray
-    dsigma: np.ndarray
+    dl: np.ndarray | None
+    dsigma: np.ndarray | None
     source: str | None = None
     tension_unit: str = NEWTON
+    acc: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         src = None if self.source is None else os.fspath(self.source)
@@ -181,7 +209,13 @@ class MeasurementLog:
             raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', "
                            f"got {self.tension_unit!r}", source=src)
         arrs = {}
-        for name in ("T", "dl", "dsigma"):
+        if self.dl is None and self.dsigma is None:
+            raise LogError("a log needs the cable-length increments dl or the swivel increments dsigma (or both)",
+                           source=src)
+        for name in ("T", "dl", "dsigma", "acc"):
+            if getattr(self, name) is None:
+                arrs[name] = None
+                continue
             try:
                 a = np.array(getattr(self, name), dtype=np.float64, copy=True)
             except (TypeError, ValueError) as exc:
@@ -191,11 +225,16 @@ class MeasurementLog:
         if T.ndim != 2 or T.shape[1] == 0:
             raise LogError(f"T must have shape (lam + 1, n), got {T.shape}", source=src)
         for name in ("dl", "dsigma"):
-            if arrs[name].shape != T.shape:
+            if arrs[name] is not None and arrs[name].shape != T.shape:
                 raise LogError(f"{name} must have the shape of T {T.shape}, got {arrs[name].shape}", source=src)
-        _check_values(arrs["T"], arrs["dl"], arrs["dsigma"], src, lines=None, unit=self.tension_unit)
+        if arrs["acc"] is not None and arrs["acc"].shape != (T.shape[0], 3):
+            raise LogError(f"acc must have shape (lam + 1, 3) = {(T.shape[0], 3)}, got {arrs['acc'].shape}",
+                           source=src)
+        _check_values(arrs["T"], arrs["dl"], arrs["dsigma"], src, lines=None, unit=self.tension_unit,
+                      acc=arrs["acc"])
         for name, a in arrs.items():
-            a.setflags(write=False)
+            if a is not None:
+                a.setflags(write=False)
             object.__setattr__(self, name, a)
 
     @property
@@ -214,6 +253,13 @@ class MeasurementLog:
         return self.tension_unit == NEWTON
 
     @property
+    def sensors(self) -> tuple[str, ...]:
+        """The sensors the log holds, in the order of :data:`LOG_SENSORS`."""
+        have = {"swivel": self.dsigma is not None, "length": self.dl is not None,
+                "accelerometer": self.acc is not None}
+        return tuple(x for x in LOG_SENSORS if have[x])
+
+    @property
     def T0(self) -> np.ndarray:
         """(n,) the start tensions (row k = 0), in ``tension_unit``."""
         return self.T[0]
@@ -224,23 +270,29 @@ class MeasurementLog:
         return self.T.max(axis=0)
 
 
-def _check_values(T, dl, dsigma, source, lines, unit=NEWTON) -> None:
-    """Finite values, T > 0 (in N), zero increments in row 0, lam >= MIN_LAMBDA. ``lines[k]`` = file line of row k."""
+def _check_values(T, dl, dsigma, source, lines, unit=NEWTON, acc=None) -> None:
+    """Finite values, T > 0 (in N), zero increments in row 0, lam >= MIN_LAMBDA. ``lines[k]`` = file line of row k.
+    dl, dsigma, acc may be None (the sensor is absent)."""
     n = T.shape[1]
 
     def line(k):
         return None if lines is None else lines[k]
 
-    for name, a in (("T", T), ("dl", dl), ("dsigma", dsigma)):
+    for name, a in (("T", T), ("dl", dl), ("dsigma", dsigma), ("acc", acc)):
+        if a is None:
+            continue
         bad = ~np.isfinite(a)
         if bad.any():
             k, i = (int(x) for x in np.argwhere(bad)[0])
-            raise LogError(f"value is not finite: {float(a[k, i])!r}", source=source, line=line(k), k=k, column=f"{name}_{i + 1}")
+            col = ACC_COLUMNS[i] if name == "acc" else f"{name}_{i + 1}"
+            raise LogError(f"value is not finite: {float(a[k, i])!r}", source=source, line=line(k), k=k, column=col)
     bad = ~(T > 0) if unit == NEWTON else np.zeros(T.shape, bool)
     if bad.any():
         k, i = (int(x) for x in np.argwhere(bad)[0])
         raise LogError(f"tension must be > 0 N, got {float(T[k, i])!r}", source=source, line=line(k), k=k, column=f"T_{i + 1}")
     for name, a in (("dl", dl), ("dsigma", dsigma)):
+        if a is None:
+            continue
         nz = np.flatnonzero(a[0] != 0)
         if nz.size:
             i = int(nz[0])
@@ -319,7 +371,7 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     names = [h.strip() for h in header]
     seen: dict[str, int] = {}
     for j, name in enumerate(names):
-        if name in seen and (name == "k" or _NAME.match(name)):
+        if name in seen and (name == "k" or _NAME.match(name) or name in ACC_COLUMNS):
             raise LogError(f"repeated column (also column {seen[name] + 1})", source=source, line=hline, column=name)
         seen.setdefault(name, j)
     indices = [int(m.group(2)) for m in (_NAME.match(x) for x in names) if m]
@@ -333,16 +385,23 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
         raise LogError(
             f"the log has columns for n = {n_log} cables (up to index {n_log}), the robot has {n} cables",
             source=source, line=hline)
-    wanted = log_columns(n_log)
+    has = {q: any(f"{q}_{i}" in seen for i in range(1, n_log + 1)) for q in ("dl", "dsigma")}
+    has_acc = any(c in seen for c in ACC_COLUMNS)
+    if not (has["dl"] or has["dsigma"]):  # neither increment sensor: ask for both, as a full log has them
+        has["dl"] = has["dsigma"] = True
+    wanted = log_columns(n_log, length=has["dl"], swivel=has["dsigma"], accelerometer=has_acc)
     for name in wanted:
         if name not in seen:
-            raise LogError(f"missing column (a log of n = {n_log} cables needs {', '.join(wanted)})",
+            full = log_columns(n_log)
+            raise LogError(f"missing column (a log of n = {n_log} cables needs {', '.join(full)}; the dl_i or "
+                           f"the dsigma_i of a sensor the robot does not have may be left out, all of them; "
+                           f"acc_x, acc_y, acc_z are optional, all three)",
                            source=source, line=hline, column=name)
     ignored = [x for x in names if x not in wanted]
     if ignored:
         warnings.warn(
             f"{source or 'log'}: ignoring column(s) {', '.join(repr(x) for x in ignored)} "
-            "(only k, T_i, dl_i, dsigma_i are read)",
+            "(only k, T_i, dl_i, dsigma_i, acc_x, acc_y, acc_z are read)",
             LogWarning, stacklevel=2)
     col = {name: seen[name] for name in wanted}
     width = len(names)
@@ -387,10 +446,17 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
             source=source, column="k")
     order = sorted(by_k)
     lines = [by_k[k][0] for k in order]
-    data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), 3 * n_log)
-    T, dl, dsigma = data[:, :n_log], data[:, n_log:2 * n_log], data[:, 2 * n_log:]
-    _check_values(T, dl, dsigma, source, lines, unit=unit)
-    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit)
+    data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), len(wanted) - 1)
+    T, j = data[:, :n_log], n_log
+    dl = dsigma = acc = None
+    if has["dl"]:
+        dl, j = data[:, j:j + n_log], j + n_log
+    if has["dsigma"]:
+        dsigma, j = data[:, j:j + n_log], j + n_log
+    if has_acc:
+        acc = data[:, j:j + 3]
+    _check_values(T, dl, dsigma, source, lines, unit=unit, acc=acc)
+    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit, acc=acc)
 
 
 def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
@@ -435,8 +501,9 @@ def format_log(log: MeasurementLog) -> str:
     out = io.StringIO()
     if not log.in_newtons:
         out.write(f"# tension_unit: {log.tension_unit}\n")
-    out.write(",".join(log_columns(log.n)) + "\n")
-    data = np.concatenate([log.T, log.dl, log.dsigma], axis=1)
+    out.write(",".join(log_columns(log.n, length=log.dl is not None, swivel=log.dsigma is not None,
+                                   accelerometer=log.acc is not None)) + "\n")
+    data = np.concatenate([a for a in (log.T, log.dl, log.dsigma, log.acc) if a is not None], axis=1)
     for k, row in enumerate(data):
         out.write(str(k) + "," + ",".join(repr(float(x)) for x in row) + "\n")
     return out.getvalue()
@@ -454,9 +521,9 @@ def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
     set of the fit, with lengths and angles relative to the controller's zero.)
     """
     def rep(a):
-        return np.concatenate([a[:1], a], axis=0)
+        return None if a is None else np.concatenate([a[:1], a], axis=0)
     return MeasurementLog(T=rep(log.T), dl=rep(log.dl), dsigma=rep(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit)
+                          tension_unit=log.tension_unit, acc=rep(log.acc))
 
 
 def write_log(log: MeasurementLog, path) -> None:

@@ -11,9 +11,9 @@ not defined; :data:`STRATEGIES` names them (``calibrate(jacobian=...)``):
   per Jacobian), knowing nothing of the structure: the comparison of Sec. 5.1;
 * ``"fd-sparse"``: forward differences that use the known structure: the pose
   coordinates of all poses are perturbed together (one residual evaluation per pose
-  coordinate, since G_k depends on p_k only), the 2n shared unknowns one at a time: 6 + 2n
-  evaluations per Jacobian, of which the 2n reuse the kinematics of the unperturbed poses
-  (only sigma^0, l^0 move).
+  coordinate, since G_k depends on p_k only), the ns shared unknowns one at a time: 6 + ns
+  evaluations per Jacobian, of which those of sigma^0, l^0 (and the winch scales) reuse the
+  kinematics of the unperturbed poses.
 
 Steps are those of scipy's 2-point rule: h = sqrt(eps) max(1, ||x||) with the sign of x;
 backward where the forward point is outside the model's domain. As in scipy's ``trf``,
@@ -51,7 +51,9 @@ class EvaluatedPoint:
 
 def analytic_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
     """(A, B) of Eq. (22) from the state of ``point`` (no new kinematics evaluation)."""
-    return problem.A, problem.pose_block(point.state)
+    if problem.A is not None:  # the shared block is constant (the default: -I)
+        return problem.A, problem.pose_block(point.state)
+    return problem.shared_block(point.s, point.state), problem.pose_block(point.state)
 
 
 def _step(v):
@@ -81,11 +83,15 @@ def fd_sparse_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
         else:
             return None
         B[:, :, c] = (out[0] - r) / hh[:, None]
-    A = np.empty((problem.lam, problem.m, 2 * problem.n))
-    for i in range(2 * problem.n):
+    A = np.empty((problem.lam, problem.m, problem.ns))
+    for i in range(problem.ns):
         sp = s.copy()
         sp[i] = s[i] + float(_step(s[i]))
-        rp = problem.residual_at(sp, point.state)
+        if problem.kinematic:  # a group that moves the pulleys: the kinematics changes too
+            out = problem.residual_state(sp, P)
+            rp = None if out is None else out[0]
+        else:
+            rp = problem.residual_at(sp, point.state)
         if rp is None:
             return None
         A[:, :, i] = (rp - r) / (sp[i] - s[i])
@@ -119,7 +125,7 @@ def fd_dense_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
     D = fd_dense_jacobian(problem, problem.join_x(point.s, point.P), point.r.ravel())
     if D is None:
         return None
-    lam, m, n2 = problem.lam, problem.m, 2 * problem.n
+    lam, m, n2 = problem.lam, problem.m, problem.ns
     A = D[:, :n2].reshape(lam, m, n2)
     k = np.arange(lam)
     B = D[:, n2:].reshape(lam, m, lam, 6)[k, :, k, :]

@@ -111,6 +111,22 @@ class CalibrationResult:
         guess), "nlls_s", "start_pose_s", "diagnostics_s"}.
     search : the :class:`~cdprlib.calibration.search.SearchSummary` of a tension-free guess
         (``guess="search"`` or ``"pose"``), else None.
+    sensors, estimate : the sensors used and the parameter groups estimated
+        (:mod:`cdprlib.calibration.sensors`).
+    parameters : {group: ndarray} the estimated parameter groups (e.g. ``"winch-scale"`` (n,),
+        ``"swivel-axis"`` (2n,) [alpha_1, beta_1, ...] rad); empty when none is estimated.
+    parameters_std : {group: ndarray} their predicted standard deviations at the solution
+        (:func:`cdprlib.calibration.identify.identifiability_report`, under the declared
+        noise or the default one).
+    identifiability_report : the report of the pre-check at the guess
+        (:class:`cdprlib.calibration.identify.IdentifiabilityReport`), made when the sensors
+        or the estimated groups differ from the paper's; else None.
+    solution_report : the same report at the solution (its ``std`` gives ``parameters_std``
+        and, without ``diagnostics``, the sigma0 / l0 standard deviations), or None.
+
+    With sensors other than the paper's, sigma0 (without swivel encoders) or l0 (without
+    winch encoders) are not unknowns of Eq. (21): they are then the values at p0 (of the
+    robot corrected by the estimated groups), with a NaN standard deviation.
     """
 
     sigma0: np.ndarray
@@ -135,8 +151,25 @@ class CalibrationResult:
     timings: dict = field(default_factory=dict)
     diagnostics: Diagnostics | None = None
     search: SearchSummary | None = None
+    sensors: tuple = ("swivel", "length")
+    estimate: tuple = ()
+    parameters: dict = field(default_factory=dict)
+    parameters_std: dict = field(default_factory=dict)
+    identifiability_report: object = None
+    solution_report: object = None
 
     def _diag(self, name, default=None):
+        if self.diagnostics is None and self.solution_report is not None:
+            rep = self.solution_report
+            if name == "identifiable":
+                return rep.identifiable
+            if name == "condition_number":
+                return rep.condition_number
+            if name in ("sigma0_std", "l0_std"):
+                v = rep.std.get(name[:-4])
+                return np.full(len(self.l0), np.nan) if v is None else np.asarray(v)
+            if name == "uncertainty_source":
+                return rep.noise_source
         return default if self.diagnostics is None else getattr(self.diagnostics, name)
 
     @property
@@ -235,7 +268,15 @@ class CalibrationResult:
             "min_tension": None if d is None else num(d.min_tension),
             "guess": str(getattr(self.guess, "source", "eq29")),
             "search": None if self.search is None else self.search.to_json(),
+            "sensors": list(self.sensors), "estimate": list(self.estimate),
+            "parameters": {k: arr(v, ok) for k, v in self.parameters.items()},
+            "parameters_std": {k: arr(v, ok) for k, v in self.parameters_std.items()},
+            "identifiability": None if self.identifiability_report is None else self.identifiability_report.to_json(),
         }
+        if self.diagnostics is None and self.solution_report is not None:
+            out["identifiable"] = bool(self.solution_report.identifiable)
+            out["condition_number"] = num(self.solution_report.condition_number)
+            out["uncertainty_source"] = self.solution_report.noise_source
         return out
 
 
@@ -262,8 +303,10 @@ def _canonical_pose(p: np.ndarray) -> np.ndarray:
 
 
 def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None, guess, method, jacobian,
-            timings, diag: Diagnostics | None = None, search: SearchSummary | None = None) -> CalibrationResult:
-    """The :class:`CalibrationResult` of a solver record, its start pose and its diagnostics."""
+            timings, diag: Diagnostics | None = None, search: SearchSummary | None = None, pre=None,
+            post=None) -> CalibrationResult:
+    """The :class:`CalibrationResult` of a solver record, its start pose and its diagnostics
+    (``pre``, ``post``: the identifiability reports at the guess and at the solution)."""
     s, P = problem.split_x(rec.x)
     n = problem.n
     finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
@@ -278,6 +321,8 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
             _canonical_pose(sp.x), sp.residual
         if diag is not None and not diag.identifiable:
             success = False
+        if post is not None and not post.identifiable:
+            success, message = False, message + "; " + post.reason
         if not finite:
             success, message = False, message + "; but the answer has non-finite numbers"
         if diag is not None and diag.notes:
@@ -285,12 +330,25 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
     if search is not None:
         message = message + "; " + _search_sentence(search)
     r = rec.fun if rec.fun is not None else np.full((problem.lam, problem.m), np.nan)
+    sh = problem.shared(s)
+    sigma0, l0 = sh.get("sigma0"), sh.get("l0")
+    if sigma0 is None or l0 is None:  # not unknowns with these sensors: their values at p0
+        from ..kinematics import inverse_kinematics
+        robot = problem.robot_at(s)
+        at = inverse_kinematics(robot, p0[None], check=False) if robot is not None else None
+        sigma0 = sigma0 if sigma0 is not None else (at.sigma[0] if at is not None else np.full(n, np.nan))
+        l0 = l0 if l0 is not None else (at.l[0] if at is not None else np.full(n, np.nan))
+    params = {g: np.array(sh[g]) for g in problem.estimate}
+    params_std = {g: np.array(post.std[g]) if post is not None else np.full(sh[g].size, np.nan)
+                  for g in problem.estimate}
     return CalibrationResult(
-        sigma0=wrap_angle(s[:n]), l0=np.array(s[n:]), p0=p0, poses=np.array(P), cost=float(rec.cost),
+        sigma0=wrap_angle(sigma0), l0=np.array(l0), p0=p0, poses=np.array(P), cost=float(rec.cost),
         nfev=int(rec.nfev), njev=int(rec.njev), time_s=timings["nlls_s"] + timings["start_pose_s"],
         success=bool(success), message=message, jac=rec.jac, x=np.array(rec.x), residual=np.array(r),
         status=int(rec.status), iterations=int(rec.iterations), method=method, jacobian=jacobian, guess=guess,
-        p0_residual=p0_res, timings=timings, diagnostics=diag, search=search,
+        p0_residual=p0_res, timings=timings, diagnostics=diag, search=search, sensors=problem.sensors,
+        estimate=problem.estimate, parameters=params, parameters_std=params_std, identifiability_report=pre,
+        solution_report=post,
     )
 
 
@@ -398,6 +456,8 @@ def calibrate(
     starts: int | None = None,
     seed: int = 0,
     progress: bool = False,
+    sensors=None,
+    estimate=(),
 ) -> CalibrationResult:
     """Calibrate the start pose from a measurement log (Secs. 3-4 of [IMC19]_).
 
@@ -458,6 +518,23 @@ def calibrate(
         :data:`~cdprlib.calibration.search.SEARCH_STARTS`) and their seed.
     progress : progress bars on stderr (tqdm) of the guess's continuation over the set-points
         and of the solver's iterations; off by default (the library is quiet).
+    sensors : the measurement blocks of the residual (:mod:`cdprlib.calibration.sensors`): a
+        subset of ``("swivel", "length", "accelerometer", "tension")``, the equilibrium rows
+        always. Default: swivel and length (Eqs. 18-19) when the log holds both, else what it
+        holds (a log without dsigma_i columns is a robot without swivel encoders; acc_x,
+        acc_y, acc_z columns add the accelerometer only when the swivel or length columns are
+        missing, or when asked for). ``"tension"`` (load cells) is used only when asked for.
+    estimate : parameter groups estimated with the start pose (``"winch-scale"``,
+        ``"swivel-axis"``; :data:`cdprlib.calibration.sensors.PARAMETER_GROUPS`); the refused
+        ones (:data:`~cdprlib.calibration.sensors.REFUSED_GROUPS`) raise ValueError with the reason.
+
+    With sensors or groups other than the paper's, the choice is checked before solving
+    (:func:`cdprlib.calibration.identify.precheck`: the count of equations and unknowns, then
+    the scaled singular values of the Jacobian at the guess) and refused with an
+    :class:`~cdprlib.calibration.sensors.IdentifiabilityError` (a ValueError) that says why;
+    the report is ``result.identifiability_report``. Such a problem is solved without a
+    robust loss, and its evidence is the report at the solution (``result.solution_report``,
+    ``result.parameters_std``) rather than :func:`~cdprlib.calibration.diagnostics.diagnose`.
 
     Returns
     -------
@@ -475,20 +552,46 @@ def calibrate(
     _check_options(jacobian, method, {"ftol": ftol, "xtol": xtol, "gtol": gtol})
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
+    problem = CalibrationProblem(robot, log, split=split, sensors=sensors, estimate=estimate)
     if noise is not None and weights is None:
-        from ..uncertainty import measurement_weights
+        if problem.default:
+            from ..uncertainty import measurement_weights
 
-        weights = measurement_weights(noise, robot.n)
-    problem = CalibrationProblem(robot, log, split=split, weights=weights)
+            weights = measurement_weights(noise, robot.n)
+        else:
+            from .identify import sensor_weights
+
+            weights = sensor_weights(problem, noise)
+    if weights is not None:
+        problem = CalibrationProblem(robot, log, split=split, weights=weights, sensors=sensors, estimate=estimate)
+    general = not problem.default
+    if general and loss != "linear":
+        raise ValueError(f"loss={loss!r}: the robust losses are implemented for the paper's sensors (swivel, "
+                         "length) without estimated parameter groups; use loss='linear'")
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (isinstance(f_scale, (int, float)) and math.isfinite(f_scale) and f_scale > 0):
         raise ValueError(f"f_scale must be a finite number > 0, got {f_scale!r}")
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
     tg = time.perf_counter()
-    guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress)
+    guess_problem = problem
+    if general:  # the tension-free guesses search with the paper's sensors
+        if isinstance(guess, str) and guess in ("search", "pose") or (
+                guess is None and start_pose is not None and not log.in_newtons):
+            if log.dl is None or log.dsigma is None:
+                raise ValueError("the tension-free guesses (search, pose) need the swivel and length increments; "
+                                 "this log lacks the " + ("dsigma_i" if log.dsigma is None else "dl_i")
+                                 + " columns: use the guess of Eq. (29) (a log in newtons) or give a CalibrationGuess")
+            guess_problem = CalibrationProblem(robot, log, split=split)
+    guess, search = _guess(robot, log, guess_problem, guess, guess_T0, start_pose, starts, seed, progress)
+    pre = None
+    x0 = problem.x_from_guess(guess)
+    if general:
+        from .identify import precheck
+
+        pre = precheck(problem, x0, noise)
     t0 = time.perf_counter()
-    rec = SOLVERS[method](problem, guess.x, jacobian=jacobian, max_nfev=max_nfev, progress=progress, **tol)
+    rec = SOLVERS[method](problem, x0, jacobian=jacobian, max_nfev=max_nfev, progress=progress, **tol)
     if loss != "linear" and rec.success:
         problem, rec = _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian,
                                    max_nfev, tol)
@@ -496,13 +599,21 @@ def calibrate(
     sp = None
     if rec.success:
         s, P = problem.split_x(rec.x)
-        sp = solve_start_pose(problem, wrap_angle(s[:robot.n]), s[robot.n:], P, fallback=guess.p0, **tol)
+        if general:
+            sp = solve_start_pose(problem, None, None, P, fallback=guess.p0, s=s, **tol)
+        else:
+            sp = solve_start_pose(problem, wrap_angle(s[:robot.n]), s[robot.n:], P, fallback=guess.p0, **tol)
     t2 = time.perf_counter()
-    diag = None
+    diag = post = None
     if diagnostics and rec.success and sp.success and rec.jac is not None:
-        diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
+        if general:
+            from .identify import identifiability_report
+
+            post = identifiability_report(problem, rec.x, noise, blocks=rec.blocks)
+        else:
+            diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
     t3 = time.perf_counter()
     return _result(problem, rec, sp, guess, method, jacobian,
                    {"guess_s": t0 - tg, "nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}, diag,
-                   search)
+                   search, pre=pre, post=post)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 
-__all__ = ["ArrowPattern", "blocks_from_jacobian"]
+__all__ = ["ArrowPattern", "BorderedPattern", "blocks_from_jacobian"]
 
 
 class ArrowPattern:
@@ -73,3 +73,30 @@ def blocks_from_jacobian(jac, n: int, lam: int) -> tuple[np.ndarray, np.ndarray]
     k = np.arange(lam)
     B = D[:, :, 2 * n:].reshape(lam, m, lam, 6)[k, :, k, :].copy()
     return A, B
+
+
+class BorderedPattern:
+    """CSR index arrays of a Jacobian (22) with a dense border: lam row blocks of m rows, each
+    with all ns shared columns and its own 6 pose columns (the layout of a
+    :class:`~cdprlib.calibration.model.CalibrationProblem` with other sensors or estimated
+    parameter groups). Same interface as :class:`ArrowPattern`.
+    """
+
+    def __init__(self, lam: int, m: int, ns: int) -> None:
+        self.lam, self.m, self.ns = lam, m, ns
+        self.shape = (lam * m, ns + 6 * lam)
+        k = np.arange(lam)
+        pose_cols = ns + 6 * k[:, None] + np.arange(6)  # (lam, 6)
+        cols = np.concatenate([np.broadcast_to(np.arange(ns)[None, None, :], (lam, m, ns)),
+                               np.broadcast_to(pose_cols[:, None, :], (lam, m, 6))], axis=2)
+        self.indices = cols.ravel().astype(np.int32)
+        self.indptr = (np.arange(lam * m + 1) * (ns + 6)).astype(np.int32)
+
+    def assemble(self, A, B) -> scipy.sparse.csr_matrix:
+        """The Jacobian as CSR (lam m, ns + 6 lam) from A (lam, m, ns), B (lam, m, 6)."""
+        data = np.concatenate([np.asarray(A), np.asarray(B)], axis=2).ravel()
+        return scipy.sparse.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+    def sparsity(self) -> scipy.sparse.csr_matrix:
+        """The pattern as a CSR matrix of ones (for scipy's ``jac_sparsity=``)."""
+        return scipy.sparse.csr_matrix((np.ones(self.indices.size), self.indices, self.indptr), shape=self.shape)

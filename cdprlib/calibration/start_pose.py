@@ -45,9 +45,15 @@ class StartPose:
     message: str
 
 
-def start_pose(problem: CalibrationProblem, sigma0, l0, poses, fallback=None, *, ftol: float = 1e-12,
+def start_pose(problem: CalibrationProblem, sigma0, l0, poses, fallback=None, *, s=None, ftol: float = 1e-12,
                xtol: float = 1e-12, gtol: float = 1e-12) -> StartPose:
     """Solve Eq. (15) for p0 given sigma0, l0 (n,) and the solved poses (lam, 6) of ``problem``.
+
+    For a problem with other sensors or estimated parameter groups, pass its solved shared
+    unknowns ``s`` (ns,) instead (sigma0, l0 are then unused): p0 solves the rows of the
+    start set k = 0 (:meth:`CalibrationProblem.start_residual`: zero increments, the start's
+    accelerometer reading, its tensions, the equilibrium; the robot corrected by the
+    estimated groups), weighted by the problem's weights of a set when it has them.
 
     Parameters
     ----------
@@ -62,6 +68,9 @@ def start_pose(problem: CalibrationProblem, sigma0, l0, poses, fallback=None, *,
     l0 = np.asarray(l0, float)
     A0 = np.zeros((1, problem.m, 0))
 
+    if s is None and not problem.default:
+        raise ValueError("start_pose of a problem with other sensors or parameter groups needs its shared unknowns s=")
+
     def residual(_s, Q):
         st = problem.evaluate(Q)
         if st is None:
@@ -71,6 +80,19 @@ def start_pose(problem: CalibrationProblem, sigma0, l0, poses, fallback=None, *,
 
     def blocks(point):
         return A0, problem.pose_block(point.state, weighted=False)
+
+    if s is not None:
+        w0 = None if problem.w is None else problem.w[:1]
+
+        def residual(_s, Q):  # noqa: F811 - the start set of any sensors
+            out = problem.start_residual(s, Q)
+            if out is None or w0 is None:
+                return out
+            return out[0] * w0, out[1]
+
+        def blocks(point):  # noqa: F811
+            B = problem.pose_block(point.state, weighted=False)
+            return A0, B if w0 is None else B * w0[..., None]
 
     size = np.einsum("ki,ki->k", problem.dl, problem.dl) + np.einsum("ki,ki->k", problem.dsigma, problem.dsigma)
     starts = [np.asarray(poses, float)[int(np.argmin(size))]]
