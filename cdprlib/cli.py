@@ -177,14 +177,19 @@ def cmd_simulate(args) -> int:
     model = MeasurementModel(
         quantize=args.quantize, swivel_bits=args.swivel_bits, motor_bits=args.motor_bits,
         drum_radius=args.drum_radius, dl_std=args.dl_std, dsigma_std=args.dsigma_std,
-        tension_std=args.tension_std,
+        tension_std=args.tension_std, acc_std=args.acc_std,
     )
     print(f"cdpr simulate: lambda = {args.lam}, T0 = {T0.tolist()} N, Tm = {Tm.tolist()} N"
           + ("" if model.ideal else f", measurement model {model.to_json()} (seed {args.seed})"), file=sys.stderr)
     acq = simulate_acquisition(robot, T0, Tm, args.lam, model=model, seed=args.seed, start_pose=start,
                                starts=args.starts,
                                progress=sys.stderr.isatty() if args.progress is None else args.progress)
-    log = acq.to_log(source=args.out)
+    if args.sensors is None:
+        log = acq.to_log(source=args.out)
+    else:
+        from .calibration.sensors import sensor_log
+
+        log = sensor_log(acq, robot, sensors=args.sensors, seed=args.seed, source=args.out)
     write_log(log, args.out)
     print(f"cdpr simulate: start pose {np.round(acq.p0, 6).tolist()}, smallest stability margin "
           f"{acq.margin.min():.4g}; log written to {args.out}", file=sys.stderr)
@@ -244,6 +249,16 @@ def cmd_calibrate(args) -> int:
             if not (math.isfinite(v) and v > 0):
                 raise CLIError(f"{name} must be a finite number > 0, got {v}")
         noise = MeasurementModel(dl_std=args.sigma_length, dsigma_std=args.sigma_swivel)
+    for name, v in (("--sigma-acc", args.sigma_acc), ("--sigma-tension", args.sigma_tension)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise CLIError(f"{name} must be a finite number > 0, got {v}")
+    if args.sigma_acc is not None or args.sigma_tension is not None:
+        import dataclasses
+
+        from .acquisition import MeasurementModel
+
+        base = noise if noise is not None else MeasurementModel()
+        noise = dataclasses.replace(base, acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
     if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
         raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
     t = time.perf_counter()
@@ -254,7 +269,10 @@ def cmd_calibrate(args) -> int:
                               progress=progress)
     res = calibrate(robot, log, guess=guess, guess_T0=None if mode == "eq29" else guess_T0, start_pose=start,
                     starts=args.starts, seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise,
-                    loss=args.loss, f_scale=args.loss_scale, progress=progress)
+                    loss=args.loss, f_scale=args.loss_scale, progress=progress, sensors=args.sensors,
+                    estimate=args.estimate or ())
+    if res.identifiability_report is not None:
+        _print_identifiability(res.identifiability_report)
     guess_s = res.timings.get("guess_s", 0.0) if mode != "eq29" else time.perf_counter() - t - res.time_s
     print(f"cdpr calibrate: guess {max(guess_s, 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, "
           f"{args.jacobian} Jacobian)", file=sys.stderr)
@@ -270,6 +288,13 @@ def cmd_calibrate(args) -> int:
         print("p0 [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in res.p0))
         print("sigma0 [rad]:", " ".join(f"{x:.6f}" for x in res.sigma0))
         print("l0 [m]:", " ".join(f"{x:.6f}" for x in res.l0))
+        for g, v in res.parameters.items():
+            print(f"{g}:", " ".join(f"{x:.8g}" for x in v), "(std " + " ".join(f"{x:.2e}" for x in res.parameters_std[g])
+                  + ")")
+        if res.diagnostics is None:
+            print(f"sensors {', '.join(res.sensors)}; condition number {res.condition_number:.3g}; "
+                  f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
+            return 0
         print("p0 std [m, rad] (" + str(res.uncertainty_source) + "):", " ".join(f"{x:.2e}" for x in res.p0_std))
         rms = res.residual_rms
         print(f"residual RMS: lengths {rms['length_m']:.2e} m, swivel angles {rms['swivel_rad']:.2e} rad, "
@@ -281,6 +306,16 @@ def cmd_calibrate(args) -> int:
     else:
         print(f"{verdict.lower()}: {res.message}")
     return 0 if res.success else 1
+
+
+def _print_identifiability(rep) -> None:
+    """The pre-check of a calibration with other sensors or estimated groups, on stderr."""
+    std = "; ".join(f"{k} " + " ".join(f"{x:.2e}" for x in v) for k, v in rep.std.items())
+    print(f"cdpr calibrate: identifiable at the guess with {', '.join(rep.sensors)}"
+          + (f", estimating {', '.join(rep.estimate)}" if rep.estimate else "")
+          + f": {rep.count['equations']} equations for {rep.count['unknowns']} unknowns, smallest scaled singular "
+            f"value {rep.smallest:.2e}, condition number {rep.condition_number:.3g}; predicted std "
+            f"({rep.noise_source}): {std}", file=sys.stderr)
 
 
 def _print_report(report, args, out_path: str) -> None:
@@ -444,6 +479,11 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--dl-std", type=float, default=0.0, metavar="M", help="Gaussian error on each dl, m")
     sm.add_argument("--dsigma-std", type=float, default=0.0, metavar="RAD", help="Gaussian error on each dsigma, rad")
     sm.add_argument("--tension-std", type=float, default=0.0, metavar="N", help="error on each tension set-point, N")
+    sm.add_argument("--acc-std", type=float, default=0.0, metavar="M/S2",
+                    help="Gaussian error on each accelerometer component, m/s^2 (with --sensors accelerometer)")
+    sm.add_argument("--sensors", metavar="LIST",
+                    help="the sensors the log records, comma-separated: swivel, length, accelerometer (default "
+                         "swivel,length; accelerometer adds acc_x, acc_y, acc_z)")
     sm.add_argument("--quantize", action="store_true", help="quantize dl and dsigma by the encoder resolutions")
     sm.add_argument("--swivel-bits", type=int, default=16, help="swivel encoder bits per turn (default 16)")
     sm.add_argument("--motor-bits", type=int, default=20, help="motor encoder bits per turn (default 20)")
@@ -495,6 +535,16 @@ def build_parser() -> argparse.ArgumentParser:
                          "the residuals and gives the uncertainty (with --sigma-swivel)")
     ca.add_argument("--sigma-swivel", type=float, metavar="RAD",
                     help="declared noise (std) of each swivel-angle increment, rad (with --sigma-length)")
+    ca.add_argument("--sigma-acc", type=float, metavar="M/S2",
+                    help="declared noise (std) of each accelerometer component, m/s^2")
+    ca.add_argument("--sigma-tension", type=float, metavar="N",
+                    help="declared noise (std) of each measured tension (sensor 'tension'), N")
+    ca.add_argument("--sensors", metavar="LIST",
+                    help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension (the "
+                         "equilibrium condition always); default: what the log holds (swivel,length when both)")
+    ca.add_argument("--estimate", metavar="LIST",
+                    help="parameter groups estimated with the start pose, comma-separated: winch-scale (one factor "
+                         "per winch), swivel-axis (two tilt angles per pulley); checked for identifiability first")
     ca.add_argument("--loss", choices=("linear", "soft_l1", "huber", "cauchy"), default="linear",
                     help="robust loss, as scipy names them (default linear: least squares)")
     ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",
