@@ -330,12 +330,16 @@ def test_fuzz_fgs(files, mutations, sigma, length, guess, scale):
 
 @settings(max_examples=250, **SETTINGS)
 @given(robot_m=st.lists(robot_mutation(), max_size=1), log_m=log_mutations,
-       method=st.sampled_from(["schur", "schur", "scipy"]), guess_t0=st.booleans())
-def test_fuzz_calibrate(files, robot_m, log_m, method, guess_t0):
+       method=st.sampled_from(["schur", "schur", "scipy"]), guess_t0=st.booleans(),
+       choice=st.sampled_from([[]] * 6 + [["--estimate", "winch-scale"], ["--estimate", "swivel-axis"],
+                                          ["--sensors", "length"], ["--sensors", "swivel,tension"],
+                                          ["--estimate", "swivel-offset"], ["--sensors", "gyro"],
+                                          ["--estimate", ""], ["--sensors", "accelerometer,length"]]))
+def test_fuzz_calibrate(files, robot_m, log_m, method, guess_t0, choice):
     files["robot"].write_bytes(mutate_robot(robot_m))
     files["log"].write_bytes(mutate_log(log_m))
     argv = ["calibrate", "--robot", str(files["robot"]), "--log", str(files["log"]), "--start-pose", *P_EQ,
-            "--method", method, "--json"]
+            "--method", method, "--json", *choice]
     if guess_t0:
         argv += ["--guess-T0", "42", "39", "41"]
     code, doc, where = check(argv)
@@ -344,6 +348,7 @@ def test_fuzz_calibrate(files, robot_m, log_m, method, guess_t0):
     if code == 0:
         assert len(doc["p0"]) == 6 and -math.pi < doc["p0"][5] <= math.pi, where
         assert len(doc["poses"]) >= 3, where
+        assert set(doc["parameters"]) == set(doc["parameters_std"]) == set(doc["estimate"]), where
 
 
 @settings(max_examples=60, **SETTINGS)

@@ -20,6 +20,11 @@ One module per concept:
 * :mod:`cdprlib.calibration.search` - the guess that needs no tension: a multi-start over
   the start pose (``guess="search"``);
 * :mod:`cdprlib.calibration.start_pose` - p0 from sigma^0, l^0 by Eq. (15);
+* :mod:`cdprlib.calibration.sensors` - the measurement blocks (swivel Eq. 19, length
+  Eq. 18, equilibrium Eq. 13, accelerometer, tension) and the parameter groups estimated
+  with the start pose (winch-scale, swivel-axis), ``calibrate(sensors=, estimate=)``;
+* :mod:`cdprlib.calibration.identify` - the identifiability pre-check of a choice of
+  sensors and groups (the count, the scaled singular values, the predicted std);
 * :mod:`cdprlib.calibration.solve` - :func:`~cdprlib.calibration.solve.calibrate` and
   :class:`~cdprlib.calibration.solve.CalibrationResult`.
 
@@ -41,7 +46,9 @@ from .model import CalibrationProblem, PoseState, check_log, fused_pose_block, p
 from .search import SEARCH_STARTS, SearchSummary, choose_minimum, pose_guess, sample_start_poses, search_guess
 from .solve import EQ29_STARTS, GUESSES, JACOBIANS, CalibrationResult, calibrate
 from .solvers import METHODS, SOLVERS, SolverRecord, schur_least_squares, solve_schur, solve_scipy
-from .sparse import ArrowPattern, blocks_from_jacobian
+from .identify import IdentifiabilityReport, identifiability_report, precheck
+from .sensors import PARAMETER_GROUPS, REFUSED_GROUPS, SENSORS, IdentifiabilityError, sensor_log
+from .sparse import ArrowPattern, BorderedPattern, blocks_from_jacobian
 from .start_pose import StartPose, start_pose
 
 __all__ = [
@@ -51,7 +58,9 @@ __all__ = [
     "choose_minimum",
     "CalibrationProblem", "PoseState", "check_log", "pack_unknowns", "fused_pose_block", "pose_block_reference",
     "EvaluatedPoint", "analytic_blocks", "fd_sparse_blocks", "fd_dense_blocks", "fd_dense_jacobian",
-    "ArrowPattern", "blocks_from_jacobian",
+    "ArrowPattern", "BorderedPattern", "blocks_from_jacobian",
+    "SENSORS", "PARAMETER_GROUPS", "REFUSED_GROUPS", "IdentifiabilityError", "sensor_log",
+    "IdentifiabilityReport", "identifiability_report", "precheck",
     "SolverRecord", "schur_least_squares", "solve_schur", "solve_scipy",
     "StartPose", "start_pose",
     "CalibrationResult", "calibrate",
