@@ -26,7 +26,7 @@ parameters (``CalibrationResult.parameters_std``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -121,7 +121,6 @@ class IdentifiabilityReport:
     std: dict
     noise_source: str
     reason: str = ""
-    notes: list = field(default_factory=list)
 
     def to_json(self) -> dict:
         def num(v):
