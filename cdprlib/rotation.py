@@ -201,7 +201,7 @@ def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def alignment_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation Q (3, 3) with Q a/|a| = b/|b| (Rodrigues' formula about a x b).
+    """The smallest rotation Q (3, 3) with ``Q a/||a|| = b/||b||`` (Rodrigues' formula about a x b).
 
     a, b : (3,) nonzero vectors. Exactly the identity when a and b point the same way.
     Antiparallel vectors get a half turn about an axis normal to a.

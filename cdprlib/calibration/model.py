@@ -213,9 +213,9 @@ class CalibrationProblem:
 
     Other sensors and parameter groups (:mod:`cdprlib.calibration.sensors`): the rows of
     set k are the blocks of ``sensors`` in the order [swivel (n), length (n), F3 (6 - n),
-    accelerometer (3), tension (n)] (:attr:`row_slices`), and the shared ("border")
+    accelerometer (3), tension (n)] (``row_slices``), and the shared ("border")
     unknowns s = [sigma0 (n, with "swivel"); l0 (n, with "length"); each group of
-    ``estimate``] (:attr:`shared_slices`), X = [s; p_1; ...; p_lam]. The default keeps its
+    ``estimate``] (``shared_slices``), X = [s; p_1; ...; p_lam]. The default keeps its
     own fast code (the fused block, the constant A), bit for bit.
 
     Parameters
@@ -373,7 +373,7 @@ class CalibrationProblem:
         return s
 
     def x_from_guess(self, guess) -> np.ndarray:
-        """X_guess for this problem from a :class:`CalibrationGuess` (nominal parameters)."""
+        """X_guess for this problem from a :class:`~cdprlib.calibration.guess.CalibrationGuess` (nominal parameters)."""
         if self.default:
             return guess.x
         return self.join_x(self.pack_shared(guess.sigma0, guess.l0), guess.poses[1:])

@@ -5,30 +5,30 @@ the robot has, plus the equilibrium condition, always. Each block is a model of 
 sensor reads at the pose p_k, an analytic Jacobian (tested against finite differences in
 tests/test_sensors.py) and a noise (the row weights). The blocks, in the row order of G_k:
 
-=================  =====  ==============================================  ====================
-sensors=           rows   residual                                         noise (``noise=``)
-=================  =====  ==============================================  ====================
-``"swivel"``       n      wrap(sigma(p_k) - sigma^0 - Delta sigma*_k),     ``dsigma_std`` rad
-                          Eq. (19), swivel encoders (log ``dsigma_i``)
-``"length"``       n      l(p_k) - l^0 - c o Delta l*_k, Eq. (18), winch   ``dl_std`` m
-                          encoders (log ``dl_i``; c = 1 unless winch-scale
-                          is estimated)
-(equilibrium)      6 - n  F3(p_k), Eq. (13), always                        exact (F3_WEIGHT)
-``"accelerometer"``  3    f(p_k) - f*_k, f = R^T (-g) in the platform      ``acc_std`` m/s^2
-                          frame, an inclinometer / AHRS at rest (log
-                          ``acc_x, acc_y, acc_z``)
-``"tension"``      n      T(p_k) - T*_k, T of Eq. (12)                     ``tension_std`` N
-                          (:func:`cdprlib.statics.tensions`), load cells
-                          (the log's T columns, in newtons)
-=================  =====  ==============================================  ====================
+===================  =====  ==============================================  ====================
+sensors=             rows   residual                                         noise (``noise=``)
+===================  =====  ==============================================  ====================
+``"swivel"``         n      wrap(sigma(p_k) - sigma^0 - Delta sigma*_k),     ``dsigma_std`` rad
+                            Eq. (19), swivel encoders (log ``dsigma_i``)
+``"length"``         n      l(p_k) - l^0 - c o Delta l*_k, Eq. (18), winch   ``dl_std`` m
+                            encoders (log ``dl_i``; c = 1 unless
+                            winch-scale is estimated)
+(equilibrium)        6 - n  F3(p_k), Eq. (13), always                        exact (F3_WEIGHT)
+``"accelerometer"``  3      f(p_k) - f*_k, f = R^T (-g) in the platform      ``acc_std`` m/s^2
+                            frame, an inclinometer / AHRS at rest (log
+                            ``acc_x, acc_y, acc_z``)
+``"tension"``        n      T(p_k) - T*_k, T of Eq. (12)                     ``tension_std`` N
+                            (:func:`cdprlib.statics.tensions`), load cells
+                            (the log's T columns, in newtons)
+===================  =====  ==============================================  ====================
 
 Pose Jacobians (rows of B_k, Eq. 22): Eq. (23) for sigma and l, Eq. (28) for F3; for the
 accelerometer, with d R = [omega]x R and omega = H d eps (Eq. 24),
 d f = -R^T (omega x (-g)), i.e. d f/d p = [0, R^T [-g]x H]; for the tensions, differentiating
 J_a^T T = W_a, d T/d p = -J_a^{-T} K_a with K the matrix of Eq. (28) (the same K as dF3/dp).
 
-The accelerometer gives 3 rows but only 2 independent equations on the pose: |f| = |g| at
-every pose, so the count of equations (:func:`equation_count`) takes 2 for it.
+The accelerometer gives 3 rows but only 2 independent equations on the pose:
+``||f|| = ||g||`` at every pose, so the count of equations (:func:`equation_count`) takes 2 for it.
 
 Parameter groups (``estimate=``)
 --------------------------------
@@ -233,7 +233,7 @@ def equation_count(n: int, lam: int, sensors, estimate=()) -> dict:
     """The count of equations and unknowns of Eq. (21) for a choice of sensors and groups.
 
     Per set: n rows for each of swivel, length and tension, 6 - n equilibrium rows, and 2
-    independent equations from the accelerometer's 3 rows (|f| = |g|). Unknowns: 6 per set
+    independent equations from the accelerometer's 3 rows (``||f|| = ||g||``). Unknowns: 6 per set
     and the shared ones: sigma^0 (n, with swivel encoders), l^0 (n, with winch encoders)
     and each group's. Returns ``{"per_set", "equations", "unknowns", "shared",
     "min_lambda", "enough"}`` (``min_lambda`` None when no lam is enough).
