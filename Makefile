@@ -134,6 +134,10 @@ $(REAL)/grab33_log.csv: $(REAL)/data.log $(REAL)/grab33.toml $(REAL)/Grab_protot
 $(eval $(call result,real_robot_study,real_robot_variants.csv real_robot_residuals.csv real_robot_loo.csv \
   real_robot.json real_robot.meta.json,$(CONVERTED) $(REAL)/data.log $(REAL)/Grab_prototype_33.json \
   $(REAL)/results.json))
+# what other sensors and estimated parameter groups buy: identifiability, a SIMULATED
+# prototype, the real 2019 run (about a minute)
+$(eval $(call result,sensors_study,sensors_identifiability.csv sensors_virtual_prototype.csv \
+  sensors_real_robot.csv sensors_study.meta.json,$(ROBOT) $(PAPER) $(REAL)/grab33.toml $(REAL)/grab33_log.csv))
 
 # Measurements, not derived results: the timings of experiments/bench_calibration.py (the
 # lambda-sweep chapter shows them as "another moment, on a less loaded machine"). They

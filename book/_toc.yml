@@ -12,6 +12,7 @@ parts:
       - file: lambda_sweep
       - file: experiments
       - file: real_robot
+      - file: sensors
       - file: own_robot
       - file: uncertainty
       - file: identifiability

@@ -1,0 +1,367 @@
+"""What other sensors and estimated systematic parameters buy: identifiability, a SIMULATED prototype, the real run.
+
+Run: ``python experiments/sensors_study.py [--seeds 20] [--force]``
+
+Three parts, one script (:mod:`cdprlib.calibration.sensors`, :mod:`cdprlib.calibration.identify`):
+
+* **Identifiability** (``sensors_identifiability.csv``): the Sec. 4 acquisition of the paper
+  robot (``data/robots/cablecon2019.toml``; T0, Tm of ``data/paper/section5.csv``), ideal
+  measurements, lam = 24, 60, 120, for the sensor sets of :data:`SENSOR_SETS` and the
+  parameter groups of :data:`GROUP_SETS`: the pre-check
+  (:func:`cdprlib.calibration.identify.precheck`) at the truth, i.e. the count of
+  equations and unknowns, then the scaled singular values of the Jacobian (22). Each row:
+  identifiable or refused (the reason's first words), the condition number, and the
+  predicted standard deviation of p0 under :data:`NOISE` (0.1 mm on the lengths, 1 mrad on
+  the swivel angles, 0.01 m/s^2 on each accelerometer axis): the covariance of the shared
+  unknowns (sandwich form, :func:`cdprlib.uncertainty.shared_covariance`) carried to p0
+  through the start set's rows (Eq. 15 with these sensors, linearised at the true p0; the
+  start's own accelerometer reading adds its noise), reported as the root sum of squares
+  of the three position components (mm) and of the three angles (mrad).
+* **SIMULATED prototype** (``sensors_virtual_prototype.csv``): NOT the paper's Table 2
+  prototype and NOT the project's fuller virtual prototype (experiments/virtual_prototype.py),
+  but a simpler stand-in with only the two systematic errors the groups model: the paper
+  robot with every swivel axis tilted by 1 deg in a random direction (normal to the axis)
+  and every winch scale off by 1 % (random sign), Gaussian noise of :data:`NOISE` on the
+  logged increments. Calibrated with the NOMINAL robot and the guess of Eq. (29), with the
+  paper's sensors and with the accelerometer added, estimating nothing, the winch scales,
+  the swivel-axis tilts, or both: |e_p| = |p0,true - p0,opt| (mm) and the rotation error
+  (deg), per seed.
+* **The real 2019 GRAB run** (``sensors_real_robot.csv``; ``data/real/grab33_2019/``: lengths
+  and swivel angles only, T columns in per mille of the rated torque): the search guess
+  (no tension used) built once per formulation with the paper's sensors, then calibrated
+  (unweighted, as the real-robot chapter's default) estimating nothing / winch-scale /
+  swivel-axis / both, in the paper's formulation and with the start as a measured set
+  (:func:`cdprlib.logs.with_start_as_set`): residual RMS, the move of p0 from the answer
+  without estimated groups, the estimated factors and tilts with their predicted standard
+  deviations (under the default noise, and rescaled by the residuals), and whether the
+  pre-check calls the choice identifiable.
+
+``sensors_study.meta.json``: input digest, parameters, timings and the median errors of the
+SIMULATED prototype. A rerun with unchanged inputs returns at once
+(experiments/_provenance.py); ``--force`` recomputes. About half a minute.
+"""
+
+from __future__ import annotations
+
+import os
+
+# One BLAS thread: the machine is shared and the problems are small (see bench_calibration.py).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import io  # noqa: E402
+import math  # noqa: E402
+import pathlib  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "experiments"))
+
+from cdprlib.acquisition import MeasurementModel, simulate_acquisition  # noqa: E402
+from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess  # noqa: E402
+from cdprlib.calibration.diagnostics import DEFAULT_NOISE  # noqa: E402
+from cdprlib.calibration.identify import precheck, row_noise_std, sensor_weights  # noqa: E402
+from cdprlib.calibration.sensors import IdentifiabilityError, specific_force, tilted_frames  # noqa: E402
+from cdprlib.fgs import wrap_angle  # noqa: E402
+from cdprlib.kinematics import inverse_kinematics  # noqa: E402
+from cdprlib.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
+from cdprlib.paperdata import read_paper_values  # noqa: E402
+from cdprlib.robot import load_robot  # noqa: E402
+from cdprlib.rotation import rotation_distance  # noqa: E402
+from cdprlib.studies import atomic_write_text  # noqa: E402
+from cdprlib.uncertainty import shared_covariance  # noqa: E402
+
+from _provenance import RESULTS, Provenance  # noqa: E402
+
+NAME = "sensors_study"
+ROBOT = ROOT / "data" / "robots" / "cablecon2019.toml"
+PAPER = ROOT / "data" / "paper" / "section5.csv"
+REAL = ROOT / "data" / "real" / "grab33_2019"
+REAL_ROBOT = REAL / "grab33.toml"
+REAL_LOG = REAL / "grab33_log.csv"
+
+#: The noise of the identifiability table and of the SIMULATED prototype.
+NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3, acc_std=1e-2)
+LAMS = (24, 60, 120)
+LAM_PROTOTYPE = 60
+#: The SIMULATED prototype's systematic errors: swivel-axis tilt (deg) and winch scale error (fraction).
+TILT_DEG, SCALE_ERROR = 1.0, 0.01
+
+#: label -> sensors
+SENSOR_SETS = {
+    "swivel+length (paper)": ("swivel", "length"),
+    "length only": ("length",),
+    "swivel only": ("swivel",),
+    "length+accelerometer": ("length", "accelerometer"),
+    "swivel+accelerometer": ("swivel", "accelerometer"),
+    "all (swivel+length+accelerometer)": ("swivel", "length", "accelerometer"),
+}
+#: label -> estimated groups
+GROUP_SETS = {
+    "none": (),
+    "winch-scale": ("winch-scale",),
+    "swivel-axis": ("swivel-axis",),
+    "both": ("winch-scale", "swivel-axis"),
+}
+#: The sensor sets of the SIMULATED prototype.
+PROTOTYPE_SENSORS = ("swivel+length (paper)", "all (swivel+length+accelerometer)")
+
+
+def first_words(text: str, k: int = 12) -> str:
+    """The first k words of a message; of a refusal by the count, its conclusion too (after the last ';')."""
+    text = str(text).replace("\n", " ")
+    words = text.split()
+    head = " ".join(words[:k]) + (" ..." if len(words) > k else "")
+    if text.startswith("not identifiable: with") and ";" in text:
+        head = " ".join(words[:2]) + " ...; " + text.rsplit(";", 1)[1].strip()
+    return head
+
+
+def with_acc(log: MeasurementLog, acc) -> MeasurementLog:
+    return MeasurementLog(T=log.T, dl=log.dl, dsigma=log.dsigma, source=log.source, acc=acc)
+
+
+def p0_covariance(problem: CalibrationProblem, s, poses, p0, noise, h: float = 1e-7) -> np.ndarray:
+    """(6, 6) covariance of p0 predicted under ``noise``, linearised at (s, poses, p0).
+
+    cov_s: the sandwich covariance of the shared unknowns (the poses eliminated); p0 solves
+    the start set's rows r0(s, p0) = 0 in the weighted least-squares sense, so
+    delta p0 = -pinv(W0 B0) W0 (A0 delta s + e0), A0, B0 by central differences, e0 the noise
+    of the start's own readings (accelerometer; its increments are zero by definition).
+    """
+    x = problem.join_x(s, poses)
+    A, B = problem.blocks(x)
+    wrow = np.ones((problem.lam, problem.m)) if problem.w is None else problem.w
+    sd = row_noise_std(problem, noise)
+    cov_s, _ = shared_covariance(A, B, wrow * sd[None, :])
+    w0 = wrow[0]
+    Q = np.asarray(p0, float)[None]
+
+    def r0(ss, qq):
+        out = problem.start_residual(ss, qq)
+        if out is None:
+            raise ValueError("the start set's rows are not defined at p0")
+        return out[0][0] * w0
+
+    A0 = np.empty((problem.m, problem.ns))
+    for j in range(problem.ns):
+        sp, sm = s.copy(), s.copy()
+        sp[j] += h
+        sm[j] -= h
+        A0[:, j] = (r0(sp, Q) - r0(sm, Q)) / (2 * h)
+    B0 = np.empty((problem.m, 6))
+    for j in range(6):
+        qp, qm = Q.copy(), Q.copy()
+        qp[0, j] += h
+        qm[0, j] -= h
+        B0[:, j] = (r0(s, qp) - r0(s, qm)) / (2 * h)
+    G = -np.linalg.pinv(B0)
+    M = G @ A0
+    start_sd = np.zeros(problem.m)
+    if "accelerometer" in problem.row_slices:
+        start_sd[problem.row_slices["accelerometer"]] = sd[problem.row_slices["accelerometer"]]
+    Gw = G * (w0 * start_sd)[None, :]
+    return M @ cov_s @ M.T + Gw @ Gw.T
+
+
+# --- a. identifiability ---------------------------------------------------------------------
+
+def identifiability_rows(robot, T0, TM) -> list[dict]:
+    rows = []
+    for lam in LAMS:
+        acq = simulate_acquisition(robot, T0, TM, lam)
+        acc = specific_force(robot, inverse_kinematics(robot, acq.poses).R)
+        log = with_acc(acq.to_log(), acc)
+        for slabel, sensors in SENSOR_SETS.items():
+            for glabel, groups in GROUP_SETS.items():
+                row = {"lam": lam, "sensors": slabel, "estimate": glabel, "identifiable": False, "reason": "",
+                       "condition_number": math.nan, "p0_std_pos_mm": math.nan, "p0_std_rot_mrad": math.nan,
+                       "shared": math.nan, "per_set": math.nan}
+                try:
+                    pr = CalibrationProblem(robot, log, sensors=sensors, estimate=groups)
+                    pr = CalibrationProblem(robot, log, sensors=sensors, estimate=groups,
+                                            weights=sensor_weights(pr, NOISE))
+                except ValueError as exc:  # a group whose sensor is missing
+                    row["reason"] = first_words(exc)
+                    rows.append(row)
+                    continue
+                s = pr.pack_shared(wrap_angle(acq.sigma[0]), acq.l[0])
+                x = pr.join_x(s, acq.poses[1:])
+                try:
+                    rep = precheck(pr, x, NOISE)
+                except IdentifiabilityError as exc:
+                    row["reason"] = first_words(exc)
+                    if exc.report is not None and math.isfinite(exc.report.condition_number):
+                        row["condition_number"] = exc.report.condition_number
+                    row.update(shared=pr.ns)
+                    rows.append(row)
+                    continue
+                cov = p0_covariance(pr, s, acq.poses[1:], acq.poses[0], NOISE)
+                d = np.sqrt(np.clip(np.diag(cov), 0, None))
+                row.update(identifiable=True, condition_number=rep.condition_number,
+                           p0_std_pos_mm=float(np.linalg.norm(d[:3]) * 1e3),
+                           p0_std_rot_mrad=float(np.linalg.norm(d[3:]) * 1e3), shared=pr.ns,
+                           per_set=rep.count["per_set"])
+                for g in groups:  # the predicted std of the group, its largest component
+                    v = np.asarray(rep.std[g])
+                    row[f"{g}_std_max"] = float(v.max() * (100 if g == "winch-scale" else math.degrees(1.0)))
+                rows.append(row)
+    return rows
+
+
+# --- b. the SIMULATED prototype -------------------------------------------------------------
+
+def prototype_rows(robot, T0, TM, seeds: int) -> list[dict]:
+    n = robot.n
+    ideal = simulate_acquisition(robot, T0, TM, LAM_PROTOTYPE)
+    p0_nom = ideal.poses[0]
+    guess = initial_guess(robot, ideal.to_log(), start_pose=p0_nom)  # the same set-points in every log
+    rows = []
+    for seed in range(seeds):
+        rng = np.random.default_rng([20190, seed])
+        phi = rng.uniform(0, 2 * np.pi, n)
+        tilts = math.radians(TILT_DEG) * np.stack([np.cos(phi), np.sin(phi)], 1).ravel()
+        scale = 1.0 + SCALE_ERROR * rng.choice([-1.0, 1.0], n)
+        true = dataclasses.replace(robot, frames=tilted_frames(robot.frames, tilts), source=None)
+        acq = simulate_acquisition(true, T0, TM, LAM_PROTOTYPE, model=NOISE, seed=seed + 1, start_pose=p0_nom)
+        acc = specific_force(true, inverse_kinematics(true, acq.poses).R)
+        acc = acc + rng.normal(0.0, NOISE.acc_std, acc.shape)
+        log = MeasurementLog(T=acq.T, dl=acq.dl / scale, dsigma=acq.dsigma, acc=acc)
+        for slabel in PROTOTYPE_SENSORS:
+            for glabel, groups in GROUP_SETS.items():
+                row = {"seed": seed, "sensors": slabel, "estimate": glabel, "success": False, "message": "",
+                       "e_p_mm": math.nan, "e_rot_deg": math.nan, "tilt_error_max_deg": math.nan,
+                       "scale_error_max_pct": math.nan}
+                t = time.perf_counter()
+                try:
+                    res = calibrate(robot, log, guess=guess, noise=NOISE, sensors=SENSOR_SETS[slabel],
+                                    estimate=groups)
+                except ValueError as exc:
+                    row["message"] = first_words(exc)
+                    rows.append(row)
+                    continue
+                row.update(success=bool(res.success), message=first_words(res.message), time_s=time.perf_counter() - t)
+                if res.success:
+                    row["e_p_mm"] = float(np.linalg.norm(res.p0[:3] - acq.poses[0][:3]) * 1e3)
+                    row["e_rot_deg"] = float(np.degrees(rotation_distance(res.p0[3:], acq.poses[0][3:])))
+                    if "swivel-axis" in groups:
+                        row["tilt_error_max_deg"] = float(np.degrees(np.abs(res.parameters["swivel-axis"] - tilts).max()))
+                    if "winch-scale" in groups:
+                        row["scale_error_max_pct"] = float(100 * np.abs(res.parameters["winch-scale"] - scale).max())
+                rows.append(row)
+    return rows
+
+
+# --- c. the real run ------------------------------------------------------------------------
+
+def residual_rms(problem: CalibrationProblem, res) -> dict:
+    r = np.asarray(res.residual)
+    rs = problem.row_slices
+    out = {"rms_length_mm": math.nan, "rms_swivel_deg": math.nan}
+    if "length" in rs:
+        out["rms_length_mm"] = float(np.sqrt(np.mean(r[:, rs["length"]] ** 2)) * 1e3)
+    if "swivel" in rs:
+        out["rms_swivel_deg"] = float(np.degrees(np.sqrt(np.mean(r[:, rs["swivel"]] ** 2))))
+    # the residuals in units of the default noise: the factor that rescales the predicted std
+    sd = row_noise_std(problem, None)
+    meas = sd > 0
+    z = r[:, meas] / sd[meas]
+    dof = problem.rows - problem.size
+    out["noise_factor"] = float(np.sqrt(np.sum(z ** 2) / dof)) if dof > 0 else math.nan
+    return out
+
+
+def real_rows(seed: int) -> list[dict]:
+    robot = load_robot(REAL_ROBOT)
+    base = read_log(REAL_LOG, robot=robot)
+    rows = []
+    for form, log in (("paper", base), ("start-as-set", with_start_as_set(base))):
+        ref = calibrate(robot, log, guess="search", seed=seed)
+        guess = ref.guess
+        for glabel, groups in GROUP_SETS.items():
+            row = {"formulation": form, "estimate": glabel, "success": False, "message": "", "precheck": "",
+                   "condition_number": math.nan}
+            pr = CalibrationProblem(robot, log, estimate=groups)
+            try:
+                res = ref if not groups else calibrate(robot, log, guess=guess, estimate=groups)
+            except IdentifiabilityError as exc:
+                row.update(precheck="refused: " + first_words(exc), message=first_words(exc))
+                rows.append(row)
+                continue
+            pre = res.identifiability_report
+            row["precheck"] = "identifiable" if (pre is None or pre.identifiable) else "refused"
+            row.update(success=bool(res.success), message=first_words(res.message, 20),
+                       condition_number=float(res.condition_number))
+            row.update(residual_rms(pr, res))
+            for c, v in zip(("x", "y", "z", "phi", "theta", "chi"), res.p0):
+                row[f"p0_{c}"] = float(v)
+            row["dp0_mm"] = float(np.linalg.norm(res.p0[:3] - ref.p0[:3]) * 1e3)
+            row["drot_deg"] = float(np.degrees(rotation_distance(res.p0[3:], ref.p0[3:])))
+            for g in groups:
+                v, sd = np.asarray(res.parameters[g]), np.asarray(res.parameters_std[g])
+                if g == "winch-scale":
+                    for i in range(robot.n):
+                        row[f"scale_{i + 1}_pct"] = float(100 * (v[i] - 1))
+                        row[f"scale_{i + 1}_std_pct"] = float(100 * sd[i])
+                else:
+                    for i in range(robot.n):
+                        for a, name in enumerate(("alpha", "beta")):
+                            row[f"{name}_{i + 1}_deg"] = float(np.degrees(v[2 * i + a]))
+                            row[f"{name}_{i + 1}_std_deg"] = float(np.degrees(sd[2 * i + a]))
+            rows.append(row)
+    return rows
+
+
+def csv_text(rows) -> str:
+    buf = io.StringIO()
+    pd.DataFrame(rows).to_csv(buf, index=False, float_format="%.10g", lineterminator="\n")
+    return buf.getvalue()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=20, help="seeds of the SIMULATED prototype")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the real run's search guess")
+    ap.add_argument("--force", action="store_true", help="recompute even when the results are up to date")
+    args = ap.parse_args(argv)
+    outs = {k: RESULTS / f"sensors_{k}.csv" for k in ("identifiability", "virtual_prototype", "real_robot")}
+    prov = Provenance(NAME, script=__file__, data=[ROBOT, PAPER, REAL_ROBOT, REAL_LOG],
+                      params={**vars(args), "noise": dataclasses.asdict(NOISE), "lams": LAMS,
+                              "tilt_deg": TILT_DEG, "scale_error": SCALE_ERROR})
+    if prov.is_fresh(list(outs.values())) and not args.force:
+        return 0
+    pv = read_paper_values(PAPER)
+    T0, TM = np.asarray(pv["T0"], float), np.asarray(pv["Tm"], float)
+    robot = load_robot(ROBOT)
+    timings = {}
+    t = time.perf_counter()
+    ident = identifiability_rows(robot, T0, TM)
+    timings["identifiability_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    proto = prototype_rows(robot, T0, TM, args.seeds)
+    timings["virtual_prototype_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    real = real_rows(args.seed)
+    timings["real_robot_s"] = time.perf_counter() - t
+    for key, rows in (("identifiability", ident), ("virtual_prototype", proto), ("real_robot", real)):
+        atomic_write_text(outs[key], csv_text(rows))
+    df = pd.DataFrame(proto)
+    med = df.groupby(["sensors", "estimate"])["e_p_mm"].median()
+    prov.write_meta(extra={"timings": timings, "noise": dataclasses.asdict(NOISE),
+                           "default_noise": dataclasses.asdict(DEFAULT_NOISE),
+                           "virtual_prototype": "SIMULATED (swivel axes tilted, winch scales off, Gaussian noise)",
+                           "median_e_p_mm": {f"{a} / {b}": float(v) for (a, b), v in med.items()}})
+    print(f"{NAME}: wrote {', '.join(p.name for p in outs.values())} "
+          f"({', '.join(f'{k} {v:.0f} s' for k, v in timings.items())})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
