@@ -296,9 +296,14 @@ def cmd_calibrate(args) -> int:
                   f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
             return 0
         print("p0 std [m, rad] (" + str(res.uncertainty_source) + "):", " ".join(f"{x:.2e}" for x in res.p0_std))
+        print("sigma0 std [rad]:", " ".join(f"{x:.2e}" for x in res.sigma0_std) + "; l0 std [m]:",
+              " ".join(f"{x:.2e}" for x in res.l0_std))
         rms = res.residual_rms
-        print(f"residual RMS: lengths {rms['length_m']:.2e} m, swivel angles {rms['swivel_rad']:.2e} rad, "
-              f"equilibrium {rms['equilibrium']:.2e}; condition number {res.condition_number:.3g}; "
+        labels = (("length_m", "lengths", " m"), ("swivel_rad", "swivel angles", " rad"),
+                  ("equilibrium", "equilibrium", ""), ("accelerometer_ms2", "accelerometer", " m/s^2"),
+                  ("tension_n", "tensions", " N"))
+        text = ", ".join(f"{label} {rms[key]:.2e}{unit}" for key, label, unit in labels if key in rms)
+        print(f"residual RMS: {text}; condition number {res.condition_number:.3g}; "
               f"consistent {res.consistent}; admissible {res.admissible} (min tension {res.min_tension:.3g} N)")
         if res.outliers:
             print("outlier sets k:", " ".join(map(str, res.outliers)))

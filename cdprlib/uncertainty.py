@@ -110,6 +110,7 @@ __all__ = [
     "CovariancePrediction",
     "predict_covariance",
     "covariance_from_blocks",
+    "problem_covariance",
     "truth_x",
     "JacobianSpectrum",
     "jacobian_spectrum",
@@ -333,6 +334,61 @@ def covariance_from_blocks(robot, A, B, p0, model: MeasurementModel, weights=Non
                                 row_std=row_std, exact_limit=exact_limit)
 
 
+def problem_covariance(problem: CalibrationProblem, A, B, s, p0, row_sd, start_sd=None) -> CovariancePrediction:
+    r"""The covariance of the shared unknowns and of p0 for any choice of sensors and parameter groups.
+
+    The generalisation of :func:`covariance_from_blocks` to a
+    :class:`~cdprlib.calibration.model.CalibrationProblem` with other sensors or estimated
+    groups (the default problem gives the same numbers, tested; the calibration keeps
+    :func:`covariance_from_blocks` on it).
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+    A : (lam, m, ns), B : (lam, m, 6)
+        The weighted blocks of Eq. (22) at the solution (its weights are ``problem.w``).
+    s : (ns,) the shared unknowns at the solution; p0 : (6,) the start pose.
+    row_sd : (m,) the noise standard deviation of each (unweighted) residual row of a set;
+        0 on the exact F3 rows.
+    start_sd : (m,) optional, the noise of the start set's own readings (k = 0: the
+        accelerometer and the tensions; its increments are zero by definition), not
+        correlated with the sets 1..lam. Default: ``row_sd`` on the accelerometer and tension
+        rows, 0 elsewhere.
+
+    cov_s is the sandwich covariance of :func:`shared_covariance`. The start pose solves
+    the start row r0(s, p0) = 0 (:meth:`CalibrationProblem.start_residual`) in the
+    least-squares sense with the row weights w0 of a set (as
+    :func:`cdprlib.calibration.start_pose.start_pose` does), so, linearised,
+    delta p0 = G (A0 delta s + e0) with G = -pinv(W0 B0) W0, A0 and B0 from
+    :meth:`CalibrationProblem.start_blocks`, e0 the noise of the start's readings:
+    cov_p0 = M cov_s M^T + G C0 G^T with M = G A0 (6, ns), C0 = diag(start_sd^2). For the
+    paper's sensors A0 = [-I; 0] and W0 = I: M is :func:`start_pose_map`.
+    """
+    lam, m = problem.lam, problem.m
+    w = np.ones((lam, m)) if problem.w is None else np.asarray(problem.w, float)
+    sd = np.asarray(row_sd, float)
+    row_std = w * sd[None, :]
+    cov_s, S = shared_covariance(A, B, row_std)
+    out = problem.start_blocks(s, p0)
+    if out is None:
+        raise ValueError("the start set's rows are not defined at p0")
+    A0, B0 = out
+    w0 = w[0]
+    G = -np.linalg.pinv(w0[:, None] * B0) * w0[None, :]  # (6, m)
+    M = G @ A0
+    if start_sd is None:
+        start_sd = np.zeros(m)
+        for kind in ("accelerometer", "tension"):
+            if kind in problem.row_slices:
+                start_sd[problem.row_slices[kind]] = sd[problem.row_slices[kind]]
+    G0 = G * np.asarray(start_sd, float)[None, :]
+    cov_p0 = M @ cov_s @ M.T + G0 @ G0.T
+    cov_p0 = 0.5 * (cov_p0 + cov_p0.T)
+    return CovariancePrediction(cov_s=cov_s, cov_p0=cov_p0, std_p0=np.sqrt(np.clip(np.diag(cov_p0), 0.0, None)),
+                                S=S, M=M, weights=None if problem.w is None else np.array(problem.w[0]),
+                                row_std=row_std, exact_limit=False)
+
+
 def truth_x(acq: Acquisition) -> np.ndarray:
     """The true unknowns X = [sigma^0; l^0; p_1; ...; p_lam] of an acquisition (Eq. 20), (2n + 6 lam,)."""
     return pack_unknowns(acq.sigma0, acq.l0, acq.poses[1:])
@@ -472,8 +528,11 @@ class Identifiability:
     weakest_parts: dict
 
 
-def _weakest_parts(v: np.ndarray, n: int) -> dict:
-    ns = 2 * n
+def _weakest_parts(v: np.ndarray, n: int, ns: int | None = None) -> dict:
+    """Shares of v in sigma0 (the first n), l0 (the next n), the pose positions and angles (after
+    the ns shared unknowns, 2n by default; other shared layouts name their shares themselves:
+    :func:`cdprlib.calibration.diagnostics.diagnose`)."""
+    ns = 2 * n if ns is None else ns
     P = v[ns:].reshape(-1, 6)
     share = np.sum(P ** 2, axis=1)
     return {"sigma0": float(v[:n] @ v[:n]), "l0": float(v[n:ns] @ v[n:ns]),
@@ -508,7 +567,7 @@ def identifiability(A, B) -> Identifiability:
     if tiny.any():
         v = np.zeros(size)
         v[int(np.argmax(tiny))] = 1.0
-        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n))
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n, ns))
     As, Bs = A / dA, B / dB[:, None, :]
     V = np.swapaxes(Bs, 1, 2) @ Bs  # (lam, 6, 6)
     W = np.swapaxes(Bs, 1, 2) @ As  # (lam, 6, ns)
@@ -526,7 +585,7 @@ def identifiability(A, B) -> Identifiability:
         w, vec = np.linalg.eigh(V[k])
         v = np.zeros(size)
         v[ns + 6 * k: ns + 6 * k + 6] = vec[:, 0]
-        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n))
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n, ns))
     Vinv = np.linalg.inv(V)
     VW = Vinv @ W  # (lam, 6, ns)
     S = U - np.einsum("kji,kjl->il", W, VW)
@@ -543,7 +602,7 @@ def identifiability(A, B) -> Identifiability:
         xs = vec[:, 0]
         v = np.concatenate([xs, (-VW @ xs).ravel()])
         v /= np.linalg.norm(v)
-        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n))
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n, ns))
 
     def solve(b):  # (J^T J)^{-1} b by the Schur elimination
         b = np.asarray(b, dtype=float).ravel()
@@ -561,7 +620,7 @@ def identifiability(A, B) -> Identifiability:
     lmin = 1.0 / float(mu[0])
     v = vec[:, 0] / np.linalg.norm(vec[:, 0])
     smallest = math.sqrt(max(lmin, 0.0) / lmax)
-    return Identifiability(smallest, 1.0 / smallest if smallest > 0 else math.inf, v, _weakest_parts(v, n))
+    return Identifiability(smallest, 1.0 / smallest if smallest > 0 else math.inf, v, _weakest_parts(v, n, ns))
 
 
 def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:

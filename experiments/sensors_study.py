@@ -13,9 +13,10 @@ Three parts, one script (:mod:`cdprlib.calibration.sensors`, :mod:`cdprlib.calib
   identifiable or refused (the reason's first words), the condition number, and the
   predicted standard deviation of p0 under :data:`NOISE` (0.1 mm on the lengths, 1 mrad on
   the swivel angles, 0.01 m/s^2 on each accelerometer axis): the covariance of the shared
-  unknowns (sandwich form, :func:`cdprlib.uncertainty.shared_covariance`) carried to p0
-  through the start set's rows (Eq. 15 with these sensors, linearised at the true p0; the
-  start's own accelerometer reading adds its noise), reported as the root sum of squares
+  unknowns (sandwich form) carried to p0 through the start set's rows (Eq. 15 with these
+  sensors, linearised at the true p0; the start's own accelerometer reading adds its noise):
+  the library's :func:`cdprlib.uncertainty.problem_covariance`, the covariance behind
+  ``calibrate``'s ``p0_std`` for any sensors, reported as the root sum of squares
   of the three position components (mm) and of the three angles (mrad).
 * **SIMULATED prototype** (``sensors_virtual_prototype.csv``): NOT the paper's Table 2
   prototype and NOT the project's fuller virtual prototype (experiments/virtual_prototype.py),
@@ -33,8 +34,9 @@ Three parts, one script (:mod:`cdprlib.calibration.sensors`, :mod:`cdprlib.calib
   swivel-axis / both, in the paper's formulation and with the start as a measured set
   (:func:`cdprlib.logs.with_start_as_set`): residual RMS, the move of p0 from the answer
   without estimated groups, the estimated factors and tilts with their predicted standard
-  deviations (under the default noise, and rescaled by the residuals), and whether the
-  pre-check calls the choice identifiable.
+  deviations (under the default noise, and rescaled by the residuals), whether the
+  pre-check calls the choice identifiable, and the library's p0 standard deviation
+  (``p0_std``, root sum of squares of the position components, mm) with its source.
 
 ``sensors_study.meta.json``: input digest, parameters, timings and the median errors of the
 SIMULATED prototype. A rerun with unchanged inputs returns at once
@@ -66,7 +68,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from cdprlib.acquisition import MeasurementModel, simulate_acquisition  # noqa: E402
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess  # noqa: E402
-from cdprlib.calibration.diagnostics import DEFAULT_NOISE  # noqa: E402
+from cdprlib.calibration.diagnostics import DEFAULT_NOISE, row_noise  # noqa: E402
 from cdprlib.calibration.identify import precheck, row_noise_std, sensor_weights  # noqa: E402
 from cdprlib.calibration.sensors import IdentifiabilityError, specific_force, tilted_frames  # noqa: E402
 from cdprlib.fgs import wrap_angle  # noqa: E402
@@ -76,7 +78,7 @@ from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.rotation import rotation_distance  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
-from cdprlib.uncertainty import shared_covariance  # noqa: E402
+from cdprlib.uncertainty import problem_covariance  # noqa: E402
 
 from _provenance import RESULTS, Provenance  # noqa: E402
 
@@ -128,47 +130,13 @@ def with_acc(log: MeasurementLog, acc) -> MeasurementLog:
     return MeasurementLog(T=log.T, dl=log.dl, dsigma=log.dsigma, source=log.source, acc=acc)
 
 
-def p0_covariance(problem: CalibrationProblem, s, poses, p0, noise, h: float = 1e-7) -> np.ndarray:
-    """(6, 6) covariance of p0 predicted under ``noise``, linearised at (s, poses, p0).
-
-    cov_s: the sandwich covariance of the shared unknowns (the poses eliminated); p0 solves
-    the start set's rows r0(s, p0) = 0 in the weighted least-squares sense, so
-    delta p0 = -pinv(W0 B0) W0 (A0 delta s + e0), A0, B0 by central differences, e0 the noise
-    of the start's own readings (accelerometer; its increments are zero by definition).
-    """
-    x = problem.join_x(s, poses)
-    A, B = problem.blocks(x)
-    wrow = np.ones((problem.lam, problem.m)) if problem.w is None else problem.w
-    sd = row_noise_std(problem, noise)
-    cov_s, _ = shared_covariance(A, B, wrow * sd[None, :])
-    w0 = wrow[0]
-    Q = np.asarray(p0, float)[None]
-
-    def r0(ss, qq):
-        out = problem.start_residual(ss, qq)
-        if out is None:
-            raise ValueError("the start set's rows are not defined at p0")
-        return out[0][0] * w0
-
-    A0 = np.empty((problem.m, problem.ns))
-    for j in range(problem.ns):
-        sp, sm = s.copy(), s.copy()
-        sp[j] += h
-        sm[j] -= h
-        A0[:, j] = (r0(sp, Q) - r0(sm, Q)) / (2 * h)
-    B0 = np.empty((problem.m, 6))
-    for j in range(6):
-        qp, qm = Q.copy(), Q.copy()
-        qp[0, j] += h
-        qm[0, j] -= h
-        B0[:, j] = (r0(s, qp) - r0(s, qm)) / (2 * h)
-    G = -np.linalg.pinv(B0)
-    M = G @ A0
-    start_sd = np.zeros(problem.m)
-    if "accelerometer" in problem.row_slices:
-        start_sd[problem.row_slices["accelerometer"]] = sd[problem.row_slices["accelerometer"]]
-    Gw = G * (w0 * start_sd)[None, :]
-    return M @ cov_s @ M.T + Gw @ Gw.T
+def p0_covariance(problem: CalibrationProblem, s, poses, p0, noise) -> np.ndarray:
+    """(6, 6) covariance of p0 predicted under ``noise``, linearised at (s, poses, p0): the
+    library's (:func:`cdprlib.uncertainty.problem_covariance`, what ``calibrate``'s evidence
+    reports as ``p0_std``): the sandwich covariance of the shared unknowns carried to p0
+    through the start set's rows, plus the noise of the start's own readings."""
+    A, B = problem.blocks(problem.join_x(s, poses))
+    return problem_covariance(problem, A, B, s, p0, row_noise(problem, noise)).cov_p0
 
 
 # --- a. identifiability ---------------------------------------------------------------------
@@ -304,8 +272,11 @@ def real_rows(seed: int) -> list[dict]:
                 row[f"p0_{c}"] = float(v)
             row["dp0_mm"] = float(np.linalg.norm(res.p0[:3] - ref.p0[:3]) * 1e3)
             row["drot_deg"] = float(np.degrees(rotation_distance(res.p0[3:], ref.p0[3:])))
-            for g in groups:
-                v, sd = np.asarray(res.parameters[g]), np.asarray(res.parameters_std[g])
+            row["p0_std_mm"] = float(np.linalg.norm(res.p0_std[:3]) * 1e3)  # the library's evidence
+            row["uncertainty_source"] = res.uncertainty_source
+            for g in groups:  # predicted std under the default noise (the report at the solution)
+                v = np.asarray(res.parameters[g])
+                sd = np.asarray(res.solution_report.std[g] if res.solution_report is not None else res.parameters_std[g])
                 if g == "winch-scale":
                     for i in range(robot.n):
                         row[f"scale_{i + 1}_pct"] = float(100 * (v[i] - 1))

@@ -8,23 +8,40 @@ necessarily an answer. :func:`diagnose` looks at the solution of Eq. (21) and sa
   smallest singular value relative to the largest above :data:`IDENTIFIABILITY_TOL`; below
   it some combination of the unknowns (named: its shares in sigma^0, l^0, the pose
   positions and angles) is not determined by the log, e.g. when every increment is zero;
-* how large the residuals are: the RMS of each kind (swivel angles in rad, lengths in m,
-  the equilibrium rows F3 in N or N m), and the residuals standardized by the declared
-  noise (:data:`DEFAULT_NOISE` when none is declared), with the rows (sets k) whose
-  largest standardized residual exceeds :data:`OUTLIER_THRESHOLD`;
+* how large the residuals are: the RMS of each kind present (swivel angles in rad, lengths
+  in m, the equilibrium rows F3 in N or N m, the accelerometer in m/s^2, the tensions in N),
+  and the residuals standardized by the declared noise of their kind (:func:`row_noise`:
+  :data:`DEFAULT_NOISE` and :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD` when
+  none is declared), with the rows (sets k) whose largest standardized residual exceeds
+  :data:`OUTLIER_THRESHOLD`;
 * whether they are *consistent* with that noise: a chi-square test of the standardized
-  measured rows with n (lam - 2) degrees of freedom (the 2n lam measured rows less the
-  2n + n lam unknowns the exact F3 rows leave free), consistent when its p-value is at
-  least :data:`CONSISTENCY_LEVEL`. Reported, not turned into a failure: a real robot has
-  model error, and the user must see it;
-* how uncertain the answer is: the linearised covariance of sigma^0, l^0 and p0
-  (:func:`cdprlib.uncertainty.predict_covariance`, the one covariance path of cdprlib)
+  measured rows with (measured rows) - (free unknowns) degrees of freedom, the free
+  unknowns being the shared ones (ns) and n per pose (the exact F3 rows fix 6 - n of its 6
+  coordinates): n (lam - 2) for the paper's sensors (2n lam measured rows, 2n + n lam free
+  unknowns). The accelerometer's 3 rows all count here, although they give only 2
+  independent equations on the pose (:func:`cdprlib.calibration.sensors.equation_count`):
+  f(p) stays on the sphere ||f|| = ||g||, so the fit can absorb the two tangential
+  components of the reading's noise but never the radial one, which stays in the residual
+  at its full variance (one more degree of freedom per set; measured: chi-square / dof
+  averages 0.99 over 50 noisy logs with lengths and accelerometer). Consistent when the
+  p-value is at least :data:`CONSISTENCY_LEVEL`. Reported, not turned into a failure: a
+  real robot has model error, and the user must see it;
+* how uncertain the answer is: the linearised covariance of the shared unknowns (sigma^0,
+  l^0 where their encoders are used, the estimated parameter groups) and of p0
+  (:func:`cdprlib.uncertainty.predict_covariance` for the paper's sensors;
+  :func:`cdprlib.uncertainty.problem_covariance`, the same covariance through the start
+  set's rows and with the noise of the start's own accelerometer and tension readings,
+  for any other choice; sigma^0 or l^0 without their encoders are their values at p0, and
+  their standard deviations follow through it)
   under the declared noise or, when none is declared, under the noise the residuals show
   (each kind's robust scale, 1.4826 times the median absolute residual, scaled to the
-  degrees of freedom). Residuals of a real robot are
+  degrees of freedom; the accelerometer and tension rows by :func:`_residual_model`).
+  Residuals of a real robot are
   systematic, and a covariance scaled from them can be far too small, so it is compared
-  with the jackknife (each set left out in turn, :func:`cdprlib.uncertainty.jackknife`);
-  when the jackknife spread of the position is larger, it is the one reported;
+  with the jackknife (each set left out in turn, :func:`cdprlib.uncertainty.jackknife`,
+  the same linearised step for any shared unknowns; it does not include the noise of the
+  start's own readings); when the jackknife spread of the position is larger, it is the
+  one reported;
 * whether the answer is *admissible*: the cable tensions that Eq. (12) implies at p0 and
   at every solved pose (N, for the robot file's mass) are positive. A cable that would
   have to push is not physical, however small the cost.
@@ -47,8 +64,10 @@ __all__ = [
     "IDENTIFIABILITY_TOL",
     "OUTLIER_THRESHOLD",
     "CONSISTENCY_LEVEL",
+    "RMS_KEYS",
     "Diagnostics",
     "diagnose",
+    "row_noise",
 ]
 
 #: The noise the residuals are standardized by when none is declared: 0.1 mm on each cable
@@ -86,10 +105,11 @@ class Diagnostics:
     weakest_parts : dict
         Shares of the weakest direction (:class:`cdprlib.uncertainty.Identifiability`).
     residual_rms : dict
-        ``{"swivel_rad", "length_m", "equilibrium"}``: RMS of each kind of residual row,
-        unweighted (the equilibrium rows in N or N m).
-    standardized : (lam, 6 + n) ndarray
-        Residuals over the declared noise's standard deviation; NaN on the F3 rows.
+        RMS of each kind of residual row present, unweighted: ``"swivel_rad"``, ``"length_m"``,
+        ``"equilibrium"`` (N or N m), ``"accelerometer_ms2"``, ``"tension_n"`` (:data:`RMS_KEYS`).
+    standardized : (lam, m) ndarray
+        Residuals over the noise's standard deviation of their kind (:func:`row_noise`);
+        NaN on the F3 rows.
     rows : list of dict
         One per set k = 1..lam: ``{"k", "max_standardized", "measurement"}`` (the measured
         row with the largest ``|standardized|``, e.g. ``"dl_2"``).
@@ -116,6 +136,9 @@ class Diagnostics:
         ``(k, cable)``, 1-based cable, k = 0 for p0.
     notes : list of str
         One sentence per finding that the result's message should carry.
+    shared_std : dict
+        The standard deviation of each shared unknown (``CalibrationProblem.shared_slices``:
+        ``"sigma0"``, ``"l0"``, the estimated groups), from ``uncertainty_source``.
     """
 
     identifiable: bool
@@ -142,16 +165,82 @@ class Diagnostics:
     min_tension: float
     min_tension_at: tuple
     notes: list = field(default_factory=list)
+    shared_std: dict = field(default_factory=dict)
 
 
 def _weakest_sentence(problem: CalibrationProblem, parts: dict) -> str:
     if not (np.abs(problem.dl).max(initial=0.0) > 0 or np.abs(problem.dsigma).max(initial=0.0) > 0):
         return "the start pose is not determined: all increments are zero"
-    shares = [("sigma0", parts["sigma0"]), ("l0", parts["l0"]), ("pose positions", parts["positions"]),
-              ("pose angles", parts["angles"])]
+    shares = [(name, parts[name]) for name in problem.shared_slices] + [("pose positions", parts["positions"]),
+                                                                         ("pose angles", parts["angles"])]
     text = ", ".join(f"{name} {100 * v:.0f} %" for name, v in shares if v >= 0.05)
     return (f"the weakest direction of the unknowns is not determined by the log ({text}; most of it in "
             f"the pose of set k = {parts['pose_k']})")
+
+
+def _weakest_parts(problem: CalibrationProblem, v) -> dict:
+    """Shares of the unit vector v (ns + 6 lam,) by shared unknown (``problem.shared_slices``), pose
+    positions and angles (the generalisation of :class:`cdprlib.uncertainty.Identifiability`'s)."""
+    v = np.asarray(v, float)
+    P = v[problem.ns:].reshape(-1, 6)
+    share = np.sum(P ** 2, axis=1)
+    out = {name: float(v[sl] @ v[sl]) for name, sl in problem.shared_slices.items()}
+    out.update(positions=float(np.sum(P[:, :3] ** 2)), angles=float(np.sum(P[:, 3:] ** 2)),
+               pose_k=int(np.argmax(share)) + 1 if share.size else 0,
+               pose_k_share=float(share.max()) if share.size else 0.0)
+    return out
+
+
+#: The keys of ``Diagnostics.residual_rms`` by kind of row (those present), and their units.
+RMS_KEYS = {"swivel": "swivel_rad", "length": "length_m", "equilibrium": "equilibrium",
+            "accelerometer": "accelerometer_ms2", "tension": "tension_n"}
+_UNITS = {"swivel": "rad", "length": "m", "accelerometer": "m/s^2", "tension": "N"}
+
+
+def row_noise(problem: CalibrationProblem, noise: MeasurementModel | None = None, fill: bool = True) -> np.ndarray:
+    """(m,) the noise standard deviation the residual rows of a set are standardized by: ``dsigma_std``
+    (rad) on the swivel rows, ``dl_std`` (m) on the length rows, ``acc_std`` (m/s^2) and
+    ``tension_std`` (N) on the accelerometer and tension rows (when zero or with no noise
+    declared, :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD`, unless ``fill`` is
+    False), 0 on the exact F3 rows. noise None: :data:`DEFAULT_NOISE`."""
+    from .identify import DEFAULT_SENSOR_STD
+
+    model = DEFAULT_NOISE if noise is None else noise
+    sd = np.zeros(problem.m)
+    for kind, sl in problem.row_slices.items():
+        if kind == "swivel":
+            sd[sl] = model.dsigma_std
+        elif kind == "length":
+            sd[sl] = model.dl_std
+        elif kind in ("accelerometer", "tension"):
+            v = float(model.acc_std if kind == "accelerometer" else model.tension_std)
+            sd[sl] = v if (v > 0 or not fill) else DEFAULT_SENSOR_STD[kind]
+    return sd
+
+
+def _row_names(problem: CalibrationProblem) -> list:
+    names = []
+    for kind, sl in problem.row_slices.items():
+        size = sl.stop - sl.start
+        names += {"swivel": [f"dsigma_{i + 1}" for i in range(size)], "length": [f"dl_{i + 1}" for i in range(size)],
+                  "equilibrium": [f"F3_{i + 1}" for i in range(size)], "accelerometer": ["acc_x", "acc_y", "acc_z"],
+                  "tension": [f"T_{i + 1}" for i in range(size)]}[kind]
+    return names
+
+
+def _residual_model(problem: CalibrationProblem, r, dof) -> MeasurementModel:
+    """The noise the residuals show, per kind of measured row, for any sensors: each kind's
+    robust scale (1.4826 x median |r|) scaled to the degrees of freedom (the measured rows
+    share ``dof`` of them), as the paper's sensors get it in :func:`diagnose`."""
+    rs = problem.row_slices
+    measured = sum(sl.stop - sl.start for kind, sl in rs.items() if kind != "equilibrium") * problem.lam
+    scale = math.sqrt(measured / dof) if dof > 0 else 1.0
+
+    def robust(kind):
+        return 1.4826 * float(np.median(np.abs(r[:, rs[kind]]))) * scale if kind in rs else 0.0
+
+    return MeasurementModel(dl_std=robust("length"), dsigma_std=robust("swivel"), acc_std=robust("accelerometer"),
+                            tension_std=robust("tension"))
 
 
 def _std_from(cov_s, cov_p0, n):
@@ -161,54 +250,75 @@ def _std_from(cov_s, cov_p0, n):
 
 def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | None = None,
              blocks=None) -> Diagnostics:
-    """The evidence for the solution ``x`` (2n + 6 lam,) of ``problem``, with its Jacobian
-    ``jac`` (22) (weighted as the problem) and its start pose ``p0`` (6,).
+    """The evidence for the solution ``x`` (ns + 6 lam,) of ``problem``, with its Jacobian
+    ``jac`` (22) (weighted as the problem) and its start pose ``p0`` (6,), for any sensors
+    and estimated parameter groups (module docstring).
 
-    noise : the declared measurement noise, or None (then :data:`DEFAULT_NOISE` standardizes
-        the residuals and the uncertainty comes from the residuals).
+    noise : the declared measurement noise, or None (then :data:`DEFAULT_NOISE` and
+        :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD` standardize the residuals
+        and the uncertainty comes from the residuals).
     blocks : optional (A, B), the blocks ``jac`` was assembled from (the Schur solver keeps
-        them: ``SolverRecord.blocks``); without them they are taken out of ``jac``.
+        them: ``SolverRecord.blocks``); without them they are taken out of ``jac`` (the
+        paper's sensors) or computed at x.
     """
-    from ..uncertainty import covariance_from_blocks, identifiability, jackknife, start_pose_map
+    from ..uncertainty import covariance_from_blocks, identifiability, jackknife, problem_covariance, start_pose_map
 
     robot, n, lam = problem.robot, problem.n, problem.lam
+    default = problem.default
     declared = noise is not None
     noise = noise if declared else DEFAULT_NOISE
     s, P = problem.split_x(x)
     notes: list[str] = []
+    rs, ss = problem.row_slices, problem.shared_slices
 
     # identifiability
-    A, B = blocks if blocks is not None else blocks_from_jacobian(jac, n, lam)
+    if blocks is not None:
+        A, B = blocks
+    else:
+        A, B = blocks_from_jacobian(jac, n, lam) if default else problem.blocks(x)
     ident = identifiability(A, B)
+    parts = ident.weakest_parts if default else _weakest_parts(problem, ident.weakest)
     identifiable = bool(ident.smallest >= IDENTIFIABILITY_TOL)
     if not identifiable:
         notes.append(f"not identifiable (smallest scaled singular value {ident.smallest:.1e} relative to the "
-                     f"largest, below {IDENTIFIABILITY_TOL:g}): {_weakest_sentence(problem, ident.weakest_parts)}")
+                     f"largest, below {IDENTIFIABILITY_TOL:g}): {_weakest_sentence(problem, parts)}")
 
-    # residuals, unweighted, and standardized by the noise
-    st = problem.evaluate(P)
+    # residuals, unweighted, and standardized by the noise of their kind
+    st = problem.evaluate(P, s)
     r = problem.residual_at(s, st, weighted=False)
-    rms = {"swivel_rad": float(np.sqrt(np.mean(r[:, :n] ** 2))),
-           "length_m": float(np.sqrt(np.mean(r[:, n:2 * n] ** 2))),
-           "equilibrium": float(np.sqrt(np.mean(r[:, 2 * n:] ** 2))) if 6 - n > 0 else 0.0}
-    sd = np.concatenate([np.full(n, noise.dsigma_std), np.full(n, noise.dl_std)])
+    rms = {RMS_KEYS[kind]: (float(np.sqrt(np.mean(r[:, sl] ** 2))) if sl.stop > sl.start else 0.0)
+           for kind, sl in rs.items()}
+    meas = np.ones(problem.m, bool)
+    meas[rs["equilibrium"]] = False
+    sd = row_noise(problem, noise)[meas]
+    rm = r[:, meas]
     with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(sd > 0, r[:, :2 * n] / sd, np.where(r[:, :2 * n] == 0, 0.0, np.inf))
+        z = np.where(sd > 0, rm / sd, np.where(rm == 0, 0.0, np.inf))
     standardized = np.full_like(r, np.nan)
-    standardized[:, :2 * n] = z
-    names = [f"dsigma_{i + 1}" for i in range(n)] + [f"dl_{i + 1}" for i in range(n)]
+    standardized[:, meas] = z
+    names = [name for name, keep in zip(_row_names(problem), meas) if keep]
     worst = np.argmax(np.abs(z), axis=1)
     zmax = np.abs(z)[np.arange(lam), worst]
     rows = [{"k": k + 1, "max_standardized": float(zmax[k]), "measurement": names[worst[k]]} for k in range(lam)]
     outliers = [k + 1 for k in range(lam) if zmax[k] > OUTLIER_THRESHOLD]
-    dof = n * (lam - 2)
+    # the measured rows less the unknowns the exact F3 rows leave free (n per pose, and the
+    # shared ones); every accelerometer row counts: the fit moves f(p) on the sphere ||f|| = g,
+    # so the radial component of the reading's noise is never absorbed (module docstring)
+    dof = int(meas.sum()) * lam - (problem.ns + n * lam)
     chi2 = float(np.sum(z ** 2))
     p_value = float(scipy.stats.chi2.sf(chi2, dof)) if math.isfinite(chi2) else 0.0
     consistent = bool(p_value >= CONSISTENCY_LEVEL)
+    kinds = [kind for kind in ("length", "swivel", "accelerometer", "tension") if kind in rs]
+
+    def _and(items):
+        return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
     if not consistent:
+        sd_kind = {kind: float(row_noise(problem, noise)[rs[kind]][0]) for kind in kinds}
         notes.append(f"the residuals are not consistent with the {'declared' if declared else 'default'} noise "
-                     f"({noise.dl_std:g} m, {noise.dsigma_std:g} rad): chi-square {chi2:.3g} on {dof} degrees of "
-                     f"freedom, p = {p_value:.1e}, RMS {rms['length_m']:.2e} m and {rms['swivel_rad']:.2e} rad; "
+                     f"({', '.join(f'{sd_kind[kd]:g} {_UNITS[kd]}' for kd in kinds)}): chi-square {chi2:.3g} on "
+                     f"{dof} degrees of freedom, p = {p_value:.1e}, RMS "
+                     f"{_and([f'{rms[RMS_KEYS[kd]]:.2e} {_UNITS[kd]}' for kd in kinds])}; "
                      f"largest at set k = {rows[int(np.argmax(zmax))]['k']} "
                      f"({rows[int(np.argmax(zmax))]['measurement']}, {zmax.max():.3g} sigma)"
                      + ("" if declared else "; the fit is unweighted (Eq. 21 as printed): declare the noise to "
@@ -228,13 +338,22 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         model = MeasurementModel(dl_std=1.4826 * float(np.median(np.abs(r[:, n:2 * n]))) * scale,
                                  dsigma_std=1.4826 * float(np.median(np.abs(r[:, :n]))) * scale)
         source = "residuals"
-    nan6, nann = np.full(6, np.nan), np.full(n, np.nan)
+    if not default and not declared:  # the other kinds of rows: the same robust scale, per kind
+        model = _residual_model(problem, r, dof)
+    nan6 = np.full(6, np.nan)
+    nan_s = {name: np.full(sl.stop - sl.start, np.nan) for name, sl in ss.items()}
+    cov_p0_full = None
     try:
-        pred = covariance_from_blocks(robot, A, B, p0, model, problem.w, split=problem.split)
-        p0_std, l0_std, sigma0_std = _std_from(pred.cov_s, pred.cov_p0, n)
-        M = pred.M
+        if default:
+            pred = covariance_from_blocks(robot, A, B, p0, model, problem.w, split=problem.split)
+        else:
+            pred = problem_covariance(problem, A, B, s, p0, row_noise(problem, model, fill=declared))
+        d = np.sqrt(np.clip(np.diag(pred.cov_s), 0.0, None))
+        p0_std, shared_std, M = pred.std_p0, {name: d[sl] for name, sl in ss.items()}, pred.M
+        cov_s, cov_p0_full = pred.cov_s, pred.cov_p0
     except (np.linalg.LinAlgError, ValueError):
-        p0_std, l0_std, sigma0_std, M = nan6, nann, nann, start_pose_map(robot, p0, split=problem.split)
+        p0_std, shared_std = nan6, nan_s
+        M = start_pose_map(robot, p0, split=problem.split) if default else _start_map(problem, s, p0)
     p0_cov = p0_std
     try:
         rw = r if problem.w is None else r * problem.w
@@ -242,19 +361,36 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         f = (lam - 1) / lam
         jk_p0 = np.sqrt(f * np.sum((dp0 - dp0.mean(0)) ** 2, axis=0))
         jk_s = np.sqrt(f * np.sum((ds - ds.mean(0)) ** 2, axis=0))
-    except np.linalg.LinAlgError:
-        jk_p0, jk_s = nan6, np.full(2 * n, np.nan)
+    except (np.linalg.LinAlgError, ValueError):
+        ds = dp0 = None
+        jk_p0, jk_s = nan6, np.full(problem.ns, np.nan)
+    source = "declared noise" if declared else "residuals"
     if not identifiable:  # no finite uncertainty: some direction is not determined at all
-        p0_std, l0_std, sigma0_std, source = nan6, nann, nann, "not identifiable"
+        p0_std, shared_std, source = nan6, nan_s, "not identifiable"
     elif np.isfinite(jk_p0).all() and np.linalg.norm(jk_p0[:3]) > max(1e-9, np.linalg.norm(p0_std[:3])
                                                                       if np.isfinite(p0_std).all() else 0.0):
-        p0_std, l0_std, sigma0_std, source = jk_p0, jk_s[n:], jk_s[:n], "jackknife"
+        p0_std, shared_std, source = jk_p0, {name: jk_s[sl] for name, sl in ss.items()}, "jackknife"
         notes.append(f"the uncertainty is the jackknife's (each set left out in turn): it is larger than the "
                      f"covariance from the {'declared noise' if declared else 'residuals'} "
                      f"({1e3 * np.linalg.norm(jk_p0[:3]):.3g} mm against {1e3 * np.linalg.norm(p0_cov[:3]):.3g} mm)")
+    # sigma0 / l0 without their encoders: not unknowns, their values at p0; their std through it
+    derived = {}
+    for name, kind in (("sigma0", "swivel"), ("l0", "length")):
+        if name not in ss and source != "not identifiable":
+            D = _at_p0_jacobian(problem, s, p0, name)  # (n, ns + 6)
+            if D is None:
+                derived[name] = np.full(n, np.nan)
+            elif source == "jackknife":
+                dv = np.concatenate([ds, dp0], axis=1) @ D.T
+                derived[name] = np.sqrt(f * np.sum((dv - dv.mean(0)) ** 2, axis=0))
+            elif cov_p0_full is not None:
+                C = np.block([[cov_s, cov_s @ M.T], [M @ cov_s, cov_p0_full]])
+                derived[name] = np.sqrt(np.clip(np.einsum("ij,jk,ik->i", D, C, D), 0.0, None))
+    sigma0_std = shared_std["sigma0"] if "sigma0" in ss else derived.get("sigma0", np.full(n, np.nan))
+    l0_std = shared_std["l0"] if "l0" in ss else derived.get("l0", np.full(n, np.nan))
 
     # admissibility: tensions of Eq. (12) at p0 and at every solved pose
-    st0 = problem.evaluate(np.asarray(p0, float)[None])
+    st0 = problem.evaluate(np.asarray(p0, float)[None], s)
     T = np.vstack([st0.T if st0 is not None else np.full((1, n), np.nan), st.T])  # (lam + 1, n)
     k, i = np.unravel_index(int(np.nanargmin(T)), T.shape) if np.isfinite(T).any() else (0, 0)
     min_tension = float(T[k, i])
@@ -265,12 +401,49 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
                      "by Eq. (12))")
 
     return Diagnostics(
-        identifiable=identifiable, condition_number=float(ident.condition_number), weakest_parts=ident.weakest_parts,
+        identifiable=identifiable, condition_number=float(ident.condition_number), weakest_parts=parts,
         residual_rms=rms, standardized=standardized, rows=rows, outliers=outliers,
         outlier_threshold=OUTLIER_THRESHOLD, noise=noise, noise_declared=declared, chi2=chi2, dof=dof,
         p_value=p_value, consistent=consistent, p0_std=np.asarray(p0_std), l0_std=np.asarray(l0_std),
         sigma0_std=np.asarray(sigma0_std), uncertainty_source=source, p0_std_covariance=np.asarray(p0_cov),
         p0_std_jackknife=np.asarray(jk_p0), admissible=admissible, min_tension=min_tension,
         min_tension_at=(int(k), int(i) + 1), notes=notes,
+        shared_std={name: np.asarray(v) for name, v in shared_std.items()},
     )
 
+
+def _start_map(problem: CalibrationProblem, s, p0) -> np.ndarray:
+    """M (6, ns): delta p0 = M delta s through the start row (:func:`cdprlib.uncertainty.problem_covariance`)."""
+    out = problem.start_blocks(s, p0)
+    if out is None:
+        raise np.linalg.LinAlgError("the start set's rows are not defined at p0")
+    A0, B0 = out
+    w0 = np.ones(problem.m) if problem.w is None else problem.w[0]
+    return -np.linalg.pinv(w0[:, None] * B0) @ (w0[:, None] * A0)
+
+
+def _at_p0_jacobian(problem: CalibrationProblem, s, p0, name: str, h: float = 1e-7):
+    """(n, ns + 6): d(sigma or l at p0, of the robot corrected by s)/d[s; p0], central differences;
+    None where undefined."""
+    from ..kinematics import inverse_kinematics
+
+    def value(ss, q):
+        robot = problem.robot_at(ss)
+        kin = inverse_kinematics(robot, q[None], check=False) if robot is not None else None
+        if kin is None or not kin.valid.all():
+            raise ValueError
+        return kin.sigma[0] if name == "sigma0" else kin.l[0]
+
+    y = np.concatenate([np.asarray(s, float), np.asarray(p0, float)])
+    ns = problem.ns
+    D = np.empty((problem.n, y.size))
+    try:
+        for j in range(y.size):
+            yp, ym = y.copy(), y.copy()
+            yp[j] += h
+            ym[j] -= h
+            vp, vm = value(yp[:ns], yp[ns:]), value(ym[:ns], ym[ns:])
+            D[:, j] = (vp - vm if name == "l0" else np.angle(np.exp(1j * (vp - vm)))) / (2 * h)
+    except ValueError:
+        return None
+    return D

@@ -556,6 +556,28 @@ class CalibrationProblem:
                               self._start_rows["T"] if self.T_meas is not None else None)
         return (r, st) if np.isfinite(r).all() else None
 
+    def start_blocks(self, s, Q) -> tuple[np.ndarray, np.ndarray] | None:
+        """(A0 (m, ns), B0 (m, 6)): the Jacobian of the start row k = 0
+        (:meth:`start_residual`) with respect to the shared unknowns and to the start pose Q
+        (1, 6), unweighted; None where undefined. The increments of the start set are zero by
+        definition, so the winch-scale columns vanish; -1 in the sigma0 / l0 columns, and the
+        swivel-axis columns of :meth:`shared_block`."""
+        s = np.asarray(s, float)
+        st = self.evaluate(np.asarray(Q, float).reshape(1, 6), s)
+        if st is None:
+            return None
+        n, i = self.n, np.arange(self.n)
+        rs, ss = self.row_slices, self.shared_slices
+        A = np.zeros((1, self.m, self.ns))
+        if "sigma0" in ss:
+            A[:, rs["swivel"].start + i, ss["sigma0"].start + i] = -1.0
+        if "l0" in ss:
+            A[:, rs["length"].start + i, ss["l0"].start + i] = -1.0
+        if self.kinematic:
+            self._tilt_columns(A, s, st)
+        B = self.pose_block(st, weighted=False)
+        return A[0], B[0]
+
     # ---- flat forms (scipy's least_squares, tests, linearisations)
     def residual(self, x) -> np.ndarray:
         """G(X) flat, shape (lam m,); NaN where the model is not defined (scipy shrinks the step)."""

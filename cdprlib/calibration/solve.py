@@ -115,9 +115,11 @@ class CalibrationResult:
         (:mod:`cdprlib.calibration.sensors`).
     parameters : {group: ndarray} the estimated parameter groups (e.g. ``"winch-scale"`` (n,),
         ``"swivel-axis"`` (2n,) [alpha_1, beta_1, ...] rad); empty when none is estimated.
-    parameters_std : {group: ndarray} their predicted standard deviations at the solution
-        (:func:`cdprlib.calibration.identify.identifiability_report`, under the declared
-        noise or the default one).
+    parameters_std : {group: ndarray} their standard deviations at the solution, from the
+        evidence (``diagnostics.shared_std``: under the declared noise, the residuals' noise
+        or the jackknife, ``uncertainty_source``); without diagnostics, the report at the
+        solution's (:func:`cdprlib.calibration.identify.identifiability_report`, declared or
+        default noise).
     identifiability_report : the report of the pre-check at the guess
         (:class:`cdprlib.calibration.identify.IdentifiabilityReport`), made when the sensors
         or the estimated groups differ from the paper's; else None.
@@ -126,7 +128,8 @@ class CalibrationResult:
 
     With sensors other than the paper's, sigma0 (without swivel encoders) or l0 (without
     winch encoders) are not unknowns of Eq. (21): they are then the values at p0 (of the
-    robot corrected by the estimated groups), with a NaN standard deviation.
+    robot corrected by the estimated groups), with the standard deviation that p0's (and
+    the groups') carry to them.
     """
 
     sigma0: np.ndarray
@@ -339,7 +342,8 @@ def _result(problem: CalibrationProblem, rec: SolverRecord, sp: StartPose | None
         sigma0 = sigma0 if sigma0 is not None else (at.sigma[0] if at is not None else np.full(n, np.nan))
         l0 = l0 if l0 is not None else (at.l[0] if at is not None else np.full(n, np.nan))
     params = {g: np.array(sh[g]) for g in problem.estimate}
-    params_std = {g: np.array(post.std[g]) if post is not None else np.full(sh[g].size, np.nan)
+    params_std = {g: np.array(diag.shared_std[g]) if diag is not None and g in diag.shared_std
+                  else (np.array(post.std[g]) if post is not None else np.full(sh[g].size, np.nan))
                   for g in problem.estimate}
     return CalibrationResult(
         sigma0=wrap_angle(sigma0), l0=np.array(l0), p0=p0, poses=np.array(P), cost=float(rec.cost),
@@ -396,18 +400,17 @@ def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progr
 
 def _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian, max_nfev, tol):
     """Iteratively reweighted least squares for a robust loss (see :func:`calibrate`), from a plain solution."""
-    from .diagnostics import DEFAULT_NOISE
+    from .diagnostics import row_noise
 
-    n, lam = problem.n, problem.lam
-    sd = noise if noise is not None else DEFAULT_NOISE
-    c = np.full((lam, problem.m), np.inf)  # F3 rows: never down-weighted
-    c[:, :n], c[:, n:2 * n] = f_scale * sd.dsigma_std, f_scale * sd.dl_std
+    lam = problem.lam
+    sd = row_noise(problem, noise)  # the noise std of each kind of row (declared, or the defaults)
+    c = np.where(sd > 0, f_scale * sd, np.inf)[None, :] * np.ones((lam, 1))  # F3 rows: never down-weighted
     base = np.ones((lam, problem.m)) if problem.w is None else problem.w
     omega = np.ones((lam, problem.m))
     nfev, njev = rec.nfev, rec.njev
     for _ in range(IRLS_MAX_ROUNDS):
         s, P = problem.split_x(rec.x)
-        st = problem.evaluate(P)
+        st = problem.evaluate(P, s)
         r = problem.residual_at(s, st, weighted=False) if st is not None else None
         if r is None:
             break
@@ -415,7 +418,8 @@ def _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, 
         if np.abs(new - omega).max() < IRLS_TOL:
             break
         omega = new
-        problem = CalibrationProblem(robot, log, split=split, weights=base * np.sqrt(omega))
+        problem = CalibrationProblem(robot, log, split=split, weights=base * np.sqrt(omega), sensors=problem.sensors,
+                                     estimate=problem.estimate)
         rec = SOLVERS[method](problem, rec.x, jacobian=jacobian, max_nfev=max_nfev, **tol)
         nfev, njev = nfev + rec.nfev, njev + rec.njev
         if not rec.success:
@@ -423,7 +427,7 @@ def _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, 
     else:
         rec.status, rec.message = 0, f"the reweighting of the {loss} loss did not settle in {IRLS_MAX_ROUNDS} rounds"
     s, P = problem.split_x(rec.x)
-    st = problem.evaluate(P)
+    st = problem.evaluate(P, s)
     r = problem.residual_at(s, st, weighted=False) if st is not None else None
     if r is not None:
         finite = np.isfinite(c)
@@ -532,9 +536,12 @@ def calibrate(
     (:func:`cdprlib.calibration.identify.precheck`: the count of equations and unknowns, then
     the scaled singular values of the Jacobian at the guess) and refused with an
     :class:`~cdprlib.calibration.sensors.IdentifiabilityError` (a ValueError) that says why;
-    the report is ``result.identifiability_report``. Such a problem is solved without a
-    robust loss, and its evidence is the report at the solution (``result.solution_report``,
-    ``result.parameters_std``) rather than :func:`~cdprlib.calibration.diagnostics.diagnose`.
+    the report is ``result.identifiability_report``. Its evidence is
+    :func:`~cdprlib.calibration.diagnostics.diagnose`'s, as for the paper's sensors (residuals
+    per kind, outliers, the chi-square test, the uncertainty of the shared unknowns, of the
+    estimated groups, ``result.parameters_std``, and of p0), with the same report at the
+    solution (``result.solution_report``). The robust losses scale each kind of row by its
+    noise (:func:`~cdprlib.calibration.diagnostics.row_noise`).
 
     Returns
     -------
@@ -565,9 +572,6 @@ def calibrate(
     if weights is not None:
         problem = CalibrationProblem(robot, log, split=split, weights=weights, sensors=sensors, estimate=estimate)
     general = not problem.default
-    if general and loss != "linear":
-        raise ValueError(f"loss={loss!r}: the robust losses are implemented for the paper's sensors (swivel, "
-                         "length) without estimated parameter groups; use loss='linear'")
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     if not (isinstance(f_scale, (int, float)) and math.isfinite(f_scale) and f_scale > 0):
@@ -610,8 +614,7 @@ def calibrate(
             from .identify import identifiability_report
 
             post = identifiability_report(problem, rec.x, noise, blocks=rec.blocks)
-        else:
-            diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
+        diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
     t3 = time.perf_counter()
     return _result(problem, rec, sp, guess, method, jacobian,
                    {"guess_s": t0 - tg, "nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}, diag,
