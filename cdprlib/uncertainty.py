@@ -117,6 +117,8 @@ __all__ = [
     "Identifiability",
     "identifiability",
     "jackknife",
+    "residual_variance_coefficients",
+    "noise_from_residuals",
 ]
 
 #: Default weight of the static rows F3 (Eq. 13), in 1/(N m) for the paper's robot (its F3
@@ -592,3 +594,82 @@ def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
     g = np.einsum("kmi,km->ki", QA, r)  # A_k^T Q_k r_k (= A_k^T r_k at the solution)
     ds = np.linalg.solve(S[None] - Sk, g[..., None])[..., 0]
     return ds, ds @ np.asarray(M, dtype=float).T
+
+
+def residual_variance_coefficients(A, B, w, kinds) -> np.ndarray:
+    """How the noise of each kind of row shows in the residuals of each kind, linearised.
+
+    With independent noise of variance v_b on the rows of kind b (none on the others), the
+    unweighted residual at the solution of the weighted least squares is, to first order,
+    r = W^{-1} (I - H) W e, H = J (J^T J)^{-1} J^T the hat matrix of the weighted Jacobian
+    J = [A, B] (Eq. 22). So E[sum of r_i^2 over the rows of kind a] = sum_b C[a, b] v_b with
+
+    .. math:: C_{ab} = \| W_a^{-1} (I - H) W_b \|_F^2
+
+    (W_a: the weights of the rows of kind a, zero elsewhere). The fit absorbs part of the
+    noise (the degrees of freedom) and moves part of it between kinds: noise on the lengths
+    alone leaves residuals on the swivel rows too. H is never formed: with P_k the projector
+    on the columns of B_k and A~_k = (I - P_k) A_k, H = blockdiag(P_k) + A~ S^{-1} A~^T with
+    S = sum_k A~_k^T A~_k (the reduced normal matrix), so C costs O(lam) small products.
+
+    Parameters
+    ----------
+    A : (lam, m, ns), B : (lam, m, 6)
+        The weighted Jacobian blocks of each set.
+    w : (lam, m) or None
+        The row weights (None: all 1).
+    kinds : sequence of K boolean masks (m,)
+        The rows of one set that belong to each kind (e.g. swivel rows, length rows).
+
+    Returns
+    -------
+    C : (K, K) ndarray; C[a, b] >= 0.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    lam, m, _ = A.shape
+    W = np.ones((lam, m)) if w is None else np.broadcast_to(np.asarray(w, dtype=float), (lam, m))
+    Qb, _ = np.linalg.qr(B)
+    At = A - Qb @ (np.swapaxes(Qb, 1, 2) @ A)  # A~_k = (I - P_k) A_k
+    S = np.einsum("kmi,kmj->ij", At, At)
+    Sinv = np.linalg.pinv(S)
+    N = np.eye(m)[None] - Qb @ np.swapaxes(Qb, 1, 2)  # I - P_k, (lam, m, m)
+    G = At @ Sinv @ np.swapaxes(At, 1, 2)  # diagonal blocks of A~ S^-1 A~^T, (lam, m, m)
+    with np.errstate(divide="ignore"):
+        Winv = np.where(W > 0, 1.0 / W, 0.0)
+    U = [np.where(np.asarray(k, bool)[None], Winv, 0.0) for k in kinds]  # (lam, m) each
+    T = [np.where(np.asarray(k, bool)[None], W, 0.0) for k in kinds]
+    K = len(kinds)
+    C = np.zeros((K, K))
+    XU = [np.einsum("kmi,km,kmj->ij", At, u ** 2, At) for u in U]  # sum_k A~_k^T U_k^2 A~_k
+    XT = [np.einsum("kmi,km,kmj->ij", At, t ** 2, At) for t in T]
+    for a in range(K):
+        for b in range(K):
+            UNT = U[a][:, :, None] * N * T[b][:, None, :]
+            UGT = U[a][:, :, None] * G * T[b][:, None, :]
+            # ||U (N - A~ S^-1 A~^T) T||_F^2: N is block diagonal, the second term is not
+            C[a, b] = (np.sum(UNT ** 2) - 2.0 * np.sum(UNT * UGT)
+                       + float(np.trace(Sinv @ XU[a] @ Sinv @ XT[b])))
+    return np.maximum(C, 0.0)
+
+
+def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
+    """The noise standard deviation of each kind of row that explains the residuals, (K,).
+
+    Solves sum_b C[a, b] v_b = R_a (:func:`residual_variance_coefficients`) for v >= 0 (a
+    non-negative least-squares solve of the K x K system), with R_a the sum of squares of
+    the unweighted residuals ``r`` (lam, m) on the rows of kind a: when ``robust``, from the
+    robust scale of those rows (their count times (1.4826 median |r|)^2, so that a few
+    outliers do not inflate it), else the plain sum. Returns sqrt(v).
+    """
+    import scipy.optimize
+
+    r = np.asarray(r, dtype=float)
+    C = residual_variance_coefficients(A, B, w, kinds)
+    R = np.zeros(len(kinds))
+    for a, k in enumerate(kinds):
+        ra = r[:, np.asarray(k, bool)]
+        R[a] = ra.size * (1.4826 * float(np.median(np.abs(ra)))) ** 2 if robust else float(np.sum(ra ** 2))
+    v, _ = scipy.optimize.nnls(C, R)
+    return np.sqrt(v)
+

@@ -141,6 +141,51 @@ def test_undeclared_noise_gives_an_uncertainty_from_the_residuals(robot, case60)
     assert np.all(e < 5 * res.p0_std)
 
 
+def test_residual_variance_coefficients_match_the_dense_hat_matrix(robot, case24):
+    """C[a, b] = ||W_a^-1 (I - H) W_b||_F^2, computed without H, equals the dense computation."""
+    from cdprlib.uncertainty import residual_variance_coefficients
+    acq, guess = case24
+    log = noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 3)
+    n, lam = 3, 24
+    for w in (None, np.r_[np.full(n, 1e3), np.full(n, 1e4), np.full(6 - n, 1e3)]):
+        res = calibrate(robot, log, guess=guess, weights=w)
+        prob = CalibrationProblem(robot, log, weights=w)
+        jac = prob.jacobian(res.x)
+        A, B = blocks_from_jacobian(jac, n, lam)
+        J = jac.toarray()
+        M = np.eye(J.shape[0]) - J @ np.linalg.pinv(J.T @ J) @ J.T
+        Wv = np.ones(J.shape[0]) if w is None else np.tile(w, lam)
+        j = np.arange(6 + n)
+        kinds = [j < n, (j >= n) & (j < 2 * n)]
+        C = residual_variance_coefficients(A, B, None if w is None else np.broadcast_to(w, (lam, 6 + n)), kinds)
+        for a, ka in enumerate(kinds):
+            for b, kb in enumerate(kinds):
+                ua = np.where(np.tile(ka, lam), 1 / Wv, 0.0)
+                tb = np.where(np.tile(kb, lam), Wv, 0.0)
+                dense = np.sum((ua[:, None] * M * tb[None, :]) ** 2)
+                assert C[a, b] == pytest.approx(dense, rel=1e-8, abs=1e-12 * np.abs(C).max())
+
+
+def test_undeclared_noise_on_one_kind_is_attributed_to_it(robot, case60):
+    """Noise on the lengths only: the unweighted fit moves much of it onto the swivel rows; the
+    estimate undoes that, and the reported uncertainty covers the errors (2 sigma, per component)."""
+    acq, guess = case60
+    from cdprlib.uncertainty import noise_from_residuals
+    inside = []
+    for seed in range(60):
+        res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=2e-3, dsigma_std=0.0), seed), guess=guess)
+        assert res.success
+        inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
+    cover = np.mean(inside, axis=0)
+    assert (cover >= 0.85).all(), cover
+    log = noisy_log(acq, MeasurementModel(dl_std=2e-3, dsigma_std=0.0), 0)
+    res = calibrate(robot, log, guess=guess)
+    A, B = blocks_from_jacobian(CalibrationProblem(robot, log).jacobian(res.x), 3, 60)
+    j = np.arange(9)
+    s_std, l_std = noise_from_residuals(A, B, res.residual, None, [j < 3, (j >= 3) & (j < 6)])
+    assert 1.5e-3 < l_std < 2.5e-3 and s_std < 0.3 * l_std
+
+
 def test_declared_noise_weights_the_fit_and_passes_the_chi_square(robot, case60):
     acq, guess = case60
     noise = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)

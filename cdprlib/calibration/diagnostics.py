@@ -20,8 +20,10 @@ necessarily an answer. :func:`diagnose` looks at the solution of Eq. (21) and sa
 * how uncertain the answer is: the linearised covariance of sigma^0, l^0 and p0
   (:func:`cdprlib.uncertainty.predict_covariance`, the one covariance path of cdprlib)
   under the declared noise or, when none is declared, under the noise the residuals show
-  (each kind's robust scale, 1.4826 times the median absolute residual, scaled to the
-  degrees of freedom). Residuals of a real robot are
+  (:func:`cdprlib.uncertainty.noise_from_residuals`: the noise of each kind whose
+  linearised effect on the residuals matches each kind's robust scale, 1.4826 times the
+  median absolute residual; the fit absorbs part of the noise and moves part of it from
+  one kind of row to the other). Residuals of a real robot are
   systematic, and a covariance scaled from them can be far too small, so it is compared
   with the jackknife (each set left out in turn, :func:`cdprlib.uncertainty.jackknife`);
   when the jackknife spread of the position is larger, it is the one reported;
@@ -169,7 +171,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     blocks : optional (A, B), the blocks ``jac`` was assembled from (the Schur solver keeps
         them: ``SolverRecord.blocks``); without them they are taken out of ``jac``.
     """
-    from ..uncertainty import covariance_from_blocks, identifiability, jackknife, start_pose_map
+    from ..uncertainty import (covariance_from_blocks, identifiability, jackknife, noise_from_residuals,
+                               start_pose_map)
 
     robot, n, lam = problem.robot, problem.n, problem.lam
     declared = noise is not None
@@ -221,12 +224,12 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     if declared:
         model, source = noise, "declared noise"
     else:
-        # robust scale of each kind (1.4826 x median |r|: the std of Gaussian residuals, not
-        # inflated by a few outliers), then scaled to the degrees of freedom: the 2n lam
-        # measured rows share n (lam - 2) of them
-        scale = math.sqrt(2 * lam * n / dof) if dof > 0 else math.nan
-        model = MeasurementModel(dl_std=1.4826 * float(np.median(np.abs(r[:, n:2 * n]))) * scale,
-                                 dsigma_std=1.4826 * float(np.median(np.abs(r[:, :n]))) * scale)
+        # the noise of each kind that explains the residuals (robust scale of each kind,
+        # 1.4826 x median |r|, not inflated by a few outliers), accounting for how the fit
+        # absorbs noise and moves it between kinds (uncertainty.noise_from_residuals)
+        j = np.arange(problem.m)  # the rows of one set: swivel, length, F3
+        sd_s, sd_l = noise_from_residuals(A, B, r, problem.w, [j < n, (j >= n) & (j < 2 * n)])
+        model = MeasurementModel(dl_std=float(sd_l), dsigma_std=float(sd_s))
         source = "residuals"
     nan6, nann = np.full(6, np.nan), np.full(n, np.nan)
     try:
