@@ -34,9 +34,11 @@ necessarily an answer. :func:`diagnose` looks at the solution of Eq. (21) and sa
   for any other choice; sigma^0 or l^0 without their encoders are their values at p0, and
   their standard deviations follow through it)
   under the declared noise or, when none is declared, under the noise the residuals show
-  (each kind's robust scale, 1.4826 times the median absolute residual, scaled to the
-  degrees of freedom; the accelerometer and tension rows by :func:`_residual_model`).
-  Residuals of a real robot are
+  (:func:`cdprlib.uncertainty.noise_from_residuals`: the noise of each kind whose
+  linearised effect on the residuals matches each kind's robust scale, 1.4826 times the
+  median absolute residual; the fit absorbs part of the noise and moves part of it from
+  one kind of row to the other; for other sensors the same, over every measured kind of
+  row present, accelerometer and tensions included). Residuals of a real robot are
   systematic, and a covariance scaled from them can be far too small, so it is compared
   with the jackknife (each set left out in turn, :func:`cdprlib.uncertainty.jackknife`,
   the same linearised step for any shared unknowns; it does not include the noise of the
@@ -228,19 +230,21 @@ def _row_names(problem: CalibrationProblem) -> list:
     return names
 
 
-def _residual_model(problem: CalibrationProblem, r, dof) -> MeasurementModel:
-    """The noise the residuals show, per kind of measured row, for any sensors: each kind's
-    robust scale (1.4826 x median |r|) scaled to the degrees of freedom (the measured rows
-    share ``dof`` of them), as the paper's sensors get it in :func:`diagnose`."""
-    rs = problem.row_slices
-    measured = sum(sl.stop - sl.start for kind, sl in rs.items() if kind != "equilibrium") * problem.lam
-    scale = math.sqrt(measured / dof) if dof > 0 else 1.0
+def _residual_model(problem: CalibrationProblem, A, B, r) -> MeasurementModel:
+    """The noise the residuals show, per measured kind of row of ``problem`` (any sensors):
+    :func:`cdprlib.uncertainty.noise_from_residuals` over the kinds present, as
+    :func:`diagnose` gets it for the paper's sensors."""
+    from ..uncertainty import noise_from_residuals
 
-    def robust(kind):
-        return 1.4826 * float(np.median(np.abs(r[:, rs[kind]]))) * scale if kind in rs else 0.0
-
-    return MeasurementModel(dl_std=robust("length"), dsigma_std=robust("swivel"), acc_std=robust("accelerometer"),
-                            tension_std=robust("tension"))
+    kinds = [kind for kind in ("swivel", "length", "accelerometer", "tension") if kind in problem.row_slices]
+    masks = []
+    for kind in kinds:
+        mask = np.zeros(problem.m, bool)
+        mask[problem.row_slices[kind]] = True
+        masks.append(mask)
+    sd = dict(zip(kinds, (float(v) for v in noise_from_residuals(A, B, r, problem.w, masks))))
+    return MeasurementModel(dl_std=sd.get("length", 0.0), dsigma_std=sd.get("swivel", 0.0),
+                            acc_std=sd.get("accelerometer", 0.0), tension_std=sd.get("tension", 0.0))
 
 
 def _std_from(cov_s, cov_p0, n):
@@ -261,7 +265,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         them: ``SolverRecord.blocks``); without them they are taken out of ``jac`` (the
         paper's sensors) or computed at x.
     """
-    from ..uncertainty import covariance_from_blocks, identifiability, jackknife, problem_covariance, start_pose_map
+    from ..uncertainty import (covariance_from_blocks, identifiability, jackknife, noise_from_residuals,
+                               problem_covariance, start_pose_map)
 
     robot, n, lam = problem.robot, problem.n, problem.lam
     default = problem.default
@@ -331,15 +336,15 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     if declared:
         model, source = noise, "declared noise"
     else:
-        # robust scale of each kind (1.4826 x median |r|: the std of Gaussian residuals, not
-        # inflated by a few outliers), then scaled to the degrees of freedom: the 2n lam
-        # measured rows share n (lam - 2) of them
-        scale = math.sqrt(2 * lam * n / dof) if dof > 0 else math.nan
-        model = MeasurementModel(dl_std=1.4826 * float(np.median(np.abs(r[:, n:2 * n]))) * scale,
-                                 dsigma_std=1.4826 * float(np.median(np.abs(r[:, :n]))) * scale)
+        # the noise of each kind that explains the residuals (robust scale of each kind,
+        # 1.4826 x median |r|, not inflated by a few outliers), accounting for how the fit
+        # absorbs noise and moves it between kinds (uncertainty.noise_from_residuals)
+        j = np.arange(problem.m)  # the rows of one set: swivel, length, F3
+        sd_s, sd_l = noise_from_residuals(A, B, r, problem.w, [j < n, (j >= n) & (j < 2 * n)])
+        model = MeasurementModel(dl_std=float(sd_l), dsigma_std=float(sd_s))
         source = "residuals"
-    if not default and not declared:  # the other kinds of rows: the same robust scale, per kind
-        model = _residual_model(problem, r, dof)
+    if not default and not declared:  # the same estimate over the kinds of rows this problem has
+        model = _residual_model(problem, A, B, r)
     nan6 = np.full(6, np.nan)
     nan_s = {name: np.full(sl.stop - sl.start, np.nan) for name, sl in ss.items()}
     cov_p0_full = None
