@@ -66,6 +66,21 @@ def test_p0_std_covers_the_error_and_chi_square_is_consistent(paper_robot, guess
     assert 0.9 < np.mean(ratio) < 1.1, np.mean(ratio)
 
 
+def test_undeclared_noise_p0_std_covers_the_error(paper_robot, guess):
+    """Without a declared noise (unweighted fit) the uncertainty comes from the residuals, per
+    kind (the accelerometer's too): it still covers the error."""
+    sensors = ("length", "accelerometer")
+    inside = []
+    for seed in range(30):
+        acq, log = _noisy(paper_robot, sensors, seed)
+        res = calibrate(paper_robot, log, guess=guess, sensors=sensors)
+        assert res.success, res.message
+        assert res.uncertainty_source in ("residuals", "jackknife")
+        inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
+    cover = np.mean(inside, axis=0)
+    assert (cover >= 0.85).all(), cover
+
+
 def test_residuals_per_kind_and_dof(paper_robot, guess):
     """Every kind present has its RMS, in its unit; the degrees of freedom count every measured
     row (the 3 accelerometer rows too) less n per pose and the shared unknowns."""

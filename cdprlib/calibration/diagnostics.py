@@ -233,7 +233,14 @@ def _row_names(problem: CalibrationProblem) -> list:
 def _residual_model(problem: CalibrationProblem, A, B, r) -> MeasurementModel:
     """The noise the residuals show, per measured kind of row of ``problem`` (any sensors):
     :func:`cdprlib.uncertainty.noise_from_residuals` over the kinds present, as
-    :func:`diagnose` gets it for the paper's sensors."""
+    :func:`diagnose` gets it for the paper's sensors, but from the plain sums of squares
+    (``robust=False``): the robust scale (a median over the rows of a kind) assumes that the
+    rows of a kind have equal residual variances, and the accelerometer's do not: the fit
+    absorbs the tangential components of its noise and leaves the radial one (mostly acc_z
+    near the level platform), so the median of the three rows underestimates it. Measured,
+    lengths + accelerometer, lam = 60, undeclared noise, 30 noisy logs: 2-sigma coverage of
+    p0 47-80 % per component with the robust scale, 93-100 % with the sums. Outliers then
+    inflate the estimate (the conservative side), and they are named among the outliers."""
     from ..uncertainty import noise_from_residuals
 
     kinds = [kind for kind in ("swivel", "length", "accelerometer", "tension") if kind in problem.row_slices]
@@ -242,7 +249,7 @@ def _residual_model(problem: CalibrationProblem, A, B, r) -> MeasurementModel:
         mask = np.zeros(problem.m, bool)
         mask[problem.row_slices[kind]] = True
         masks.append(mask)
-    sd = dict(zip(kinds, (float(v) for v in noise_from_residuals(A, B, r, problem.w, masks))))
+    sd = dict(zip(kinds, (float(v) for v in noise_from_residuals(A, B, r, problem.w, masks, robust=False))))
     return MeasurementModel(dl_std=sd.get("length", 0.0), dsigma_std=sd.get("swivel", 0.0),
                             acc_std=sd.get("accelerometer", 0.0), tension_std=sd.get("tension", 0.0))
 
