@@ -656,7 +656,7 @@ def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
 
 
 def residual_variance_coefficients(A, B, w, kinds) -> np.ndarray:
-    """How the noise of each kind of row shows in the residuals of each kind, linearised.
+    r"""How the noise of each kind of row shows in the residuals of each kind, linearised.
 
     With independent noise of variance v_b on the rows of kind b (none on the others), the
     unweighted residual at the solution of the weighted least squares is, to first order,

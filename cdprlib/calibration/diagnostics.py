@@ -254,11 +254,6 @@ def _residual_model(problem: CalibrationProblem, A, B, r) -> MeasurementModel:
                             acc_std=sd.get("accelerometer", 0.0), tension_std=sd.get("tension", 0.0))
 
 
-def _std_from(cov_s, cov_p0, n):
-    d = np.sqrt(np.clip(np.diag(cov_s), 0.0, None))
-    return np.sqrt(np.clip(np.diag(cov_p0), 0.0, None)), d[n:], d[:n]
-
-
 def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | None = None,
              blocks=None) -> Diagnostics:
     """The evidence for the solution ``x`` (ns + 6 lam,) of ``problem``, with its Jacobian
@@ -342,7 +337,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     # uncertainty: the covariance under the declared noise or the residuals' noise; the jackknife
     if declared:
         model, source = noise, "declared noise"
-    else:
+    elif default:
         # the noise of each kind that explains the residuals (robust scale of each kind,
         # 1.4826 x median |r|, not inflated by a few outliers), accounting for how the fit
         # absorbs noise and moves it between kinds (uncertainty.noise_from_residuals)
@@ -350,8 +345,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         sd_s, sd_l = noise_from_residuals(A, B, r, problem.w, [j < n, (j >= n) & (j < 2 * n)])
         model = MeasurementModel(dl_std=float(sd_l), dsigma_std=float(sd_s))
         source = "residuals"
-    if not default and not declared:  # the same estimate over the kinds of rows this problem has
-        model = _residual_model(problem, A, B, r)
+    else:  # the same estimate over the kinds of rows this problem has
+        model, source = _residual_model(problem, A, B, r), "residuals"
     nan6 = np.full(6, np.nan)
     nan_s = {name: np.full(sl.stop - sl.start, np.nan) for name, sl in ss.items()}
     cov_p0_full = None
