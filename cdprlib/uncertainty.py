@@ -718,7 +718,7 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
     Solves sum_b C[a, b] v_b = R_a (:func:`residual_variance_coefficients`) for v >= 0 (a
     non-negative least-squares solve of the K x K system), with R_a the sum of squares of
     the unweighted residuals ``r`` (lam, m) on the rows of kind a: when ``robust``, from the
-    robust scale of those rows (their count times (1.4826 median |r|)^2, so that a few
+    robust scale of those rows (their count times (1.4826 median ``|r|``)^2, so that a few
     outliers do not inflate it), else the plain sum. Returns sqrt(v).
     """
     import scipy.optimize
