@@ -400,21 +400,7 @@ def _json_object(js: _Json, value: Any, path: str, keys: tuple[str, ...]) -> dic
 
 
 def _load_json(path) -> _Json:
-    source = os.fspath(path)
-    try:
-        raw = Path(source).read_bytes()
-    except FileNotFoundError:
-        raise IrmaFormatError("file does not exist", source=source) from None
-    except IsADirectoryError:
-        raise IrmaFormatError("is a directory, not an IRMA configuration", source=source) from None
-    except OSError as exc:
-        raise IrmaFormatError(f"cannot read file: {exc.strerror or exc}", source=source) from exc
-    if b"\x00" in raw:
-        raise IrmaFormatError("not JSON text (it contains NUL bytes: a binary file?)", source=source)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise IrmaFormatError(f"not UTF-8 text (invalid byte at offset {exc.start})", source=source) from None
+    source, text = _read_text(path, "an IRMA configuration", "not JSON text")
     if text.startswith("\ufeff"):
         text = text[1:]
     js = _Json(text, source)
@@ -838,18 +824,20 @@ def _opt(x, fmt: str = ".6g") -> str:
     return "n/a" if x is None else format(x, fmt)
 
 
-def _read_text(path) -> tuple[str, str]:
+def _read_text(path, what: str, not_text: str) -> tuple[str, str]:
+    """(source, UTF-8 text) of the file ``path``; IrmaFormatError when it cannot be read, is a
+    directory (not ``what``), holds NUL bytes (``not_text``) or is not UTF-8."""
     source = os.fspath(path)
     try:
         raw = Path(source).read_bytes()
     except FileNotFoundError:
         raise IrmaFormatError("file does not exist", source=source) from None
     except IsADirectoryError:
-        raise IrmaFormatError("is a directory, not an IRMA controller log", source=source) from None
+        raise IrmaFormatError(f"is a directory, not {what}", source=source) from None
     except OSError as exc:
         raise IrmaFormatError(f"cannot read file: {exc.strerror or exc}", source=source) from exc
     if b"\x00" in raw:
-        raise IrmaFormatError("not a controller log (it contains NUL bytes: a binary file?)", source=source)
+        raise IrmaFormatError(f"{not_text} (it contains NUL bytes: a binary file?)", source=source)
     try:
         return source, raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -959,7 +947,7 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
     LogError
         When the result is no valid measurement log (e.g. fewer than 3 sets).
     """
-    source, text = _read_text(path)
+    source, text = _read_text(path, "an IRMA controller log", "not a controller log")
     rows = _parse_lines(text, source)
     n = robot.n
     cfg_report, cfg_robot = None, None
