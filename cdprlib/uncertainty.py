@@ -120,6 +120,7 @@ __all__ = [
     "jackknife",
     "residual_variance_coefficients",
     "noise_from_residuals",
+    "second_order_bias",
 ]
 
 #: Default weight of the static rows F3 (Eq. 13), in 1/(N m) for the paper's robot (its F3
@@ -130,6 +131,10 @@ __all__ = [
 #: solver: measured there, w3 = 1e6 took about 16 000 residual evaluations and w3 = 1e8 did
 #: not converge (the normal equations become too ill-conditioned for its damping).
 F3_WEIGHT = 1e3
+
+#: Rounds of the robust noise estimate of :func:`noise_from_residuals` (it stops earlier
+#: when the variances change by less than 1e-6, relative; three or four rounds are usual).
+ROBUST_NOISE_ROUNDS = 20
 
 
 # --------------------------------------------------------------------------- weights
@@ -655,7 +660,7 @@ def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
     return ds, ds @ np.asarray(M, dtype=float).T
 
 
-def residual_variance_coefficients(A, B, w, kinds) -> np.ndarray:
+def residual_variance_coefficients(A, B, w, kinds, per_row: bool = False) -> np.ndarray:
     r"""How the noise of each kind of row shows in the residuals of each kind, linearised.
 
     With independent noise of variance v_b on the rows of kind b (none on the others), the
@@ -680,9 +685,13 @@ def residual_variance_coefficients(A, B, w, kinds) -> np.ndarray:
     kinds : sequence of K boolean masks (m,)
         The rows of one set that belong to each kind (e.g. swivel rows, length rows).
 
+    per_row : return the coefficients of every row instead of their sums over each kind.
+
     Returns
     -------
-    C : (K, K) ndarray; C[a, b] >= 0.
+    C : (K, K) ndarray; C[a, b] >= 0. With ``per_row``: c (lam, m, K), the variance of the
+        residual of row i of set k is sum_b c[k, i, b] v_b (C[a, b] is the sum of c[..., b]
+        over the rows of kind a).
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -699,6 +708,15 @@ def residual_variance_coefficients(A, B, w, kinds) -> np.ndarray:
     U = [np.where(np.asarray(k, bool)[None], Winv, 0.0) for k in kinds]  # (lam, m) each
     T = [np.where(np.asarray(k, bool)[None], W, 0.0) for k in kinds]
     K = len(kinds)
+    if per_row:
+        c = np.zeros((lam, m, K))
+        for b in range(K):
+            t2 = T[b] ** 2
+            XTb = np.einsum("kmi,km,kmj->ij", At, t2, At)
+            local = np.einsum("kij,kj->ki", N * N - 2.0 * N * G, t2)
+            glob = np.einsum("kmi,ij,kmj->km", At, Sinv @ XTb @ Sinv, At)
+            c[:, :, b] = Winv ** 2 * (local + glob)
+        return np.maximum(c, 0.0)
     C = np.zeros((K, K))
     XU = [np.einsum("kmi,km,kmj->ij", At, u ** 2, At) for u in U]  # sum_k A~_k^T U_k^2 A~_k
     XT = [np.einsum("kmi,km,kmj->ij", At, t ** 2, At) for t in T]
@@ -717,18 +735,128 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
 
     Solves sum_b C[a, b] v_b = R_a (:func:`residual_variance_coefficients`) for v >= 0 (a
     non-negative least-squares solve of the K x K system), with R_a the sum of squares of
-    the unweighted residuals ``r`` (lam, m) on the rows of kind a: when ``robust``, from the
-    robust scale of those rows (their count times (1.4826 median ``|r|``)^2, so that a few
-    outliers do not inflate it), else the plain sum. Returns sqrt(v).
+    the unweighted residuals ``r`` (lam, m) on the rows of kind a: the plain sum when not
+    ``robust``. When ``robust`` (so that a few outliers do not inflate it), from a robust
+    scale: the rows of one kind do not have one variance (their leverages differ, and
+    noise of one kind shows on the other), so each round predicts the variance of every
+    row from v (the per-row coefficients) and takes R_a as the predicted sum over kind a
+    times (1.4826 median ``|r_i| / predicted std_i``)^2, until v settles
+    (:data:`ROBUST_NOISE_ROUNDS` at most; the first round assumes one variance per kind).
+    On the paper's lam = 60 case with 0.05 m of noise on the lengths alone, the estimate
+    averages 0.048 m (a median over all the rows of a kind, as before, gave 0.043 m).
+    Returns sqrt(v).
     """
     import scipy.optimize
 
     r = np.asarray(r, dtype=float)
-    C = residual_variance_coefficients(A, B, w, kinds)
-    R = np.zeros(len(kinds))
-    for a, k in enumerate(kinds):
-        ra = r[:, np.asarray(k, bool)]
-        R[a] = ra.size * (1.4826 * float(np.median(np.abs(ra)))) ** 2 if robust else float(np.sum(ra ** 2))
-    v, _ = scipy.optimize.nnls(C, R)
+    masks = [np.asarray(k, bool) for k in kinds]
+    if not robust:
+        C = residual_variance_coefficients(A, B, w, kinds)
+        R = np.array([float(np.sum(r[:, k] ** 2)) for k in masks])
+        return np.sqrt(scipy.optimize.nnls(C, R)[0])
+    c = residual_variance_coefficients(A, B, w, kinds, per_row=True)  # (lam, m, K)
+    C = np.stack([c[:, k, :].sum(axis=(0, 1)) for k in masks])  # (K, K)
+    # start: every row of a kind with the same variance; then scale each kind's predicted
+    # variances by the robust ratio of the actual residuals to them (their leverages differ)
+    R = np.array([r[:, k].size * (1.4826 * float(np.median(np.abs(r[:, k])))) ** 2 for k in masks])
+    v = scipy.optimize.nnls(C, R)[0]
+    for _ in range(ROBUST_NOISE_ROUNDS):
+        pred = c @ v  # (lam, m) predicted residual variances
+        R_new = np.zeros(len(masks))
+        for a, k in enumerate(masks):
+            pk, rk = pred[:, k], np.abs(r[:, k])
+            ok = pk > 0
+            if not ok.any():
+                R_new[a] = R[a]
+                continue
+            q = (1.4826 * float(np.median(rk[ok] / np.sqrt(pk[ok])))) ** 2
+            R_new[a] = q * float(pk[ok].sum()) + float(np.sum(rk[~ok] ** 2))
+        v_new = scipy.optimize.nnls(C, R_new)[0]
+        done = np.allclose(v_new, v, rtol=1e-6, atol=0.0)
+        v, R = v_new, R_new
+        if done:
+            break
     return np.sqrt(v)
 
+
+
+def second_order_bias(problem: CalibrationProblem, x, A, B, row_std, h: float = 1e-6) -> np.ndarray:
+    r"""The bias of the shared unknowns s to second order in the noise, (ns,) (Box's bias of least squares).
+
+    The linearised estimator of the module docstring is unbiased; the nonlinear one is not.
+    Expanding the normal equations J(X)^T r(X) = 0 of the weighted residual r = f(X) - y to
+    second order in the noise e (covariance C = diag(row_std^2)) gives, with
+    N = J^T J, delta_1 = N^{-1} J^T e the first-order error, P = J N^{-1} J^T and the
+    second derivatives H_i = d^2 r_i / dX^2 of each row,
+
+    .. math:: E[\hat X - X] = -N^{-1} \Big(\tfrac12 J^T v + c\Big), \quad
+              v_i = \mathrm{tr}(H_i\, \mathrm{cov}\,\delta_1), \quad
+              c_j = -\sum_i \sum_k (H_i)_{jk}\, \big[N^{-1} J^T C (I - P)\big]_{ki}
+
+    ([Box71]_; c vanishes when the weights are the inverse noise variances, and is kept
+    here because the paper's fit is unweighted). Each row of set k depends only on s and
+    p_k, so every H_i lives on those ns + 6 unknowns, and all the terms are arrow-structured:
+    with Q_k A_k = A_k - B_k Z_k^T, Z_k = A_k^T B_k (B_k^T B_k)^{-1}, S = sum_k A_k^T Q_k A_k,
+    the first-order error is delta_s = S^{-1} sum_k (Q_k A_k)^T e_k and
+    delta_{p_k} = (B_k^T B_k)^{-1} B_k^T e_k - Z_k^T delta_s; the covariances of (s, p_k) and
+    their cross-covariances with e_k follow per set, O(lam) work. The H_i are taken by
+    forward differences of the blocks (:meth:`CalibrationProblem.blocks`) along each shared
+    unknown and along each pose coordinate of all poses at once (ns + 6 evaluations).
+
+    The bias grows like the noise variance. It does not vanish as lam grows: every set
+    brings its own pose (incidental unknowns), which is why a large noise on the lengths
+    leaves p0 biased at any lam (measured in the uncertainty chapter of the book).
+
+    Parameters
+    ----------
+    problem : CalibrationProblem
+    x : (ns + 6 lam,) the solution; A : (lam, m, ns), B : (lam, m, 6) its weighted blocks.
+    row_std : broadcastable to (lam, m): standard deviation of the noise of each weighted
+        residual row (0 on the exact F3 rows).
+    h : the difference step (m and rad).
+
+    Returns
+    -------
+    (ns,) ndarray, the predicted E[s_hat - s]; the bias of p0 is M times it (M the start-pose
+    map of :func:`start_pose_map` / :func:`problem_covariance`).
+
+    .. [Box71] M. J. Box, "Bias in nonlinear estimation", J. R. Stat. Soc. B 33(2), 1971.
+    """
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    x = np.asarray(x, dtype=float)
+    lam, m, ns = A.shape
+    L = ns + 6
+    J = np.concatenate([A, B], axis=2)  # (lam, m, L)
+    sig = np.broadcast_to(np.asarray(row_std, dtype=float), (lam, m)) ** 2
+    Vi = np.linalg.inv(np.swapaxes(B, 1, 2) @ B)  # (lam, 6, 6)
+    Z = np.swapaxes(A, 1, 2) @ B @ Vi  # (lam, ns, 6)
+    R = A - B @ np.swapaxes(Z, 1, 2)  # Q_k A_k
+    S = np.einsum("kmi,kmj->ij", A, R)
+    Sinv = np.linalg.inv(0.5 * (S + S.T))
+    Es = np.einsum("ij,kmj,km->kim", Sinv, R, sig)  # E[delta_s e_k^T], (lam, ns, m)
+    Css = Sinv @ np.einsum("kmi,km,kmj->ij", R, sig, R) @ Sinv
+    Ep = np.einsum("kab,kmb,km->kam", Vi, B, sig) - np.swapaxes(Z, 1, 2) @ Es  # E[delta_pk e_k^T]
+    Csp = Es @ B @ Vi - Css[None] @ Z  # (lam, ns, 6)
+    Cpp = Vi @ np.swapaxes(B, 1, 2) @ np.swapaxes(Ep, 1, 2) - np.swapaxes(Z, 1, 2) @ Csp
+    C = np.empty((lam, L, L))
+    C[:, :ns, :ns] = Css
+    C[:, :ns, ns:] = Csp
+    C[:, ns:, :ns] = np.swapaxes(Csp, 1, 2)
+    C[:, ns:, ns:] = 0.5 * (Cpp + np.swapaxes(Cpp, 1, 2))
+    G = np.concatenate([Es, Ep], axis=1) - C @ np.swapaxes(J, 1, 2)  # (lam, L, m)
+    v = np.zeros((lam, m))
+    c = np.zeros((lam, L))
+    for b in range(L):
+        e = np.zeros_like(x)
+        if b < ns:
+            e[b] = h
+        else:
+            e[ns + b - ns::6] = h
+        Ab, Bb = problem.blocks(x + e)
+        dJ = (np.concatenate([Ab, Bb], axis=2) - J) / h  # dJ[k, i, a] = d^2 r_ki / dX_a dX_b
+        v += np.einsum("kia,ka->ki", dJ, C[:, :, b])
+        c -= np.einsum("kia,ki->ka", dJ, G[:, b, :])
+    gs = 0.5 * np.einsum("kmi,km->i", A, v) + c[:, :ns].sum(axis=0)
+    gp = 0.5 * np.einsum("kmi,km->ki", B, v) + c[:, ns:]
+    return -Sinv @ (gs - np.einsum("kij,kj->i", Z, gp))

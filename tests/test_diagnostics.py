@@ -217,9 +217,7 @@ def test_coverage_of_the_predicted_uncertainty_under_declared_noise(robot, case6
 def test_coverage_of_a_large_declared_noise(robot, case60):
     """The noisy log of the known failure list: 0.05 m of noise on every length increment. With
     the noise declared (the fit weighted by it) the reported standard deviation covers the
-    error: at least 90 % of 200 errors within 2 sigma in every component (about 95 % seen).
-    Undeclared, the paper's unweighted fit has a 26 mm bias in z at this noise, which no
-    linearised standard deviation covers (x, y and the angles are covered, z at 56-79 %)."""
+    error: at least 90 % of 200 errors within 2 sigma in every component (about 95 % seen)."""
     acq, guess = case60
     declared = MeasurementModel(dl_std=0.05, dsigma_std=1e-3)
     inside = []
@@ -229,6 +227,33 @@ def test_coverage_of_a_large_declared_noise(robot, case60):
         inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
     frac = np.mean(inside, axis=0)
     assert np.all(frac >= 0.9), frac
+
+
+def test_coverage_of_a_large_undeclared_noise_counts_the_bias(robot, case60):
+    """The same log, the noise not declared (the paper's unweighted fit, its noise estimated
+    from the residuals). At this noise the fit has a bias of about -26 mm in z that does not
+    shrink with lam (each set brings its own pose). The result predicts it to second order
+    (``p0_bias``) and its ``p0_std`` is the root mean square error: at least 90 % of 200
+    errors within 2 sigma in every component (92.5-97.5 % seen; z was 80 % without the bias),
+    and the predicted bias is, on average, the mean error within its sampling error."""
+    acq, guess = case60
+    inside, err, bias = [], [], []
+    for seed in range(200):
+        res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=0.05), seed), guess=guess)
+        assert res.success
+        inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
+        err.append(res.p0 - acq.p0)
+        bias.append(res.p0_bias)
+    frac = np.mean(inside, axis=0)
+    assert np.all(frac >= 0.9), frac
+    err, bias = np.array(err), np.array(bias)
+    se = err.std(axis=0) / math.sqrt(len(err))
+    assert err[:, 2].mean() < -15e-3  # the bias is there
+    assert np.all(np.abs(bias.mean(axis=0) - err.mean(axis=0)) <= 3 * se + 0.2 * np.abs(err.mean(axis=0)))
+    d = res.diagnostics  # the message says so when the bias is comparable with the spread
+    said = any("biased" in note for note in d.notes)
+    assert said == bool(np.linalg.norm(d.p0_bias[:3]) > 0.5 * np.linalg.norm(d.p0_std_covariance[:3]))
+    assert not any("biased" in note for note in calibrate(robot, acq.to_log(), guess=guess).diagnostics.notes)
 
 
 def test_linearised_jackknife_matches_leaving_a_set_out(robot, case24):

@@ -257,3 +257,57 @@ def test_jacobian_spectrum_is_the_svd(robot, acq24):
     assert parts["sigma0"] + parts["l0"] + parts["positions"] + parts["angles"] == pytest.approx(1.0)
     _, S = U.shared_covariance(A, B, 1.0)
     np.testing.assert_allclose(sp.S_eigenvalues, np.linalg.eigvalsh(S), rtol=1e-9)
+
+
+def _dense_box_bias(prob, x, row_std, h=1e-5):
+    """Box's second-order bias of least squares, dense: every Hessian by central differences of
+    the whole Jacobian along every unknown, every matrix formed (the reference)."""
+    J = prob.jacobian(x).toarray()
+    H = np.stack([(prob.jacobian(x + h * e).toarray() - prob.jacobian(x - h * e).toarray()) / (2 * h)
+                  for e in np.eye(x.size)], axis=-1)  # H[i, j, k] = d^2 r_i / dx_j dx_k
+    Sig = np.diag(np.asarray(row_std, float).ravel() ** 2)
+    N = J.T @ J
+    K = np.linalg.solve(N, J.T)
+    cov = K @ Sig @ K.T
+    G = K @ Sig @ (np.eye(J.shape[0]) - J @ K).T
+    v = np.einsum("ijk,jk->i", H, cov)
+    c = -np.einsum("ijk,ki->j", H, G)
+    return -np.linalg.solve(N, 0.5 * J.T @ v + c)
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_second_order_bias_matches_the_dense_formula(robot, weighted):
+    """The arrow-structured bias (forward differences of the blocks, per-set covariances)
+    against the dense formula on the truth of a lam = 12 log: unweighted with noise on the
+    lengths only (the paper's fit, mis-weighted: the c term counts), and weighted by the
+    noise (c vanishes)."""
+    acq = simulate_acquisition(robot, T0, TM, 12)
+    n, m = robot.n, 6 + robot.n
+    sd = np.zeros(m)
+    sd[:n], sd[n:2 * n] = (1e-3, 2e-2) if weighted else (0.0, 5e-2)
+    w = None
+    if weighted:
+        w = np.ones(m)
+        w[:2 * n] = 1.0 / sd[:2 * n]
+        w[2 * n:] = 10.0
+    prob = CalibrationProblem(robot, acq.to_log(), weights=w)
+    x = U.truth_x(acq)
+    A, B = prob.blocks(x)
+    row_std = np.broadcast_to((np.ones(m) if w is None else w) * sd, (12, m))
+    got = U.second_order_bias(prob, x, A, B, row_std)
+    ref = _dense_box_bias(prob, x, row_std)[: 2 * n]
+    assert np.abs(ref).max() > 1e-4  # a bias worth comparing
+    np.testing.assert_allclose(got, ref, rtol=2e-3, atol=1e-4 * np.abs(ref).max())
+
+
+def test_per_row_variance_coefficients_sum_to_the_kinds(robot, acq24):
+    prob = CalibrationProblem(robot, acq24.to_log())
+    A, B = prob.blocks(U.truth_x(acq24))
+    j = np.arange(9)
+    kinds = [j < 3, (j >= 3) & (j < 6)]
+    w = np.broadcast_to(np.r_[np.full(3, 1e3), np.full(3, 1e4), np.full(3, 10.0)], (24, 9))
+    for ww in (None, w):
+        C = U.residual_variance_coefficients(A, B, ww, kinds)
+        c = U.residual_variance_coefficients(A, B, ww, kinds, per_row=True)
+        for a, k in enumerate(kinds):
+            np.testing.assert_allclose(c[:, k, :].sum(axis=(0, 1)), C[a], rtol=1e-9, atol=1e-12 * np.abs(C).max())

@@ -43,7 +43,13 @@ necessarily an answer. :func:`diagnose` looks at the solution of Eq. (21) and sa
   with the jackknife (each set left out in turn, :func:`cdprlib.uncertainty.jackknife`,
   the same linearised step for any shared unknowns; it does not include the noise of the
   start's own readings); when the jackknife spread of the position is larger, it is the
-  one reported;
+  one reported. Neither contains the bias of the nonlinear estimator, which grows like
+  the noise variance and does not shrink with lam (every set has its own pose): at 0.05 m
+  of undeclared noise on the lengths the paper's case at lam = 60 has -26 mm in z. Its
+  second-order prediction (:func:`cdprlib.uncertainty.second_order_bias`, under the same
+  noise) is reported (``p0_bias``) and added in quadrature: the reported ``p0_std`` is
+  the root mean square error, and a note says when the bias is comparable with the
+  spread;
 * whether the answer is *admissible*: the cable tensions that Eq. (12) implies at p0 and
   at every solved pose (N, for the robot file's mass) are positive. A cable that would
   have to push is not physical, however small the cost.
@@ -125,12 +131,20 @@ class Diagnostics:
         The chi-square test of the standardized measured rows.
     consistent : bool
     p0_std : (6,) ndarray
+        The root mean square error of p0 per component: the standard deviation of
+        ``uncertainty_source`` and, unless that is the jackknife, the predicted bias
+        ``p0_bias`` in quadrature (sqrt(std^2 + bias^2)).
     l0_std, sigma0_std : (n,) ndarray
+        The same for l0 and sigma0.
     uncertainty_source : str
         ``"declared noise"``, ``"residuals"``, ``"jackknife"`` or, with NaN standard
         deviations, ``"not identifiable"``.
     p0_std_covariance, p0_std_jackknife : (6,) ndarray
-        Both estimates, whichever is reported.
+        Both standard deviations (without the bias), whichever is reported.
+    p0_bias : (6,) ndarray
+        The bias of p0 to second order in the noise of ``uncertainty_source`` (declared or
+        the residuals'), :func:`cdprlib.uncertainty.second_order_bias` through the start-pose
+        map; NaN when not identifiable. It grows like the noise variance.
     admissible : bool
     min_tension : float
         The smallest cable tension of Eq. (12) at p0 and the solved poses, N.
@@ -168,6 +182,7 @@ class Diagnostics:
     min_tension_at: tuple
     notes: list = field(default_factory=list)
     shared_std: dict = field(default_factory=dict)
+    p0_bias: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
 
 
 def _weakest_sentence(problem: CalibrationProblem, parts: dict) -> str:
@@ -268,7 +283,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         paper's sensors) or computed at x.
     """
     from ..uncertainty import (covariance_from_blocks, identifiability, jackknife, noise_from_residuals,
-                               problem_covariance, start_pose_map)
+                               problem_covariance, second_order_bias, start_pose_map)
 
     robot, n, lam = problem.robot, problem.n, problem.lam
     default = problem.default
@@ -362,6 +377,15 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         p0_std, shared_std = nan6, nan_s
         M = start_pose_map(robot, p0, split=problem.split) if default else _start_map(problem, s, p0)
     p0_cov = p0_std
+    # the second-order bias under the same noise, added in quadrature: the reported spread is
+    # the root mean square error about the truth (it matters only at a large noise)
+    p0_bias, shared_bias = nan6, nan_s
+    if cov_p0_full is not None:
+        try:
+            bias_s = second_order_bias(problem, x, A, B, pred.row_std)
+            p0_bias, shared_bias = M @ bias_s, {name: bias_s[sl] for name, sl in ss.items()}
+        except (np.linalg.LinAlgError, ValueError):
+            pass
     try:
         rw = r if problem.w is None else r * problem.w
         ds, dp0 = jackknife(A, B, rw, M)
@@ -380,6 +404,14 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         notes.append(f"the uncertainty is the jackknife's (each set left out in turn): it is larger than the "
                      f"covariance from the {'declared noise' if declared else 'residuals'} "
                      f"({1e3 * np.linalg.norm(jk_p0[:3]):.3g} mm against {1e3 * np.linalg.norm(p0_cov[:3]):.3g} mm)")
+    if source != "not identifiable" and np.isfinite(p0_bias).all():
+        # neither spread contains the bias: the reported uncertainty is the root mean square error
+        p0_std = np.hypot(p0_std, p0_bias)
+        shared_std = {name: np.hypot(v, shared_bias[name]) for name, v in shared_std.items()}
+        if np.linalg.norm(p0_bias[:3]) > 0.5 * np.linalg.norm(p0_cov[:3]):
+            notes.append(f"p0 is biased at this noise: the predicted second-order bias of its position, "
+                         f"{1e3 * np.linalg.norm(p0_bias[:3]):.3g} mm, is comparable with its standard deviation "
+                         f"({1e3 * np.linalg.norm(p0_cov[:3]):.3g} mm); p0_std includes it")
     # sigma0 / l0 without their encoders: not unknowns, their values at p0; their std through it
     derived = {}
     for name, kind in (("sigma0", "swivel"), ("l0", "length")):
@@ -416,6 +448,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         p0_std_jackknife=np.asarray(jk_p0), admissible=admissible, min_tension=min_tension,
         min_tension_at=(int(k), int(i) + 1), notes=notes,
         shared_std={name: np.asarray(v) for name, v in shared_std.items()},
+        p0_bias=np.asarray(p0_bias) if source != "not identifiable" else nan6,
     )
 
 

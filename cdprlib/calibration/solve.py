@@ -187,8 +187,14 @@ class CalibrationResult:
 
     @property
     def p0_std(self) -> np.ndarray:
-        """(6,) standard deviation of p0 (m, rad); ``uncertainty_source`` says from what."""
+        """(6,) the uncertainty of p0 (m, rad): its standard deviation (``uncertainty_source`` says
+        from what) with the predicted bias ``p0_bias`` in quadrature (the root mean square error)."""
         return self._diag("p0_std", np.full(6, np.nan))
+
+    @property
+    def p0_bias(self) -> np.ndarray:
+        """(6,) the bias of p0 to second order in the noise (m, rad; NaN without diagnostics)."""
+        return self._diag("p0_bias", np.full(6, np.nan))
 
     @property
     def l0_std(self) -> np.ndarray:
@@ -237,7 +243,7 @@ class CalibrationResult:
 
     def to_json(self) -> dict:
         """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}``
-        and the evidence ``{"identifiable", "condition_number", "p0_std", "l0_std", "sigma0_std",
+        and the evidence ``{"identifiable", "condition_number", "p0_std", "p0_bias", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
         "p_value", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
         :meth:`cdprlib.calibration.search.SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one); the
@@ -260,7 +266,7 @@ class CalibrationResult:
             "success": ok, "message": str(self.message),
             "identifiable": None if d is None else bool(d.identifiable),
             "condition_number": None if d is None else num(d.condition_number),
-            "p0_std": arr(self.p0_std, ok), "l0_std": arr(self.l0_std, ok), "sigma0_std": arr(self.sigma0_std, ok),
+            "p0_std": arr(self.p0_std, ok), "p0_bias": arr(self.p0_bias, ok), "l0_std": arr(self.l0_std, ok), "sigma0_std": arr(self.sigma0_std, ok),
             "uncertainty_source": self.uncertainty_source,
             "residual_rms": None if d is None else {k: num(v) for k, v in d.residual_rms.items()},
             "outliers": [] if d is None else [int(k) for k in d.outliers],
