@@ -349,10 +349,11 @@ def cmd_import_log(args) -> int:
     from .logs import write_log
 
     robot = _robot(args)
-    log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config)  # --format irma-log
+    log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config,  # --format irma-log
+                                first_equilibrium=args.first_equilibrium)
     write_log(log, args.out)
-    print(f"cdpr import-log: n = {log.n}, lambda = {log.lam}, T in {log.tension_unit}; measurement log written "
-          f"to {args.out}", file=sys.stderr)
+    print(f"cdpr import-log: n = {log.n}, lambda = {log.lam} (first equilibrium: {report.first_equilibrium}), "
+          f"T in {log.tension_unit}; measurement log written to {args.out}", file=sys.stderr)
     _print_report(report, args, args.out)
     return 0
 
@@ -529,7 +530,9 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--start-as-set", action="store_true",
                     help="put the start equilibrium into the fit of Eq. (21) as a measured set too (its increments "
                          "are zero), instead of using it only in Eq. (15) for p0; the log's sets k = 1..lam are then "
-                         "numbered k = 2..lam + 1 in the output (this is how the IRMA lab's homing code treats a run)")
+                         "numbered k = 2..lam + 1 in the output (this is how the IRMA lab's homing code treats a run; a log "
+                         "from 'cdpr import-log' holds its start as a set already, unless imported with "
+                         "--first-equilibrium start)")
     ca.add_argument("--seed", type=_SEED, default=0,
                     help="seed of those starts, a non-negative integer (default 0)")
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
@@ -577,7 +580,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Convert a controller's log into a measurement log (CSV). --format irma-log: the IRMA lab's "
                     "controller log (11 fields per line, one line per drive per equilibrium); the T columns are "
                     "the motor torques as logged ('# tension_unit: permille_rated_torque'), dl and dsigma are "
-                    "relative to the first equilibrium. Prints the checks (drives, speeds, modes, near-duplicate "
+                    "relative to the first logged equilibrium. By default every logged equilibrium is a measured "
+                    "set (rows 1..m, row 0 the start = row 1, as the lab's homing code fits them; "
+                    "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the checks (drives, speeds, modes, near-duplicate "
                     "equilibria, and with --config the transmission ratios; cdprlib.irma). Exit status 0, or 2 on "
                     "bad input (file, line and field named).")
     il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
@@ -590,6 +595,13 @@ def build_parser() -> argparse.ArgumentParser:
     il.add_argument("--drives", nargs="+", type=_int_in("drives", 0, what="a non-negative integer"), metavar="ID",
                     help="the drive id of each cable, in cable order (default: from --config, else the log's ids "
                          "in ascending order)")
+    il.add_argument("--first-equilibrium", choices=("set", "start"), default="set",
+                    help="set (default): every logged equilibrium is a measured set (the controller recorded each "
+                         "one after the platform settled, the first included, relative to its own zero): row 0 is "
+                         "the first logged equilibrium, row 1 the same again with zero increments (as "
+                         "'calibrate --start-as-set' would make it), lambda = the number of logged equilibria; "
+                         "start: the paper's reading, the first logged equilibrium is the start only and p0 comes "
+                         "from Eq. (15) after the fit, lambda = one fewer")
     il.add_argument("--json", action="store_true", help="print the report as JSON")
     il.set_defaults(func=cmd_import_log)
     return p

@@ -62,16 +62,34 @@ pulls), cable length (m, relative to the controller's start), aux position (pull
 encoder counts), state word, pulley angle (rad, relative to the controller's start).
 
 :func:`read_irma_log` groups the lines by timestamp into equilibria, in time order, and
-maps the drive ids to the robot's cables. Row ``k`` of the resulting log holds the
-``k``-th equilibrium: ``dl`` is the cable length minus that of the first equilibrium,
-``dsigma`` the pulley angle minus that of the first, and ``T`` the motor torques as
-logged, in ``tension_unit = "permille_rated_torque"`` (not newtons, negative pulls: they
-only led the platform to its poses; a calibration cannot use them as tensions). The
-report states its checks: each equilibrium has each drive exactly once (else an error),
-the drives are static (largest ``|speed|``), the operating modes and states, the
+maps the drive ids to the robot's cables. ``dl`` is the cable length minus that of the
+first logged equilibrium, ``dsigma`` the pulley angle minus that of the first, and ``T``
+the motor torques as logged, in ``tension_unit = "permille_rated_torque"`` (not newtons,
+negative pulls: they only led the platform to its poses; a calibration cannot use them
+as tensions).
+
+**Which rows are the measured sets** (``first_equilibrium``). The controller writes a
+line for every drive each time the platform has settled, the first time included, and
+its lengths and angles are relative to its own zero, which is not exactly the first
+logged line (up to 3e-7 m on the 2019 run). Every logged equilibrium is therefore a
+recorded measurement, and the lab's own homing code fits them all. So by default
+(``first_equilibrium="set"``) every logged equilibrium is a measured set of the fit: of
+m logged equilibria, row ``k = 0`` is the start (the first one), row ``k = 1`` the first
+one again (zero increments; the log is
+:func:`cdprlib.logs.with_start_as_set` of the other reading) and row ``k = e + 1`` the
+logged equilibrium ``e`` (``e = 0..m-1`` in time order): lam = m. With
+``first_equilibrium="start"`` (the paper's reading of Eq. 21 and Eq. 15) the first
+logged equilibrium is the start only: row ``k = e``, lam = m - 1, and the calibration gets
+the start pose from Eq. (15) after fitting the others.
+
+The report states its checks: each equilibrium has each drive exactly once (else an
+error), the drives are static (largest ``|speed|``), the operating modes and states, the
 near-duplicate equilibria (consecutive equilibria that friction kept in place), the
 conversion counts -> length and counts -> angle that the controller used, and, given the
-configuration, that conversion against the configuration's transmission ratios.
+configuration, that conversion against the configuration's transmission ratios. Where it
+names an equilibrium by ``k`` that is the row of the log it returns (for the first
+logged equilibrium under ``"set"``: row 1, the set); a near-duplicate also carries the
+logged equilibrium's own number ``e``.
 
 Errors
 ------
@@ -96,7 +114,7 @@ from typing import Any
 
 import numpy as np
 
-from .logs import MeasurementLog
+from .logs import MeasurementLog, with_start_as_set
 from .robot import FRAME_TOLERANCE, Robot, RobotFileError
 
 __all__ = [
@@ -104,6 +122,7 @@ __all__ = [
     "LOG_FIELDS",
     "MAX_STATIC_SPEED",
     "TENSION_UNIT",
+    "FIRST_EQUILIBRIUM",
     "IrmaFormatError",
     "IrmaRobotReport",
     "IrmaLogReport",
@@ -124,6 +143,11 @@ LOG_FIELDS = (
 
 #: The ``tension_unit`` of an imported log: the motor torque in per mille of its rated torque.
 TENSION_UNIT = "permille_rated_torque"
+
+#: The readings of a controller log's first equilibrium (:func:`read_irma_log`): ``"set"``
+#: (the default: every logged equilibrium is a measured set, as the lab's homing code fits
+#: it) or ``"start"`` (the first logged equilibrium is the start only, the others the sets).
+FIRST_EQUILIBRIUM = ("set", "start")
 
 #: The message type of an actuator-status line, and the operating mode "torque control".
 _ACTUATOR_STATUS = 3
@@ -623,7 +647,10 @@ class NearDuplicate:
     Attributes
     ----------
     k : int
-        The row of the log (the equilibrium); it nearly repeats row ``k - 1``.
+        The row of the log :func:`read_irma_log` returns; it nearly repeats row ``k - 1``.
+    equilibrium : int
+        The logged equilibrium's own number ``e`` (0 = the first logged, in time order);
+        ``k = e`` under ``first_equilibrium="start"``, ``k = e + 1`` under ``"set"``.
     max_dl : float
         The largest ``|l_k - l_(k-1)|`` over the cables, m.
     max_dsigma : float
@@ -634,6 +661,7 @@ class NearDuplicate:
     """
 
     k: int
+    equilibrium: int
     max_dl: float
     max_dsigma: float
     step: str
@@ -663,7 +691,7 @@ class RatioCheck:
     relative_mismatch : float
         That mismatch over ``|Delta q|`` at the same equilibrium (0 when both are 0).
     at_k : int
-        The row of the largest mismatch.
+        The row of the largest mismatch (a row of the log :func:`read_irma_log` returns).
     fit_residual : float or None
         The largest ``|Delta q - Delta counts * log_ratio|``: the logged values' own rounding.
     stored_factor : float or None
@@ -699,13 +727,15 @@ class IrmaLogReport:
         Where the mapping came from (the ``drives`` argument, a configuration, or the
         log's own ids in ascending order).
     timestamps : tuple of float
-        The timestamp of each equilibrium (row k), s.
+        The timestamp of each logged equilibrium, in time order, s (logged equilibrium
+        ``e`` is row ``k = e`` of the log under ``first_equilibrium="start"``, row
+        ``k = e + 1`` under ``"set"``, where row 0 is the first one again).
     in_time_order : bool
         Whether the file's lines came in time order (the rows are sorted either way).
     max_speed : float
         The largest ``|motor speed|``, counts/s.
     max_speed_at : tuple (int, int, int)
-        Its row k, drive id and line.
+        Its row k (of the log returned), drive id and line.
     speed_limit : float
         The ``|speed|`` above which a drive is reported as not static, counts/s.
     modes : tuple of int
@@ -723,6 +753,10 @@ class IrmaLogReport:
         Against the configuration's transmission ratios, when a configuration was given.
     warnings : tuple of str
         Findings that may matter for using the log.
+    first_equilibrium : str
+        The reading used (:data:`FIRST_EQUILIBRIUM`): ``"set"``, every logged equilibrium is
+        a measured set (rows 1..m; row 0 the start, = row 1), or ``"start"``, the first
+        logged equilibrium is the start only (rows 1..m-1 are the sets).
     """
 
     source: str
@@ -741,24 +775,41 @@ class IrmaLogReport:
     controller_ratio: tuple
     ratio_checks: tuple | None
     warnings: tuple
+    first_equilibrium: str = "set"
 
     @property
     def lam(self) -> int:
-        """The number of measurement sets (equilibria after the first)."""
-        return len(self.timestamps) - 1
+        """The number of measurement sets of the log returned: every logged equilibrium
+        (``"set"``), or those after the first (``"start"``)."""
+        return len(self.timestamps) - (1 if self.first_equilibrium == "start" else 0)
+
+    def row(self, e: int) -> int:
+        """The row k of the log returned that holds logged equilibrium ``e`` (0-based)."""
+        return e + (0 if self.first_equilibrium == "start" else 1)
+
+    def reading(self) -> str:
+        """What row k means, in words."""
+        m = len(self.timestamps)
+        if self.first_equilibrium == "start":
+            return (f"the first logged equilibrium is the start only (rows 1..{m - 1} are the sets; "
+                    f"row k = logged equilibrium k)")
+        return (f"every logged equilibrium is a measured set (rows 1..{m}; row 0 the start, = row 1), "
+                "as the lab's homing code fits it (row k = logged equilibrium k - 1)")
 
     def lines(self) -> list[str]:
         """The report as human-readable lines."""
         n = len(self.drive_ids)
         k, drive, line = self.max_speed_at
         out = [
-            f"IRMA controller log {self.source}: {self.n_lines} lines, {len(self.timestamps)} equilibria "
+            f"IRMA controller log {self.source}: {self.n_lines} lines, {len(self.timestamps)} logged equilibria "
             f"(t = {_g(self.timestamps[0])} .. {_g(self.timestamps[-1])} s) -> k = 0..{self.lam}, n = {n}",
+            f"  first equilibrium = {self.first_equilibrium}: {self.reading()}; every k below is a row of "
+            "the log written",
             "  cables 1.." + str(n) + " = drives " + ", ".join(map(str, self.drive_ids))
             + f" (from {self.drive_ids_from}); every equilibrium has every drive exactly once"
             + ("" if self.in_time_order else "; the lines were not in time order (sorted)"),
             f"  T = motor torque as logged, {TENSION_UNIT} (negative pulls; not newtons); "
-            "dl, dsigma relative to k = 0",
+            "dl, dsigma relative to the first logged equilibrium (k = 0)",
             f"  speeds: largest |speed| {_g(self.max_speed)} counts/s (k = {k}, drive {drive}, line {line}); "
             + ("all below" if self.max_speed <= self.speed_limit else "ABOVE") + f" {_g(self.speed_limit)} counts/s",
             "  operating modes: " + ", ".join(map(str, self.modes))
@@ -766,11 +817,13 @@ class IrmaLogReport:
             + "; states: " + ", ".join(map(str, self.states)),
         ]
         tl, ta = self.duplicate_tolerance
-        out.append(f"  near-duplicate equilibria (|dl| <= {_g(tl)} m and |dsigma| <= {_g(ta)} rad from the one "
-                   f"before): {len(self.near_duplicates)} of {self.lam}")
+        out.append(f"  near-duplicate equilibria (|dl| <= {_g(tl)} m and |dsigma| <= {_g(ta)} rad from the logged "
+                   f"one before): {len(self.near_duplicates)} of {len(self.timestamps) - 1}"
+                   + ("" if self.first_equilibrium == "start" else " (row 1 repeats row 0 by construction: "
+                      "not counted)"))
         for nd in self.near_duplicates:
-            out.append(f"    k = {nd.k} (step: {nd.step}): max |dl| {nd.max_dl:.2e} m, max |dsigma| "
-                       f"{nd.max_dsigma:.2e} rad")
+            out.append(f"    k = {nd.k} (logged equilibrium e = {nd.equilibrium}; step: {nd.step}): max |dl| "
+                       f"{nd.max_dl:.2e} m, max |dsigma| {nd.max_dsigma:.2e} rad")
         out.append("  controller's conversion (slope in the log): "
                    + "; ".join(f"drive {d}: {_opt(w)} m/count, {_opt(p)} rad/count"
                                for d, (w, p) in zip(self.drive_ids, self.controller_ratio)))
@@ -801,6 +854,8 @@ class IrmaLogReport:
             "source": self.source,
             "n_lines": self.n_lines,
             "lam": self.lam,
+            "first_equilibrium": self.first_equilibrium,
+            "reading": self.reading(),
             "drive_ids": list(self.drive_ids),
             "drive_ids_from": self.drive_ids_from,
             "tension_unit": TENSION_UNIT,
@@ -898,7 +953,7 @@ def _slope(dc: np.ndarray, dq: np.ndarray) -> float | None:
     return None if den == 0 else float(dc @ dq) / den
 
 
-def read_irma_log(path, robot: Robot, *, drives=None, config=None,
+def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilibrium: str = "set",
                   duplicate_tolerance: tuple[float, float] = (1e-4, 1e-4),
                   speed_limit: float = MAX_STATIC_SPEED) -> tuple[MeasurementLog, IrmaLogReport]:
     """Read an IRMA controller log into a :class:`~cdprlib.logs.MeasurementLog`.
@@ -918,6 +973,16 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
         the drive ids, unless ``drives`` is given, and the transmission ratios checked
         against the log; given as a file (and without ``drives``), its geometry is also
         compared with ``robot``'s (a warning when they differ).
+    first_equilibrium : {"set", "start"}, default "set"
+        Which rows are the measured sets. ``"set"``: every logged equilibrium is a
+        measured set, as the lab's homing code fits it (the controller recorded each one
+        after the platform settled, the first included, relative to its own zero): row 0
+        is the first logged equilibrium (the start), row 1 the same again with zero
+        increments, row ``e + 1`` the logged equilibrium ``e``; lam = m for m logged
+        equilibria. This log is :func:`cdprlib.logs.with_start_as_set` of the
+        ``"start"`` one. ``"start"``: the paper's reading, the first logged equilibrium
+        is the start only (row ``e`` = logged equilibrium ``e``, lam = m - 1), and the
+        calibration gets its pose from Eq. (15) after the fit.
     duplicate_tolerance : (float, float), default (1e-4, 1e-4)
         Two consecutive equilibria whose cable lengths agree within the first (m) and
         pulley angles within the second (rad) are reported as near-duplicates.
@@ -933,9 +998,12 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
     log : MeasurementLog
         ``T`` (lam + 1, n): the motor torques as logged, ``tension_unit =
         "permille_rated_torque"``; ``dl``, ``dsigma`` (lam + 1, n): the cable lengths (m)
-        and pulley angles (rad) relative to the first equilibrium (row 0).
+        and pulley angles (rad) relative to the first logged equilibrium (row 0). lam + 1
+        is m + 1 rows under ``"set"`` (rows 0 and 1 both the first logged equilibrium),
+        m rows under ``"start"``.
     report : IrmaLogReport
-        The checks and what they found.
+        The checks and what they found, with the reading used (``first_equilibrium``);
+        every row ``k`` it names is a row of ``log``.
 
     Raises
     ------
@@ -944,9 +1012,15 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
         wrong field count, a non-numeric or non-finite value, a drive missing or repeated
         at a timestamp, a drive id that is not one of the robot's, a drive count that is
         not the robot's n.
+    ValueError
+        When ``first_equilibrium`` is not one of :data:`FIRST_EQUILIBRIUM`.
     LogError
         When the result is no valid measurement log (e.g. fewer than 3 sets).
     """
+    if first_equilibrium not in FIRST_EQUILIBRIUM:
+        raise ValueError(f"first_equilibrium {first_equilibrium!r}: expected one of "
+                         + ", ".join(repr(c) for c in FIRST_EQUILIBRIUM))
+    row_of = (lambda e: e) if first_equilibrium == "start" else (lambda e: e + 1)
     source, text = _read_text(path, "an IRMA controller log", "not a controller log")
     rows = _parse_lines(text, source)
     n = robot.n
@@ -1024,7 +1098,7 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
     k_s, i_s = np.unravel_index(int(np.argmax(np.abs(speed))), speed.shape)
     max_speed = float(abs(speed[k_s, i_s]))
     if max_speed > speed_limit:
-        warns.append(f"a drive moved at {_g(max_speed)} counts/s (k = {k_s}, drive {ids[i_s]}): above "
+        warns.append(f"a drive moved at {_g(max_speed)} counts/s (k = {row_of(int(k_s))}, drive {ids[i_s]}): above "
                      f"{_g(speed_limit)} counts/s, not static")
     modes = tuple(sorted({int(x) for x in table[:, :, 3].ravel()}))
     states = tuple(sorted({int(x) for x in table[:, :, 9].ravel()}))
@@ -1040,9 +1114,9 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
             dT = np.abs(torque[k]) - np.abs(torque[k - 1])
             i = int(np.argmax(np.abs(dT)))
             step = "none" if abs(dT[i]) < _TORQUE_STEP else f"drive {ids[i]} {'up' if dT[i] > 0 else 'down'}"
-            near.append(NearDuplicate(k=k, max_dl=step_l, max_dsigma=step_a, step=step))
+            near.append(NearDuplicate(k=row_of(k), equilibrium=k, max_dl=step_l, max_dsigma=step_a, step=step))
     if near:
-        warns.append(f"{len(near)} of {m - 1} equilibria nearly repeat the one before (friction kept the platform in "
+        warns.append(f"{len(near)} of {m - 1} logged equilibria nearly repeat the one before (friction kept the platform in "
                      "place): they add little information")
 
     controller = tuple((_slope(dc[:, i], dl[:, i]), _slope(da[:, i], dsigma[:, i])) for i in range(n))
@@ -1066,7 +1140,7 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
                 checks.append(RatioCheck(
                     drive_id=d, quantity=quantity, config_ratio=r_cfg, log_ratio=r_log,
                     relative_difference=None if r_log is None else r_log / r_cfg - 1.0,
-                    max_mismatch=float(mis[kk]), relative_mismatch=rel_mis, at_k=kk,
+                    max_mismatch=float(mis[kk]), relative_mismatch=rel_mis, at_k=row_of(kk),
                     fit_residual=None if r_log is None else float(np.abs(dq - dcount * r_log).max()),
                     stored_factor=None if r_log is None else r_log / stored))
                 if r_log is not None and abs(r_log / r_cfg - 1.0) > _RATIO_WARN:
@@ -1076,11 +1150,14 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None,
         checks = tuple(checks)
 
     log = MeasurementLog(T=torque, dl=dl, dsigma=dsigma, source=source, tension_unit=TENSION_UNIT)
+    if first_equilibrium == "set":
+        log = with_start_as_set(log)
     report = IrmaLogReport(
         source=source, n_lines=len(rows), drive_ids=tuple(ids), drive_ids_from=ids_from,
         timestamps=tuple(float(t) for t in times), in_time_order=in_order, max_speed=max_speed,
-        max_speed_at=(int(k_s), ids[int(i_s)], int(line_of[k_s, i_s])), speed_limit=float(speed_limit),
+        max_speed_at=(row_of(int(k_s)), ids[int(i_s)], int(line_of[k_s, i_s])), speed_limit=float(speed_limit),
         modes=modes, states=states, near_duplicates=tuple(near), duplicate_tolerance=(tol_l, tol_a),
         controller_ratio=controller, ratio_checks=checks, warnings=tuple(warns),
+        first_equilibrium=first_equilibrium,
     )
     return log, report

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from cdprlib.cli import main
-from cdprlib.irma import G0, TENSION_UNIT, IrmaFormatError, read_irma_log, read_irma_robot
-from cdprlib.logs import read_log, write_log
+from cdprlib.irma import FIRST_EQUILIBRIUM, G0, TENSION_UNIT, IrmaFormatError, read_irma_log, read_irma_robot
+from cdprlib.logs import read_log, with_start_as_set, write_log
 from cdprlib.robot import FRAME_TOLERANCE, load_robot, save_robot
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -19,6 +19,7 @@ CONFIG = REAL / "Grab_prototype_33.json"
 LOG = REAL / "data.log"
 ROBOT_TOML = REAL / "grab33.toml"
 LOG_CSV = REAL / "grab33_log.csv"
+LAB = REAL / "results.json"
 
 
 def run(capsys, *argv):
@@ -36,6 +37,12 @@ def imported():
 def imported_log(imported):
     robot, report = imported
     return read_irma_log(LOG, robot, config=CONFIG)
+
+
+@pytest.fixture(scope="module")
+def imported_start_log(imported):
+    robot, report = imported
+    return read_irma_log(LOG, robot, config=CONFIG, first_equilibrium="start")
 
 
 # ------------------------------------------------------------------ the real robot
@@ -103,29 +110,70 @@ def test_real_robot_reports_unmapped_keys(imported):
 
 # -------------------------------------------------------------------- the real log
 def test_real_log_shape_and_unit(imported_log):
+    """By default every one of the 27 logged equilibria is a measured set: rows 1..27, row 0 = row 1."""
     log, report = imported_log
-    assert (log.lam, log.n) == (26, 3) and report.lam == 26
+    assert (log.lam, log.n) == (27, 3) and report.lam == 27 and len(report.timestamps) == 27
+    assert report.first_equilibrium == "set" == FIRST_EQUILIBRIUM[0]
     assert log.tension_unit == TENSION_UNIT == "permille_rated_torque"
-    assert np.all(log.dl[0] == 0) and np.all(log.dsigma[0] == 0)
+    for k in (0, 1):
+        assert np.all(log.dl[k] == 0) and np.all(log.dsigma[k] == 0)
+    np.testing.assert_array_equal(log.T[0], log.T[1])
     assert np.all(log.T < 0)  # as logged: negative pulls
     assert report.drive_ids == (0, 4, 6) and report.n_lines == 81
     assert list(report.timestamps) == sorted(report.timestamps)
-    # row 4: drive 0 at its largest torque, its cable pulled in by about 0.26 m
+    # row 5 (logged equilibrium 4): drive 0 at its largest torque, its cable pulled in by about 0.26 m
+    assert log.T[5, 0] == -442 and log.dl[5, 0] == pytest.approx(-0.261521 + 5.9936e-08)
+    text = "\n".join(report.lines())
+    assert "every logged equilibrium is a measured set (rows 1..27; row 0 the start, = row 1)" in text
+    d = report.to_dict()
+    assert d["first_equilibrium"] == "set" and d["lam"] == 27
+
+
+def test_real_log_start_reading(imported_log, imported_start_log):
+    """--first-equilibrium start: the paper's reading, lam 26; with the start as a set it is the default log."""
+    log, report = imported_start_log
+    assert (log.lam, report.lam, report.first_equilibrium) == (26, 26, "start")
+    assert np.all(log.dl[0] == 0) and np.all(log.dsigma[0] == 0)
     assert log.T[4, 0] == -442 and log.dl[4, 0] == pytest.approx(-0.261521 + 5.9936e-08)
+    assert "the first logged equilibrium is the start only (rows 1..26 are the sets" in "\n".join(report.lines())
+    assert report.to_dict()["first_equilibrium"] == "start"
+    default, _ = imported_log
+    again = with_start_as_set(log)
+    for attr in ("T", "dl", "dsigma"):
+        np.testing.assert_array_equal(getattr(again, attr), getattr(default, attr))
+    assert again.tension_unit == default.tension_unit and default.acc is None and again.acc is None
 
 
-def test_real_log_checks(imported_log):
-    _, report = imported_log
+def test_bad_first_equilibrium(imported):
+    robot, _ = imported
+    for bad in ("first", "", None, "SET"):
+        with pytest.raises(ValueError, match="first_equilibrium.*'set', 'start'"):
+            read_irma_log(LOG, robot, first_equilibrium=bad)
+
+
+@pytest.mark.parametrize("reading", FIRST_EQUILIBRIUM)
+def test_real_log_checks(reading, imported_log, imported_start_log):
+    """The checks name rows of the log returned; the near-duplicates also their logged equilibrium."""
+    log, report = imported_log if reading == "set" else imported_start_log
+    shift = 1 if reading == "set" else 0
     assert report.modes == (10,) and report.states == (1,)
     assert 0 < report.max_speed == 1143 < report.speed_limit
-    assert report.max_speed_at == (1, 0, 4)
-    ks = [nd.k for nd in report.near_duplicates]
+    assert report.max_speed_at == (1 + shift, 0, 4)  # line 4: the second logged equilibrium, drive 0
+    es = [nd.equilibrium for nd in report.near_duplicates]
+    assert [nd.k for nd in report.near_duplicates] == [e + shift for e in es]
     # the friction "return" equilibria (a torque stepped back down) are among them
-    assert {5, 6, 7, 14, 15, 23, 24} <= set(ks)
-    assert all(nd.step.endswith("down") for nd in report.near_duplicates if nd.k in (5, 14, 23))
+    assert {5, 6, 7, 14, 15, 23, 24} <= set(es)
+    assert all(nd.step.endswith("down") for nd in report.near_duplicates if nd.equilibrium in (5, 14, 23))
     tl, ta = report.duplicate_tolerance
     assert all(nd.max_dl <= tl and nd.max_dsigma <= ta for nd in report.near_duplicates)
-    assert 4 not in ks and 13 not in ks and 22 not in ks  # the big steps up are not
+    assert 4 not in es and 13 not in es and 22 not in es  # the big steps up are not
+    assert 0 not in es and all(nd.k >= 1 + shift for nd in report.near_duplicates)  # row 1 = row 0 is no finding
+    for nd in report.near_duplicates:  # k is the row of the log: it nearly repeats row k - 1
+        assert np.abs(log.dl[nd.k] - log.dl[nd.k - 1]).max() == pytest.approx(nd.max_dl, abs=1e-12)
+        assert np.abs(log.dsigma[nd.k] - log.dsigma[nd.k - 1]).max() == pytest.approx(nd.max_dsigma, abs=1e-12)
+        assert f"k = {nd.k} (logged equilibrium e = {nd.equilibrium};" in "\n".join(report.lines())
+    for rc in report.ratio_checks:  # the row of the largest mismatch, in the log returned
+        assert 1 + shift <= rc.at_k <= log.lam
 
 
 def test_real_log_transmission_ratios(imported_log):
@@ -193,7 +241,40 @@ def test_cli_json_and_drives(tmp_path, capsys):
     code, out, _ = run(capsys, "import-log", "--format", "irma-log", LOG, "--robot", tmp_path / "r.toml",
                        "--out", tmp_path / "l.csv", "--drives", "0", "4", "6", "--json")
     d = json.loads(out)
-    assert code == 0 and d["lam"] == 26 and d["drive_ids_from"] == "the drives given" and d["ratio_checks"] is None
+    assert code == 0 and d["lam"] == 27 and d["drive_ids_from"] == "the drives given" and d["ratio_checks"] is None
+    assert d["first_equilibrium"] == "set"
+
+
+def test_cli_first_equilibrium(tmp_path, capsys):
+    for reading, lam in (("start", 26), ("set", 27)):
+        out_log = tmp_path / f"{reading}.csv"
+        code, out, err = run(capsys, "import-log", "--format", "irma-log", LOG, "--robot", ROBOT_TOML, "--config",
+                             CONFIG, "--out", out_log, "--first-equilibrium", reading, "--json")
+        d = json.loads(out)
+        assert code == 0 and d["lam"] == lam and d["first_equilibrium"] == reading
+        assert f"lambda = {lam} (first equilibrium: {reading})" in err
+        assert read_log(out_log, robot=load_robot(ROBOT_TOML)).lam == lam
+    assert (tmp_path / "set.csv").read_bytes() == LOG_CSV.read_bytes()
+    with pytest.raises(SystemExit) as exc:
+        main([str(a) for a in ("import-log", "--format", "irma-log", LOG, "--robot", ROBOT_TOML, "--out",
+                               tmp_path / "x.csv", "--first-equilibrium", "first")])
+    assert exc.value.code == 2 and "--first-equilibrium" in capsys.readouterr().err
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_committed_log_calibrates_to_the_lab_answer():
+    """The default import of the real run, calibrated as ``cdpr calibrate --guess search`` does: the start pose
+    agrees with the lab's (results.json) to the real-robot chapter's stated 3 mm and 0.3 deg per component."""
+    from cdprlib.calibration import calibrate
+
+    robot = load_robot(ROBOT_TOML)
+    log = read_log(LOG_CSV, robot=robot)
+    assert log.lam == 27
+    lab = np.array([float(np.ravel(v)[0]) for v in json.loads(LAB.read_text())["init_pose"]])
+    res = calibrate(robot, log, guess="search", seed=0)
+    d = res.p0 - lab
+    assert np.all(np.abs(d[:3]) <= 3e-3), 1e3 * d[:3]
+    assert np.all(np.abs(np.degrees(d[3:])) <= 0.3), np.degrees(d[3:])
 
 
 def test_cli_format_is_required_and_checked(tmp_path, capsys):
