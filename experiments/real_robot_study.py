@@ -4,9 +4,23 @@ Run: ``python experiments/real_robot_study.py [--force] [--seed S]``
 
 Inputs (``data/real/grab33_2019/``, GPL-3.0, see its README): the robot file and the
 measurement log that ``cdpr import-robot`` / ``cdpr import-log`` make from the lab's
-configuration and controller log, the configuration itself (for its stored pulley frames)
-and the lab's own answer for the start pose (``results.json``). There is no ground truth
-for this run (no motion capture): the lab's answer is another estimate from the same data.
+configuration and controller log, the configuration itself (for its stored pulley frames),
+the controller log (read again in the paper's reading, below) and the lab's own answer for
+the start pose (``results.json``). There is no ground truth for this run (no motion
+capture): the lab's answer is another estimate from the same data.
+
+The two formulations and their logs. The committed log ``grab33_log.csv`` is the
+importer's default reading: every one of the 27 logged equilibria is a measured set (row 0
+the start, row 1 the same again with zero increments, row e + 1 the logged equilibrium e),
+as the lab's homing code fits them: that log, as read, is the ``start-as-set``
+formulation. The ``paper`` formulation fits the log of the ``first_equilibrium="start"``
+reading of ``data.log`` (row e = logged equilibrium e, lam = 26, p0 from Eq. 15 after the
+fit); the script asserts that :func:`cdprlib.logs.with_start_as_set` of it is the
+committed log exactly, so the two cannot drift apart.
+
+Numbering: every ``k`` in the outputs is the logged equilibrium's number, k = 0 the first
+logged one (the start), k = 1..26 the others in time order, whatever the row it has in a
+formulation's log (row k of the paper's log, row k + 1 of the committed one).
 
 What it computes
 ----------------
@@ -14,10 +28,10 @@ What it computes
   guess (no tension is used: the log's T columns are motor torques in per mille) under
   every combination of four choices:
 
-  - formulation: ``paper`` (Eq. 21 over the sets k = 1..lam, then p0 from Eq. 15) or
-    ``start-as-set`` (the start equilibrium is also a measured set of the fit,
-    :func:`cdprlib.logs.with_start_as_set`, which is how the lab's own homing code
-    treats the run);
+  - formulation: ``start-as-set`` (the default import: every logged equilibrium, the
+    start included, is a measured set of the fit, which is how the lab's own homing code
+    treats the run) or ``paper`` (Eq. 21 over the logged equilibria k = 1..26 only, then
+    p0 from Eq. 15);
   - weighting: ``unweighted`` (Eq. 21 as printed, SI units: the default) or ``scaled``
     (1 mm on the lengths, 0.1 deg on the swivel angles and 1 % of the weight m g on the
     equilibrium rows as the scales of the three residual kinds);
@@ -33,11 +47,15 @@ What it computes
   the search's own evidence (how many starts reached the minimum, the next-best one).
 * **Residuals** (``real_robot_residuals.csv``): per equilibrium and per cable, the length
   residual (mm) and the swivel-angle residual (deg) of the two default variants
-  (unweighted, k-kept frames, tilted gravity; paper and start-as-set).
-* **Leave one out** (``real_robot_loo.csv``): each equilibrium k = 1..lam left out in
-  turn and the calibration redone (search guess), for both formulations: the shift of p0.
+  (unweighted, k-kept frames, tilted gravity; paper: k = 1..26, start-as-set: k = 0..26).
+* **Leave one out** (``real_robot_loo.csv``): each logged equilibrium k = 1..26 left out
+  in turn and the calibration redone (search guess), for both formulations: the shift of
+  p0. The start, k = 0, is never left out (in ``start-as-set`` it is rows 0 and 1 of the
+  log; so leaving out k is dropping row k + 1 there, row k in the paper's log).
 * ``real_robot.json``: the lab's p0, the summary numbers quoted by the chapter, the
-  importer's findings (near-duplicate equilibria, the encoders' resolution).
+  importer's findings (near-duplicate equilibria, by logged equilibrium k; the encoders'
+  resolution). ``lam`` is 26, the logged equilibria after the first (the paper
+  formulation's lam; the start-as-set formulation fits lam + 1 = 27 sets).
 
 A rerun with unchanged inputs returns at once (experiments/_provenance.py); ``--force``
 recomputes. About a minute on two cores.
@@ -148,20 +166,32 @@ def weights_for(robot, weighting: str):
     return np.array([1.0 / SCALE_SWIVEL] * n + [1.0 / SCALE_LENGTH] * n + [f3] * (6 - n))
 
 
-def fit_log(log: MeasurementLog, formulation: str) -> MeasurementLog:
-    """The log the fit sees: ``log`` itself, or with the start as a measured set."""
-    return with_start_as_set(log) if formulation == "start-as-set" else log
+def formulation_logs(robot) -> dict[str, MeasurementLog]:
+    """The log each formulation fits: ``start-as-set`` the committed log as read, ``paper``
+    the ``first_equilibrium="start"`` reading of the controller log. Asserts that the
+    committed log is the paper's with its start as a set, exactly."""
+    committed = read_log(LOG, robot)
+    paper = read_irma_log(RAW_LOG, robot, config=CONFIG, first_equilibrium="start")[0]
+    again = with_start_as_set(paper)
+    for attr in ("T", "dl", "dsigma"):
+        assert np.array_equal(getattr(again, attr), getattr(committed, attr)), \
+            f"{LOG.name} is not the start-as-set reading of {RAW_LOG.name} ({attr}): rerun cdpr import-log"
+    assert committed.tension_unit == paper.tension_unit and committed.acc is None
+    return {"paper": paper, "start-as-set": committed}
 
 
-def solve(robot, log: MeasurementLog, formulation: str, weighting: str, seed: int):
-    """The search-guess calibration of ``log`` (with the start as a set for ``start-as-set``)."""
-    return calibrate(robot, fit_log(log, formulation), guess="search", seed=seed,
-                     weights=weights_for(robot, weighting))
+#: The row of logged equilibrium k in each formulation's log.
+ROW_SHIFT = {"paper": 0, "start-as-set": 1}
 
 
-def unweighted_residual(robot, log: MeasurementLog, formulation: str, res) -> np.ndarray:
+def solve(robot, log: MeasurementLog, weighting: str, seed: int):
+    """The search-guess calibration of ``log`` (a formulation's log)."""
+    return calibrate(robot, log, guess="search", seed=seed, weights=weights_for(robot, weighting))
+
+
+def unweighted_residual(robot, log: MeasurementLog, res) -> np.ndarray:
     """(sets, 6 + n) the residual G of Eq. (20) at the solution, unweighted (rad, m, N or N m)."""
-    prob = CalibrationProblem(robot, fit_log(log, formulation))
+    prob = CalibrationProblem(robot, log)
     return prob.residual(res.x).reshape(prob.lam, prob.m)
 
 
@@ -204,7 +234,7 @@ def variant_row(res, r, lab, formulation, weighting, frames, gravity) -> dict:
 
 
 def drop_set(log: MeasurementLog, k: int) -> MeasurementLog:
-    """The log without measurement set k (1..lam)."""
+    """The log without its row k (a measurement set, 1..lam)."""
     keep = [j for j in range(log.lam + 1) if j != k]
     return MeasurementLog(T=log.T[keep], dl=log.dl[keep], dsigma=log.dsigma[keep], source=log.source,
                           tension_unit=log.tension_unit)
@@ -225,7 +255,8 @@ def main(argv=None) -> int:
 
     t_start = time.perf_counter()
     robot = load_robot(ROBOT)
-    log = read_log(LOG, robot)
+    logs = formulation_logs(robot)
+    log = logs["paper"]  # the logged equilibria as they come: row k = logged equilibrium k
     _, robot_report = read_irma_robot(CONFIG)
     _, log_report = read_irma_log(RAW_LOG, robot, config=CONFIG)
     stored = np.asarray(robot_report.raw_frames)
@@ -236,17 +267,18 @@ def main(argv=None) -> int:
     combos = [(f, w, fr, g) for f in FORMULATIONS for w in WEIGHTINGS for fr in FRAMES for g in GRAVITIES]
     for f, w, fr, g in tqdm(combos, desc="variants", file=sys.stderr):
         rb = robot_variant(robot, stored, fr, g)
-        res = solve(rb, log, f, w, args.seed)
+        res = solve(rb, logs[f], w, args.seed)
         results[(f, w, fr, g)] = res
-        rows.append(variant_row(res, unweighted_residual(rb, log, f, res), lab, f, w, fr, g))
+        rows.append(variant_row(res, unweighted_residual(rb, logs[f], res), lab, f, w, fr, g))
 
     # ---- residuals per equilibrium and cable of the two default variants
     res_rows = []
     n = robot.n
     for f in FORMULATIONS:
         res = results[(f, "unweighted", "k-kept", "tilted")]
-        r = unweighted_residual(robot, log, f, res)
-        ks = range(1, log.lam + 1) if f == "paper" else range(0, log.lam + 1)  # start-as-set: set 1 is k = 0
+        r = unweighted_residual(robot, logs[f], res)
+        ks = range(1 - ROW_SHIFT[f], log.lam + 1)  # the set in row j is logged equilibrium j - ROW_SHIFT
+        assert len(ks) == len(r)
         for row, k in zip(r, ks):
             for i in range(n):
                 res_rows.append({"formulation": f, "k": k, "cable": i + 1,
@@ -257,7 +289,7 @@ def main(argv=None) -> int:
     for f in FORMULATIONS:
         full = results[(f, "unweighted", "k-kept", "tilted")].p0
         for k in tqdm(range(1, log.lam + 1), desc=f"leave one out ({f})", file=sys.stderr):
-            res = solve(robot, drop_set(log, k), f, "unweighted", args.seed)
+            res = solve(robot, drop_set(logs[f], k + ROW_SHIFT[f]), "unweighted", args.seed)
             d = res.p0 - full
             loo_rows.append({"formulation": f, "k": k, "success": bool(res.success),
                              **{f"d{c}_mm": _f(1e3 * v) for c, v in zip("xyz", d[:3])},
@@ -284,7 +316,7 @@ def main(argv=None) -> int:
         "lam": log.lam, "n": n, "tension_unit": log.tension_unit,
         "gravity_tilt_deg": robot.gravity_tilt_deg,
         "frame_correction": float(robot_report.max_correction),
-        "near_duplicates": [{"k": nd.k, "step": nd.step, "max_dl_m": nd.max_dl, "max_dsigma_rad": nd.max_dsigma}
+        "near_duplicates": [{"k": nd.equilibrium, "step": nd.step, "max_dl_m": nd.max_dl, "max_dsigma_rad": nd.max_dsigma}
                             for nd in log_report.near_duplicates],
         "duplicate_tolerance": list(log_report.duplicate_tolerance),
         "encoder_resolution": {"length_m_per_count": [c[0] for c in ctrl],
