@@ -260,7 +260,7 @@ def workspace_box(robot) -> tuple[np.ndarray, np.ndarray]:
     of the span (at least 0.25 m) on each side; z: from the lowest D_i down by 1.5 times
     the horizontal span (at least 1 m). :func:`sample_poses` maps its samples to the base frame.
     """
-    d = robot.d if robot.gravity_along_minus_z else robot.d @ robot.level_rotation.T
+    d = robot.d @ robot.level_rotation.T
     lo, hi = d[:, :2].min(0), d[:, :2].max(0)
     span = float(max((hi - lo).max(), 1.0 / 1.5))
     m = max(0.25 * span, 0.25)
@@ -275,8 +275,7 @@ def sample_poses(robot, count: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     lower, upper = workspace_box(robot)
     pos = lower + (upper - lower) * rng.random((count, 3))
-    if not robot.gravity_along_minus_z:
-        pos = pos @ robot.level_rotation  # level frame -> base frame: Q^T pos
+    pos = pos @ robot.level_rotation  # level frame -> base frame: Q^T pos
     q = rng.normal(size=(count, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     R = quaternion_to_matrix(q)

@@ -105,10 +105,8 @@ def reference_pose(robot) -> np.ndarray:
     centroid = d[:, :2].mean(axis=0)
     spread = float(np.max(np.linalg.norm(d[:, :2] - centroid, axis=1), initial=0.0))
     z = d[:, 2].min() - max(0.5, spread)
-    if robot.gravity_along_minus_z:
-        return np.array([centroid[0], centroid[1], z, 0.0, 0.0, 0.0])
     p = Q.T @ np.array([centroid[0], centroid[1], z])
-    return np.concatenate([p, angles_from_rotation(Q.T)])
+    return np.concatenate([p, angles_from_rotation(Q.T) + 0.0])  # + 0.0: level is [0, 0, 0], no -0.0
 
 
 @functools.lru_cache(maxsize=256)

@@ -14,11 +14,19 @@ Tm = [80, 80, 80] N, ideal measurements, the guess of Eq. (29) from T0,pert = [4
   parts: ``eq29_start``, the start equilibrium (the 400-start multi-start that checks it is
   the unique stable one: the same work at every lam) and ``eq29_follow``, the batched
   continuation over the set-points;
+* ``eq29_given_start``: the same guess with the start equilibrium computed beforehand and
+  given (``initial_guess(..., start_pose=p_0,comp)``: one static solve from it and its
+  stability check instead of the multi-start, then the continuation). Sec. 4 of the paper
+  computes the start pose for T0 "off-line and just once"; the multi-start that checks it
+  is the unique stable equilibrium belongs to that step, not to every calibration;
 * ``solve``: ``calibrate(robot, log, guess=guess).time_s`` (the NLLS of Eq. 21 and the start
   pose of Eq. 15, as in bench_calibration.py);
 * ``search``: the whole ``calibrate(robot, log, guess="search")`` call (guess and solve), at
   lam = 60 and 372 on the paper robot and at lam = 56 on the 4-cable example (its nearest
   multiple of 2n = 8 below 60), on logs whose T columns are declared per mille.
+
+The ratios are reported for both ``eq29`` and ``eq29_given_start``; the target (at most 3x
+the solve at every lam) is checked for both.
 
 ``--repeat`` runs (default 7) at lam <= 372, ``--big-repeat`` (default 3) at lam = 10,002, where
 the sequential continuation (about 10 s a run) is run once. The ratios are of medians: the
@@ -128,6 +136,11 @@ def main(argv=None) -> int:
         T = tension_schedule(T0_PERT, log.Tm, log.lam)
         t_start, p_start = timed(lambda: start_equilibrium(robot, T[0]), rep)
         t_follow, _ = timed(lambda: follow_equilibria(robot, T, p_start, what="guess set-point"), rep)
+        # the start equilibrium computed once beforehand (Sec. 4: "this calculation may be done
+        # off-line and just once"), given as the start pose: one static solve from it, its
+        # stability checked, then the continuation
+        t_given, g_given = timed(lambda: initial_guess(robot, log, guess_T0=T0_PERT, start_pose=p_start), rep)
+        diff_given = float(np.abs(g_given.poses - guess.poses).max())
         calibrate(robot, log, guess=guess)  # warm-up
         t_solve, res = [], None
         for _ in range(rep):
@@ -137,11 +150,12 @@ def main(argv=None) -> int:
         rows.append(row("eq29", lam, t_new, max_pose_diff_to_sequential=diff))
         rows.append(row("eq29_start", lam, t_start))
         rows.append(row("eq29_follow", lam, t_follow))
+        rows.append(row("eq29_given_start", lam, t_given, max_pose_diff_to_sequential=diff_given))
         rows.append(row("solve", lam, t_solve, p0_error=float(np.abs(res.p0 - acq.p0).max()),
                         success=bool(res.success)))
         medians[lam] = {k: float(np.median(v)) for k, v in
                         (("eq29_sequential", t_seq), ("eq29", t_new), ("eq29_start", t_start),
-                         ("eq29_follow", t_follow), ("solve", t_solve))}
+                         ("eq29_follow", t_follow), ("eq29_given_start", t_given), ("solve", t_solve))}
         if lam in SEARCH_LAMBDAS:
             plog = dataclasses.replace(log, tension_unit="permille")
             calibrate(robot, plog, guess="search")  # warm-up
@@ -174,8 +188,11 @@ def main(argv=None) -> int:
         ratios[f"sequential_over_batched_lam{lam}"] = m["eq29_sequential"] / m["eq29"]
         ratios[f"sequential_over_solve_lam{lam}"] = m["eq29_sequential"] / m["solve"]
         ratios[f"follow_over_solve_lam{lam}"] = m["eq29_follow"] / m["solve"]
+        ratios[f"given_start_over_solve_lam{lam}"] = m["eq29_given_start"] / m["solve"]
     met = {f"eq29_within_{TARGET_RATIO:g}x_solve_lam{lam}": bool(ratios[f"eq29_over_solve_lam{lam}"] <= TARGET_RATIO)
            for lam in medians}
+    met.update({f"eq29_given_start_within_{TARGET_RATIO:g}x_solve_lam{lam}":
+                bool(ratios[f"given_start_over_solve_lam{lam}"] <= TARGET_RATIO) for lam in medians})
     met["search_lam60_within_1s"] = bool(medians[60]["search"] <= TARGET_SEARCH_S)
     met["search_4cables_lam56_within_1s"] = bool(float(np.median(t4)) <= TARGET_SEARCH_S)
     meta = {

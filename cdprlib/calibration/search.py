@@ -134,20 +134,6 @@ class SearchSummary:
                 "seed": int(self.seed)}
 
 
-def _level_rotation(robot) -> np.ndarray:
-    """The rotation (3, 3) that takes e_z to the up direction -g/|g| by the shortest turn."""
-    up = -np.asarray(robot.gravity_vector, float)
-    up = up / np.linalg.norm(up)
-    ez = np.array([0.0, 0.0, 1.0])
-    c = float(ez @ up)
-    v = np.cross(ez, up)
-    s = float(np.linalg.norm(v))
-    if s < 1e-15:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]]) / s
-    return np.eye(3) + s * K + (1.0 - c) * (K @ K)
-
-
 def sample_start_poses(robot, count: int, seed: int = 0) -> np.ndarray:
     """``count`` seeded start poses (count, 6) where the platform can hang, for the search.
 
@@ -167,7 +153,7 @@ def sample_start_poses(robot, count: int, seed: int = 0) -> np.ndarray:
     if count <= 0:
         return np.zeros((0, 6))
     rng = np.random.default_rng(seed)
-    L = _level_rotation(robot)
+    L = robot.level_rotation.T  # level frame -> base frame: e_z to the up direction -g/|g|
     d = robot.d @ L  # the D_i in the level frame (third coordinate: height)
     span = float(max(np.ptp(d[:, :2], axis=0).max(), 0.5))
     c = np.array([d[:, 0].mean(), d[:, 1].mean(), d[:, 2].min() - 0.5 * span]) @ L.T
