@@ -114,6 +114,9 @@ $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_b
 # on the paper robot and the 4-cable example (about 2-3 min)
 $(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.json,\
   $(ROBOT) data/robots/example_4cables.toml))
+# SIMULATED: the bias of p0 at a large noise on the lengths and whether p0_std (std and the
+# predicted bias in quadrature) covers the error, lam = 60 and 240 (about 1.5 min)
+$(eval $(call result,bias_study,bias_study.csv bias_study.meta.json,$(ROBOT) $(PAPER)))
 
 # Real data converted into the project's formats: the IRMA lab's files of a homing run of
 # the GRAB prototype (data/real/grab33_2019/, GPL-3.0: see the README there) made into a
