@@ -132,7 +132,7 @@ class Diagnostics:
     consistent : bool
     p0_std : (6,) ndarray
         The root mean square error of p0 per component: the standard deviation of
-        ``uncertainty_source`` and, unless that is the jackknife, the predicted bias
+        ``uncertainty_source`` (the covariance's or the jackknife's) and the predicted bias
         ``p0_bias`` in quadrature (sqrt(std^2 + bias^2)).
     l0_std, sigma0_std : (n,) ndarray
         The same for l0 and sigma0.
