@@ -622,7 +622,13 @@ def identifiability(A, B) -> Identifiability:
     op = sla.LinearOperator((size, size), matvec=matvec, dtype=float)
     inv = sla.LinearOperator((size, size), matvec=solve, dtype=float)
     v0 = np.ones(size) / math.sqrt(size)
-    lmax = float(sla.eigsh(op, k=1, which="LA", v0=v0, return_eigenvectors=False, tol=1e-6)[0])
+    # the largest eigenvalue is that of the stiffest pose block or just above it (the
+    # coupling through s is weak): starting there, Lanczos needs about 100 products at
+    # lam = 10,002 instead of about 1,500 from a flat start (7 s)
+    k_top = int(np.argmax(ev_V[:, -1]))
+    v_top = np.zeros(size)
+    v_top[ns + 6 * k_top: ns + 6 * k_top + 6] = np.linalg.eigh(V[k_top])[1][:, -1]
+    lmax = float(sla.eigsh(op, k=1, which="LA", v0=v_top + 1e-3 * v0, return_eigenvectors=False, tol=1e-6)[0])
     mu, vec = sla.eigsh(inv, k=1, which="LA", v0=v0, tol=1e-8)
     lmin = 1.0 / float(mu[0])
     v = vec[:, 0] / np.linalg.norm(vec[:, 0])
