@@ -522,8 +522,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="assumed start tension for the guess of Eq. (29): the set-points are rebuilt by Sec. 4 "
                          "from it")
     ca.add_argument("--start-pose", nargs=6, type=float, metavar=("X", "Y", "Z", "PHI", "THETA", "CHI"),
-                    help="with eq29: picks the guess's start equilibrium when several are stable; with pose (or a "
-                         "log not in newtons): the start of the tension-free guess; with search: one more start")
+                    help="with eq29: the guess's start equilibrium is the one reached from it (one static solve, "
+                         "its stability checked, no multi-start): the start pose computed once beforehand "
+                         "(cdpr static --tension T0), or the pick when several are stable; with pose (or a log not "
+                         "in newtons): the start of the tension-free guess; with search: one more start")
     ca.add_argument("--starts", type=_STARTS, default=None,
                     help=f"eq29: multi-start size for the guess's start equilibrium (default 400); search: the "
                          f"number of start poses (default {_search_starts()}); 0..{MAX_STARTS}")
