@@ -311,3 +311,28 @@ def test_per_row_variance_coefficients_sum_to_the_kinds(robot, acq24):
         c = U.residual_variance_coefficients(A, B, ww, kinds, per_row=True)
         for a, k in enumerate(kinds):
             np.testing.assert_allclose(c[:, k, :].sum(axis=(0, 1)), C[a], rtol=1e-9, atol=1e-12 * np.abs(C).max())
+
+
+@pytest.mark.parametrize("sensors, estimate", [(("length", "accelerometer"), ()),
+                                               (("swivel", "length", "accelerometer"), ("winch-scale",))])
+def test_second_order_bias_of_other_sensors_matches_the_dense_formula(robot, sensors, estimate):
+    """The same check for other sensors and an estimated group (other blocks, other shared
+    unknowns), at the calibrated solution of an ideal lam = 12 log."""
+    from cdprlib.calibration.sensors import sensor_log
+
+    acq = simulate_acquisition(robot, T0, TM, 12)
+    log = sensor_log(acq, robot, sensors=sensors, seed=0)
+    res = calibrate(robot, log, start_pose=acq.p0, sensors=sensors, estimate=estimate,
+                    diagnostics=False)
+    assert res.success
+    prob = CalibrationProblem(robot, log, sensors=sensors, estimate=estimate)
+    A, B = prob.blocks(res.x)
+    sd = np.zeros(prob.m)
+    for kind, v in (("swivel", 2e-2), ("length", 3e-2), ("accelerometer", 0.3)):
+        if kind in prob.row_slices:
+            sd[prob.row_slices[kind]] = v
+    row_std = np.broadcast_to(sd, (12, prob.m))
+    got = U.second_order_bias(prob, res.x, A, B, row_std)
+    ref = _dense_box_bias(prob, res.x, row_std)[: prob.ns]
+    assert np.abs(ref).max() > 1e-5
+    np.testing.assert_allclose(got, ref, rtol=2e-3, atol=1e-4 * np.abs(ref).max())
