@@ -747,7 +747,8 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
     noise of one kind shows on the other), so each round predicts the variance of every
     row from v (the per-row coefficients) and takes R_a as the predicted sum over kind a
     times (1.4826 median ``|r_i| / predicted std_i``)^2, until v settles
-    (:data:`ROBUST_NOISE_ROUNDS` at most; the first round assumes one variance per kind).
+    (at most ``ROBUST_NOISE_ROUNDS``, a constant of this module; the first round assumes one
+    variance per kind).
     On the paper's lam = 60 case with 0.05 m of noise on the lengths alone, the estimate
     averages 0.048 m (a median over all the rows of a kind, as before, gave 0.043 m).
     Returns sqrt(v).
