@@ -135,7 +135,9 @@ class Diagnostics:
         ``uncertainty_source`` (the covariance's or the jackknife's) and the predicted bias
         ``p0_bias`` in quadrature (sqrt(std^2 + bias^2)).
     l0_std, sigma0_std : (n,) ndarray
-        The same for l0 and sigma0.
+        The same for l0 and sigma0 where they are unknowns of the fit (their encoders
+        used); without their encoders they are values at p0, and their standard deviation
+        comes through p0 and the shared unknowns, without the bias.
     uncertainty_source : str
         ``"declared noise"``, ``"residuals"``, ``"jackknife"`` or, with NaN standard
         deviations, ``"not identifiable"``.
@@ -351,7 +353,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
 
     # uncertainty: the covariance under the declared noise or the residuals' noise; the jackknife
     if declared:
-        model, source = noise, "declared noise"
+        model = noise
     elif default:
         # the noise of each kind that explains the residuals (robust scale of each kind,
         # 1.4826 x median |r|, not inflated by a few outliers), accounting for how the fit
@@ -359,9 +361,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         j = np.arange(problem.m)  # the rows of one set: swivel, length, F3
         sd_s, sd_l = noise_from_residuals(A, B, r, problem.w, [j < n, (j >= n) & (j < 2 * n)])
         model = MeasurementModel(dl_std=float(sd_l), dsigma_std=float(sd_s))
-        source = "residuals"
     else:  # the same estimate over the kinds of rows this problem has
-        model, source = _residual_model(problem, A, B, r), "residuals"
+        model = _residual_model(problem, A, B, r)
     nan6 = np.full(6, np.nan)
     nan_s = {name: np.full(sl.stop - sl.start, np.nan) for name, sl in ss.items()}
     cov_p0_full = None
@@ -380,7 +381,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     # the second-order bias under the same noise, added in quadrature: the reported spread is
     # the root mean square error about the truth (it matters only at a large noise)
     p0_bias, shared_bias = nan6, nan_s
-    if cov_p0_full is not None:
+    if identifiable and cov_p0_full is not None:
         try:
             bias_s = second_order_bias(problem, x, A, B, pred.row_std)
             p0_bias, shared_bias = M @ bias_s, {name: bias_s[sl] for name, sl in ss.items()}
@@ -448,7 +449,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         p0_std_jackknife=np.asarray(jk_p0), admissible=admissible, min_tension=min_tension,
         min_tension_at=(int(k), int(i) + 1), notes=notes,
         shared_std={name: np.asarray(v) for name, v in shared_std.items()},
-        p0_bias=np.asarray(p0_bias) if source != "not identifiable" else nan6,
+        p0_bias=np.asarray(p0_bias),
     )
 
 
