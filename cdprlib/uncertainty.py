@@ -711,28 +711,20 @@ def residual_variance_coefficients(A, B, w, kinds, per_row: bool = False) -> np.
     G = At @ Sinv @ np.swapaxes(At, 1, 2)  # diagonal blocks of A~ S^-1 A~^T, (lam, m, m)
     with np.errstate(divide="ignore"):
         Winv = np.where(W > 0, 1.0 / W, 0.0)
-    U = [np.where(np.asarray(k, bool)[None], Winv, 0.0) for k in kinds]  # (lam, m) each
-    T = [np.where(np.asarray(k, bool)[None], W, 0.0) for k in kinds]
+    masks = [np.asarray(k, bool) for k in kinds]
     K = len(kinds)
+    # row i of set k: ||(I - H)_(k,i) T_b||^2 / W_ki^2, with (I - H) = blockdiag(N_k) - A~ S^-1 A~^T:
+    # within set k the square of N_k - G_k, across the sets the low-rank part alone
+    c = np.zeros((lam, m, K))
+    for b, kb in enumerate(masks):
+        t2 = np.where(kb[None], W, 0.0) ** 2
+        XTb = np.einsum("kmi,km,kmj->ij", At, t2, At)  # sum_k A~_k^T T_b^2 A~_k
+        local = np.einsum("kij,kj->ki", N * N - 2.0 * N * G, t2)
+        glob = np.einsum("kmi,ij,kmj->km", At, Sinv @ XTb @ Sinv, At)
+        c[:, :, b] = Winv ** 2 * (local + glob)
     if per_row:
-        c = np.zeros((lam, m, K))
-        for b in range(K):
-            t2 = T[b] ** 2
-            XTb = np.einsum("kmi,km,kmj->ij", At, t2, At)
-            local = np.einsum("kij,kj->ki", N * N - 2.0 * N * G, t2)
-            glob = np.einsum("kmi,ij,kmj->km", At, Sinv @ XTb @ Sinv, At)
-            c[:, :, b] = Winv ** 2 * (local + glob)
         return np.maximum(c, 0.0)
-    C = np.zeros((K, K))
-    XU = [np.einsum("kmi,km,kmj->ij", At, u ** 2, At) for u in U]  # sum_k A~_k^T U_k^2 A~_k
-    XT = [np.einsum("kmi,km,kmj->ij", At, t ** 2, At) for t in T]
-    for a in range(K):
-        for b in range(K):
-            UNT = U[a][:, :, None] * N * T[b][:, None, :]
-            UGT = U[a][:, :, None] * G * T[b][:, None, :]
-            # ||U (N - A~ S^-1 A~^T) T||_F^2: N is block diagonal, the second term is not
-            C[a, b] = (np.sum(UNT ** 2) - 2.0 * np.sum(UNT * UGT)
-                       + float(np.trace(Sinv @ XU[a] @ Sinv @ XT[b])))
+    C = np.stack([c[:, ka, :].sum(axis=(0, 1)) for ka in masks])
     return np.maximum(C, 0.0)
 
 
