@@ -149,6 +149,12 @@ TENSION_UNIT = "permille_rated_torque"
 #: it) or ``"start"`` (the first logged equilibrium is the start only, the others the sets).
 FIRST_EQUILIBRIUM = ("set", "start")
 
+
+def _log_row(e: int, first_equilibrium: str) -> int:
+    """The row k of the imported log that holds logged equilibrium ``e`` (0-based, time order):
+    ``e`` in the ``"start"`` reading, ``e + 1`` in the ``"set"`` one (row 0 the start again)."""
+    return e + (0 if first_equilibrium == "start" else 1)
+
 #: The message type of an actuator-status line, and the operating mode "torque control".
 _ACTUATOR_STATUS = 3
 _TORQUE_CONTROL = 10
@@ -785,7 +791,7 @@ class IrmaLogReport:
 
     def row(self, e: int) -> int:
         """The row k of the log returned that holds logged equilibrium ``e`` (0-based)."""
-        return e + (0 if self.first_equilibrium == "start" else 1)
+        return _log_row(e, self.first_equilibrium)
 
     def reading(self) -> str:
         """What row k means, in words."""
@@ -1020,7 +1026,9 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilib
     if first_equilibrium not in FIRST_EQUILIBRIUM:
         raise ValueError(f"first_equilibrium {first_equilibrium!r}: expected one of "
                          + ", ".join(repr(c) for c in FIRST_EQUILIBRIUM))
-    row_of = (lambda e: e) if first_equilibrium == "start" else (lambda e: e + 1)
+    def row_of(e: int) -> int:
+        return _log_row(e, first_equilibrium)
+
     source, text = _read_text(path, "an IRMA controller log", "not a controller log")
     rows = _parse_lines(text, source)
     n = robot.n
