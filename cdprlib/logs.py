@@ -88,6 +88,7 @@ __all__ = [
     "format_log",
     "write_log",
     "with_start_as_set",
+    "without_start_set",
 ]
 
 #: The smallest number of measurement sets for which Eq. (21) is overdetermined (lam > 2).
@@ -524,6 +525,25 @@ def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
         return None if a is None else np.concatenate([a[:1], a], axis=0)
     return MeasurementLog(T=rep(log.T), dl=rep(log.dl), dsigma=rep(log.dsigma), source=log.source,
                           tension_unit=log.tension_unit, acc=rep(log.acc))
+
+
+def without_start_set(log: MeasurementLog) -> MeasurementLog:
+    """The inverse of :func:`with_start_as_set`: ``log`` without its row k = 1, shape (lam, n).
+
+    Row 1 must repeat row 0 (the start measured again: zero increments, the start's tensions
+    and accelerometer reading), exactly; ValueError otherwise, naming the columns that differ.
+    ``with_start_as_set`` of the result is ``log`` again.
+    """
+    arrays = {"T": log.T, "dl": log.dl, "dsigma": log.dsigma, "acc": log.acc}
+    differ = [name for name, a in arrays.items() if a is not None and not np.array_equal(a[1], a[0])]
+    if log.lam < 1 or differ:
+        raise ValueError(f"{log.source or 'the log'}: its row 1 does not repeat the start row 0"
+                         + (f" ({', '.join(differ)})" if differ else "") + ": it is not a log with its start as a set")
+
+    def drop(a):
+        return None if a is None else np.delete(a, 1, axis=0)
+    return MeasurementLog(T=drop(log.T), dl=drop(log.dl), dsigma=drop(log.dsigma), source=log.source,
+                          tension_unit=log.tension_unit, acc=drop(log.acc))
 
 
 def write_log(log: MeasurementLog, path) -> None:

@@ -35,8 +35,8 @@ Three parts, one script (:mod:`cdprlib.calibration.sensors`, :mod:`cdprlib.calib
   ``grab33_log.csv`` as read, the importer's default reading, every one of the 27 logged
   equilibria a measured set, row 0 the start = row 1) and in the paper's formulation
   (``paper``: the same log without its row 1, i.e. the importer's
-  ``first_equilibrium="start"`` reading, lam = 26; the script asserts that
-  :func:`cdprlib.logs.with_start_as_set` of it is the committed log exactly): residual
+  ``first_equilibrium="start"`` reading, lam = 26: :func:`cdprlib.logs.without_start_set`,
+  which checks that row 1 repeats row 0 exactly): residual
   RMS, the move of p0 from the answer
   without estimated groups, the estimated factors and tilts with their predicted standard
   deviations (under the default noise, and rescaled by the residuals), whether the
@@ -78,7 +78,7 @@ from cdprlib.calibration.identify import precheck, row_noise_std, sensor_weights
 from cdprlib.calibration.sensors import IdentifiabilityError, specific_force, tilted_frames  # noqa: E402
 from cdprlib.fgs import wrap_angle  # noqa: E402
 from cdprlib.kinematics import inverse_kinematics  # noqa: E402
-from cdprlib.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
+from cdprlib.logs import MeasurementLog, read_log, without_start_set  # noqa: E402
 from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.rotation import rotation_distance  # noqa: E402
@@ -251,27 +251,11 @@ def residual_rms(problem: CalibrationProblem, res) -> dict:
     return out
 
 
-def paper_reading(log: MeasurementLog) -> MeasurementLog:
-    """The paper's reading of a log whose start is a set too (row 1 = row 0): ``log`` without
-    its row 1, the first logged equilibrium the start only. Asserts that
-    :func:`cdprlib.logs.with_start_as_set` of the result is ``log`` exactly."""
-    def drop(a):
-        return None if a is None else np.delete(a, 1, axis=0)
-    paper = MeasurementLog(T=drop(log.T), dl=drop(log.dl), dsigma=drop(log.dsigma), source=log.source,
-                           tension_unit=log.tension_unit, acc=drop(log.acc))
-    again = with_start_as_set(paper)
-    for attr in ("T", "dl", "dsigma", "acc"):
-        a, b = getattr(again, attr), getattr(log, attr)
-        assert (a is None and b is None) or np.array_equal(a, b), \
-            f"{REAL_LOG.name} is not a log with its start as a set ({attr}): rerun cdpr import-log"
-    return paper
-
-
 def real_rows(seed: int) -> list[dict]:
     robot = load_robot(REAL_ROBOT)
     committed = read_log(REAL_LOG, robot=robot)  # every logged equilibrium a set: the start-as-set formulation
     rows = []
-    for form, log in (("paper", paper_reading(committed)), ("start-as-set", committed)):
+    for form, log in (("paper", without_start_set(committed)), ("start-as-set", committed)):
         ref = calibrate(robot, log, guess="search", seed=seed)
         guess = ref.guess
         for glabel, groups in GROUP_SETS.items():

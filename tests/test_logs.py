@@ -356,3 +356,14 @@ def test_with_start_as_set_repeats_the_start_row():
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[0])
         np.testing.assert_array_equal(a[2:], b[1:])
+
+
+def test_without_start_set_inverts_with_start_as_set():
+    from cdprlib.logs import with_start_as_set, without_start_set
+    log = _log()
+    back = without_start_set(with_start_as_set(log))
+    assert back.lam == log.lam and back.tension_unit == log.tension_unit
+    for a, b in ((back.T, log.T), (back.dl, log.dl), (back.dsigma, log.dsigma)):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="does not repeat the start"):
+        without_start_set(log)  # its row 1 is a measured set, not the start again
