@@ -43,6 +43,8 @@ Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Sec. 4.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -221,11 +223,15 @@ def solve_static(
 
 def select_kinematics(kin, mask):
     """The :class:`~cdprlib.kinematics.Kinematics` of the poses selected by a boolean ``mask`` (B,) over a flat batch."""
-    from dataclasses import fields
-
     if mask.all():
         return kin
-    return type(kin)(**{f.name: getattr(kin, f.name)[mask] for f in fields(kin)})
+    return type(kin)(**{name: getattr(kin, name)[mask] for name in _field_names(type(kin))})
+
+
+@functools.cache
+def _field_names(cls) -> tuple[str, ...]:
+    """The field names of a dataclass (looked up once per class: the static solver selects often)."""
+    return tuple(f.name for f in dataclasses.fields(cls))
 
 
 def stability(robot, poses, T, tol: float = 1e-9):

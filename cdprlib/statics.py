@@ -231,11 +231,49 @@ def dW_dp(robot, kin: Kinematics) -> np.ndarray:
     return out
 
 
-def wrench_residual_jacobian(robot, kin: Kinematics, T, dJT: np.ndarray | None = None) -> np.ndarray:
-    """K = d(J^T T - W)/dp with T held fixed: sum_i T_i dJ_i^T/dp - dW/dp, shape (B, 6, 6)."""
-    if dJT is None:
-        dJT = dJT_dp(kin)
-    return np.einsum("...n,...nij->...ij", np.asarray(T, dtype=float), dJT) - dW_dp(robot, kin)
+def wrench_residual_jacobian(robot, kin: Kinematics, T, dsigma: np.ndarray | None = None,
+                             dpsi: np.ndarray | None = None) -> np.ndarray:
+    r"""K = d(J^T T - W)/dp with T held fixed: sum_i T_i dJ_i^T/dp - dW/dp (Eq. 25), shape (B, 6, 6).
+
+    Parameters
+    ----------
+    kin : Kinematics at B poses.
+    T : (n,) or (B, n) tensions, N.
+    dsigma, dpsi : (B, n, 6), Eqs. (23) and (27), when already computed (else computed here).
+
+    Notes
+    -----
+    Eq. (25) is contracted with the tensions before anything of shape (B, n, 3, 6) is
+    formed (:func:`dJT_dp`, the per-cable derivative, is what it is tested against). By
+    Eq. (26), dt_i/dp = (sin psi_i w_i) dsigma_i/dp + n_i dpsi_i/dp, so per pose
+
+    * force rows: sum_i (T_i sin psi_i w_i) dsigma_i/dp + (T_i n_i) dpsi_i/dp;
+    * moment rows: the same with a'_i x (.) applied to the vectors, plus, in the angle
+      columns, - sum_i T_i t_i x (h_c x a'_i) = (M - tr(M) I) H, with
+      M = sum_i T_i a'_i t_i^T and h_c the columns of H (Eq. 24), by
+      t x (h x a) = h (t . a) - a (t . h);
+    * - dW/dp: in the moment rows and angle columns, -(m g) x (p'_G x h_c) =
+      -(p'_G (m g . h_c) - h_c (m g . p'_G)), g = ``robot.gravity_vector``.
+    """
+    T = np.broadcast_to(np.asarray(T, dtype=float), kin.psi.shape)
+    ar, H = kin.a_rel, kin.H
+    if dsigma is None:
+        dsigma = dsigma_dp(kin)
+    if dpsi is None:
+        dpsi = dpsi_dp(kin)
+    R = np.stack([dsigma, dpsi], axis=-2)  # (B, n, 2, 6)
+    coef = np.stack([T * np.sin(kin.psi), T], axis=-1)[..., None]  # (B, n, 2, 1)
+    F = coef * np.stack([kin.w, kin.n], axis=-2)  # T_i sin psi_i w_i, T_i n_i: (B, n, 2, 3)
+    L = np.concatenate([F, cross(ar[..., None, :], F)], axis=-1)  # (B, n, 2, 6): force, moment
+    flat = L.shape[:-3] + (-1, 6)
+    K = np.swapaxes(L.reshape(flat), -1, -2) @ R.reshape(flat)  # sum over cables and the two terms
+    M = np.swapaxes(T[..., None] * ar, -1, -2) @ kin.t  # sum_i T_i a'_i t_i^T, (B, 3, 3)
+    tr = np.trace(M, axis1=-2, axis2=-1)
+    mg = robot.mass * robot.gravity_vector
+    pg = kin.g_rel
+    K[..., 3:, 3:] += (M @ H - tr[..., None, None] * H
+                       - pg[..., :, None] * (mg @ H)[..., None, :] + (pg @ mg)[..., None, None] * H)
+    return K
 
 
 def dF3_dp(robot, kin: Kinematics, split=None) -> np.ndarray:

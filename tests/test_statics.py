@@ -88,6 +88,13 @@ def test_static_derivatives_match_finite_differences(seed, n):
     assert (rel_err(dW_dp(robot, kin), central_difference(W, poses)) < 1e-6).all()  # Eq. (25)
     K = lambda p: wrench_residual(robot, ik(p), T)
     assert (rel_err(wrench_residual_jacobian(robot, kin, T), central_difference(K, poses)) < 1e-6).all()
+    # the contracted K (Eq. 25 summed with the tensions first) is the per-cable Eq. (25) summed
+    K_sum = np.einsum("n,bnij->bij", T, dJT_dp(kin)) - dW_dp(robot, kin)
+    scale = np.abs(K_sum).max((1, 2), keepdims=True)
+    assert (np.abs(wrench_residual_jacobian(robot, kin, T) - K_sum) <= 1e-13 * scale).all()
+    Tb = rng.uniform(5, 50, (poses.shape[0], n))  # a tension vector per pose
+    K_b = np.einsum("bn,bnij->bij", Tb, dJT_dp(kin)) - dW_dp(robot, kin)
+    assert (np.abs(wrench_residual_jacobian(robot, kin, Tb) - K_b) <= 1e-13 * np.abs(K_b).max((1, 2), keepdims=True)).all()
     if n < 6:
         F3 = lambda p: static_residual(robot, ik(p))
         assert (rel_err(dF3_dp(robot, kin), central_difference(F3, poses)) < 1e-6).all()  # Eq. (28)

@@ -43,7 +43,7 @@ from ..fgs import fgs_jacobian, wrap_angle
 from ..kinematics import Kinematics, inverse_kinematics
 from ..logs import MIN_LAMBDA, LogError, MeasurementLog
 from ..rotation import cross
-from ..statics import check_split, complement, external_wrench, geometric_jacobian
+from ..statics import check_split, complement, external_wrench, geometric_jacobian, wrench_residual_jacobian
 from .sparse import ArrowPattern
 
 __all__ = [
@@ -144,16 +144,10 @@ def fused_pose_block(robot, st: PoseState, split) -> np.ndarray:
     Notes
     -----
     The same quantities as :func:`cdprlib.fgs.fgs_jacobian`, arranged for speed (tested
-    against it): Eq. (25) is contracted with the tensions before it is formed, so that
-    only (lam, n, 3) arrays are crossed. With T from Eq. (12) and K = sum_i T_i dJ_i^T/dp
-    - dW/dp, Eq. (26) gives, per pose,
-
-    * force rows: sum_i T_i dt_i/dp = sum_i (T_i sin psi_i w_i) dsigma_i/dp^T + (T_i n_i) dpsi_i/dp^T,
-    * moment rows: the same with a'_i x (.) applied to the vectors, minus
-      sum_i T_i t_i x da'_i/dp, whose angle columns are, by t x (h x a) = h (t.a) - a (t.h)
-      with da'_i/dp angle column c = h_c x a'_i (h_c the columns of H, Eq. 24),
-      H sum_i T_i (t_i . a'_i) - (sum_i T_i a'_i t_i^T) H,
-
+    against it): the three kinds of rows of Eqs. (23) and (27) come from one cross product,
+    K = sum_i T_i dJ_i^T/dp - dW/dp (T from Eq. 12) is Eq. (25) contracted with the
+    tensions before it is formed (:func:`cdprlib.statics.wrench_residual_jacobian`, from
+    these rows),
     and Eq. (28) reads dF3/dp = K_u - J_u^T J_a^{-T} K_a.
     """
     dsig, dl, K = _fused_parts(robot, st)
@@ -172,20 +166,7 @@ def _fused_parts(robot, st: PoseState):
     dsig = np.concatenate([w, CH[:, :, 0]], axis=-1) / kin.s[..., None]  # Eq. (23)
     dl = np.concatenate([t, CH[:, :, 1]], axis=-1)  # Eq. (23)
     dpsi = np.concatenate([nv, CH[:, :, 2]], axis=-1) / kin.rho_norm[..., None]  # Eq. (27)
-    sw = (T * np.sin(kin.psi))[..., None] * w  # T_i sin(psi_i) w_i
-    tn = T[..., None] * nv  # T_i n_i
-    L = np.swapaxes(np.concatenate([sw, tn, cross(ar, sw), cross(ar, tn)], axis=-1), 1, 2)  # (lam, 12, n)
-    top = L[:, 0:3] @ dsig + L[:, 3:6] @ dpsi  # (lam, 3, 6)
-    bot = L[:, 6:9] @ dsig + L[:, 9:12] @ dpsi
-    Ta = T[..., None] * ar
-    ta = np.einsum("kni,kni->k", Ta, t)
-    M = np.swapaxes(Ta, 1, 2) @ t  # sum_i T_i a'_i t_i^T, (lam, 3, 3)
-    bot[..., 3:] -= ta[:, None, None] * H - M @ H
-    # - dW/dp (Eq. 25): the moment rows, angle columns: m g x (p'_G x h_j), g = robot.gravity_vector
-    gH = cross(kin.g_rel[:, :, None], H, axis=-2)  # (lam, 3, 3): column j = p'_G x h_j
-    mgv = np.broadcast_to((robot.mass * robot.gravity_vector)[:, None], gH.shape)
-    bot[..., 3:] -= cross(mgv, gH, axis=-2)
-    K = np.concatenate([top, bot], axis=1)  # (lam, 6, 6)
+    K = wrench_residual_jacobian(robot, kin, T, dsigma=dsig, dpsi=dpsi)  # contracted Eq. (25)
     return dsig, dl, K
 
 
