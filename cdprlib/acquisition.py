@@ -87,6 +87,7 @@ __all__ = [
     "tension_schedule",
     "check_lambda",
     "start_equilibrium",
+    "clear_start_cache",
     "follow_equilibria",
     "SAME_EQUILIBRIUM_TOL",
     "simulate_acquisition",
@@ -265,6 +266,26 @@ class MeasurementModel:
 
 # --------------------------------------------------------------------- equilibria
 
+#: The start poses found by the multi-start of :func:`start_equilibrium`, by robot content and
+#: arguments (``_start_key``), most recently used last; at most ``_START_CACHE_SIZE`` of them.
+_START_CACHE: dict[tuple, np.ndarray] = {}
+_START_CACHE_SIZE = 64
+
+
+def _start_key(robot, T0: np.ndarray, starts: int, seed: int, tol: float) -> tuple:
+    """What the multi-start of :func:`start_equilibrium` depends on: every number of the robot
+    that enters Eq. (9) (not its name or source), T0 and the arguments, as bytes."""
+    arrays = (robot.d, robot.frames, robot.radius, robot.attachment, robot.center_of_mass, robot.gravity_vector,
+              np.array([robot.mass, tol]), T0)
+    return tuple(np.ascontiguousarray(a, dtype=float).tobytes() for a in arrays) + (int(starts), int(seed))
+
+
+def clear_start_cache() -> None:
+    """Forget the start poses :func:`start_equilibrium` has kept, so that the next call runs its
+    multi-start again (the benchmarks time that "cold" call this way)."""
+    _START_CACHE.clear()
+
+
 def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int = 0, tol: float = 1e-10) -> np.ndarray:
     """The start pose p0 for the start tensions T0 (Sec. 4), shape (6,).
 
@@ -273,6 +294,13 @@ def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int =
     an error; several are an error too, listing them, unless ``start_pose`` picks one.
     With ``start_pose`` (6,): the equilibrium that :func:`solve_static` reaches from it,
     which must be stable.
+
+    Sec. 4 computes this pose "off-line and just once" for a robot and its T0. So does this
+    function: the multi-start (tens of milliseconds, the same at every lam) runs once per
+    process for the same robot numbers (geometry, mass, gravity), T0, ``starts``, ``seed``
+    and ``tol``, and later calls return a copy of the pose it found (the same bits: the
+    multi-start is a deterministic function of these). Errors are not kept: an ambiguous T0
+    raises every time. :func:`clear_start_cache` forgets the kept poses.
 
     Raises
     ------
@@ -295,6 +323,11 @@ def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int =
                 f"k = 0: the equilibrium {np.round(p, 6).tolist()} reached from the start pose is not stable "
                 f"under tension control for T0 = {T0.tolist()} N", k=0)
         return p
+    key = _start_key(robot, T0, starts, seed, tol)
+    kept = _START_CACHE.pop(key, None)
+    if kept is not None:
+        _START_CACHE[key] = kept  # most recently used last
+        return kept.copy()
     eqs = static_equilibria(robot, T0, starts=starts, seed=seed, tol=tol)
     stable = [e for e in eqs if e.stable]
     if not stable:
@@ -307,7 +340,12 @@ def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int =
             f"k = 0: {len(stable)} stable equilibria for T0 = {T0.tolist()} N ({listing}): the start pose is "
             "ambiguous; pass the start pose (start_pose=, --start-pose) or choose a T0 with a unique stable "
             "equilibrium (Sec. 4)", k=0)
-    return stable[0].pose.copy()
+    p0 = stable[0].pose.copy()
+    p0.flags.writeable = False
+    _START_CACHE[key] = p0
+    while len(_START_CACHE) > _START_CACHE_SIZE:
+        del _START_CACHE[next(iter(_START_CACHE))]  # the least recently used
+    return p0.copy()
 
 
 def _tangent_step(robot, P, T_from, T_to) -> np.ndarray:

@@ -214,6 +214,7 @@ def test_several_stable_starts_are_an_error_unless_a_start_pose_is_given(robot, 
     other = p0 + np.array([0.3, 0, 0, 0, 0, 0])
     monkeypatch.setattr(acqmod, "static_equilibria",
                         lambda *a, **k: [_fake_equilibrium(p0, True), _fake_equilibrium(other, True)])
+    acqmod.clear_start_cache()  # the multi-start must run again, on the fake equilibria
     with pytest.raises(AcquisitionError, match="2 stable equilibria") as exc:
         simulate_acquisition(robot, T0, TM, 12)
     assert exc.value.k == 0
@@ -223,8 +224,52 @@ def test_several_stable_starts_are_an_error_unless_a_start_pose_is_given(robot, 
 
 def test_no_stable_start_is_an_error(robot, monkeypatch):
     monkeypatch.setattr(acqmod, "static_equilibria", lambda *a, **k: [_fake_equilibrium(np.zeros(6), False)])
+    acqmod.clear_start_cache()  # the multi-start must run again, on the fake equilibria
     with pytest.raises(AcquisitionError, match="no stable equilibrium"):
         start_equilibrium(robot, T0)
+
+
+def test_the_start_pose_is_found_once_per_robot_and_T0(robot, monkeypatch):
+    """Sec. 4: the start pose for T0 is computed once; a later call with the same robot numbers,
+    T0 and multi-start arguments returns the same bits without running the multi-start."""
+    acqmod.clear_start_cache()
+    p0 = start_equilibrium(robot, T0)
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(args[1])
+        return static_equilibria(*args, **kwargs)
+
+    monkeypatch.setattr(acqmod, "static_equilibria", counted)
+    again = start_equilibrium(robot, T0)
+    assert calls == [] and again.tobytes() == p0.tobytes()
+    again[0] += 1.0  # a copy: the kept pose is not changed through it
+    assert start_equilibrium(robot, T0).tobytes() == p0.tobytes()
+    twin = cdprlib.load_robot(ROBOT)  # another object, the same numbers
+    assert start_equilibrium(twin, T0).tobytes() == p0.tobytes() and calls == []
+    # what the pose depends on is in the key: T0, the robot's numbers, the multi-start's arguments
+    start_equilibrium(robot, T0 + 1.0)
+    start_equilibrium(cdprlib.Robot.from_dict({**robot.to_dict(), "platform": {
+        **robot.to_dict()["platform"], "mass": robot.mass * 1.01}}), T0)
+    start_equilibrium(robot, T0, starts=50)
+    start_equilibrium(robot, T0, seed=1)
+    assert len(calls) == 4
+    acqmod.clear_start_cache()
+    np.testing.assert_array_equal(start_equilibrium(robot, T0), p0)  # the same deterministic multi-start
+    assert len(calls) == 5
+
+
+def test_an_ambiguous_start_is_not_kept(robot, monkeypatch):
+    acqmod.clear_start_cache()
+    p0 = start_equilibrium(robot, T0)
+    monkeypatch.setattr(acqmod, "static_equilibria",
+                        lambda *a, **k: [_fake_equilibrium(p0 + 0.1, True), _fake_equilibrium(p0 + 0.3, True)])
+    acqmod.clear_start_cache()
+    for _ in range(2):  # raised again: an error is not kept
+        with pytest.raises(AcquisitionError, match="2 stable equilibria"):
+            start_equilibrium(robot, T0)
+    monkeypatch.undo()
+    np.testing.assert_array_equal(start_equilibrium(robot, T0), p0)
 
 
 def test_unstable_start_pose_is_an_error(robot):

@@ -161,6 +161,7 @@ def test_the_guess_of_eq29_still_reports_an_ambiguous_start(robot, ideal60, monk
                            min_eigenvalue_locked=1.0, eigenvalues=np.ones(6), potential=0.0)
 
     monkeypatch.setattr(acqmod, "static_equilibria", lambda *a, **k: [fake(p0), fake(p0 + 0.3)])
+    acqmod.clear_start_cache()  # the multi-start must run again, on the fake equilibria
     with pytest.raises(AcquisitionError, match="initial guess .*k = 0: 2 stable equilibria") as exc:
         initial_guess(robot, ideal60.to_log(), guess_T0=T0_PERT)
     assert exc.value.k == 0

@@ -76,7 +76,9 @@ def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, st
         of 2n), as in Sec. 5.1.
     start_pose : (6,) optional; picks the start equilibrium when the start tension has
         several stable ones.
-    starts, seed : the multi-start for the start equilibrium.
+    starts, seed : the multi-start for the start equilibrium (run once per process for the
+        same robot and start tension: :func:`cdprlib.acquisition.start_equilibrium` keeps
+        the pose it found).
     progress : a progress bar of the continuation over the set-points on stderr; off by default.
 
     Raises

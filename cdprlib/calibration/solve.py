@@ -494,9 +494,9 @@ def calibrate(
         :func:`initial_guess`); ValueError with the tension-free guesses.
     start_pose : (6,) optional: with Eq. (29), the start equilibrium is the one reached from
         it (one static solve, its stability checked) instead of the multi-start that checks
-        it is the only stable one: a start pose computed once beforehand for the robot and
-        T0, as Sec. 4 does it ("off-line and just once"), or the pick when several are
-        stable; with ``"pose"`` (or a log not in newtons), the start of the tension-free
+        it is the only stable one (that multi-start runs once per process for a robot and
+        T0: :func:`cdprlib.acquisition.start_equilibrium` keeps the pose it found, as Sec. 4
+        computes it "off-line and just once"), or the pick when several are stable; with ``"pose"`` (or a log not in newtons), the start of the tension-free
         guess; with ``"search"``, one more start.
     jacobian : "analytic" (default), "fd" (dense finite differences) or "fd-sparse".
     method : "schur" (default, the arrow-structured damped Gauss-Newton) or "scipy"
