@@ -10,23 +10,27 @@ Tm = [80, 80, 80] N, ideal measurements, the guess of Eq. (29) from T0,pert = [4
   batched: the start equilibrium (the 400-start multi-start) and the continuation one
   set-point after the other (``follow_equilibria(..., batched=False)``, the fallback of
   the batched one), then sigma0, l0 at p_0,comp;
-* ``eq29``: :func:`cdprlib.calibration.initial_guess` (the batched continuation), and its two
-  parts: ``eq29_start``, the start equilibrium (the 400-start multi-start that checks it is
-  the unique stable one: the same work at every lam) and ``eq29_follow``, the batched
-  continuation over the set-points;
-* ``eq29_given_start``: the same guess with the start equilibrium computed beforehand and
-  given (``initial_guess(..., start_pose=p_0,comp)``: one static solve from it and its
-  stability check instead of the multi-start, then the continuation). Sec. 4 of the paper
-  computes the start pose for T0 "off-line and just once"; the multi-start that checks it
-  is the unique stable equilibrium belongs to that step, not to every calibration;
+* ``eq29``: :func:`cdprlib.calibration.initial_guess` (the batched continuation), called
+  again and again in one process, as a study or a series of logs calls it: the start
+  equilibrium's 400-start multi-start (which checks that T0 has one stable equilibrium) ran
+  in the first call, and :func:`cdprlib.acquisition.start_equilibrium` returns the pose it
+  found for the same robot and T0 (Sec. 4 of the paper computes the start pose "off-line
+  and just once");
+* ``eq29_cold``: the same guess as the first call of a process
+  (:func:`cdprlib.acquisition.clear_start_cache` before each call): the multi-start included;
+* its two parts: ``eq29_start``, the start equilibrium, cold (the multi-start: the same work
+  at every lam) and ``eq29_follow``, the batched continuation over the set-points;
+* ``eq29_given_start``: the same guess with the start pose given
+  (``initial_guess(..., start_pose=p_0,comp)``: one static solve from it and its stability
+  check instead of the multi-start, then the continuation);
 * ``solve``: ``calibrate(robot, log, guess=guess).time_s`` (the NLLS of Eq. 21 and the start
   pose of Eq. 15, as in bench_calibration.py);
 * ``search``: the whole ``calibrate(robot, log, guess="search")`` call (guess and solve), at
   lam = 60 and 372 on the paper robot and at lam = 56 on the 4-cable example (its nearest
   multiple of 2n = 8 below 60), on logs whose T columns are declared per mille.
 
-The ratios are reported for both ``eq29`` and ``eq29_given_start``; the target (at most 3x
-the solve at every lam) is checked for both.
+The ratios are reported for ``eq29``, ``eq29_cold`` and ``eq29_given_start``; the target (at
+most 3x the solve at every lam) is checked for each.
 
 ``--repeat`` runs (default 7) at lam <= 372, ``--big-repeat`` (default 3) at lam = 10,002, where
 the sequential continuation (about 10 s a run) is run once. The ratios are of medians: the
@@ -66,7 +70,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import cdprlib  # noqa: E402
-from cdprlib.acquisition import follow_equilibria, start_equilibrium, tension_schedule  # noqa: E402
+from cdprlib.acquisition import clear_start_cache, follow_equilibria, start_equilibrium, tension_schedule  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.kinematics import inverse_kinematics  # noqa: E402
 from cdprlib.studies import code_version  # noqa: E402
@@ -85,6 +89,7 @@ TARGET_SEARCH_S = 1.0  # calibrate(guess="search") at lam = 60, median
 def eq29_sequential(robot, log, guess_T0):
     """The guess of Eq. (29) with the continuation one set-point after the other (as before)."""
     T = tension_schedule(guess_T0, log.Tm, log.lam)
+    clear_start_cache()  # as before: the multi-start at every call
     p0 = start_equilibrium(robot, T[0])
     poses, margin = follow_equilibria(robot, T, p0, what="guess set-point", batched=False)
     kin = inverse_kinematics(robot, poses[0])
@@ -131,10 +136,12 @@ def main(argv=None) -> int:
         t_seq, (P_seq, _, _) = timed(lambda: eq29_sequential(robot, log, T0_PERT), 1 if big else rep)
         t_new, guess = timed(lambda: initial_guess(robot, log, guess_T0=T0_PERT), rep)
         diff = float(np.abs(guess.poses - P_seq).max())
+        t_cold, g_cold = timed(lambda: (clear_start_cache(), initial_guess(robot, log, guess_T0=T0_PERT))[1], rep)
+        diff_cold = float(np.abs(g_cold.poses - guess.poses).max())
         # its two parts: the start equilibrium (a 400-start multi-start, the same for every lam)
         # and the batched continuation over the set-points
         T = tension_schedule(T0_PERT, log.Tm, log.lam)
-        t_start, p_start = timed(lambda: start_equilibrium(robot, T[0]), rep)
+        t_start, p_start = timed(lambda: (clear_start_cache(), start_equilibrium(robot, T[0]))[1], rep)
         t_follow, _ = timed(lambda: follow_equilibria(robot, T, p_start, what="guess set-point"), rep)
         # the start equilibrium computed once beforehand (Sec. 4: "this calculation may be done
         # off-line and just once"), given as the start pose: one static solve from it, its
@@ -148,13 +155,14 @@ def main(argv=None) -> int:
             t_solve.append(res.time_s)
         rows.append(row("eq29_sequential", lam, t_seq))
         rows.append(row("eq29", lam, t_new, max_pose_diff_to_sequential=diff))
+        rows.append(row("eq29_cold", lam, t_cold, max_pose_diff_to_sequential=diff_cold))
         rows.append(row("eq29_start", lam, t_start))
         rows.append(row("eq29_follow", lam, t_follow))
         rows.append(row("eq29_given_start", lam, t_given, max_pose_diff_to_sequential=diff_given))
         rows.append(row("solve", lam, t_solve, p0_error=float(np.abs(res.p0 - acq.p0).max()),
                         success=bool(res.success)))
         medians[lam] = {k: float(np.median(v)) for k, v in
-                        (("eq29_sequential", t_seq), ("eq29", t_new), ("eq29_start", t_start),
+                        (("eq29_sequential", t_seq), ("eq29", t_new), ("eq29_cold", t_cold), ("eq29_start", t_start),
                          ("eq29_follow", t_follow), ("eq29_given_start", t_given), ("solve", t_solve))}
         if lam in SEARCH_LAMBDAS:
             plog = dataclasses.replace(log, tension_unit="permille")
@@ -188,9 +196,12 @@ def main(argv=None) -> int:
         ratios[f"sequential_over_batched_lam{lam}"] = m["eq29_sequential"] / m["eq29"]
         ratios[f"sequential_over_solve_lam{lam}"] = m["eq29_sequential"] / m["solve"]
         ratios[f"follow_over_solve_lam{lam}"] = m["eq29_follow"] / m["solve"]
+        ratios[f"cold_over_solve_lam{lam}"] = m["eq29_cold"] / m["solve"]
         ratios[f"given_start_over_solve_lam{lam}"] = m["eq29_given_start"] / m["solve"]
     met = {f"eq29_within_{TARGET_RATIO:g}x_solve_lam{lam}": bool(ratios[f"eq29_over_solve_lam{lam}"] <= TARGET_RATIO)
            for lam in medians}
+    met.update({f"eq29_cold_within_{TARGET_RATIO:g}x_solve_lam{lam}":
+                bool(ratios[f"cold_over_solve_lam{lam}"] <= TARGET_RATIO) for lam in medians})
     met.update({f"eq29_given_start_within_{TARGET_RATIO:g}x_solve_lam{lam}":
                 bool(ratios[f"given_start_over_solve_lam{lam}"] <= TARGET_RATIO) for lam in medians})
     met["search_lam60_within_1s"] = bool(medians[60]["search"] <= TARGET_SEARCH_S)
@@ -208,7 +219,8 @@ def main(argv=None) -> int:
                  "search_4cables": {"robot": "data/robots/example_4cables.toml", "T0": [20.0] * 4,
                                     "Tm": [35.0] * 4, "lam": 56}},
         "timing": "wall clock, medians; solve = CalibrationResult.time_s (NLLS of Eq. 21 + start pose of Eq. 15); "
-                  "search = the whole calibrate(guess='search') call",
+                  "search = the whole calibrate(guess='search') call; eq29 = repeated calls in one process (the start "
+                  "pose of the multi-start kept by start_equilibrium), eq29_cold = the first call of a process",
         "repeats": {"lam<=372": args.repeat, "lam10002": args.big_repeat, "lam10002_sequential": 1},
         "medians_s": {str(k): v for k, v in medians.items()},
         "search_4cables_lam56_median_s": float(np.median(t4)),
