@@ -506,3 +506,57 @@ def test_cli_simulate_progress_option(tmp_path, capsys):
             "--out", str(tmp_path / "log.csv")]
     assert cli.main(argv) == 0 and "set-points" not in capsys.readouterr().err
     assert cli.main(argv + ["--progress"]) == 0 and "continuation over the set-points" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------- the Schur step
+
+def _dense_arrow(A, B):
+    """The dense Jacobian [A_k | 0 .. B_k .. 0] of Eq. (22) from its blocks (lam, m, ns), (lam, m, 6)."""
+    lam, m, ns = A.shape
+    J = np.zeros((lam * m, ns + 6 * lam))
+    for k in range(lam):
+        J[k * m:(k + 1) * m, :ns] = A[k]
+        J[k * m:(k + 1) * m, ns + 6 * k:ns + 6 * (k + 1)] = B[k]
+    return J
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(0, 6), st.integers(1, 5), st.floats(1e-10, 1e2))
+@settings(max_examples=40, deadline=None)
+def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):
+    """normal_equations + schur_step = the dense solve of (J^T J + mu D) dX = -J^T G, D =
+    diag(J^T J), for one point and for a batch (each point its own mu)."""
+    from cdprlib.calibration.solvers import normal_equations, schur_step
+
+    rng = np.random.default_rng(seed)
+    m = 9
+    A, B, r = rng.normal(size=(3, lam, m, ns)), rng.normal(size=(3, lam, m, 6)), rng.normal(size=(3, lam, m))
+    mus = mu * np.array([1.0, 0.1, 10.0])
+    ds, dp = [], []
+    for b in range(3):
+        J = _dense_arrow(A[b], B[b])
+        JtJ = J.T @ J
+        dense = np.linalg.solve(JtJ + mus[b] * np.diag(np.diag(JtJ)), -J.T @ r[b].ravel())
+        U, Wt, V, gs, gp = normal_equations(A[b], B[b], r[b])
+        d_s, d_p = schur_step(U, Wt, V, gs, gp, mus[b], np.diag(U), np.einsum("kii->ki", V))
+        scale = np.abs(dense).max()
+        np.testing.assert_allclose(np.concatenate([d_s, d_p.ravel()]), dense, atol=1e-8 * scale)
+        ds.append(d_s)
+        dp.append(d_p)
+    U, Wt, V, gs, gp = normal_equations(A, B, r)  # batched over the three points
+    d_s, d_p = schur_step(U, Wt, V, gs, gp, mus, np.einsum("bii->bi", U), np.einsum("bkii->bki", V))
+    np.testing.assert_allclose(d_s, np.stack(ds), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(d_p, np.stack(dp), rtol=1e-12, atol=1e-14)
+
+
+def test_schur_step_is_nan_where_the_damped_system_is_singular():
+    from cdprlib.calibration.solvers import normal_equations, schur_step
+
+    rng = np.random.default_rng(0)
+    A, B, r = rng.normal(size=(2, 3, 9, 2)), rng.normal(size=(2, 3, 9, 6)), rng.normal(size=(2, 3, 9))
+    B[1, 1] = 0.0  # point 1: a pose that no residual sees, and no damping can fix a zero diagonal
+    U, Wt, V, gs, gp = normal_equations(A, B, r)
+    Dp = np.einsum("bkii->bki", V)
+    Dp[1] = 0.0
+    d_s, d_p = schur_step(U, Wt, V, gs, gp, np.array([1e-3, 0.0]), np.einsum("bii->bi", U), Dp)
+    assert np.isfinite(d_s[0]).all() and np.isfinite(d_p[0]).all()
+    assert np.isnan(d_s[1]).all() and np.isnan(d_p[1]).all()

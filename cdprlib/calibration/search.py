@@ -59,6 +59,7 @@ from ..logs import MeasurementLog
 from ..rotation import angles_from_rotation, canonical_angles, rotation_distance
 from .guess import CalibrationGuess
 from .model import CalibrationProblem, check_log
+from .solvers import normal_equations, schur_step
 from .start_pose import start_pose as solve_start_pose
 
 __all__ = ["SEARCH_STARTS", "SAME_MINIMUM_TOL", "TENSION_RANGE", "STAGE1_SETS", "STAGE2_MINIMA", "SearchSummary",
@@ -259,66 +260,45 @@ def batched_schur(problem: CalibrationProblem, s, P, max_iter=SEARCH_MAX_ITER, f
     """Eq. (21) from S starting points (s (S, 2n), P (S, lam, 6)) at once.
 
     The iteration of :func:`cdprlib.calibration.solvers.schur_least_squares` for each point,
-    in numpy over the points: the damped normal equations by the Schur complement, an Armijo
-    line search by halving, the damping raised tenfold after a failed line search and
-    lowered after a full step. Returns (s, P, cost (S,), status (S,)) with the status codes
-    of :mod:`cdprlib.lm` (> 0 converged).
+    in numpy over the points, with the same numerics (its
+    :func:`~cdprlib.calibration.solvers.normal_equations` and
+    :func:`~cdprlib.calibration.solvers.schur_step`, batched): the damped normal equations
+    by the Schur complement, an Armijo line search by halving, the damping raised tenfold
+    when no step is accepted and lowered after a full step. What differs is the
+    bookkeeping of many points at once, and the damping a point starts with (``mu0``: the
+    starts are far from a minimum). Returns (s, P, cost (S,), status (S,)) with the status
+    codes of :mod:`cdprlib.lm` (> 0 converged).
     """
     from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
 
     s, P = np.array(s, float), np.array(P, float)
     S, lam, ns, m = s.shape[0], problem.lam, s.shape[1], problem.m
-    A = problem.A  # (lam, m, ns), weighted
-    U0 = np.einsum("kmi,kmj->ij", A, A)
+    A = problem.A  # (lam, m, ns), weighted, the same at every point
     r, states, ok = _evaluate(problem, s, P)
     status = np.where(ok, LIMIT, INVALID_START)
     F = _cost(r, ok)
     B = np.zeros((S, lam, m, 6))
     if ok.any():
         B[ok] = _blocks(problem, states, S)[ok]
-    Ds = np.tile(np.diag(U0), (S, 1))
+    Ds = np.tile(np.einsum("kmi,kmi->i", A, A), (S, 1))  # diag(U)
     Dp = np.einsum("bkmi,bkmi->bki", B, B)
     mu = np.full(S, mu0)
     active = ok.copy()
-    eye6 = np.eye(6)
     for _ in range(max_iter):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
-        Bi, ri = B[idx], r[idx]
-        Wt = np.einsum("bkmi,kmj->bkij", Bi, A)  # W_k^T = B_k^T A_k
-        V = np.swapaxes(Bi, -1, -2) @ Bi
-        gs = np.einsum("kmi,bkm->bi", A, ri)
-        gp = np.einsum("bkmi,bkm->bki", Bi, ri)
+        U, Wt, V, gs, gp = normal_equations(A, B[idx], r[idx])
         gnorm = np.maximum(np.abs(gs).max(1), np.abs(gp).max((1, 2)))
         done = (gnorm < gtol) | (F[idx] == 0.0)
         status[idx[done & (F[idx] == 0.0)]] = RESIDUAL_ZERO
         status[idx[done & (F[idx] != 0.0)]] = GTOL
         active[idx[done]] = False
         keep = ~done
-        idx, Bi, ri, Wt, V, gs, gp = idx[keep], Bi[keep], ri[keep], Wt[keep], V[keep], gs[keep], gp[keep]
+        idx, Wt, V, gs, gp = idx[keep], Wt[keep], V[keep], gs[keep], gp[keep]
         if idx.size == 0:
             break
-        floor = 1e-12 * np.maximum(np.maximum(Ds[idx].max(1), Dp[idx].max((1, 2))), 1e-300)
-        ds_ = np.maximum(Ds[idx], floor[:, None])
-        dp_ = np.maximum(Dp[idx], floor[:, None, None])
-        mi = mu[idx]
-        with np.errstate(all="ignore"):
-            try:
-                sol = np.linalg.solve(V + mi[:, None, None, None] * (dp_[..., None] * eye6),
-                                      np.concatenate([Wt, gp[..., None]], axis=-1))
-            except np.linalg.LinAlgError:
-                sol = np.stack([np.linalg.lstsq(Vk, Rk, rcond=None)[0] for Vb, Rb in zip(
-                    V + mi[:, None, None, None] * (dp_[..., None] * eye6), np.concatenate([Wt, gp[..., None]], axis=-1))
-                    for Vk, Rk in zip(Vb, Rb)]).reshape(idx.size, lam, 6, ns + 1)
-            Y, z = sol[..., :ns], sol[..., ns]
-            Sm = U0[None] + mi[:, None, None] * (ds_[:, :, None] * np.eye(ns)) - np.einsum("bkji,bkjl->bil", Wt, Y)
-            rhs = -gs + np.einsum("bkji,bkj->bi", Wt, z)
-            try:
-                dsh = np.linalg.solve(Sm, rhs[..., None])[..., 0]
-            except np.linalg.LinAlgError:
-                dsh = np.stack([np.linalg.lstsq(a, c, rcond=None)[0] for a, c in zip(Sm, rhs)])
-            dph = -z - np.einsum("bkij,bj->bki", Y, dsh)
+        dsh, dph = schur_step(U, Wt, V, gs, gp, mu[idx], Ds[idx], Dp[idx])
         slope = np.einsum("bi,bi->b", gs, dsh) + np.einsum("bki,bki->b", gp, dph)
         step_norm = np.sqrt(np.einsum("bi,bi->b", dsh, dsh) + np.einsum("bki,bki->b", dph, dph))
         x_norm = np.sqrt(np.einsum("bi,bi->b", s[idx], s[idx]) + np.einsum("bki,bki->b", P[idx], P[idx]))
@@ -352,8 +332,8 @@ def batched_schur(problem: CalibrationProblem, s, P, max_iter=SEARCH_MAX_ITER, f
                 accepted[gj] = True
                 searching[gj] = False
             t[j[~good]] *= 0.5
-        # the points whose line search failed: more damping (or converged / stalled)
-        fail = ~accepted & descent
+        # the points with no accepted step: more damping (or converged / stalled)
+        fail = ~accepted & ~stop
         conv_fail = fail & tiny
         status[idx[conv_fail]] = XTOL
         active[idx[conv_fail]] = False

@@ -48,7 +48,8 @@ from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
 from .jacobians import STRATEGIES, EvaluatedPoint
 from .model import CalibrationProblem
 
-__all__ = ["METHODS", "SolverRecord", "schur_least_squares", "solve_schur", "solve_scipy", "SOLVERS"]
+__all__ = ["METHODS", "SolverRecord", "normal_equations", "schur_step", "schur_least_squares", "solve_schur",
+           "solve_scipy", "SOLVERS"]
 
 #: The solvers by the names of ``calibrate(method=...)``.
 METHODS = ("schur", "scipy")
@@ -84,6 +85,78 @@ class SolverRecord:
     def success(self) -> bool:
         """Converged: status > 0."""
         return self.status > 0
+
+
+def normal_equations(A, B, r):
+    """The blocks of J^T J and J^T G for the arrow-structured Jacobian of Eq. (22).
+
+    Batched over any leading shape (...) of B and r; A may have it or not (shared by every
+    point of a batch).
+
+    Parameters
+    ----------
+    A : (..., lam, m, ns) the blocks of the shared unknowns.
+    B : (..., lam, m, 6) the pose blocks.
+    r : (..., lam, m) the residual G.
+
+    Returns
+    -------
+    U (..., ns, ns) = sum_k A_k^T A_k; Wt (..., lam, 6, ns), W_k^T = B_k^T A_k;
+    V (..., lam, 6, 6) = B_k^T B_k; gs (..., ns) = sum_k A_k^T r_k; gp (..., lam, 6) = B_k^T r_k.
+    """
+    U = np.einsum("...kmi,...kmj->...ij", A, A)
+    Bt = np.swapaxes(B, -1, -2)
+    Wt = Bt @ A
+    V = Bt @ B
+    gs = np.einsum("...kmi,...km->...i", A, r)
+    gp = np.einsum("...kmi,...km->...ki", B, r)
+    return U, Wt, V, gs, gp
+
+
+def _solve_or_nan(M, R):
+    """np.linalg.solve(M, R) over the leading shape; NaN for the systems that are singular."""
+    try:
+        return np.linalg.solve(M, R)
+    except np.linalg.LinAlgError:
+        out = np.full(np.broadcast_shapes(M.shape[:-2], R.shape[:-2]) + R.shape[-2:], np.nan)
+        Mb = np.broadcast_to(M, out.shape[:-2] + M.shape[-2:])
+        Rb = np.broadcast_to(R, out.shape)
+        for i in np.ndindex(out.shape[:-2]):
+            try:
+                out[i] = np.linalg.solve(Mb[i], Rb[i])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+def schur_step(U, Wt, V, gs, gp, mu, Ds, Dp):
+    """The step of the damped normal equations (J^T J + mu D) dX = -J^T G by the Schur
+    complement (the Notes of :func:`schur_least_squares`), batched over any leading shape (...).
+
+    Parameters
+    ----------
+    U, Wt, V, gs, gp : the blocks of :func:`normal_equations`.
+    mu : (...) the damping factors.
+    Ds (..., ns), Dp (..., lam, 6) : Marquardt's diagonal D of the shared and pose unknowns
+        (floored at 1e-12 of its largest entry).
+
+    Returns
+    -------
+    ds (..., ns), dp (..., lam, 6): NaN for a point whose damped system is singular.
+    """
+    ns = U.shape[-1]
+    floor = 1e-12 * np.maximum(np.maximum(Ds.max(-1, initial=0.0), Dp.max((-2, -1), initial=0.0)), 1e-300)
+    ds_ = np.maximum(Ds, floor[..., None])
+    dp_ = np.maximum(Dp, floor[..., None, None])
+    mu = np.asarray(mu, dtype=float)
+    with np.errstate(all="ignore"):
+        sol = _solve_or_nan(V + mu[..., None, None, None] * (dp_[..., None] * np.eye(6)),
+                            np.concatenate([Wt, gp[..., None]], axis=-1))
+        Y, z = sol[..., :ns], sol[..., ns]
+        S = U + mu[..., None, None] * (ds_[..., None] * np.eye(ns)) - np.einsum("...kji,...kjl->...il", Wt, Y)
+        dsh = _solve_or_nan(S, (-gs + np.einsum("...kji,...kj->...i", Wt, z))[..., None])[..., 0]
+        dph = -z - np.einsum("...kij,...j->...ki", Y, dsh)
+    return dsh, dph
 
 
 def schur_least_squares(
@@ -166,20 +239,11 @@ def schur_least_squares(
         return _record(s, P, r, None, F, nfev, 0, 0, INVALID_START, "the Jacobian is not defined at the initial guess")
     A, B = AB
 
-    def normal(A, B, r):
-        U = np.einsum("kmi,kmj->ij", A, A)
-        Wt = np.swapaxes(B, 1, 2) @ A  # W_k^T = B_k^T A_k, (lam, 6, ns)
-        V = np.swapaxes(B, 1, 2) @ B  # (lam, 6, 6)
-        gs = np.einsum("kmi,km->i", A, r)
-        gp = np.einsum("kmi,km->ki", B, r)
-        return U, Wt, V, gs, gp
-
-    U, Wt, V, gs, gp = normal(A, B, r)
+    U, Wt, V, gs, gp = normal_equations(A, B, r)
     Ds = np.diag(U).copy()
     Dp = np.einsum("kii->ki", V).copy()
     mu = mu_min
     status, message, iters = LIMIT, "", 0
-    eye6 = np.eye(6)
     bar = _bar(progress, desc, "it")
     while True:
         bar.set_postfix_str(f"cost {F:.3e}", refresh=False)
@@ -195,23 +259,12 @@ def schur_least_squares(
             break
         iters += 1
         bar.update(1)
-        floor = 1e-12 * max(float(Ds.max(initial=0.0)), float(Dp.max(initial=0.0)), 1e-300)
-        ds_ = np.maximum(Ds, floor)
-        dp_ = np.maximum(Dp, floor)
-        try:
-            sol = np.linalg.solve(V + mu * (dp_[:, :, None] * eye6), np.concatenate([Wt, gp[:, :, None]], axis=2))
-            Y, z = sol[..., :ns], sol[..., ns]
-            S = U + np.diag(mu * ds_) - np.einsum("kji,kjl->il", Wt, Y)
-            dsh = np.linalg.solve(S, -gs + np.einsum("kji,kj->i", Wt, z))
-        except np.linalg.LinAlgError:
-            dsh = None
-        if dsh is not None:
-            dph = -z - np.einsum("kij,j->ki", Y, dsh)
-            slope = float(gs @ dsh) + float(np.einsum("ki,ki->", gp, dph))  # g^T dX < 0
-            step_norm = math.sqrt(float(dsh @ dsh) + float(np.einsum("ki,ki->", dph, dph)))
-            x_norm = math.sqrt(float(s @ s) + float(np.einsum("ki,ki->", P, P)))
+        dsh, dph = schur_step(U, Wt, V, gs, gp, mu, Ds, Dp)
+        slope = float(gs @ dsh) + float(np.einsum("ki,ki->", gp, dph))  # g^T dX < 0; NaN if singular
+        step_norm = math.sqrt(float(dsh @ dsh) + float(np.einsum("ki,ki->", dph, dph)))
+        x_norm = math.sqrt(float(s @ s) + float(np.einsum("ki,ki->", P, P)))
         accepted = False
-        if dsh is not None and slope < 0 and math.isfinite(slope):
+        if slope < 0 and math.isfinite(slope):
             t = 1.0
             for _ in range(max_backtracks + 1):
                 trial = residual(s + t * dsh, P + t * dph)
@@ -226,11 +279,11 @@ def schur_least_squares(
                 if nfev >= max_nfev:
                     break
                 t *= 0.5
-        elif dsh is not None and step_norm < xtol * (xtol + x_norm):
+        elif step_norm < xtol * (xtol + x_norm):
             status, message = XTOL, "`xtol` termination condition is satisfied (no descent left)"
             break
         if not accepted:
-            if dsh is not None and step_norm < xtol * (xtol + x_norm):
+            if step_norm < xtol * (xtol + x_norm):
                 status, message = XTOL, "`xtol` termination condition is satisfied (no smaller cost nearby)"
                 break
             mu = max(10.0 * mu, 1e-6)
@@ -244,7 +297,7 @@ def schur_least_squares(
         F = F_new
         A, B = AB
         njev += 1
-        U, Wt, V, gs, gp = normal(A, B, r)
+        U, Wt, V, gs, gp = normal_equations(A, B, r)
         np.maximum(Ds, np.diag(U), out=Ds)
         np.maximum(Dp, np.einsum("kii->ki", V), out=Dp)
         if t == 1.0:
