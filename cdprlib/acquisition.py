@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 from dataclasses import dataclass, field
 from numbers import Integral
 
@@ -270,6 +271,7 @@ class MeasurementModel:
 #: arguments (``_start_key``), most recently used last; at most ``_START_CACHE_SIZE`` of them.
 _START_CACHE: dict[tuple, np.ndarray] = {}
 _START_CACHE_SIZE = 64
+_START_CACHE_LOCK = threading.Lock()  # threads of one process (a Dask worker's) share the cache
 
 
 def _start_key(robot, T0: np.ndarray, starts: int, seed: int, tol: float) -> tuple:
@@ -283,7 +285,8 @@ def _start_key(robot, T0: np.ndarray, starts: int, seed: int, tol: float) -> tup
 def clear_start_cache() -> None:
     """Forget the start poses :func:`start_equilibrium` has kept, so that the next call runs its
     multi-start again (the benchmarks time that "cold" call this way)."""
-    _START_CACHE.clear()
+    with _START_CACHE_LOCK:
+        _START_CACHE.clear()
 
 
 def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int = 0, tol: float = 1e-10) -> np.ndarray:
@@ -324,10 +327,11 @@ def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int =
                 f"under tension control for T0 = {T0.tolist()} N", k=0)
         return p
     key = _start_key(robot, T0, starts, seed, tol)
-    kept = _START_CACHE.pop(key, None)
-    if kept is not None:
-        _START_CACHE[key] = kept  # most recently used last
-        return kept.copy()
+    with _START_CACHE_LOCK:
+        kept = _START_CACHE.pop(key, None)
+        if kept is not None:
+            _START_CACHE[key] = kept  # most recently used last
+            return kept.copy()
     eqs = static_equilibria(robot, T0, starts=starts, seed=seed, tol=tol)
     stable = [e for e in eqs if e.stable]
     if not stable:
@@ -342,9 +346,10 @@ def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int =
             "equilibrium (Sec. 4)", k=0)
     p0 = stable[0].pose.copy()
     p0.flags.writeable = False
-    _START_CACHE[key] = p0
-    while len(_START_CACHE) > _START_CACHE_SIZE:
-        del _START_CACHE[next(iter(_START_CACHE))]  # the least recently used
+    with _START_CACHE_LOCK:
+        _START_CACHE[key] = p0
+        while len(_START_CACHE) > _START_CACHE_SIZE:
+            del _START_CACHE[next(iter(_START_CACHE))]  # the least recently used
     return p0.copy()
 
 
