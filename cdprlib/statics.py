@@ -252,8 +252,9 @@ def wrench_residual_jacobian(robot, kin: Kinematics, T, dsigma: np.ndarray | Non
       columns, - sum_i T_i t_i x (h_c x a'_i) = (M - tr(M) I) H, with
       M = sum_i T_i a'_i t_i^T and h_c the columns of H (Eq. 24), by
       t x (h x a) = h (t . a) - a (t . h);
-    * - dW/dp: in the moment rows and angle columns, -(m g) x (p'_G x h_c) =
-      -(p'_G (m g . h_c) - h_c (m g . p'_G)), g = ``robot.gravity_vector``.
+    * the gravity term, minus dW/dp: in the moment rows and angle columns it is
+      (m g) x (p'_G x h_c) = p'_G (m g . h_c) - h_c (m g . p'_G), subtracted, with
+      g = ``robot.gravity_vector``.
     """
     T = np.broadcast_to(np.asarray(T, dtype=float), kin.psi.shape)
     ar, H = kin.a_rel, kin.H
