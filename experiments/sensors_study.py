@@ -73,7 +73,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from cdprlib.acquisition import MeasurementModel, simulate_acquisition  # noqa: E402
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess  # noqa: E402
-from cdprlib.calibration.diagnostics import DEFAULT_NOISE, row_noise  # noqa: E402
+from cdprlib.calibration.diagnostics import DEFAULT_NOISE  # noqa: E402
 from cdprlib.calibration.identify import precheck, row_noise_std, sensor_weights  # noqa: E402
 from cdprlib.calibration.sensors import IdentifiabilityError, specific_force, tilted_frames  # noqa: E402
 from cdprlib.fgs import wrap_angle  # noqa: E402
@@ -141,7 +141,7 @@ def p0_covariance(problem: CalibrationProblem, s, poses, p0, noise) -> np.ndarra
     reports as ``p0_std``): the sandwich covariance of the shared unknowns carried to p0
     through the start set's rows, plus the noise of the start's own readings."""
     A, B = problem.blocks(problem.join_x(s, poses))
-    return problem_covariance(problem, A, B, s, p0, row_noise(problem, noise)).cov_p0
+    return problem_covariance(problem, A, B, s, p0, row_noise_std(problem, noise, quantization=False)).cov_p0
 
 
 # --- a. identifiability ---------------------------------------------------------------------

@@ -12,7 +12,8 @@ import pytest
 
 from cdprlib.acquisition import MeasurementModel, simulate_acquisition
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess
-from cdprlib.calibration.diagnostics import RMS_KEYS, row_noise
+from cdprlib.calibration.diagnostics import RMS_KEYS
+from cdprlib.calibration.identify import row_noise_std
 from cdprlib.calibration.sensors import sensor_log
 from cdprlib.cli import main
 from cdprlib.logs import MeasurementLog, format_log
@@ -141,7 +142,7 @@ def test_problem_covariance_is_covariance_from_blocks_on_the_paper_sensors(paper
     A, B = problem.blocks(x)
     ref = covariance_from_blocks(paper_robot, A, B, acq.p0, NOISE)
     s, _ = problem.split_x(x)
-    gen = problem_covariance(problem, A, B, s, acq.p0, row_noise(problem, NOISE))
+    gen = problem_covariance(problem, A, B, s, acq.p0, row_noise_std(problem, NOISE, quantization=False))
     np.testing.assert_allclose(gen.cov_s, ref.cov_s, rtol=1e-9, atol=0)
     np.testing.assert_allclose(gen.cov_p0, ref.cov_p0, rtol=1e-7, atol=1e-18)
     np.testing.assert_allclose(gen.M, ref.M, rtol=1e-7, atol=1e-12)

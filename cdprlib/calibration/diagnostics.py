@@ -10,7 +10,7 @@ necessarily an answer. :func:`diagnose` looks at the solution of Eq. (21) and sa
   positions and angles) is not determined by the log, e.g. when every increment is zero;
 * how large the residuals are: the RMS of each kind present (swivel angles in rad, lengths
   in m, the equilibrium rows F3 in N or N m, the accelerometer in m/s^2, the tensions in N),
-  and the residuals standardized by the declared noise of their kind (:func:`row_noise`:
+  and the residuals standardized by the declared noise of their kind (:func:`cdprlib.calibration.identify.row_noise_std`:
   :data:`DEFAULT_NOISE` and :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD` when
   none is declared), with the rows (sets k) whose largest standardized residual exceeds
   :data:`OUTLIER_THRESHOLD`;
@@ -64,6 +64,7 @@ import numpy as np
 import scipy.stats
 
 from ..acquisition import MeasurementModel
+from .identify import row_noise_std
 from .model import CalibrationProblem
 from .sparse import blocks_from_jacobian
 
@@ -75,7 +76,6 @@ __all__ = [
     "RMS_KEYS",
     "Diagnostics",
     "diagnose",
-    "row_noise",
 ]
 
 #: The noise the residuals are standardized by when none is declared: 0.1 mm on each cable
@@ -116,7 +116,8 @@ class Diagnostics:
         RMS of each kind of residual row present, unweighted: ``"swivel_rad"``, ``"length_m"``,
         ``"equilibrium"`` (N or N m), ``"accelerometer_ms2"``, ``"tension_n"`` (:data:`RMS_KEYS`).
     standardized : (lam, m) ndarray
-        Residuals over the noise's standard deviation of their kind (:func:`row_noise`);
+        Residuals over the noise's standard deviation of their kind
+        (:func:`cdprlib.calibration.identify.row_noise_std`);
         NaN on the F3 rows.
     rows : list of dict
         One per set k = 1..lam: ``{"k", "max_standardized", "measurement"}`` (the measured
@@ -216,27 +217,6 @@ RMS_KEYS = {"swivel": "swivel_rad", "length": "length_m", "equilibrium": "equili
 _UNITS = {"swivel": "rad", "length": "m", "accelerometer": "m/s^2", "tension": "N"}
 
 
-def row_noise(problem: CalibrationProblem, noise: MeasurementModel | None = None, fill: bool = True) -> np.ndarray:
-    """(m,) the noise standard deviation the residual rows of a set are standardized by: ``dsigma_std``
-    (rad) on the swivel rows, ``dl_std`` (m) on the length rows, ``acc_std`` (m/s^2) and
-    ``tension_std`` (N) on the accelerometer and tension rows (when zero or with no noise
-    declared, :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD`, unless ``fill`` is
-    False), 0 on the exact F3 rows. noise None: :data:`DEFAULT_NOISE`."""
-    from .identify import DEFAULT_SENSOR_STD
-
-    model = DEFAULT_NOISE if noise is None else noise
-    sd = np.zeros(problem.m)
-    for kind, sl in problem.row_slices.items():
-        if kind == "swivel":
-            sd[sl] = model.dsigma_std
-        elif kind == "length":
-            sd[sl] = model.dl_std
-        elif kind in ("accelerometer", "tension"):
-            v = float(model.acc_std if kind == "accelerometer" else model.tension_std)
-            sd[sl] = v if (v > 0 or not fill) else DEFAULT_SENSOR_STD[kind]
-    return sd
-
-
 def _row_names(problem: CalibrationProblem) -> list:
     names = []
     for kind, sl in problem.row_slices.items():
@@ -314,7 +294,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
            for kind, sl in rs.items()}
     meas = np.ones(problem.m, bool)
     meas[rs["equilibrium"]] = False
-    sd = row_noise(problem, noise)[meas]
+    sd_rows = row_noise_std(problem, noise, quantization=False)  # (m,), by kind of row
+    sd = sd_rows[meas]
     rm = r[:, meas]
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.where(sd > 0, rm / sd, np.where(rm == 0, 0.0, np.inf))
@@ -338,7 +319,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
     if not consistent:
-        sd_kind = {kind: float(row_noise(problem, noise)[rs[kind]][0]) for kind in kinds}
+        sd_kind = {kind: float(sd_rows[rs[kind]][0]) for kind in kinds}
         notes.append(f"the residuals are not consistent with the {'declared' if declared else 'default'} noise "
                      f"({', '.join(f'{sd_kind[kd]:g} {_UNITS[kd]}' for kd in kinds)}): chi-square {chi2:.3g} on "
                      f"{dof} degrees of freedom, p = {p_value:.1e}, RMS "
@@ -370,7 +351,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         if default:
             pred = covariance_from_blocks(robot, A, B, p0, model, problem.w, split=problem.split)
         else:
-            pred = problem_covariance(problem, A, B, s, p0, row_noise(problem, model, fill=declared))
+            row_sd = row_noise_std(problem, model, fill_defaults=declared, quantization=False)
+            pred = problem_covariance(problem, A, B, s, p0, row_sd)
         d = np.sqrt(np.clip(np.diag(pred.cov_s), 0.0, None))
         p0_std, shared_std, M = pred.std_p0, {name: d[sl] for name, sl in ss.items()}, pred.M
         cov_s, cov_p0_full = pred.cov_s, pred.cov_p0

@@ -41,25 +41,34 @@ __all__ = ["DEFAULT_SENSOR_STD", "IdentifiabilityReport", "row_noise_std", "sens
 DEFAULT_SENSOR_STD = {"accelerometer": 1e-2, "tension": 0.5}
 
 
-def row_noise_std(problem: CalibrationProblem, noise=None, fill_defaults: bool = True) -> np.ndarray:
+def row_noise_std(problem: CalibrationProblem, noise=None, fill_defaults: bool = True,
+                  quantization: bool = True) -> np.ndarray:
     """(m,) noise standard deviation of each residual row of a set (0 on the exact F3 rows).
 
     noise : a :class:`cdprlib.acquisition.MeasurementModel` (``dsigma_std`` rad, ``dl_std``
     m, ``acc_std`` m/s^2, ``tension_std`` N), or None for the defaults
     (:data:`~cdprlib.calibration.diagnostics.DEFAULT_NOISE`, :data:`DEFAULT_SENSOR_STD`);
-    with ``fill_defaults`` a zero std of the accelerometer or tension is replaced by the default.
+    with ``fill_defaults`` (or no noise) a zero std of the accelerometer or tension is
+    replaced by the default. ``quantization``: with ``noise.quantize``, the swivel and
+    length rows include the encoders' quantization variance
+    (:func:`cdprlib.uncertainty.residual_noise_std`); without it they are ``dsigma_std`` and
+    ``dl_std`` alone (what the residuals are standardized and the robust losses scaled by).
     """
     from ..uncertainty import residual_noise_std
     from .diagnostics import DEFAULT_NOISE
 
     model = DEFAULT_NOISE if noise is None else noise
-    base = residual_noise_std(model, problem.n)  # [sigma (n), l (n), F3 (6 - n)]
     n, rs = problem.n, problem.row_slices
+    if quantization:
+        base = residual_noise_std(model, n)  # [sigma (n), l (n), F3 (6 - n)]
+        sd_swivel, sd_length = base[:n], base[n:2 * n]
+    else:
+        sd_swivel, sd_length = model.dsigma_std, model.dl_std
     sd = np.zeros(problem.m)
     if "swivel" in rs:
-        sd[rs["swivel"]] = base[:n]
+        sd[rs["swivel"]] = sd_swivel
     if "length" in rs:
-        sd[rs["length"]] = base[n:2 * n]
+        sd[rs["length"]] = sd_length
     for name, attr in (("accelerometer", "acc_std"), ("tension", "tension_std")):
         if name in rs:
             v = float(getattr(model, attr))

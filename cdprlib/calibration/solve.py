@@ -406,10 +406,10 @@ def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progr
 
 def _reweighted(robot, log, problem, rec, loss, f_scale, noise, weights, split, method, jacobian, max_nfev, tol):
     """Iteratively reweighted least squares for a robust loss (see :func:`calibrate`), from a plain solution."""
-    from .diagnostics import row_noise
+    from .identify import row_noise_std
 
     lam = problem.lam
-    sd = row_noise(problem, noise)  # the noise std of each kind of row (declared, or the defaults)
+    sd = row_noise_std(problem, noise, quantization=False)  # each kind of row's noise (declared, or defaults)
     c = np.where(sd > 0, f_scale * sd, np.inf)[None, :] * np.ones((lam, 1))  # F3 rows: never down-weighted
     base = np.ones((lam, problem.m)) if problem.w is None else problem.w
     omega = np.ones((lam, problem.m))
@@ -550,7 +550,7 @@ def calibrate(
     per kind, outliers, the chi-square test, the uncertainty of the shared unknowns, of the
     estimated groups, ``result.parameters_std``, and of p0), with the same report at the
     solution (``result.solution_report``). The robust losses scale each kind of row by its
-    noise (:func:`~cdprlib.calibration.diagnostics.row_noise`).
+    noise (:func:`~cdprlib.calibration.identify.row_noise_std`).
 
     Returns
     -------
