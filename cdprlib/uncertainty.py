@@ -111,6 +111,7 @@ __all__ = [
     "predict_covariance",
     "covariance_from_blocks",
     "problem_covariance",
+    "problem_start_map",
     "truth_x",
     "JacobianSpectrum",
     "jacobian_spectrum",
@@ -376,13 +377,7 @@ def problem_covariance(problem: CalibrationProblem, A, B, s, p0, row_sd, start_s
     sd = np.asarray(row_sd, float)
     row_std = w * sd[None, :]
     cov_s, S = shared_covariance(A, B, row_std)
-    out = problem.start_blocks(s, p0)
-    if out is None:
-        raise ValueError("the start set's rows are not defined at p0")
-    A0, B0 = out
-    w0 = w[0]
-    G = -np.linalg.pinv(w0[:, None] * B0) * w0[None, :]  # (6, m)
-    M = G @ A0
+    M, G = problem_start_map(problem, s, p0)
     if start_sd is None:
         start_sd = np.zeros(m)
         for kind in ("accelerometer", "tension"):
@@ -394,6 +389,20 @@ def problem_covariance(problem: CalibrationProblem, A, B, s, p0, row_sd, start_s
     return CovariancePrediction(cov_s=cov_s, cov_p0=cov_p0, std_p0=np.sqrt(np.clip(np.diag(cov_p0), 0.0, None)),
                                 S=S, M=M, weights=None if problem.w is None else np.array(problem.w[0]),
                                 row_std=row_std, exact_limit=False)
+
+
+def problem_start_map(problem: CalibrationProblem, s, p0) -> tuple[np.ndarray, np.ndarray]:
+    """(M (6, ns), G (6, m)): the start pose's linearised response, delta p0 = G (A0 delta s + e0)
+    = M delta s + G e0 (:func:`problem_covariance`), with G = -pinv(W0 B0) W0 and M = G A0 from
+    :meth:`CalibrationProblem.start_blocks` at (s, p0) and the row weights W0 of a set.
+    LinAlgError (a ValueError) where the start set's rows are not defined at p0."""
+    out = problem.start_blocks(s, p0)
+    if out is None:
+        raise np.linalg.LinAlgError("the start set's rows are not defined at p0")
+    A0, B0 = out
+    w0 = np.ones(problem.m) if problem.w is None else np.asarray(problem.w, float)[0]
+    G = -np.linalg.pinv(w0[:, None] * B0) * w0[None, :]  # (6, m)
+    return G @ A0, G
 
 
 def truth_x(acq: Acquisition) -> np.ndarray:
@@ -448,13 +457,7 @@ def jacobian_spectrum(A, B) -> JacobianSpectrum:
         J[k * m:(k + 1) * m, ns + 6 * k: ns + 6 * k + 6] = B[k]
     _, sv, Vt = np.linalg.svd(J, full_matrices=False)
     v = Vt[-1]
-    n = ns // 2
-    P = v[ns:].reshape(lam, 6)
-    parts = {"sigma0": float(v[:n] @ v[:n]), "l0": float(v[n:ns] @ v[n:ns]),
-             "positions": float(np.sum(P[:, :3] ** 2)), "angles": float(np.sum(P[:, 3:] ** 2))}
-    share = np.sum(P ** 2, axis=1)
-    parts["pose_k"] = int(np.argmax(share)) + 1
-    parts["pose_k_share"] = float(share.max())
+    parts = _weakest_parts(v, ns)
     QA = _project_out(B, A)
     S = np.einsum("kmi,kmj->ij", A, QA)
     ev, evec = np.linalg.eigh(0.5 * (S + S.T))
@@ -525,8 +528,9 @@ class Identifiability:
     weakest : (2n + 6 lam,) ndarray
         Unit right singular vector of the smallest singular value, in the scaled unknowns.
     weakest_parts : dict
-        Fractions of ``|weakest|^2`` in ``sigma0``, ``l0``, ``positions``, ``angles`` (sum 1),
-        ``pose_k`` (1-based set holding the largest share) and ``pose_k_share``.
+        Fractions of ``|weakest|^2`` in each group of shared unknowns (``sigma0``, ``l0`` by
+        default), ``positions``, ``angles`` (sum 1), ``pose_k`` (1-based set holding the
+        largest share) and ``pose_k_share``.
     """
 
     smallest: float
@@ -535,23 +539,28 @@ class Identifiability:
     weakest_parts: dict
 
 
-def _weakest_parts(v: np.ndarray, n: int, ns: int | None = None) -> dict:
-    """Shares of v in sigma0 (the first n), l0 (the next n), the pose positions and angles (after
-    the ns shared unknowns, 2n by default; other shared layouts name their shares themselves:
-    :func:`cdprlib.calibration.diagnostics.diagnose`)."""
-    ns = 2 * n if ns is None else ns
+def _weakest_parts(v: np.ndarray, ns: int, shared: dict | None = None) -> dict:
+    """Shares of ``|v|^2`` (v: (ns + 6 lam,)) in each group of shared unknowns (``shared``: name ->
+    slice of the ns shared unknowns; default ``sigma0`` the first ns // 2 and ``l0`` the rest),
+    in the pose positions and angles, and ``pose_k`` (1-based set holding the largest share)
+    with ``pose_k_share``."""
+    if shared is None:
+        shared = {"sigma0": slice(0, ns // 2), "l0": slice(ns // 2, ns)}
     P = v[ns:].reshape(-1, 6)
     share = np.sum(P ** 2, axis=1)
-    return {"sigma0": float(v[:n] @ v[:n]), "l0": float(v[n:ns] @ v[n:ns]),
-            "positions": float(np.sum(P[:, :3] ** 2)), "angles": float(np.sum(P[:, 3:] ** 2)),
-            "pose_k": int(np.argmax(share)) + 1 if share.size else 0,
-            "pose_k_share": float(share.max()) if share.size else 0.0}
+    out = {name: float(v[sl] @ v[sl]) for name, sl in shared.items()}
+    out.update(positions=float(np.sum(P[:, :3] ** 2)), angles=float(np.sum(P[:, 3:] ** 2)),
+               pose_k=int(np.argmax(share)) + 1 if share.size else 0,
+               pose_k_share=float(share.max()) if share.size else 0.0)
+    return out
 
 
-def identifiability(A, B) -> Identifiability:
+def identifiability(A, B, shared: dict | None = None) -> Identifiability:
     """Condition of the column-scaled Jacobian (22) from its blocks, without forming it.
 
-    A (lam, m, 2n), B (lam, m, 6): the (weighted) blocks. J^T J is arrow-structured, so its
+    A (lam, m, ns), B (lam, m, 6): the (weighted) blocks. ``shared``: the groups of the ns
+    shared unknowns (name -> slice, ``CalibrationProblem.shared_slices``) that
+    ``weakest_parts`` names; default sigma^0, l^0 (ns = 2n). J^T J is arrow-structured, so its
     inverse is applied by the Schur elimination of the calibration solver (one batched 6 x 6
     solve and one 2n x 2n solve); the largest eigenvalue of J^T J and the largest of its
     inverse come from Lanczos iterations (``scipy.sparse.linalg.eigsh``) on those
@@ -565,7 +574,6 @@ def identifiability(A, B) -> Identifiability:
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     lam, m, ns = A.shape
-    n = ns // 2
     size = ns + 6 * lam
     dA = np.sqrt(np.einsum("kmi,kmi->i", A, A))
     dB = np.sqrt(np.einsum("kmi,kmi->ki", B, B))
@@ -574,7 +582,7 @@ def identifiability(A, B) -> Identifiability:
     if tiny.any():
         v = np.zeros(size)
         v[int(np.argmax(tiny))] = 1.0
-        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n, ns))
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, ns, shared))
     As, Bs = A / dA, B / dB[:, None, :]
     V = np.swapaxes(Bs, 1, 2) @ Bs  # (lam, 6, 6)
     W = np.swapaxes(Bs, 1, 2) @ As  # (lam, 6, ns)
@@ -592,7 +600,7 @@ def identifiability(A, B) -> Identifiability:
         w, vec = np.linalg.eigh(V[k])
         v = np.zeros(size)
         v[ns + 6 * k: ns + 6 * k + 6] = vec[:, 0]
-        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n, ns))
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, ns, shared))
     Vinv = np.linalg.inv(V)
     VW = Vinv @ W  # (lam, 6, ns)
     S = U - np.einsum("kji,kjl->il", W, VW)
@@ -609,7 +617,7 @@ def identifiability(A, B) -> Identifiability:
         xs = vec[:, 0]
         v = np.concatenate([xs, (-VW @ xs).ravel()])
         v /= np.linalg.norm(v)
-        return Identifiability(0.0, math.inf, v, _weakest_parts(v, n, ns))
+        return Identifiability(0.0, math.inf, v, _weakest_parts(v, ns, shared))
 
     def solve(b):  # (J^T J)^{-1} b by the Schur elimination
         b = np.asarray(b, dtype=float).ravel()
@@ -633,7 +641,7 @@ def identifiability(A, B) -> Identifiability:
     lmin = 1.0 / float(mu[0])
     v = vec[:, 0] / np.linalg.norm(vec[:, 0])
     smallest = math.sqrt(max(lmin, 0.0) / lmax)
-    return Identifiability(smallest, 1.0 / smallest if smallest > 0 else math.inf, v, _weakest_parts(v, n, ns))
+    return Identifiability(smallest, 1.0 / smallest if smallest > 0 else math.inf, v, _weakest_parts(v, ns, shared))
 
 
 def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:

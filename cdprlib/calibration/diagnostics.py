@@ -198,19 +198,6 @@ def _weakest_sentence(problem: CalibrationProblem, parts: dict) -> str:
             f"the pose of set k = {parts['pose_k']})")
 
 
-def _weakest_parts(problem: CalibrationProblem, v) -> dict:
-    """Shares of the unit vector v (ns + 6 lam,) by shared unknown (``problem.shared_slices``), pose
-    positions and angles (the generalisation of :class:`cdprlib.uncertainty.Identifiability`'s)."""
-    v = np.asarray(v, float)
-    P = v[problem.ns:].reshape(-1, 6)
-    share = np.sum(P ** 2, axis=1)
-    out = {name: float(v[sl] @ v[sl]) for name, sl in problem.shared_slices.items()}
-    out.update(positions=float(np.sum(P[:, :3] ** 2)), angles=float(np.sum(P[:, 3:] ** 2)),
-               pose_k=int(np.argmax(share)) + 1 if share.size else 0,
-               pose_k_share=float(share.max()) if share.size else 0.0)
-    return out
-
-
 #: The keys of ``Diagnostics.residual_rms`` by kind of row (those present), and their units.
 RMS_KEYS = {"swivel": "swivel_rad", "length": "length_m", "equilibrium": "equilibrium",
             "accelerometer": "accelerometer_ms2", "tension": "tension_n"}
@@ -265,7 +252,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         paper's sensors) or computed at x.
     """
     from ..uncertainty import (covariance_from_blocks, identifiability, jackknife, noise_from_residuals,
-                               problem_covariance, second_order_bias, start_pose_map)
+                               problem_covariance, problem_start_map, second_order_bias, start_pose_map)
 
     robot, n, lam = problem.robot, problem.n, problem.lam
     default = problem.default
@@ -280,8 +267,8 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         A, B = blocks
     else:
         A, B = blocks_from_jacobian(jac, n, lam) if default else problem.blocks(x)
-    ident = identifiability(A, B)
-    parts = ident.weakest_parts if default else _weakest_parts(problem, ident.weakest)
+    ident = identifiability(A, B, problem.shared_slices)
+    parts = ident.weakest_parts
     identifiable = bool(ident.smallest >= IDENTIFIABILITY_TOL)
     if not identifiable:
         notes.append(f"not identifiable (smallest scaled singular value {ident.smallest:.1e} relative to the "
@@ -358,7 +345,7 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
         cov_s, cov_p0_full = pred.cov_s, pred.cov_p0
     except (np.linalg.LinAlgError, ValueError):
         p0_std, shared_std = nan6, nan_s
-        M = start_pose_map(robot, p0, split=problem.split) if default else _start_map(problem, s, p0)
+        M = start_pose_map(robot, p0, split=problem.split) if default else problem_start_map(problem, s, p0)[0]
     p0_cov = p0_std
     # the second-order bias under the same noise, added in quadrature: the reported spread is
     # the root mean square error about the truth (it matters only at a large noise)
@@ -435,16 +422,6 @@ def diagnose(problem: CalibrationProblem, x, jac, p0, noise: MeasurementModel | 
     )
 
 
-def _start_map(problem: CalibrationProblem, s, p0) -> np.ndarray:
-    """M (6, ns): delta p0 = M delta s through the start row (:func:`cdprlib.uncertainty.problem_covariance`)."""
-    out = problem.start_blocks(s, p0)
-    if out is None:
-        raise np.linalg.LinAlgError("the start set's rows are not defined at p0")
-    A0, B0 = out
-    w0 = np.ones(problem.m) if problem.w is None else problem.w[0]
-    return -np.linalg.pinv(w0[:, None] * B0) @ (w0[:, None] * A0)
-
-
 def _at_p0_jacobian(problem: CalibrationProblem, s, p0, name: str, h: float = 1e-7):
     """(n, ns + 6): d(sigma or l at p0, of the robot corrected by s)/d[s; p0], central differences;
     None where undefined."""
@@ -466,6 +443,8 @@ def _at_p0_jacobian(problem: CalibrationProblem, s, p0, name: str, h: float = 1e
             yp[j] += h
             ym[j] -= h
             vp, vm = value(yp[:ns], yp[ns:]), value(ym[:ns], ym[ns:])
+            # wrapped through the unit circle: exact for the tiny differences of a step h
+            # (wrap_angle's pi - x would round them to about 4e-16 rad)
             D[:, j] = (vp - vm if name == "l0" else np.angle(np.exp(1j * (vp - vm)))) / (2 * h)
     except ValueError:
         return None
