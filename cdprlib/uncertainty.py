@@ -732,8 +732,12 @@ def residual_variance_coefficients(A, B, w, kinds, per_row: bool = False) -> np.
         c[:, :, b] = Winv ** 2 * (local + glob)
     if per_row:
         return np.maximum(c, 0.0)
-    C = np.stack([c[:, ka, :].sum(axis=(0, 1)) for ka in masks])
-    return np.maximum(C, 0.0)
+    return np.maximum(_kind_sums(c, masks), 0.0)
+
+
+def _kind_sums(c, masks) -> np.ndarray:
+    """C (K, K) from per-row coefficients c (lam, m, K): C[a] = the sum of c over the rows of kind a."""
+    return np.stack([c[:, ka, :].sum(axis=(0, 1)) for ka in masks])
 
 
 def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
@@ -762,7 +766,7 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
         R = np.array([float(np.sum(r[:, k] ** 2)) for k in masks])
         return np.sqrt(scipy.optimize.nnls(C, R)[0])
     c = residual_variance_coefficients(A, B, w, kinds, per_row=True)  # (lam, m, K)
-    C = np.stack([c[:, k, :].sum(axis=(0, 1)) for k in masks])  # (K, K)
+    C = _kind_sums(c, masks)  # (K, K)
     # start: every row of a kind with the same variance; then scale each kind's predicted
     # variances by the robust ratio of the actual residuals to them (their leverages differ)
     R = np.array([r[:, k].size * (1.4826 * float(np.median(np.abs(r[:, k])))) ** 2 for k in masks])
@@ -784,7 +788,6 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
         if done:
             break
     return np.sqrt(v)
-
 
 
 def second_order_bias(problem: CalibrationProblem, x, A, B, row_std, h: float = 1e-6) -> np.ndarray:
@@ -859,7 +862,7 @@ def second_order_bias(problem: CalibrationProblem, x, A, B, row_std, h: float = 
         if b < ns:
             e[b] = h
         else:
-            e[ns + b - ns::6] = h
+            e[b::6] = h  # pose coordinate b - ns of every pose
         Ab, Bb = problem.blocks(x + e)
         dJ = (np.concatenate([Ab, Bb], axis=2) - J) / h  # dJ[k, i, a] = d^2 r_ki / dX_a dX_b
         v += np.einsum("kia,ka->ki", dJ, C[:, :, b])

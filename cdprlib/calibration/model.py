@@ -311,15 +311,16 @@ class CalibrationProblem:
             A *= self.w[..., None]
         return A
 
-    def _fill_A(self, A, s) -> None:
-        """The point-independent entries of the unweighted A (lam, m, ns), in place."""
-        n, i = self.n, np.arange(self.n)
+    def _fill_A(self, A, s, start: bool = False) -> None:
+        """The point-independent entries of the unweighted A (lam, m, ns), in place; ``start``:
+        of the start row (its increments are zero, so its winch-scale columns vanish)."""
+        i = np.arange(self.n)
         rs, ss = self.row_slices, self.shared_slices
         if "sigma0" in ss:
             A[:, rs["swivel"].start + i, ss["sigma0"].start + i] = -1.0
         if "l0" in ss:
             A[:, rs["length"].start + i, ss["l0"].start + i] = -1.0
-        if "winch-scale" in ss:
+        if "winch-scale" in ss and not start:
             A[:, rs["length"].start + i, ss["winch-scale"].start + i] = -self.dl
 
     # ---- X <-> (s, P)
@@ -547,13 +548,8 @@ class CalibrationProblem:
         st = self.evaluate(np.asarray(Q, float).reshape(1, 6), s)
         if st is None:
             return None
-        n, i = self.n, np.arange(self.n)
-        rs, ss = self.row_slices, self.shared_slices
         A = np.zeros((1, self.m, self.ns))
-        if "sigma0" in ss:
-            A[:, rs["swivel"].start + i, ss["sigma0"].start + i] = -1.0
-        if "l0" in ss:
-            A[:, rs["length"].start + i, ss["l0"].start + i] = -1.0
+        self._fill_A(A, s, start=True)
         if self.kinematic:
             self._tilt_columns(A, s, st)
         B = self.pose_block(st, weighted=False)

@@ -272,7 +272,7 @@ def batched_schur(problem: CalibrationProblem, s, P, max_iter=SEARCH_MAX_ITER, f
     from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
 
     s, P = np.array(s, float), np.array(P, float)
-    S, lam, ns, m = s.shape[0], problem.lam, s.shape[1], problem.m
+    S, lam, m = s.shape[0], problem.lam, problem.m
     A = problem.A  # (lam, m, ns), weighted, the same at every point
     r, states, ok = _evaluate(problem, s, P)
     status = np.where(ok, LIMIT, INVALID_START)
