@@ -239,26 +239,19 @@ def cmd_calibrate(args) -> int:
         how = "initial guess from the start pose (no tension used)"
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}; {how}", file=sys.stderr)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    noise = None
-    if args.sigma_length is not None or args.sigma_swivel is not None:
-        from .acquisition import MeasurementModel
-
-        if args.sigma_length is None or args.sigma_swivel is None:
-            raise CLIError("--sigma-length and --sigma-swivel go together: declare the noise of both sensors")
-        for name, v in (("--sigma-length", args.sigma_length), ("--sigma-swivel", args.sigma_swivel)):
-            if not (math.isfinite(v) and v > 0):
-                raise CLIError(f"{name} must be a finite number > 0, got {v}")
-        noise = MeasurementModel(dl_std=args.sigma_length, dsigma_std=args.sigma_swivel)
-    for name, v in (("--sigma-acc", args.sigma_acc), ("--sigma-tension", args.sigma_tension)):
+    if (args.sigma_length is None) != (args.sigma_swivel is None):
+        raise CLIError("--sigma-length and --sigma-swivel go together: declare the noise of both sensors")
+    sigmas = {"--sigma-length": args.sigma_length, "--sigma-swivel": args.sigma_swivel,
+              "--sigma-acc": args.sigma_acc, "--sigma-tension": args.sigma_tension}
+    for name, v in sigmas.items():
         if v is not None and not (math.isfinite(v) and v > 0):
             raise CLIError(f"{name} must be a finite number > 0, got {v}")
-    if args.sigma_acc is not None or args.sigma_tension is not None:
-        import dataclasses
-
+    noise = None
+    if any(v is not None for v in sigmas.values()):
         from .acquisition import MeasurementModel
 
-        base = noise if noise is not None else MeasurementModel()
-        noise = dataclasses.replace(base, acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
+        noise = MeasurementModel(dl_std=args.sigma_length or 0.0, dsigma_std=args.sigma_swivel or 0.0,
+                                 acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
     if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
         raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
     t = time.perf_counter()
@@ -289,8 +282,8 @@ def cmd_calibrate(args) -> int:
         print("sigma0 [rad]:", " ".join(f"{x:.6f}" for x in res.sigma0))
         print("l0 [m]:", " ".join(f"{x:.6f}" for x in res.l0))
         for g, v in res.parameters.items():
-            print(f"{g}:", " ".join(f"{x:.8g}" for x in v), "(std " + " ".join(f"{x:.2e}" for x in res.parameters_std[g])
-                  + ")")
+            std = " ".join(f"{x:.2e}" for x in res.parameters_std[g])
+            print(f"{g}:", " ".join(f"{x:.8g}" for x in v), f"(std {std})")
         if res.diagnostics is None:
             print(f"sensors {', '.join(res.sensors)}; condition number {res.condition_number:.3g}; "
                   f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
@@ -428,6 +421,8 @@ _SEED = _int_in("seed", 0, what="a non-negative integer")
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cdpr`` command: one subcommand per task (see ``cdpr -h``)."""
+    from .irma import FIRST_EQUILIBRIUM
+
     p = argparse.ArgumentParser(
         prog="cdpr",
         description="Suspended under-actuated CDPR model and self-calibration (Idà, Merlet, Carricato, CableCon 2019).",
@@ -532,9 +527,9 @@ def build_parser() -> argparse.ArgumentParser:
     ca.add_argument("--start-as-set", action="store_true",
                     help="put the start equilibrium into the fit of Eq. (21) as a measured set too (its increments "
                          "are zero), instead of using it only in Eq. (15) for p0; the log's sets k = 1..lam are then "
-                         "numbered k = 2..lam + 1 in the output (this is how the IRMA lab's homing code treats a run; a log "
-                         "from 'cdpr import-log' holds its start as a set already, unless imported with "
-                         "--first-equilibrium start)")
+                         "numbered k = 2..lam + 1 in the output (this is how the IRMA lab's homing code treats a "
+                         "run; a log from 'cdpr import-log' holds its start as a set already, unless imported "
+                         "with --first-equilibrium start)")
     ca.add_argument("--seed", type=_SEED, default=0,
                     help="seed of those starts, a non-negative integer (default 0)")
     ca.add_argument("--jacobian", choices=("analytic", "fd", "fd-sparse"), default="analytic")
@@ -584,9 +579,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "the motor torques as logged ('# tension_unit: permille_rated_torque'), dl and dsigma are "
                     "relative to the first logged equilibrium. By default every logged equilibrium is a measured "
                     "set (rows 1..m, row 0 the start = row 1, as the lab's homing code fits them; "
-                    "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the checks (drives, speeds, modes, near-duplicate "
-                    "equilibria, and with --config the transmission ratios; cdprlib.irma). Exit status 0, or 2 on "
-                    "bad input (file, line and field named).")
+                    "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the "
+                    "checks (drives, speeds, modes, near-duplicate equilibria, and with --config the "
+                    "transmission ratios; cdprlib.irma). Exit status 0, or 2 on bad input (file, line and field "
+                    "named).")
     il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
     il.add_argument("log", metavar="LOG", help="the controller log to convert")
     il.add_argument("--robot", required=True, metavar="ROBOT.toml", help="robot file (TOML): its number of cables")
@@ -597,7 +593,7 @@ def build_parser() -> argparse.ArgumentParser:
     il.add_argument("--drives", nargs="+", type=_int_in("drives", 0, what="a non-negative integer"), metavar="ID",
                     help="the drive id of each cable, in cable order (default: from --config, else the log's ids "
                          "in ascending order)")
-    il.add_argument("--first-equilibrium", choices=("set", "start"), default="set",
+    il.add_argument("--first-equilibrium", choices=FIRST_EQUILIBRIUM, default=FIRST_EQUILIBRIUM[0],
                     help="set (default): every logged equilibrium is a measured set (the controller recorded each "
                          "one after the platform settled, the first included, relative to its own zero): row 0 is "
                          "the first logged equilibrium, row 1 the same again with zero increments (as "

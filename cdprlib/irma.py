@@ -149,12 +149,6 @@ TENSION_UNIT = "permille_rated_torque"
 #: it) or ``"start"`` (the first logged equilibrium is the start only, the others the sets).
 FIRST_EQUILIBRIUM = ("set", "start")
 
-
-def _log_row(e: int, first_equilibrium: str) -> int:
-    """The row k of the imported log that holds logged equilibrium ``e`` (0-based, time order):
-    ``e`` in the ``"start"`` reading, ``e + 1`` in the ``"set"`` one (row 0 the start again)."""
-    return e + (0 if first_equilibrium == "start" else 1)
-
 #: The message type of an actuator-status line, and the operating mode "torque control".
 _ACTUATOR_STATUS = 3
 _TORQUE_CONTROL = 10
@@ -881,6 +875,12 @@ class IrmaLogReport:
         }
 
 
+def _log_row(e: int, first_equilibrium: str) -> int:
+    """The row k of the imported log that holds logged equilibrium ``e`` (0-based, time order):
+    ``e`` in the ``"start"`` reading, ``e + 1`` in the ``"set"`` one (row 0 the start again)."""
+    return e + (0 if first_equilibrium == "start" else 1)
+
+
 def _opt(x, fmt: str = ".6g") -> str:
     return "n/a" if x is None else format(x, fmt)
 
@@ -1026,6 +1026,7 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilib
     if first_equilibrium not in FIRST_EQUILIBRIUM:
         raise ValueError(f"first_equilibrium {first_equilibrium!r}: expected one of "
                          + ", ".join(repr(c) for c in FIRST_EQUILIBRIUM))
+
     def row_of(e: int) -> int:
         return _log_row(e, first_equilibrium)
 
@@ -1106,8 +1107,8 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilib
     k_s, i_s = np.unravel_index(int(np.argmax(np.abs(speed))), speed.shape)
     max_speed = float(abs(speed[k_s, i_s]))
     if max_speed > speed_limit:
-        warns.append(f"a drive moved at {_g(max_speed)} counts/s (k = {row_of(int(k_s))}, drive {ids[i_s]}): above "
-                     f"{_g(speed_limit)} counts/s, not static")
+        warns.append(f"a drive moved at {_g(max_speed)} counts/s (k = {row_of(int(k_s))}, drive {ids[i_s]}): "
+                     f"above {_g(speed_limit)} counts/s, not static")
     modes = tuple(sorted({int(x) for x in table[:, :, 3].ravel()}))
     states = tuple(sorted({int(x) for x in table[:, :, 9].ravel()}))
     if modes != (_TORQUE_CONTROL,):
@@ -1124,8 +1125,8 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilib
             step = "none" if abs(dT[i]) < _TORQUE_STEP else f"drive {ids[i]} {'up' if dT[i] > 0 else 'down'}"
             near.append(NearDuplicate(k=row_of(k), equilibrium=k, max_dl=step_l, max_dsigma=step_a, step=step))
     if near:
-        warns.append(f"{len(near)} of {m - 1} logged equilibria nearly repeat the one before (friction kept the platform in "
-                     "place): they add little information")
+        warns.append(f"{len(near)} of {m - 1} logged equilibria nearly repeat the one before (friction kept the "
+                     "platform in place): they add little information")
 
     controller = tuple((_slope(dc[:, i], dl[:, i]), _slope(da[:, i], dsigma[:, i])) for i in range(n))
     checks = None

@@ -10,10 +10,10 @@ necessarily an answer. :func:`diagnose` looks at the solution of Eq. (21) and sa
   positions and angles) is not determined by the log, e.g. when every increment is zero;
 * how large the residuals are: the RMS of each kind present (swivel angles in rad, lengths
   in m, the equilibrium rows F3 in N or N m, the accelerometer in m/s^2, the tensions in N),
-  and the residuals standardized by the declared noise of their kind (:func:`cdprlib.calibration.identify.row_noise_std`:
-  :data:`DEFAULT_NOISE` and :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD` when
-  none is declared), with the rows (sets k) whose largest standardized residual exceeds
-  :data:`OUTLIER_THRESHOLD`;
+  and the residuals standardized by the declared noise of their kind
+  (:func:`cdprlib.calibration.identify.row_noise_std`: :data:`DEFAULT_NOISE` and
+  :data:`cdprlib.calibration.identify.DEFAULT_SENSOR_STD` when none is declared), with the
+  rows (sets k) whose largest standardized residual exceeds :data:`OUTLIER_THRESHOLD`;
 * whether they are *consistent* with that noise: a chi-square test of the standardized
   measured rows with (measured rows) - (free unknowns) degrees of freedom, the free
   unknowns being the shared ones (ns) and n per pose (the exact F3 rows fix 6 - n of its 6

@@ -266,7 +266,8 @@ class CalibrationResult:
             "success": ok, "message": str(self.message),
             "identifiable": None if d is None else bool(d.identifiable),
             "condition_number": None if d is None else num(d.condition_number),
-            "p0_std": arr(self.p0_std, ok), "p0_bias": arr(self.p0_bias, ok), "l0_std": arr(self.l0_std, ok), "sigma0_std": arr(self.sigma0_std, ok),
+            "p0_std": arr(self.p0_std, ok), "p0_bias": arr(self.p0_bias, ok), "l0_std": arr(self.l0_std, ok),
+            "sigma0_std": arr(self.sigma0_std, ok),
             "uncertainty_source": self.uncertainty_source,
             "residual_rms": None if d is None else {k: num(v) for k, v in d.residual_rms.items()},
             "outliers": [] if d is None else [int(k) for k in d.outliers],
@@ -496,8 +497,9 @@ def calibrate(
         it (one static solve, its stability checked) instead of the multi-start that checks
         it is the only stable one (that multi-start runs once per process for a robot and
         T0: :func:`cdprlib.acquisition.start_equilibrium` keeps the pose it found, as Sec. 4
-        computes it "off-line and just once"), or the pick when several are stable; with ``"pose"`` (or a log not in newtons), the start of the tension-free
-        guess; with ``"search"``, one more start.
+        computes it "off-line and just once"), or the pick when several are stable; with
+        ``"pose"`` (or a log not in newtons), the start of the tension-free guess; with
+        ``"search"``, one more start.
     jacobian : "analytic" (default), "fd" (dense finite differences) or "fd-sparse".
     method : "schur" (default, the arrow-structured damped Gauss-Newton) or "scipy"
         (least_squares, trf): the same problem, the same tolerances.
