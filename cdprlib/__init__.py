@@ -19,10 +19,10 @@ Solvers report scipy's ``OptimizeResult`` vocabulary (``x``, ``fun``, ``cost``, 
 ``message``, ``success``) with the status codes of :data:`STATUS_MESSAGES`.
 
 The layers: the numeric modules (robot, rotation, kinematics, statics, equilibria, fgs,
-lm, acquisition, logs, calibration, uncertainty, design, symbolic) import each other
-bottom-up and never the study layer :mod:`cdprlib.studies` (runner, files, tasks), which
-imports them; the readers of other programs' files (:mod:`cdprlib.irma`) use robot and
-logs only; the command line :mod:`cdprlib.cli` sits on top.
+lm, noise, continuation, acquisition, logs, calibration, design, symbolic) import each
+other bottom-up, without cycles, and never the study layer :mod:`cdprlib.studies` (runner,
+files, tasks), which imports them; the readers of other programs' files (:mod:`cdprlib.irma`)
+use robot and logs only; the command line :mod:`cdprlib.cli` sits on top.
 
 References
 ----------
@@ -35,16 +35,9 @@ from .statics import default_split, geometric_jacobian, static_residual, tension
 from .equilibria import Equilibrium, StaticSolveResult, solve_static, static_equilibria
 from .fgs import FGSResult, solve_fgs
 # Sec. 4 (acquisition), the measurement log, and the calibration (Eqs. 16-22, 29).
-from .acquisition import (
-    Acquisition,
-    AcquisitionError,
-    MeasurementModel,
-    follow_equilibria,
-    noisy_log,
-    simulate_acquisition,
-    start_equilibrium,
-    tension_schedule,
-)
+from .noise import DEFAULT_NOISE, MeasurementModel
+from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
+from .acquisition import Acquisition, noisy_log, simulate_acquisition, tension_schedule
 from .logs import LogError, LogWarning, MeasurementLog, read_log, write_log
 from .calibration import CalibrationGuess, CalibrationProblem, CalibrationResult, calibrate, initial_guess
 from .lm import STATUS_MESSAGES
@@ -57,8 +50,8 @@ __all__ = [
     "default_split", "geometric_jacobian", "static_residual", "tensions",
     "Equilibrium", "StaticSolveResult", "solve_static", "static_equilibria",
     "FGSResult", "solve_fgs",
-    "Acquisition", "AcquisitionError", "MeasurementModel", "follow_equilibria", "noisy_log", "simulate_acquisition",
-    "start_equilibrium", "tension_schedule",
+    "Acquisition", "AcquisitionError", "MeasurementModel", "DEFAULT_NOISE", "follow_equilibria", "noisy_log",
+    "simulate_acquisition", "start_equilibrium", "tension_schedule",
     "LogError", "LogWarning", "MeasurementLog", "read_log", "write_log",
     "CalibrationGuess", "CalibrationProblem", "CalibrationResult", "calibrate", "initial_guess",
     "STATUS_MESSAGES",

@@ -111,7 +111,7 @@ def cmd_static(args) -> int:
         for k, e in enumerate(eqs):
             p = e.pose
             print(f"{k + 1:>3} " + " ".join(f"{x:8.4f}" for x in p)
-                  + f" {str(e.stable):>7} {str(e.stable_locked):>7} {e.min_eigenvalue:10.3f} {e.residual:9.1e}")
+                  + f" {str(e.stable):>7} {str(e.stable_locked):>7} {e.min_eigenvalue:10.3f} {e.residual_max:9.1e}")
     return 0
 
 
@@ -136,12 +136,12 @@ def cmd_fgs(args) -> int:
         print(f"cdpr: fgs: no solution: {why}: residual |F| = {residual:.3g} > {args.max_residual:g} "
               "(inconsistent sigma and l, or a local minimum: try --guess)", file=sys.stderr)
         return 1
-    out = {"pose": res.pose.tolist(), "residual": residual, "tension": res.tension.tolist()}
+    out = {"pose": res.pose.tolist(), "residual_norm": residual, "tension": res.tension.tolist()}
     if args.json:
         print_json(out)
     else:
         print("pose [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in out["pose"]))
-        print(f"residual |F|: {out['residual']:.3e}")
+        print(f"residual |F|: {out['residual_norm']:.3e}")
         print("tension (Eq. 12) [N]:", " ".join(f"{x:.4f}" for x in out["tension"]))
     return 0
 
@@ -167,7 +167,8 @@ def cmd_derive(args) -> int:
 
 def cmd_simulate(args) -> int:
     """Simulate the acquisition of Sec. 4 and write the measurement log (and the truth)."""
-    from .acquisition import MeasurementModel, simulate_acquisition
+    from .acquisition import simulate_acquisition
+    from .noise import MeasurementModel
     from .logs import write_log
 
     robot = _robot(args)
@@ -187,7 +188,7 @@ def cmd_simulate(args) -> int:
     if args.sensors is None:
         log = acq.to_log(source=args.out)
     else:
-        from .calibration.sensors import sensor_log
+        from .acquisition import sensor_log
 
         log = sensor_log(acq, robot, sensors=args.sensors, seed=args.seed, source=args.out)
     write_log(log, args.out)
@@ -248,7 +249,7 @@ def cmd_calibrate(args) -> int:
             raise CLIError(f"{name} must be a finite number > 0, got {v}")
     noise = None
     if any(v is not None for v in sigmas.values()):
-        from .acquisition import MeasurementModel
+        from .noise import MeasurementModel
 
         noise = MeasurementModel(dl_std=args.sigma_length or 0.0, dsigma_std=args.sigma_swivel or 0.0,
                                  acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
@@ -264,8 +265,8 @@ def cmd_calibrate(args) -> int:
                     starts=args.starts, seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise,
                     loss=args.loss, f_scale=args.loss_scale, progress=progress, sensors=args.sensors,
                     estimate=args.estimate or ())
-    if res.identifiability_report is not None:
-        _print_identifiability(res.identifiability_report)
+    if res.precheck is not None:
+        _print_identifiability(res.precheck)
     guess_s = res.timings.get("guess_s", 0.0) if mode != "eq29" else time.perf_counter() - t - res.time_s
     print(f"cdpr calibrate: guess {max(guess_s, 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, "
           f"{args.jacobian} Jacobian)", file=sys.stderr)
@@ -284,7 +285,7 @@ def cmd_calibrate(args) -> int:
         for g, v in res.parameters.items():
             std = " ".join(f"{x:.2e}" for x in res.parameters_std[g])
             print(f"{g}:", " ".join(f"{x:.8g}" for x in v), f"(std {std})")
-        if res.diagnostics is None:
+        if res.evidence is None:
             print(f"sensors {', '.join(res.sensors)}; condition number {res.condition_number:.3g}; "
                   f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
             return 0

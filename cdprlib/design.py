@@ -7,7 +7,7 @@ pulley frames, the clearance between a cable and its swivel axis, the acquisitio
 designs :func:`schedule` / :func:`ideal_log`, and the guess strategies of the
 convergence-basin study. The studies themselves (parameters, Monte Carlo loops, Dask)
 are in :mod:`cdprlib.studies.tasks`; the conditioning metric and the predicted spread of
-P0 are :func:`cdprlib.uncertainty.conditioning`.
+P0 are :func:`cdprlib.calibration.evidence.identifiability.conditioning`.
 
 Pulley orientation
 ------------------
@@ -54,24 +54,18 @@ import math
 
 import numpy as np
 
-from .acquisition import (
-    AcquisitionError,
-    MeasurementModel,
-    follow_equilibria,
-    simulate_acquisition,
-    start_equilibrium,
-    tension_schedule,
-    unwrapped_sigma,
-)
-from .calibration import CalibrationGuess, initial_guess, pack_unknowns
+from .acquisition import simulate_acquisition, tension_schedule, unwrapped_sigma
+from .calibration.evidence import conditioning
+from .calibration.guess import CalibrationGuess, initial_guess
+from .calibration.layout import pack_unknowns, truth_x
+from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from .kinematics import KinematicsError, inverse_kinematics
 from .logs import MeasurementLog
+from .noise import MeasurementModel
 from .robot import Robot, RobotFileError
 from .rotation import rotation_matrix
-from .uncertainty import conditioning, truth_x
 
 __all__ = [
-    "DEFAULT_NOISE",
     "MIN_CLEARANCE",
     "CASE_ERRORS",
     "frame_rotation",
@@ -153,11 +147,6 @@ def axis_clearance(robot: Robot, poses) -> np.ndarray:
 
 # ------------------------------------------------------------------ conditioning
 
-#: Encoder-level noise: one count of the 16-bit swivel encoders of Sec. 5.2
-#: (2 pi / 2**16 = 9.6e-5 rad) and 10 micrometres on the lengths (the 20-bit motor
-#: encoders resolve far less; 10 um stands for the winch model's repeatability).
-DEFAULT_NOISE = MeasurementModel(dl_std=1e-5, dsigma_std=2.0 * math.pi / 2**16)
-
 #: The smallest angle allowed between a swivel axis and its cable (D_i -> A_i) anywhere in
 #: the acquisition, rad, for the joint search. A design choice, not a model limit: without
 #: it the search points the axes along the cables (see the module docstring).
@@ -185,10 +174,11 @@ class OrientationCase:
     guess: CalibrationGuess
 
 
-def orientation_case(robot: Robot, angles, T0, Tm, lam: int, noise: MeasurementModel = DEFAULT_NOISE,
-                     start_pose=None, with_guess: bool = True) -> OrientationCase:
+def orientation_case(robot: Robot, angles, T0, Tm, lam: int, noise: MeasurementModel, start_pose=None,
+                     with_guess: bool = True) -> OrientationCase:
     """Turn the pulleys by ``angles`` ((n, 2) or (n, 3), rad), simulate the ideal acquisition
-    of Sec. 4 (T0 -> Tm, lam sets), and evaluate the conditioning at the true solution.
+    of Sec. 4 (T0 -> Tm, lam sets), and evaluate the conditioning at the true solution with
+    the measurement ``noise`` (:class:`cdprlib.noise.MeasurementModel`).
 
     ``start_pose`` (6,) seeds the start equilibrium (then its stability is checked), else the
     unique stable equilibrium for T0 is searched. Raises AcquisitionError, KinematicsError
@@ -205,7 +195,7 @@ def orientation_case(robot: Robot, angles, T0, Tm, lam: int, noise: MeasurementM
 # -------------------------------------------------------------- joint optimisation
 
 def orientation_objective(robot, tilts, T0, Tm, lam, noise, bound, key, min_clearance):
-    """(log10 of metric ``key`` of :func:`cdprlib.uncertainty.conditioning`, the metric) for the
+    """(log10 of metric ``key`` of :func:`cdprlib.calibration.evidence.identifiability.conditioning`, the metric) for the
     robot with its pulleys turned by ``tilts`` ((n, 2) rad); (+inf, None) outside
     ||tilt|| <= bound (rad), where the acquisition of Sec. 4 (T0 -> Tm, lam sets) fails, or
     where a cable comes closer than ``min_clearance`` (rad) to its swivel axis."""
@@ -346,7 +336,7 @@ def ideal_log(robot, T_path, recorded, *, start_pose=None, starts: int = 400, se
 
     T_path (K + 1, n), recorded (K + 1,) from :func:`schedule`. The start is the unique
     stable equilibrium for T_path[0] (or the one reached from ``start_pose``); every row is
-    reached by continuation (:func:`cdprlib.acquisition.follow_equilibria`), recorded or
+    reached by continuation (:func:`cdprlib.continuation.follow_equilibria`), recorded or
     not. The log holds the recorded rows (with row 0 = the start), exact increments.
     """
     T_path = np.asarray(T_path, dtype=float)

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lm import batched_lm
+from .lm import batched_lm, status_message
 from .kinematics import inverse_kinematics, dl_dp
 from .rotation import angles_from_rotation, canonical_angles, quaternion_to_matrix, rotation_matrix
 from .statics import (
@@ -78,7 +78,7 @@ class StaticSolveResult:
     Attributes
     ----------
     poses : (B, 6) the last iterates (also ``x``), m and rad.
-    residual : (B,) the max-norm of J^T T - W there, N and N m (the convergence test).
+    residual_max : (B,) the max-norm of J^T T - W there, N and N m (the convergence test).
     converged : (B,) bool, a zero of Eq. (9) was reached (also ``success``).
     iterations : (B,) int, steps computed.
     fun : (B, 6) J^T T - W at ``poses`` (inf where the cable model is invalid).
@@ -88,7 +88,7 @@ class StaticSolveResult:
     """
 
     poses: np.ndarray
-    residual: np.ndarray
+    residual_max: np.ndarray
     converged: np.ndarray
     iterations: np.ndarray
     fun: np.ndarray | None = None
@@ -112,8 +112,6 @@ class StaticSolveResult:
     @property
     def message(self) -> str:
         """How many starts converged, and why the others did not (the status codes)."""
-        from .lm import status_message
-
         st = np.asarray(self.status).ravel()
         codes, counts = np.unique(st, return_counts=True)
         return "; ".join(f"{c} x status {k}: {status_message(k)}" for k, c in zip(codes.tolist(), counts.tolist()))
@@ -124,7 +122,7 @@ class Equilibrium:
     """One equilibrium of Eq. (9).
 
     pose (6,) canonical angles; l, sigma (n,); tension (n,) the assigned tensions;
-    residual: max-norm of J^T T - W; stable / stable_locked and their margins
+    residual_max: max-norm of J^T T - W; stable / stable_locked and their margins
     min_eigenvalue / min_eigenvalue_locked (smallest eigenvalue of the Hessian of V, and of
     its restriction to constant cable lengths); eigenvalues (6,); potential V in J.
     """
@@ -133,7 +131,7 @@ class Equilibrium:
     l: np.ndarray
     sigma: np.ndarray
     tension: np.ndarray
-    residual: float
+    residual_max: float
     stable: bool
     stable_locked: bool
     min_eigenvalue: float
@@ -146,7 +144,7 @@ class Equilibrium:
             "pose": self.pose.tolist(),
             "l": self.l.tolist(),
             "sigma": self.sigma.tolist(),
-            "residual": float(self.residual),
+            "residual_max": float(self.residual_max),
             "stable": bool(self.stable),
             "stable_locked": bool(self.stable_locked),
             "min_eigenvalue": float(self.min_eigenvalue),
@@ -213,7 +211,7 @@ def solve_static(
     out = batched_lm(model, jacobian, p, r_tol=thr, x_tol=0.0, max_iter=max_iter)
     return StaticSolveResult(
         poses=out.x.reshape(batch + (6,)),
-        residual=np.abs(out.r).max(-1).reshape(batch),
+        residual_max=np.abs(out.r).max(-1).reshape(batch),
         converged=out.converged.reshape(batch),
         iterations=out.iterations.reshape(batch),
         fun=out.r.reshape(batch + (6,)),
@@ -370,7 +368,7 @@ def static_equilibria(
             l=kin.l[i],
             sigma=kin.sigma[i],
             tension=T.copy(),
-            residual=float(res[i]),
+            residual_max=float(res[i]),
             stable=bool(st[i]),
             stable_locked=bool(st_l[i]),
             min_eigenvalue=float(eig[i, 0]),

@@ -62,7 +62,7 @@ class FGSResult:
     Attributes
     ----------
     pose : (B, 6) the solution (also ``x``), m and rad.
-    residual : (B,) the Euclidean norm ||F|| at the solution (NaN where not converged).
+    residual_norm : (B,) the Euclidean norm ||F|| at the solution (NaN where not converged).
     tension : (B, n) the tensions of Eq. (12) there, N.
     success : (B,) bool, status > 0.
     iterations : (B,) steps computed.
@@ -74,7 +74,7 @@ class FGSResult:
     """
 
     pose: np.ndarray
-    residual: np.ndarray
+    residual_norm: np.ndarray
     tension: np.ndarray
     success: np.ndarray
     iterations: np.ndarray
@@ -185,7 +185,7 @@ def solve_fgs(
     )
     shape = () if single else batch
     return FGSResult(
-        pose=x.reshape(shape + (6,)), residual=res.reshape(shape), tension=T.reshape(shape + (robot.n,)),
+        pose=x.reshape(shape + (6,)), residual_norm=res.reshape(shape), tension=T.reshape(shape + (robot.n,)),
         success=success.reshape(shape), iterations=iters.reshape(shape), message=msg,
         fun=rr.reshape(shape + (rr.shape[-1],)), status=status.reshape(shape),
     )

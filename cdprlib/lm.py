@@ -7,13 +7,15 @@ problem keeps its own damping factor mu_b (Marquardt's diagonal scaling). A step
 accepted when it lowers ||r_b||^2.
 
 scipy's ``least_squares`` is the reference for one problem; this loop exists because the
-multi-starts and the calibration solve thousands of 6-unknown problems, where a Python
-loop over scipy calls would dominate the time.
+multi-starts of Eq. (9) and of the stand-alone Eq. (15) solve thousands of independent
+6-unknown problems to a zero of the residual, where a Python loop over scipy calls would
+dominate the time. Least squares with shared unknowns (the calibration, its search, its
+start pose) is the job of :func:`cdprlib.calibration.solver.arrow_least_squares`.
 
 Status codes
 ------------
 Every solver of cdprlib (this one, the static and forward geometrico-static solvers built
-on it, and both calibration paths of :mod:`cdprlib.calibration.solvers`) reports the
+on it, and both calibration paths of :mod:`cdprlib.calibration.solver`) reports the
 codes of :data:`STATUS_MESSAGES`. They are scipy's ``least_squares`` codes where the
 meaning is the same (0 to 4), plus two of its own: 5, a zero of the residual (a residual
 tolerance, which scipy does not have) and -2, a starting point where the model is not

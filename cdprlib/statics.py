@@ -50,6 +50,7 @@ __all__ = [
     "complement",
     "geometric_jacobian",
     "external_wrench",
+    "specific_force",
     "tensions",
     "tensions_lstsq",
     "static_residual",
@@ -155,6 +156,16 @@ def external_wrench(robot, kin: Kinematics) -> np.ndarray:
     W[..., :3] = mgv
     W[..., 3:] = cross(gr, np.broadcast_to(mgv, gr.shape))
     return W
+
+
+def specific_force(robot, R) -> np.ndarray:
+    """What an accelerometer on the platform reads at rest, f = R^T (-g), shape (B, 3), m/s^2.
+
+    R : (B, 3, 3) platform rotations (``Kinematics.R``); g = ``robot.gravity_vector`` (base
+    frame); f is in the platform frame (axes along it): f = R^T [0, 0, 9.81] for gravity
+    along -z.
+    """
+    return np.einsum("...ji,j->...i", np.asarray(R, float), -np.asarray(robot.gravity_vector, float))
 
 
 def tensions(robot, kin: Kinematics, split=None, J=None, W=None) -> np.ndarray:

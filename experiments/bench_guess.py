@@ -70,7 +70,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import cdprlib  # noqa: E402
-from cdprlib.acquisition import clear_start_cache, follow_equilibria, start_equilibrium, tension_schedule  # noqa: E402
+from cdprlib.continuation import clear_start_cache, follow_equilibria, start_equilibrium  # noqa: E402
+from cdprlib.acquisition import tension_schedule  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.kinematics import inverse_kinematics  # noqa: E402
 from cdprlib.studies import code_version  # noqa: E402

@@ -36,8 +36,11 @@ import time
 import numpy as np
 
 import cdprlib
-from cdprlib import uncertainty as U
-from cdprlib.acquisition import MeasurementModel, simulate_acquisition
+from cdprlib.calibration.evidence import predict_covariance
+from cdprlib.calibration.layout import truth_x
+from cdprlib.noise import F3_WEIGHT, measurement_weights
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import simulate_acquisition
 from cdprlib.studies import add_study_arguments, atomic_write_text, code_version, collect, run_study, study_options
 from cdprlib.studies import tasks as study_tasks
 
@@ -86,8 +89,8 @@ def main(argv=None) -> int:
     robot = cdprlib.load_robot(ROBOT)
     model = MeasurementModel(dl_std=args.dl_std, dsigma_std=args.dsigma_std)
     acq = simulate_acquisition(robot, T0, TM, args.lam)
-    pred = U.predict_covariance(robot, acq.to_log(), U.truth_x(acq), acq.p0, model,
-                                U.measurement_weights(model, robot.n))
+    pred = predict_covariance(robot, acq.to_log(), truth_x(acq), acq.p0, model,
+                                measurement_weights(model, robot.n))
     prov = Provenance("bench_montecarlo", script=__file__, data=[ROBOT],
                       params={k: getattr(args, k) for k in ("n", "lam", "dl_std", "dsigma_std", "seed")})
     row = {"date": stamp, "n": args.n, "lam": args.lam, "mode": result.mode, "wall_s": round(wall, 3),

@@ -68,9 +68,10 @@ def main(argv=None) -> int:
     t, res = _median_time(robot, log, guess, args.repeat)
     rows.append(("swivel,length (default)", "-", t, res))
     if not args.default_only:
-        from cdprlib.calibration.identify import precheck
-        from cdprlib.calibration.model import CalibrationProblem
-        from cdprlib.calibration.sensors import sensor_log, tilted_frames
+        from cdprlib.calibration.evidence import precheck
+        from cdprlib.calibration.problem import CalibrationProblem
+        from cdprlib.acquisition import sensor_log
+        from cdprlib.calibration.blocks.swivel_axis import tilted_frames
 
         dl = np.array(acq.dl)
         dl[:, 0] *= 0.985
@@ -81,7 +82,7 @@ def main(argv=None) -> int:
         log_la = sensor_log(acq, robot, sensors=("length", "accelerometer"))
         log_all = sensor_log(acq, robot, sensors=("swivel", "length", "accelerometer"))
         cases = [
-            ("swivel,length (generic path, winch-scale on an exact log)", log, {"estimate": ("winch-scale",)}),
+            ("swivel,length + winch-scale (an exact log)", log, {"estimate": ("winch-scale",)}),
             ("swivel,length + winch-scale (dl_1 1.5 % short)", log_ws, {"estimate": ("winch-scale",)}),
             ("swivel,length + swivel-axis (1 degree tilts)", log_t, {"estimate": ("swivel-axis",)}),
             ("length,accelerometer", log_la, {}),

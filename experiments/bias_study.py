@@ -47,7 +47,8 @@ sys.path.insert(0, str(ROOT / "experiments"))
 from _provenance import RESULTS, Provenance  # noqa: E402
 
 import cdprlib  # noqa: E402
-from cdprlib.acquisition import MeasurementModel, noisy_log  # noqa: E402
+from cdprlib.noise import MeasurementModel  # noqa: E402
+from cdprlib.acquisition import noisy_log  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
@@ -131,7 +132,7 @@ def main(argv=None) -> int:
             nan6 = np.full(6, np.nan)
             err = res.p0 - acq.p0 if ok else nan6
             std, bias = (res.p0_std, res.p0_bias) if ok else (nan6, nan6)
-            cov = res.diagnostics.p0_std_covariance if ok and res.diagnostics is not None else nan6
+            cov = res.evidence.p0_std_covariance if ok and res.evidence is not None else nan6
             rows.append({"case": c["case"], "lam": c["lam"], "dl_std": c["dl_std"], "declared": c["declared"],
                          "seed": seed, "success": ok,
                          **{f"err_{k}": float(v) for k, v in zip(COMP, err)},

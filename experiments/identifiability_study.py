@@ -7,7 +7,7 @@ and the Jacobian of Eq. (22) is taken at the solution, which for ideal data is t
 X* (for the Sec. 4 design at lam = 60 the script also calibrates from the perturbed guess
 of Sec. 5.1 and records how far the final Jacobian of the solver is from the one at X*).
 Two row scalings: the paper's unweighted problem, and the weights of the noise model
-(1/dsigma_std, 1/dl_std, F3 weight :data:`cdprlib.uncertainty.F3_WEIGHT`; default noise
+(1/dsigma_std, 1/dl_std, F3 weight :data:`cdprlib.noise.F3_WEIGHT`; default noise
 dl_std = 0.5 mm, dsigma_std = 1 mrad). Columns in SI units (m, rad). For each: singular
 values, condition number, the weakest direction of X (its shares in sigma^0, l^0, pose
 positions and angles), the eigenvalues of the reduced information S on [sigma^0; l^0] and

@@ -65,7 +65,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
 import cdprlib  # noqa: E402
-from cdprlib.acquisition import start_equilibrium  # noqa: E402
+from cdprlib.continuation import start_equilibrium  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.rotation import rotation_matrix  # noqa: E402

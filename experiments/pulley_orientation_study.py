@@ -3,7 +3,7 @@
 The paper's robot and acquisition (T0 = 40 N, Tm = 80 N, lam = 60) with the pulley frames
 of Table 1 turned in their own axes (:mod:`cdprlib.design`: tilt alpha of k about i, beta
 about j, spin gamma of i, j about k; D_i fixed). Noise: encoder level,
-:data:`cdprlib.design.DEFAULT_NOISE` (2 pi / 2**16 rad on each Delta sigma*, 10 um on each
+:data:`cdprlib.studies.tasks.ENCODER_NOISE` (2 pi / 2**16 rad on each Delta sigma*, 10 um on each
 Delta l*). Four stages, each a :func:`cdprlib.studies.run_study` (resumable) in
 ``data/results/pulley_orientation/<stage>/``:
 
@@ -199,7 +199,7 @@ def _main(argv=None) -> int:
         df[f"sigma_range_{j + 1}"] = [c[j] if isinstance(c, list) else np.nan for c in sweep["sigma_range"]]
     atomic_write_text(csv_out, df.to_csv(index=False, float_format="%.9g"))
     summary = {
-        "noise": design.DEFAULT_NOISE.to_json(),
+        "noise": study_tasks.ENCODER_NOISE.to_json(),
         "T0": [40.0, 40.0, 40.0], "Tm": [80.0, 80.0, 80.0], "lam": args.lam,
         "spin": spin[["task_id", "dp0", "dposes", "dsigma0_shift", "dlog", "kappa", "kappa_turned",
                       "p0_std", "p0_std_turned"]].to_dict(orient="records"),

@@ -2,20 +2,20 @@
 
 Run: ``python experiments/sensors_study.py [--seeds 20] [--force]``
 
-Three parts, one script (:mod:`cdprlib.calibration.sensors`, :mod:`cdprlib.calibration.identify`):
+Three parts, one script (:mod:`cdprlib.calibration.blocks`, :mod:`cdprlib.calibration.evidence`):
 
 * **Identifiability** (``sensors_identifiability.csv``): the Sec. 4 acquisition of the paper
   robot (``data/robots/cablecon2019.toml``; T0, Tm of ``data/paper/section5.csv``), ideal
   measurements, lam = 24, 60, 120, for the sensor sets of :data:`SENSOR_SETS` and the
   parameter groups of :data:`GROUP_SETS`: the pre-check
-  (:func:`cdprlib.calibration.identify.precheck`) at the truth, i.e. the count of
+  (:func:`cdprlib.calibration.evidence.precheck`) at the truth, i.e. the count of
   equations and unknowns, then the scaled singular values of the Jacobian (22). Each row:
   identifiable or refused (the reason's first words), the condition number, and the
   predicted standard deviation of p0 under :data:`NOISE` (0.1 mm on the lengths, 1 mrad on
   the swivel angles, 0.01 m/s^2 on each accelerometer axis): the covariance of the shared
   unknowns (sandwich form) carried to p0 through the start set's rows (Eq. 15 with these
   sensors, linearised at the true p0; the start's own accelerometer reading adds its noise):
-  the library's :func:`cdprlib.uncertainty.problem_covariance`, the covariance behind
+  the library's :func:`cdprlib.calibration.evidence.problem_covariance`, the covariance behind
   ``calibrate``'s ``p0_std`` for any sensors, reported as the root sum of squares
   of the three position components (mm) and of the three angles (mrad).
 * **SIMULATED prototype** (``sensors_virtual_prototype.csv``): NOT the paper's Table 2
@@ -71,11 +71,15 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
-from cdprlib.acquisition import MeasurementModel, simulate_acquisition  # noqa: E402
+from cdprlib.noise import MeasurementModel  # noqa: E402
+from cdprlib.acquisition import simulate_acquisition  # noqa: E402
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess  # noqa: E402
-from cdprlib.calibration.diagnostics import DEFAULT_NOISE  # noqa: E402
-from cdprlib.calibration.identify import precheck, row_noise_std, sensor_weights  # noqa: E402
-from cdprlib.calibration.sensors import IdentifiabilityError, specific_force, tilted_frames  # noqa: E402
+from cdprlib.noise import DEFAULT_NOISE  # noqa: E402
+from cdprlib.calibration.evidence import precheck  # noqa: E402
+from cdprlib.noise import row_std, row_weights  # noqa: E402
+from cdprlib.calibration.evidence import IdentifiabilityError  # noqa: E402
+from cdprlib.statics import specific_force  # noqa: E402
+from cdprlib.calibration.blocks.swivel_axis import tilted_frames  # noqa: E402
 from cdprlib.fgs import wrap_angle  # noqa: E402
 from cdprlib.kinematics import inverse_kinematics  # noqa: E402
 from cdprlib.logs import MeasurementLog, read_log, without_start_set  # noqa: E402
@@ -83,7 +87,7 @@ from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.rotation import rotation_distance  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
-from cdprlib.uncertainty import problem_covariance  # noqa: E402
+from cdprlib.calibration.evidence import problem_covariance  # noqa: E402
 
 from _provenance import RESULTS, Provenance  # noqa: E402
 
@@ -137,11 +141,11 @@ def with_acc(log: MeasurementLog, acc) -> MeasurementLog:
 
 def p0_covariance(problem: CalibrationProblem, s, poses, p0, noise) -> np.ndarray:
     """(6, 6) covariance of p0 predicted under ``noise``, linearised at (s, poses, p0): the
-    library's (:func:`cdprlib.uncertainty.problem_covariance`, what ``calibrate``'s evidence
+    library's (:func:`cdprlib.calibration.evidence.problem_covariance`, what ``calibrate``'s evidence
     reports as ``p0_std``): the sandwich covariance of the shared unknowns carried to p0
     through the start set's rows, plus the noise of the start's own readings."""
     A, B = problem.blocks(problem.join_x(s, poses))
-    return problem_covariance(problem, A, B, s, p0, row_noise_std(problem, noise, quantization=False)).cov_p0
+    return problem_covariance(problem, A, B, s, p0, row_std(problem.row_slices, problem.m, noise, quantization=False)).cov_p0
 
 
 # --- a. identifiability ---------------------------------------------------------------------
@@ -160,12 +164,12 @@ def identifiability_rows(robot, T0, TM) -> list[dict]:
                 try:
                     pr = CalibrationProblem(robot, log, sensors=sensors, estimate=groups)
                     pr = CalibrationProblem(robot, log, sensors=sensors, estimate=groups,
-                                            weights=sensor_weights(pr, NOISE))
+                                            weights=row_weights(pr.row_slices, pr.m, NOISE))
                 except ValueError as exc:  # a group whose sensor is missing
                     row["reason"] = first_words(exc)
                     rows.append(row)
                     continue
-                s = pr.pack_shared(wrap_angle(acq.sigma[0]), acq.l[0])
+                s = pr.layout.pack_shared(wrap_angle(acq.sigma[0]), acq.l[0])
                 x = pr.join_x(s, acq.poses[1:])
                 try:
                     rep = precheck(pr, x, NOISE)
@@ -235,7 +239,7 @@ def prototype_rows(robot, T0, TM, seeds: int) -> list[dict]:
 # --- c. the real run ------------------------------------------------------------------------
 
 def residual_rms(problem: CalibrationProblem, res) -> dict:
-    r = np.asarray(res.residual)
+    r = np.asarray(res.fun)
     rs = problem.row_slices
     out = {"rms_length_mm": math.nan, "rms_swivel_deg": math.nan}
     if "length" in rs:
@@ -243,7 +247,7 @@ def residual_rms(problem: CalibrationProblem, res) -> dict:
     if "swivel" in rs:
         out["rms_swivel_deg"] = float(np.degrees(np.sqrt(np.mean(r[:, rs["swivel"]] ** 2))))
     # the residuals in units of the default noise: the factor that rescales the predicted std
-    sd = row_noise_std(problem, None)
+    sd = row_std(problem.row_slices, problem.m, None)
     meas = sd > 0
     z = r[:, meas] / sd[meas]
     dof = problem.rows - problem.size
@@ -268,7 +272,7 @@ def real_rows(seed: int) -> list[dict]:
                 row.update(precheck="refused: " + first_words(exc), message=first_words(exc))
                 rows.append(row)
                 continue
-            pre = res.identifiability_report
+            pre = res.precheck
             row["precheck"] = "identifiable" if (pre is None or pre.identifiable) else "refused"
             row.update(success=bool(res.success), message=first_words(res.message, 20),
                        condition_number=float(res.condition_number))
@@ -281,7 +285,7 @@ def real_rows(seed: int) -> list[dict]:
             row["uncertainty_source"] = res.uncertainty_source
             for g in groups:  # predicted std under the default noise (the report at the solution)
                 v = np.asarray(res.parameters[g])
-                sd = np.asarray(res.solution_report.std[g] if res.solution_report is not None else res.parameters_std[g])
+                sd = np.asarray(res.evidence.report.std[g] if res.evidence is not None else res.parameters_std[g])
                 if g == "winch-scale":
                     for i in range(robot.n):
                         row[f"scale_{i + 1}_pct"] = float(100 * (v[i] - 1))

@@ -19,7 +19,7 @@ Monte Carlo groups (task ids ``group/lam/weighting/scale/rep``):
 
 Predictions (in the driver), next to the paper's own experiment (ideal data, unweighted,
 one calibration per lam): the linearised covariance of p0 at the truth for every lam,
-weighted (F3 weight :data:`cdprlib.uncertainty.F3_WEIGHT`, and the constrained limit) and
+weighted (F3 weight :data:`cdprlib.noise.F3_WEIGHT`, and the constrained limit) and
 unweighted; its dependence on the F3 weight; and, for lam = 60, from the final Jacobian of
 one noisy calibration, and the solver's effort on one noisy log for F3 weights 1e2 ... 1e8
 (at most 5000 residual evaluations each).
@@ -49,8 +49,11 @@ import time
 import numpy as np
 
 import cdprlib
-from cdprlib import uncertainty as U
-from cdprlib.acquisition import MeasurementModel, noisy_log, simulate_acquisition
+from cdprlib.calibration.evidence import predict_covariance
+from cdprlib.calibration.layout import truth_x
+from cdprlib.noise import F3_WEIGHT, measurement_weights
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import noisy_log, simulate_acquisition
 from cdprlib.calibration import calibrate, initial_guess
 from cdprlib.paperdata import read_paper_values
 from cdprlib.rotation import rotation_distance
@@ -76,7 +79,7 @@ def case(args):
 
 
 def build_tasks(args) -> list[dict]:
-    base = dict(case(args), tol=args.tol, f3_weight=U.F3_WEIGHT)
+    base = dict(case(args), tol=args.tol, f3_weight=F3_WEIGHT)
     tasks = []
 
     def add(group, lam, weighting, scale, reps):
@@ -110,14 +113,14 @@ def predictions(args) -> list[dict]:
         d.update({f"std_l0_{i + 1}": float(np.sqrt(pr.cov_s[robot.n + i, robot.n + i])) for i in range(robot.n)})
         rows.append(d)
 
-    w = U.measurement_weights(model, robot.n)
+    w = measurement_weights(model, robot.n)
     for lam in LAMBDAS:
         acq = simulate_acquisition(robot, c["T0"], c["Tm"], lam)
-        log, x = acq.to_log(), U.truth_x(acq)
-        row(lam, "measurement", U.F3_WEIGHT, "truth", U.predict_covariance(robot, log, x, acq.p0, model, w))
+        log, x = acq.to_log(), truth_x(acq)
+        row(lam, "measurement", F3_WEIGHT, "truth", predict_covariance(robot, log, x, acq.p0, model, w))
         row(lam, "measurement", float("inf"), "truth",
-            U.predict_covariance(robot, log, x, acq.p0, model, w, exact_limit=True))
-        row(lam, "none", 1.0, "truth", U.predict_covariance(robot, log, x, acq.p0, model, None))
+            predict_covariance(robot, log, x, acq.p0, model, w, exact_limit=True))
+        row(lam, "none", 1.0, "truth", predict_covariance(robot, log, x, acq.p0, model, None))
         # the paper's experiment: ideal data, unweighted, from the guess of Sec. 5.1
         guess = initial_guess(robot, log, guess_T0=c["guess_T0"])
         ideal = calibrate(robot, log, guess=guess)
@@ -127,17 +130,17 @@ def predictions(args) -> list[dict]:
                      "ideal_success": bool(ideal.success)})
         if lam == 60:
             for f3 in F3_SWEEP:
-                wf = U.measurement_weights(model, robot.n, f3)
-                row(lam, "measurement", f3, "truth (F3 sweep)", U.predict_covariance(robot, log, x, acq.p0, model, wf))
+                wf = measurement_weights(model, robot.n, f3)
+                row(lam, "measurement", f3, "truth (F3 sweep)", predict_covariance(robot, log, x, acq.p0, model, wf))
             # from the final Jacobian of one noisy calibration, at its solution
             res = calibrate(robot, noisy_log(acq, model, 0), guess=guess, weights=w)
-            row(lam, "measurement", U.F3_WEIGHT, "solution (final Jacobian, seed 0)",
-                U.predict_covariance(robot, log, res.x, res.p0, model, w, jac=res.jac))
+            row(lam, "measurement", F3_WEIGHT, "solution (final Jacobian, seed 0)",
+                predict_covariance(robot, log, res.x, res.p0, model, w, jac=res.jac))
             # what a large F3 weight does to the solver: one noisy log (seed 0), capped effort
             for f3 in SOLVER_F3:
                 t = time.perf_counter()
                 r = calibrate(robot, noisy_log(acq, model, 0), guess=guess,
-                              weights=U.measurement_weights(model, robot.n, f3), ftol=args.tol, xtol=args.tol,
+                              weights=measurement_weights(model, robot.n, f3), ftol=args.tol, xtol=args.tol,
                               gtol=args.tol, max_nfev=SOLVER_MAX_NFEV)
                 rows.append({"lam": lam, "weighting": "measurement", "f3_weight": f3, "where": "solver",
                              "solver_nfev": int(r.nfev), "solver_success": bool(r.success),
@@ -221,7 +224,7 @@ def main(argv=None) -> int:
         "script": "experiments/uncertainty_study.py",
         "case": case(args) | {"robot": str(ROBOT.relative_to(ROOT))},
         "noise": {"dl_std_m": args.dl_std, "dsigma_std_rad": args.dsigma_std},
-        "f3_weight": U.F3_WEIGHT,
+        "f3_weight": F3_WEIGHT,
         "lambdas": list(LAMBDAS), "scales": list(SCALES),
         "tasks": result.n_tasks, "ok": result.n_ok, "failed": result.n_failed,
         "calibrations_failed": int((~df["success"].astype(bool)).sum()) if len(df) else None,

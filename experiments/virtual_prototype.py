@@ -75,7 +75,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
 import cdprlib  # noqa: E402
-from cdprlib.acquisition import AcquisitionError, MeasurementModel, simulate_acquisition, start_equilibrium  # noqa: E402
+from cdprlib.continuation import AcquisitionError, start_equilibrium  # noqa: E402
+from cdprlib.noise import MeasurementModel  # noqa: E402
+from cdprlib.acquisition import simulate_acquisition  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
 from cdprlib.logs import MeasurementLog  # noqa: E402
 from cdprlib.rotation import angles_from_rotation, rotation_distance, rotation_matrix  # noqa: E402

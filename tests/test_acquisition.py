@@ -10,15 +10,10 @@ from hypothesis import strategies as st
 
 import cdprlib
 from cdprlib import design
-from cdprlib import acquisition as acqmod
-from cdprlib.acquisition import (
-    AcquisitionError,
-    MeasurementModel,
-    follow_equilibria,
-    simulate_acquisition,
-    start_equilibrium,
-    tension_schedule,
-)
+from cdprlib import continuation as contmod
+from cdprlib.continuation import AcquisitionError, follow_equilibria, start_equilibrium
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import simulate_acquisition, tension_schedule
 from cdprlib.equilibria import Equilibrium, static_equilibria
 from cdprlib.kinematics import inverse_kinematics
 from cdprlib.statics import wrench_residual
@@ -205,16 +200,16 @@ def test_measurement_model_validation():
 
 def _fake_equilibrium(pose, stable):
     return Equilibrium(pose=np.asarray(pose, float), l=np.ones(3), sigma=np.zeros(3), tension=T0.copy(),
-                       residual=0.0, stable=stable, stable_locked=stable, min_eigenvalue=1.0 if stable else -1.0,
+                       residual_max=0.0, stable=stable, stable_locked=stable, min_eigenvalue=1.0 if stable else -1.0,
                        min_eigenvalue_locked=1.0, eigenvalues=np.ones(6), potential=0.0)
 
 
 def test_several_stable_starts_are_an_error_unless_a_start_pose_is_given(robot, monkeypatch):
     p0 = start_equilibrium(robot, T0)
     other = p0 + np.array([0.3, 0, 0, 0, 0, 0])
-    monkeypatch.setattr(acqmod, "static_equilibria",
+    monkeypatch.setattr(contmod, "static_equilibria",
                         lambda *a, **k: [_fake_equilibrium(p0, True), _fake_equilibrium(other, True)])
-    acqmod.clear_start_cache()  # the multi-start must run again, on the fake equilibria
+    cdprlib.continuation.clear_start_cache()  # the multi-start must run again, on the fake equilibria
     with pytest.raises(AcquisitionError, match="2 stable equilibria") as exc:
         simulate_acquisition(robot, T0, TM, 12)
     assert exc.value.k == 0
@@ -223,8 +218,8 @@ def test_several_stable_starts_are_an_error_unless_a_start_pose_is_given(robot, 
 
 
 def test_no_stable_start_is_an_error(robot, monkeypatch):
-    monkeypatch.setattr(acqmod, "static_equilibria", lambda *a, **k: [_fake_equilibrium(np.zeros(6), False)])
-    acqmod.clear_start_cache()  # the multi-start must run again, on the fake equilibria
+    monkeypatch.setattr(contmod, "static_equilibria", lambda *a, **k: [_fake_equilibrium(np.zeros(6), False)])
+    cdprlib.continuation.clear_start_cache()  # the multi-start must run again, on the fake equilibria
     with pytest.raises(AcquisitionError, match="no stable equilibrium"):
         start_equilibrium(robot, T0)
 
@@ -232,7 +227,7 @@ def test_no_stable_start_is_an_error(robot, monkeypatch):
 def test_the_start_pose_is_found_once_per_robot_and_T0(robot, monkeypatch):
     """Sec. 4: the start pose for T0 is computed once; a later call with the same robot numbers,
     T0 and multi-start arguments returns the same bits without running the multi-start."""
-    acqmod.clear_start_cache()
+    cdprlib.continuation.clear_start_cache()
     p0 = start_equilibrium(robot, T0)
     calls = []
 
@@ -240,7 +235,7 @@ def test_the_start_pose_is_found_once_per_robot_and_T0(robot, monkeypatch):
         calls.append(args[1])
         return static_equilibria(*args, **kwargs)
 
-    monkeypatch.setattr(acqmod, "static_equilibria", counted)
+    monkeypatch.setattr(contmod, "static_equilibria", counted)
     again = start_equilibrium(robot, T0)
     assert calls == [] and again.tobytes() == p0.tobytes()
     again[0] += 1.0  # a copy: the kept pose is not changed through it
@@ -254,17 +249,17 @@ def test_the_start_pose_is_found_once_per_robot_and_T0(robot, monkeypatch):
     start_equilibrium(robot, T0, starts=50)
     start_equilibrium(robot, T0, seed=1)
     assert len(calls) == 4
-    acqmod.clear_start_cache()
+    cdprlib.continuation.clear_start_cache()
     np.testing.assert_array_equal(start_equilibrium(robot, T0), p0)  # the same deterministic multi-start
     assert len(calls) == 5
 
 
 def test_an_ambiguous_start_is_not_kept(robot, monkeypatch):
-    acqmod.clear_start_cache()
+    cdprlib.continuation.clear_start_cache()
     p0 = start_equilibrium(robot, T0)
-    monkeypatch.setattr(acqmod, "static_equilibria",
+    monkeypatch.setattr(contmod, "static_equilibria",
                         lambda *a, **k: [_fake_equilibrium(p0 + 0.1, True), _fake_equilibrium(p0 + 0.3, True)])
-    acqmod.clear_start_cache()
+    cdprlib.continuation.clear_start_cache()
     for _ in range(2):  # raised again: an error is not kept
         with pytest.raises(AcquisitionError, match="2 stable equilibria"):
             start_equilibrium(robot, T0)

@@ -14,13 +14,14 @@ from hypothesis import strategies as st
 import cdprlib
 from cdprlib import design
 from cdprlib import cli
-from cdprlib.acquisition import AcquisitionError, MeasurementModel, simulate_acquisition
+from cdprlib.continuation import AcquisitionError
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import simulate_acquisition
 from cdprlib.calibration import (
     STRATEGIES,
     CalibrationProblem,
     EvaluatedPoint,
     calibrate,
-    fused_pose_block,
     initial_guess,
     pose_block_reference,
 )
@@ -252,7 +253,7 @@ def test_fused_block_matches_the_core_functions(robot, which):
     P = _random_poses(rb, 40, seed=1)
     prob = CalibrationProblem(rb, MeasurementLog(T=np.full((4, rb.n), 10.0), dl=np.zeros((4, rb.n)),
                                                   dsigma=np.zeros((4, rb.n))))
-    fused = fused_pose_block(rb, prob.evaluate(P), prob.split)
+    fused = prob.pose_block(prob.evaluate(P), weighted=False)
     ref = pose_block_reference(rb, P)
     scale = np.abs(ref).max(axis=(0, 2), keepdims=True)
     np.testing.assert_allclose(fused / scale, ref / scale, atol=1e-12)
@@ -265,7 +266,7 @@ def test_fused_block_matches_the_core_functions_hypothesis(dp):
     P = (P0_PAPER + np.asarray(dp))[None]
     prob = CalibrationProblem(rb, MeasurementLog(T=np.full((4, 3), 40.0), dl=np.zeros((4, 3)),
                                                   dsigma=np.zeros((4, 3))))
-    fused = fused_pose_block(rb, prob.evaluate(P), prob.split)
+    fused = prob.pose_block(prob.evaluate(P), weighted=False)
     ref = pose_block_reference(rb, P)
     np.testing.assert_allclose(fused, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
 
@@ -525,7 +526,7 @@ def _dense_arrow(A, B):
 def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):
     """normal_equations + schur_step = the dense solve of (J^T J + mu D) dX = -J^T G, D =
     diag(J^T J), for one point and for a batch (each point its own mu)."""
-    from cdprlib.calibration.solvers import normal_equations, schur_step
+    from cdprlib.calibration.solver import normal_equations, schur_step
 
     rng = np.random.default_rng(seed)
     m = 9
@@ -549,7 +550,7 @@ def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):
 
 
 def test_schur_step_is_nan_where_the_damped_system_is_singular():
-    from cdprlib.calibration.solvers import normal_equations, schur_step
+    from cdprlib.calibration.solver import normal_equations, schur_step
 
     rng = np.random.default_rng(0)
     A, B, r = rng.normal(size=(2, 3, 9, 2)), rng.normal(size=(2, 3, 9, 6)), rng.normal(size=(2, 3, 9))

@@ -35,7 +35,7 @@ def test_static_json_stable_first(capsys):
     code, out, err = run(capsys, "static", "--robot", str(PAPER_ROBOT), "--tension", "40", "40", "40", "--starts", "100", "--json")
     assert code == 0
     sols = json.loads(out)["solutions"]
-    assert sols and {"pose", "l", "sigma", "residual", "stable", "stable_locked", "min_eigenvalue"} <= set(sols[0])
+    assert sols and {"pose", "l", "sigma", "residual_max", "stable", "stable_locked", "min_eigenvalue"} <= set(sols[0])
     assert sols[0]["stable"] and not any(s["stable"] for s in sols[1:])
     assert "equilibria" in err  # progress on stderr, not stdout
 
@@ -50,7 +50,7 @@ def p_eq():
     """The stable equilibrium for T0 = 40 N as command-line words (the printed p0 is rounded: it is
     no exact equilibrium, so sigma and l of it are inconsistent with Eq. 15 at the 1e-4 level)."""
     from cdprlib import load_robot
-    from cdprlib.acquisition import start_equilibrium
+    from cdprlib.continuation import start_equilibrium
 
     return [repr(float(v)) for v in start_equilibrium(load_robot(PAPER_ROBOT), [40.0, 40.0, 40.0], starts=100)]
 
@@ -62,7 +62,7 @@ def test_fgs_json(capsys, p_eq):
                        "--length", *map(str, ik["l"]), "--guess", *P0, "--json")
     assert code == 0
     d = json.loads(out)
-    assert set(d) == {"pose", "residual", "tension"} and len(d["pose"]) == 6
+    assert set(d) == {"pose", "residual_norm", "tension"} and len(d["pose"]) == 6
 
 
 @pytest.mark.parametrize(
@@ -237,7 +237,7 @@ def test_fgs_residual_threshold_is_an_option(capsys, p_eq):
     assert (code, out) == (1, "") and "> 1e-06" in err
     code, out, err = run(capsys, *argv, "--max-residual", "1e-3")
     res = strict_json(out)
-    assert code == 0 and 1e-6 < res["residual"] <= 1e-3
+    assert code == 0 and 1e-6 < res["residual_norm"] <= 1e-3
 
 
 def test_fgs_consistent_data_reach_the_solver_tolerance(capsys, p_eq):
@@ -246,7 +246,7 @@ def test_fgs_consistent_data_reach_the_solver_tolerance(capsys, p_eq):
     for guess in (["--guess", *P0], []):  # near the answer, and the multi-start
         code, out, err = run(capsys, *data, *guess, "--json")
         res = strict_json(out)
-        assert code == 0 and res["residual"] < 1e-9, err
+        assert code == 0 and res["residual_norm"] < 1e-9, err
         np.testing.assert_allclose(res["pose"], [float(v) for v in p_eq], atol=1e-8)
 
 

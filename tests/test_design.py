@@ -11,11 +11,14 @@ from hypothesis import strategies as st
 
 import cdprlib
 from cdprlib import design
-from cdprlib.acquisition import MeasurementModel, noisy_log
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import noisy_log
 from cdprlib.calibration import calibrate
 from cdprlib.fgs import wrap_angle
 from cdprlib.studies import tasks as study_tasks
-from cdprlib.uncertainty import conditioning, truth_x
+from cdprlib.studies.tasks import ENCODER_NOISE
+from cdprlib.calibration.evidence import conditioning
+from cdprlib.calibration.layout import truth_x
 
 from conftest import PAPER_ROBOT, T0, TM
 
@@ -71,7 +74,7 @@ def test_spin_shifts_sigma_only(robot, paper_acq):
     kin_b = cdprlib.inverse_kinematics(spun, paper_acq.poses)
     np.testing.assert_allclose(wrap_angle(kin_b.sigma - kin_a.sigma + gamma), 0.0, atol=1e-12)
     np.testing.assert_allclose(kin_b.l, kin_a.l, atol=1e-13)
-    log = noisy_log(paper_acq, design.DEFAULT_NOISE, 1)
+    log = noisy_log(paper_acq, ENCODER_NOISE, 1)
     ra = calibrate(robot, log)
     rb = calibrate(spun, log)
     assert ra.success and rb.success
@@ -83,8 +86,8 @@ def test_spin_shifts_sigma_only(robot, paper_acq):
     xa = truth_x(paper_acq)
     xb = xa.copy()
     xb[:3] = wrap_angle(xb[:3] - gamma)
-    ma = conditioning(robot, paper_acq.to_log(), xa, design.DEFAULT_NOISE, p0=paper_acq.p0)
-    mb = conditioning(spun, paper_acq.to_log(), xb, design.DEFAULT_NOISE, p0=paper_acq.p0)
+    ma = conditioning(robot, paper_acq.to_log(), xa, ENCODER_NOISE, p0=paper_acq.p0)
+    mb = conditioning(spun, paper_acq.to_log(), xb, ENCODER_NOISE, p0=paper_acq.p0)
     assert mb["kappa"] == pytest.approx(ma["kappa"], rel=1e-9)
     assert mb["p0_std"] == pytest.approx(ma["p0_std"], rel=1e-9)
 
@@ -100,16 +103,16 @@ def test_conditioning_known_case(robot, paper_acq60):
     (kappa = 510.07, predicted |e_p| spread 0.117 mm, which its 240-run Monte Carlo confirms
     with an RMS |e_p| of 0.113 mm). The metric is linear in the noise and free of its units."""
     acq = paper_acq60
-    m = conditioning(robot, acq.to_log(), truth_x(acq), design.DEFAULT_NOISE, p0=acq.p0)
+    m = conditioning(robot, acq.to_log(), truth_x(acq), ENCODER_NOISE, p0=acq.p0)
     assert m["kappa"] == pytest.approx(510.07, rel=1e-4)
     assert m["p0_std"] == pytest.approx(1.1742e-4, rel=1e-3)
     assert m["smax"] >= 1.0 and m["kappa"] == pytest.approx(m["smax"] / m["smin"], rel=1e-12)
-    double = MeasurementModel(dl_std=2 * design.DEFAULT_NOISE.dl_std, dsigma_std=2 * design.DEFAULT_NOISE.dsigma_std)
+    double = MeasurementModel(dl_std=2 * ENCODER_NOISE.dl_std, dsigma_std=2 * ENCODER_NOISE.dsigma_std)
     m2 = conditioning(robot, acq.to_log(), truth_x(acq), double, p0=acq.p0)
     assert m2["p0_std"] == pytest.approx(2 * m["p0_std"], rel=1e-9)
     assert m2["kappa"] == m["kappa"]
     # without p0, Eq. (15) is solved from x as the calibration does: the same answer
-    m3 = conditioning(robot, acq.to_log(), truth_x(acq), design.DEFAULT_NOISE)
+    m3 = conditioning(robot, acq.to_log(), truth_x(acq), ENCODER_NOISE)
     assert m3["p0_std"] == pytest.approx(m["p0_std"], rel=1e-8)
 
 
@@ -121,11 +124,11 @@ def test_tasks_report_failures_instead_of_raising(robot):
     r = study_tasks.orientation_task({"robot": str(ROBOT), "angles": np.c_[tilt, np.zeros(3)].tolist(),
                                       "lam": LAM, "reps": 0}, 0)
     assert r["ok"] and r["clearance"][1] < math.radians(1.0) < min(r["clearance"][0], r["clearance"][2])
-    v, metric = design.orientation_objective(robot, tilt, np.array(T0), np.array(TM), LAM, design.DEFAULT_NOISE,
+    v, metric = design.orientation_objective(robot, tilt, np.array(T0), np.array(TM), LAM, ENCODER_NOISE,
                                              math.radians(80.0), "kappa", design.MIN_CLEARANCE)
     assert v == math.inf and metric is None
     # the same tilt is accepted without the clearance constraint
-    v, metric = design.orientation_objective(robot, tilt, np.array(T0), np.array(TM), LAM, design.DEFAULT_NOISE,
+    v, metric = design.orientation_objective(robot, tilt, np.array(T0), np.array(TM), LAM, ENCODER_NOISE,
                                              math.radians(80.0), "kappa", 0.0)
     assert math.isfinite(v) and metric["kappa"] == pytest.approx(10 ** v)
     # an acquisition that cannot be done (Tm below T0) is a failed task, not an exception

@@ -1,4 +1,4 @@
-"""The evidence a calibration answer carries (cdprlib.calibration.diagnostics), and robust losses.
+"""The evidence a calibration answer carries (cdprlib.calibration.evidence), and robust losses.
 
 Known failure modes of an unguarded least-squares answer, each with the evidence that must
 come with it: a log with no increments (not identifiable), a jump in one increment
@@ -16,11 +16,14 @@ import pytest
 
 import cdprlib
 from cdprlib import cli
-from cdprlib.acquisition import MeasurementModel, noisy_log
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import noisy_log
 from cdprlib.calibration import CalibrationProblem, blocks_from_jacobian, calibrate, initial_guess
-from cdprlib.calibration.diagnostics import DEFAULT_NOISE, IDENTIFIABILITY_TOL, OUTLIER_THRESHOLD, diagnose
+from cdprlib.noise import DEFAULT_NOISE
+from cdprlib.calibration.evidence import IDENTIFIABILITY_TOL, OUTLIER_THRESHOLD, diagnose
 from cdprlib.logs import MeasurementLog, write_log
-from cdprlib.uncertainty import identifiability, jackknife, jacobian_spectrum, start_pose_map, truth_x
+from cdprlib.calibration.evidence import identifiability, jackknife, jacobian_spectrum, start_map
+from cdprlib.calibration.layout import truth_x
 
 from conftest import PAPER_ROBOT, T0, T0_PERT, TM
 
@@ -94,7 +97,7 @@ def test_a_jump_is_named_and_a_robust_loss_removes_it(robot, case60, rows):
     bad = _with(log, dl)
     plain = calibrate(robot, bad, guess=guess)
     assert plain.success and not plain.consistent
-    worst = sorted(plain.diagnostics.rows, key=lambda r: -r["max_standardized"])[: len(rows)]
+    worst = sorted(plain.evidence.rows, key=lambda r: -r["max_standardized"])[: len(rows)]
     assert sorted(r["k"] for r in worst) == rows  # the jump rows stand out ...
     assert set(rows) <= set(plain.outliers)  # ... and are named among the outliers
     assert _ep(plain, acq) > 5e-3
@@ -125,7 +128,7 @@ def test_swapped_cables_and_a_flipped_sign_are_inconsistent(robot, case24, mangl
         assert res.success  # the solver converges to an answer that the evidence disowns
     if res.success:
         assert res.consistent is False and "not consistent" in res.message
-        assert max(r["max_standardized"] for r in res.diagnostics.rows) > 100
+        assert max(r["max_standardized"] for r in res.evidence.rows) > 100
         assert len(res.outliers) > res.poses.shape[0] // 2
     else:  # the flipped sign at lam = 24: no answer at all within the evaluation limit
         assert "did not converge" in res.message and res.to_json()["p0"] is None
@@ -143,7 +146,7 @@ def test_undeclared_noise_gives_an_uncertainty_from_the_residuals(robot, case60)
 
 def test_residual_variance_coefficients_match_the_dense_hat_matrix(robot, case24):
     """C[a, b] = ||W_a^-1 (I - H) W_b||_F^2, computed without H, equals the dense computation."""
-    from cdprlib.uncertainty import residual_variance_coefficients
+    from cdprlib.calibration.evidence import residual_variance_coefficients
     acq, guess = case24
     log = noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 3)
     n, lam = 3, 24
@@ -151,7 +154,7 @@ def test_residual_variance_coefficients_match_the_dense_hat_matrix(robot, case24
         res = calibrate(robot, log, guess=guess, weights=w)
         prob = CalibrationProblem(robot, log, weights=w)
         jac = prob.jacobian(res.x)
-        A, B = blocks_from_jacobian(jac, n, lam)
+        A, B = blocks_from_jacobian(jac, prob.layout)
         J = jac.toarray()
         M = np.eye(J.shape[0]) - J @ np.linalg.pinv(J.T @ J) @ J.T
         Wv = np.ones(J.shape[0]) if w is None else np.tile(w, lam)
@@ -170,7 +173,7 @@ def test_undeclared_noise_on_one_kind_is_attributed_to_it(robot, case60):
     """Noise on the lengths only: the unweighted fit moves much of it onto the swivel rows; the
     estimate undoes that, and the reported uncertainty covers the errors (2 sigma, per component)."""
     acq, guess = case60
-    from cdprlib.uncertainty import noise_from_residuals
+    from cdprlib.calibration.evidence import noise_from_residuals
     inside = []
     for seed in range(60):
         res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=2e-3, dsigma_std=0.0), seed), guess=guess)
@@ -180,9 +183,10 @@ def test_undeclared_noise_on_one_kind_is_attributed_to_it(robot, case60):
     assert (cover >= 0.85).all(), cover
     log = noisy_log(acq, MeasurementModel(dl_std=2e-3, dsigma_std=0.0), 0)
     res = calibrate(robot, log, guess=guess)
-    A, B = blocks_from_jacobian(CalibrationProblem(robot, log).jacobian(res.x), 3, 60)
+    prob = CalibrationProblem(robot, log)
+    A, B = blocks_from_jacobian(prob.jacobian(res.x), prob.layout)
     j = np.arange(9)
-    s_std, l_std = noise_from_residuals(A, B, res.residual, None, [j < 3, (j >= 3) & (j < 6)])
+    s_std, l_std = noise_from_residuals(A, B, res.fun, None, [j < 3, (j >= 3) & (j < 6)])
     assert 1.5e-3 < l_std < 2.5e-3 and s_std < 0.3 * l_std
 
 
@@ -190,9 +194,9 @@ def test_declared_noise_weights_the_fit_and_passes_the_chi_square(robot, case60)
     acq, guess = case60
     noise = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
     res = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=noise)
-    assert res.success and res.consistent and res.diagnostics.noise_declared
+    assert res.success and res.consistent and res.evidence.noise_declared
     assert res.uncertainty_source in ("declared noise", "jackknife")
-    d = res.diagnostics
+    d = res.evidence
     assert d.dof == 3 * (60 - 2) and 0.001 <= d.p_value <= 1.0
     # ten times less noise declared than there is: inconsistent, reported, still an answer
     res2 = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=MeasurementModel(dl_std=1e-5,
@@ -250,18 +254,19 @@ def test_coverage_of_a_large_undeclared_noise_counts_the_bias(robot, case60):
     se = err.std(axis=0) / math.sqrt(len(err))
     assert err[:, 2].mean() < -15e-3  # the bias is there
     assert np.all(np.abs(bias.mean(axis=0) - err.mean(axis=0)) <= 3 * se + 0.2 * np.abs(err.mean(axis=0)))
-    d = res.diagnostics  # the message says so when the bias is comparable with the spread
+    d = res.evidence  # the message says so when the bias is comparable with the spread
     said = any("biased" in note for note in d.notes)
     assert said == bool(np.linalg.norm(d.p0_bias[:3]) > 0.5 * np.linalg.norm(d.p0_std_covariance[:3]))
-    assert not any("biased" in note for note in calibrate(robot, acq.to_log(), guess=guess).diagnostics.notes)
+    assert not any("biased" in note for note in calibrate(robot, acq.to_log(), guess=guess).evidence.notes)
 
 
 def test_linearised_jackknife_matches_leaving_a_set_out(robot, case24):
     acq, guess = case24
     log = noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 5)
     res = calibrate(robot, log, guess=guess)
-    A, B = blocks_from_jacobian(res.jac, 3, log.lam)
-    _, dp0 = jackknife(A, B, res.residual, start_pose_map(robot, res.p0))
+    prob = CalibrationProblem(robot, log)
+    A, B = blocks_from_jacobian(res.jac, prob.layout)
+    _, dp0 = jackknife(A, B, res.fun, start_map(prob, prob.split_x(res.x)[0], res.p0)[0])
     for k in (3, 11, 20):  # refit without set k (rows k of the log are 1-based sets)
         keep = [i for i in range(log.lam + 1) if i != k]
         sub = MeasurementLog(T=log.T[keep], dl=log.dl[keep], dsigma=log.dsigma[keep])
@@ -312,7 +317,7 @@ def test_diagnose_from_the_solver_blocks_equals_from_the_jacobian(robot, case24)
     res = calibrate(robot, log, guess=guess)
     problem = CalibrationProblem(robot, log)
     from_jac = diagnose(problem, res.x, res.jac, res.p0, None)
-    from_blocks = diagnose(problem, res.x, res.jac, res.p0, None, blocks=blocks_from_jacobian(res.jac, 3, log.lam))
+    from_blocks = diagnose(problem, res.x, res.jac, res.p0, None, blocks=blocks_from_jacobian(res.jac, CalibrationProblem(robot, log).layout))
     assert from_blocks.condition_number == pytest.approx(from_jac.condition_number, rel=1e-6)
     np.testing.assert_allclose(from_blocks.p0_std, from_jac.p0_std, rtol=1e-9)
     np.testing.assert_allclose(res.p0_std, from_jac.p0_std, rtol=1e-9)  # calibrate passes the solver's blocks

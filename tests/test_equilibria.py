@@ -18,7 +18,7 @@ def test_every_equilibrium_is_a_critical_point_of_V(paper_robot):
     for e in eqs:
         kin = inverse_kinematics(paper_robot, e.pose)
         assert np.abs(potential_gradient(paper_robot, kin, T)).max() < 1e-8
-        assert e.residual < 1e-8
+        assert e.residual_max < 1e-8
         np.testing.assert_allclose(e.l, kin.l)
         np.testing.assert_allclose(e.sigma, kin.sigma)
     # distinct: no two share position and rotation

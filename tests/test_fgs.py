@@ -21,7 +21,7 @@ def test_fgs_recovers_an_equilibrium_with_and_without_guess(paper_robot):
         res = solve_fgs(paper_robot, eq.sigma, eq.l, guess=guess)
         assert bool(res.success), res.message
         np.testing.assert_allclose(res.pose, eq.pose, atol=1e-9)
-        assert res.residual < 1e-9
+        assert res.residual_norm < 1e-9
         np.testing.assert_allclose(res.tension, [46.6, 23.9, 32.6], atol=1e-7)
 
 
@@ -72,7 +72,7 @@ def test_fgs_converges_on_inconsistent_data(paper_robot, noise):
     for guess in (None, eq.pose):
         res = solve_fgs(paper_robot, sig, lng, guess=guess)
         assert bool(res.success), res.message
-        assert 0 < res.residual < 10 * noise
+        assert 0 < res.residual_norm < 10 * noise
         # a minimum: the gradient J^T F vanishes
         kin = inverse_kinematics(paper_robot, res.pose)
         g = fgs_jacobian(paper_robot, kin).T @ fgs_residual(paper_robot, kin, sig, lng)

@@ -325,7 +325,7 @@ def test_fuzz_fgs(files, mutations, sigma, length, guess, scale):
         argv += ["--guess", *P_EQ]
     code, doc, where = check(argv)
     if code == 0:
-        assert doc["residual"] <= cli.FGS_MAX_RESIDUAL, where  # never a pose that is no solution
+        assert doc["residual_norm"] <= cli.FGS_MAX_RESIDUAL, where  # never a pose that is no solution
 
 
 @settings(max_examples=250, **SETTINGS)

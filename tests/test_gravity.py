@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 import cdprlib
 from cdprlib.acquisition import simulate_acquisition
-from cdprlib.calibration import CalibrationProblem, calibrate, fused_pose_block, pose_block_reference
+from cdprlib.calibration import CalibrationProblem, calibrate, pose_block_reference
 from cdprlib.equilibria import static_equilibria
 from cdprlib.kinematics import inverse_kinematics
 from cdprlib.logs import MeasurementLog
@@ -106,7 +106,7 @@ def test_fused_calibration_block_takes_the_gravity_vector(seed, n):
         return
     prob = CalibrationProblem(robot, MeasurementLog(T=np.full((4, n), 10.0), dl=np.zeros((4, n)),
                                                      dsigma=np.zeros((4, n))))
-    fused = fused_pose_block(robot, prob.evaluate(P), prob.split)
+    fused = prob.pose_block(prob.evaluate(P), weighted=False)
     ref = pose_block_reference(robot, P)
     scale = np.abs(ref).max(axis=(0, 2), keepdims=True)
     np.testing.assert_allclose(fused / scale, ref / scale, atol=1e-10)

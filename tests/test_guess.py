@@ -12,8 +12,9 @@ from hypothesis import HealthCheck, given, settings
 
 import cdprlib
 from cdprlib import cli
-from cdprlib import acquisition as acqmod
-from cdprlib.acquisition import AcquisitionError, follow_equilibria, start_equilibrium, tension_schedule
+from cdprlib import continuation as contmod
+from cdprlib.continuation import AcquisitionError, follow_equilibria, start_equilibrium
+from cdprlib.acquisition import tension_schedule
 from cdprlib.calibration import (
     CalibrationGuess,
     SearchSummary,
@@ -73,7 +74,7 @@ def test_batched_continuation_equals_the_sequential_one_4_cables(robot4, lam):
 def test_the_guess_of_eq29_is_the_sequential_one(robot, ideal60, monkeypatch):
     log = ideal60.to_log()
     fast = initial_guess(robot, log, guess_T0=T0_PERT)
-    sequential = acqmod.follow_equilibria
+    sequential = contmod.follow_equilibria
 
     def follow_sequential(*a, **k):
         return sequential(*a, **dict(k, batched=False))
@@ -157,11 +158,11 @@ def test_the_guess_of_eq29_still_reports_an_ambiguous_start(robot, ideal60, monk
 
     def fake(pose):
         return Equilibrium(pose=np.asarray(pose, float), l=np.ones(3), sigma=np.zeros(3), tension=np.array(T0_PERT),
-                           residual=0.0, stable=True, stable_locked=True, min_eigenvalue=1.0,
+                           residual_max=0.0, stable=True, stable_locked=True, min_eigenvalue=1.0,
                            min_eigenvalue_locked=1.0, eigenvalues=np.ones(6), potential=0.0)
 
-    monkeypatch.setattr(acqmod, "static_equilibria", lambda *a, **k: [fake(p0), fake(p0 + 0.3)])
-    acqmod.clear_start_cache()  # the multi-start must run again, on the fake equilibria
+    monkeypatch.setattr(contmod, "static_equilibria", lambda *a, **k: [fake(p0), fake(p0 + 0.3)])
+    cdprlib.continuation.clear_start_cache()  # the multi-start must run again, on the fake equilibria
     with pytest.raises(AcquisitionError, match="initial guess .*k = 0: 2 stable equilibria") as exc:
         initial_guess(robot, ideal60.to_log(), guess_T0=T0_PERT)
     assert exc.value.k == 0

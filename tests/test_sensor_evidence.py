@@ -10,14 +10,16 @@ import json
 import numpy as np
 import pytest
 
-from cdprlib.acquisition import MeasurementModel, simulate_acquisition
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import simulate_acquisition
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess
-from cdprlib.calibration.diagnostics import RMS_KEYS
-from cdprlib.calibration.identify import row_noise_std
-from cdprlib.calibration.sensors import sensor_log
+from cdprlib.calibration.evidence import RMS_KEYS
+from cdprlib.noise import row_std
+from cdprlib.acquisition import sensor_log
 from cdprlib.cli import main
 from cdprlib.logs import MeasurementLog, format_log
-from cdprlib.uncertainty import covariance_from_blocks, problem_covariance, truth_x
+from cdprlib.calibration.evidence import dense_covariance, problem_covariance
+from cdprlib.calibration.layout import truth_x
 from conftest import PAPER_ROBOT, T0, TM
 
 LAM = 60
@@ -51,7 +53,7 @@ def test_p0_std_covers_the_error_and_chi_square_is_consistent(paper_robot, guess
         acq, log = _noisy(paper_robot, sensors, seed)
         res = calibrate(paper_robot, log, guess=guess, noise=NOISE, sensors=sensors, estimate=estimate)
         assert res.success, res.message
-        d = res.diagnostics
+        d = res.evidence
         assert d is not None and d.identifiable and d.noise_declared
         assert np.isfinite(res.p0_std).all() and (res.p0_std > 0).all()
         assert np.isfinite(res.l0_std).all() and np.isfinite(res.sigma0_std).all()  # sigma0 at p0 without swivel
@@ -88,7 +90,7 @@ def test_residuals_per_kind_and_dof(paper_robot, guess):
     sensors, estimate = CHOICES["all, winch-scale"]
     acq, log = _noisy(paper_robot, sensors, 0)
     res = calibrate(paper_robot, log, guess=guess, noise=NOISE, sensors=sensors, estimate=estimate)
-    d = res.diagnostics
+    d = res.evidence
     assert set(d.residual_rms) == {RMS_KEYS[k] for k in ("swivel", "length", "equilibrium", "accelerometer",
                                                          "tension")}
     assert 0.7e-2 < d.residual_rms["accelerometer_ms2"] < 1.3e-2 and 0.35 < d.residual_rms["tension_n"] < 0.65
@@ -106,7 +108,7 @@ def test_outlier_in_an_accelerometer_row_is_named(paper_robot, guess):
     log = MeasurementLog(T=log.T, dl=log.dl, dsigma=None, acc=acc)
     res = calibrate(paper_robot, log, guess=guess, noise=NOISE, sensors=sensors)
     assert res.success, res.message
-    assert 17 in res.outliers and res.diagnostics.rows[16]["measurement"] == "acc_y"
+    assert 17 in res.outliers and res.evidence.rows[16]["measurement"] == "acc_y"
     assert not res.consistent and "k = 17" in res.message
     # the robust loss down-weights it: p0 closer to the answer without the outlier
     clean = calibrate(paper_robot, _noisy(paper_robot, sensors, 3)[1], guess=guess, noise=NOISE, sensors=sensors)
@@ -134,15 +136,16 @@ def test_undeclared_noise_gives_finite_std_in_strict_json(paper_robot, guess, tm
     assert "p0 std [m, rad]" in out.out and "l0 std [m]" in out.out and "accelerometer" in out.out
 
 
-def test_problem_covariance_is_covariance_from_blocks_on_the_paper_sensors(paper_robot):
-    """The general covariance path on the default problem gives the numbers of the paper's path."""
-    acq = simulate_acquisition(paper_robot, T0, TM, LAM)
-    problem = CalibrationProblem(paper_robot, acq.to_log())
-    x = truth_x(acq)
-    A, B = problem.blocks(x)
-    ref = covariance_from_blocks(paper_robot, A, B, acq.p0, NOISE)
-    s, _ = problem.split_x(x)
-    gen = problem_covariance(problem, A, B, s, acq.p0, row_noise_std(problem, NOISE, quantization=False))
-    np.testing.assert_allclose(gen.cov_s, ref.cov_s, rtol=1e-9, atol=0)
-    np.testing.assert_allclose(gen.cov_p0, ref.cov_p0, rtol=1e-7, atol=1e-18)
-    np.testing.assert_allclose(gen.M, ref.M, rtol=1e-7, atol=1e-12)
+def test_problem_covariance_is_the_dense_sandwich(paper_robot):
+    """The one covariance path: cov_s equals the dense sandwich (J^T J)^-1 J^T C J (J^T J)^-1 of the
+    whole Jacobian, for the paper's sensors and for lengths + accelerometer."""
+    acq = simulate_acquisition(paper_robot, T0, TM, 24)
+    for sensors in (("swivel", "length"), ("length", "accelerometer")):
+        log = sensor_log(acq, paper_robot, sensors=sensors, acc_std=0.0)
+        problem = CalibrationProblem(paper_robot, log, sensors=sensors)
+        x = problem.join_x(problem.layout.pack_shared(acq.sigma0, acq.l0), acq.poses[1:])
+        A, B = problem.blocks(x)
+        sd = row_std(problem.row_slices, problem.m, NOISE)
+        gen = problem_covariance(problem, A, B, problem.split_x(x)[0], acq.p0, sd)
+        dense = dense_covariance(problem.assemble(A, B), np.tile(sd, problem.lam))[:problem.ns, :problem.ns]
+        np.testing.assert_allclose(gen.cov_s, dense, rtol=1e-6, atol=1e-9 * np.abs(dense).max())

@@ -1,29 +1,24 @@
 """Measurement blocks and parameter groups of the calibration: Jacobians, recoveries, refusals."""
 
 import dataclasses
-import itertools
 import json
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
 
-from cdprlib.acquisition import MeasurementModel, simulate_acquisition
-from cdprlib.calibration import CalibrationProblem, calibrate, fused_pose_block
-from cdprlib.calibration.identify import identifiability_report, precheck
-from cdprlib.calibration.sensors import (
-    IdentifiabilityError,
-    equation_count,
-    sensor_log,
-    specific_force,
-    tilted_frames,
-)
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import simulate_acquisition
+from cdprlib.calibration import CalibrationProblem, calibrate
+from cdprlib.calibration.evidence import identifiability_report, precheck
+from cdprlib.calibration.evidence import IdentifiabilityError
+from cdprlib.calibration.layout import equation_count
+from cdprlib.acquisition import sensor_log
+from cdprlib.statics import specific_force
+from cdprlib.calibration.blocks.swivel_axis import tilted_frames
 from cdprlib.cli import main
 from cdprlib.kinematics import inverse_kinematics
 from cdprlib.logs import LogError, MeasurementLog, format_log, parse_log
 from conftest import PAPER_ROBOT, T0, TM
-from strategies import make_random_robot, random_poses, seeds, well_conditioned
 
 LAM = 60
 
@@ -42,80 +37,30 @@ def tilted(paper_robot):
     return tilts, simulate_acquisition(robot, T0, TM, LAM)
 
 
-# ------------------------------------------------------------------ Jacobians
+# ------------------------------------------------------------------ the layout (the Jacobians of every block: tests/test_blocks.py)
 
-SENSOR_SETS = [s for r in range(1, 5) for s in itertools.combinations(("swivel", "length", "accelerometer",
-                                                                         "tension"), r)
-               if "swivel" in s or "length" in s]
-GROUP_SETS = [(), ("winch-scale",), ("swivel-axis",), ("winch-scale", "swivel-axis")]
-
-
-def _central(problem, x, h=1e-6):
-    D = np.empty((problem.rows, problem.size))
-    for j in range(problem.size):
-        xp, xm = x.copy(), x.copy()
-        xp[j] += h
-        xm[j] -= h
-        D[:, j] = (problem.residual(xp) - problem.residual(xm)) / (2 * h)
-    return D
-
-
-@settings(max_examples=40, deadline=None)
-@given(seeds, st.integers(2, 5), st.sampled_from(SENSOR_SETS), st.sampled_from(GROUP_SETS))
-def test_every_block_and_group_jacobian_matches_finite_differences(seed, n, sensors, groups):
-    """The analytic Jacobian (22) of every block and parameter group against central differences,
-    on random robots (n = 2..5), random poses, random tilts and scales."""
-    if "length" not in sensors:
-        groups = tuple(g for g in groups if g != "winch-scale")
-    rng = np.random.default_rng(seed)
-    robot = make_random_robot(rng, n)
-    P = random_poses(rng, 40)
-    kin = inverse_kinematics(robot, P, check=False)
-    P = P[well_conditioned(kin, 0.1)][:4]
-    assume(len(P) == 4)
-    lam = 3
-    T = rng.uniform(5.0, 50.0, (lam + 1, n))
-    inc = np.vstack([np.zeros((1, n)), rng.normal(0, 0.1, (lam, n))])
-    acc = rng.normal(0, 5.0, (lam + 1, 3))
-    log = MeasurementLog(T=T, dl=inc, dsigma=inc * 2, acc=acc)
-    w = rng.uniform(0.5, 2.0)
-    problem = CalibrationProblem(robot, log, sensors=sensors, estimate=groups, weights=w)
-    st_ = problem.evaluate(P[1:])
-    assume(st_ is not None)
-    assume(np.linalg.cond(np.linalg.inv(st_.Jinv)).max() < 1e4)
-    s = problem.pack_shared(rng.normal(0, 1, n), rng.uniform(1, 2, n), winch_scale=rng.uniform(0.95, 1.05, n),
-                            swivel_axis=rng.uniform(-0.05, 0.05, 2 * n))
-    x = problem.join_x(s, P[1:])
-    J = problem.jacobian(x).toarray()
-    D = _central(problem, x)
-    assert np.isfinite(D).all()
-    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)  # per column
-    err = np.abs(J - D) / scale
-    assert err.max() < 1e-5, (sensors, groups, float(err.max()))
-
-
-def test_generic_blocks_equal_the_fused_default(paper_robot, acq):
-    """With the paper's sensors and nominal parameters the block-by-block path gives the fused one."""
+def test_a_group_at_its_nominal_values_changes_nothing(paper_robot, acq):
+    """The winch scales at 1: the same residual and pose blocks as the paper's block set, bit for bit."""
     log = acq.to_log()
     default = CalibrationProblem(paper_robot, log)
     generic = CalibrationProblem(paper_robot, log, estimate=("winch-scale",))
-    assert default.default and not generic.default
+    assert default.layout.paper and not generic.layout.paper
     rng = np.random.default_rng(1)
     P = acq.poses[1:] + rng.normal(0, 0.01, (LAM, 6))
     s = np.concatenate([acq.sigma0, acq.l0]) + rng.normal(0, 0.01, 6)
     st_ = default.evaluate(P)
-    np.testing.assert_allclose(generic.pose_block(st_), fused_pose_block(paper_robot, st_, default.split),
-                               rtol=0, atol=1e-12)
-    np.testing.assert_allclose(generic.residual_at(np.concatenate([s, np.ones(3)]), st_),
-                               default.residual_at(s, st_), rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(generic.pose_block(st_), default.pose_block(st_))
+    np.testing.assert_array_equal(generic.residual_at(np.concatenate([s, np.ones(3)]), st_),
+                                  default.residual_at(s, st_))
 
 
-def test_default_problem_is_unchanged(paper_robot, acq):
-    """The default layout: 6 + n rows, 2n shared unknowns, the arrow pattern."""
+def test_default_problem_is_the_papers(paper_robot, acq):
+    """The default layout: 6 + n rows, 2n shared unknowns, the arrow pattern without structural zeros
+    (a swivel or length row: its sigma^0 or l^0 column and the 6 pose columns; an F3 row: the pose)."""
     p = CalibrationProblem(paper_robot, acq.to_log())
-    assert p.sensors == ("swivel", "length") and p.estimate == () and p.default
+    assert p.sensors == ("swivel", "length") and p.estimate == () and p.layout.paper
     assert (p.m, p.ns, p.size) == (9, 6, 6 + 6 * LAM)
-    assert type(p.pattern).__name__ == "ArrowPattern"
+    assert p.pattern.nnz == LAM * (2 * 3 * 7 + 3 * 6)
 
 
 def test_accelerometer_model(paper_robot):
@@ -166,7 +111,7 @@ def test_winch_scale_recovery(paper_robot, acq):
     np.testing.assert_allclose(res.l0, acq.l0, rtol=0, atol=1e-8)
     std = res.parameters_std["winch-scale"]
     assert std.shape == (3,) and np.isfinite(std).all() and (std > 0).all()
-    rep = res.identifiability_report
+    rep = res.precheck
     assert rep.identifiable and rep.condition_number < 1e5 and rep.shared_singular_values.shape == (9,)
 
 
@@ -243,7 +188,7 @@ def test_rank_deficient_group_is_refused_with_the_reason(paper_robot, acq):
     with pytest.raises(IdentifiabilityError, match="winch-scale"):
         calibrate(paper_robot, log, estimate=["winch-scale"])
     problem = CalibrationProblem(paper_robot, log, estimate=["winch-scale"])
-    x = problem.join_x(problem.pack_shared(acq.sigma0, acq.l0), acq.poses[1:])
+    x = problem.join_x(problem.layout.pack_shared(acq.sigma0, acq.l0), acq.poses[1:])
     assert not identifiability_report(problem, x).identifiable
     with pytest.raises(IdentifiabilityError):
         precheck(problem, x)

@@ -1,4 +1,5 @@
-"""Tests of cdprlib.uncertainty: weights, the linearised covariance, the start-pose map, Monte Carlo, designs."""
+"""The uncertainty of an answer: weights (cdprlib.noise), the linearised covariance and the start-pose map
+(cdprlib.calibration.evidence), Monte Carlo, designs."""
 
 from __future__ import annotations
 
@@ -9,11 +10,14 @@ import pytest
 
 import cdprlib
 from cdprlib import design
-from cdprlib import uncertainty as U
+from cdprlib import noise as noise_mod
+from cdprlib.calibration import evidence as E
+from cdprlib.calibration.layout import truth_x
 from cdprlib.acquisition import noisy_log
 from cdprlib.calibration import blocks_from_jacobian
 from cdprlib.studies import tasks as study_tasks
-from cdprlib.acquisition import MeasurementModel, simulate_acquisition
+from cdprlib.noise import MeasurementModel
+from cdprlib.acquisition import simulate_acquisition
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess
 from cdprlib.fgs import solve_fgs
 
@@ -33,15 +37,15 @@ def acq24(robot):
 # ---------------------------------------------------------------------------- weights
 
 def test_weights_are_inverse_standard_deviations_and_f3_gets_its_own():
-    w = U.measurement_weights(NOISE, 3, f3_weight=123.0)
+    w = noise_mod.measurement_weights(NOISE, 3, f3_weight=123.0)
     np.testing.assert_array_equal(w, [1e3, 1e3, 1e3, 2e3, 2e3, 2e3, 123.0, 123.0, 123.0])
-    std = U.residual_noise_std(NOISE, 2)
+    std = noise_mod.residual_noise_std(NOISE, 2)
     np.testing.assert_array_equal(std, [1e-3, 1e-3, 5e-4, 5e-4, 0, 0, 0, 0])
 
 
 def test_quantization_adds_its_average_variance():
     m = MeasurementModel(quantize=True, drum_radius=0.05, swivel_bits=12, motor_bits=14, dl_std=1e-4)
-    std = U.residual_noise_std(m, 3)
+    std = noise_mod.residual_noise_std(m, 3)
     assert std[0] == pytest.approx(m.swivel_resolution / math.sqrt(6.0))
     assert std[3] == pytest.approx(math.sqrt(1e-8 + m.length_resolution ** 2 / 6.0))
 
@@ -59,9 +63,9 @@ def test_quantization_variance_is_q2_over_6_on_average():
 
 def test_weights_need_noise():
     with pytest.raises(ValueError, match="nonzero noise"):
-        U.measurement_weights(MeasurementModel(dl_std=1e-4), 3)
+        noise_mod.measurement_weights(MeasurementModel(dl_std=1e-4), 3)
     with pytest.raises(ValueError, match="f3_weight"):
-        U.measurement_weights(NOISE, 3, f3_weight=0.0)
+        noise_mod.measurement_weights(NOISE, 3, f3_weight=0.0)
 
 
 # ------------------------------------------------------------ linear toy problem, exact
@@ -91,9 +95,9 @@ def test_shared_covariance_of_a_linear_problem_is_exact():
     w = np.r_[1.0 / std[:-1], 10.0]  # weights: inverse std, and 10 on the exact row
     Aw, Bw = A * w[None, :, None], B * w[None, :, None]
     row_std = w * std
-    cov, S = U.shared_covariance(Aw, Bw, row_std)
+    cov, S = E.shared_covariance(Aw, Bw, row_std)
     J = _dense(Aw, Bw)
-    full = U.dense_covariance(J, np.tile(row_std, A.shape[0]))
+    full = E.dense_covariance(J, np.tile(row_std, A.shape[0]))
     np.testing.assert_allclose(cov, full[:3, :3], rtol=1e-10, atol=1e-14)
     # and by its definition: the estimator is linear, x_hat - x = pinv(J) e exactly
     L = np.linalg.pinv(J)[:3]
@@ -107,7 +111,7 @@ def test_shared_covariance_matches_sampling_of_the_linear_estimator():
     rng = np.random.default_rng(2)
     A, B, std = _toy(rng)
     J = _dense(A, B)
-    cov, _ = U.shared_covariance(A, B, std)
+    cov, _ = E.shared_covariance(A, B, std)
     e = rng.normal(size=(20000, J.shape[0])) * np.tile(std, A.shape[0])[None, :]
     est = np.linalg.lstsq(J, e.T, rcond=None)[0][:3].T
     np.testing.assert_allclose(np.cov(est.T), cov, rtol=0.05, atol=0.05 * np.abs(cov).max())
@@ -116,10 +120,10 @@ def test_shared_covariance_matches_sampling_of_the_linear_estimator():
 def test_exact_limit_is_the_limit_of_a_large_weight():
     rng = np.random.default_rng(3)
     A, B, std = _toy(rng, exact_rows=2, p=3)
-    lim, _ = U.shared_covariance(A, B, std, exact_limit=True)
+    lim, _ = E.shared_covariance(A, B, std, exact_limit=True)
     for w3, tol in ((1e3, 1e-4), (1e6, 1e-9)):
         w = np.r_[np.ones(3), w3, w3]
-        cov, _ = U.shared_covariance(A * w[None, :, None], B * w[None, :, None], w * std)
+        cov, _ = E.shared_covariance(A * w[None, :, None], B * w[None, :, None], w * std)
         np.testing.assert_allclose(cov, lim, rtol=tol, atol=tol * np.abs(lim).max())
 
 
@@ -127,26 +131,27 @@ def test_exact_limit_is_the_limit_of_a_large_weight():
 
 def test_blocks_from_jacobian_inverts_assemble(robot, acq24):
     log = acq24.to_log()
-    prob = CalibrationProblem(robot, log, weights=U.measurement_weights(NOISE, 3))
-    A, B = prob.blocks(U.truth_x(acq24))
-    A2, B2 = blocks_from_jacobian(prob.assemble(A, B), 3, log.lam)
+    prob = CalibrationProblem(robot, log, weights=noise_mod.measurement_weights(NOISE, 3))
+    A, B = prob.blocks(truth_x(acq24))
+    A2, B2 = blocks_from_jacobian(prob.assemble(A, B), prob.layout)
     np.testing.assert_array_equal(A2, A)
     np.testing.assert_array_equal(B2, B)
 
 
 def test_block_covariance_equals_dense_on_the_calibration_jacobian(robot, acq24):
     log = acq24.to_log()
-    w = U.measurement_weights(NOISE, 3)
+    w = noise_mod.measurement_weights(NOISE, 3)
     prob = CalibrationProblem(robot, log, weights=w)
-    A, B = prob.blocks(U.truth_x(acq24))
-    row_std = w * U.residual_noise_std(NOISE, 3)
-    cov, _ = U.shared_covariance(A, B, row_std)
-    full = U.dense_covariance(prob.assemble(A, B), np.tile(row_std, log.lam))
+    A, B = prob.blocks(truth_x(acq24))
+    row_std = w * noise_mod.residual_noise_std(NOISE, 3)
+    cov, _ = E.shared_covariance(A, B, row_std)
+    full = E.dense_covariance(prob.assemble(A, B), np.tile(row_std, log.lam))
     np.testing.assert_allclose(cov, full[:6, :6], rtol=1e-7, atol=1e-7 * np.abs(cov).max())
 
 
 def test_start_pose_map_is_the_derivative_of_eq15(robot, acq24):
-    M = U.start_pose_map(robot, acq24.p0)
+    prob = CalibrationProblem(robot, acq24.to_log())
+    M = E.start_map(prob, np.r_[acq24.sigma0, acq24.l0], acq24.p0)[0]
     rng = np.random.default_rng(4)
     ds = 1e-6 * rng.normal(size=6)
     sol = solve_fgs(robot, acq24.sigma0 + ds[:3], acq24.l0 + ds[3:], guess=acq24.p0, tol=1e-14)
@@ -155,14 +160,14 @@ def test_start_pose_map_is_the_derivative_of_eq15(robot, acq24):
 
 def test_final_jacobian_gives_the_same_prediction(robot, acq24):
     log = acq24.to_log()
-    w = U.measurement_weights(NOISE, 3)
+    w = noise_mod.measurement_weights(NOISE, 3)
     res = calibrate(robot, noisy_log(acq24, NOISE, 0), weights=w, guess_T0=T0_PERT)
     assert res.success
-    a = U.predict_covariance(robot, log, res.x, res.p0, NOISE, w, jac=res.jac)
-    b = U.predict_covariance(robot, log, res.x, res.p0, NOISE, w)
+    a = E.predict_covariance(robot, log, res.x, res.p0, NOISE, w, jac=res.jac)
+    b = E.predict_covariance(robot, log, res.x, res.p0, NOISE, w)
     np.testing.assert_allclose(a.cov_p0, b.cov_p0, rtol=1e-9)
     # at the solution of noisy data and at the truth: the same to first order
-    c = U.predict_covariance(robot, log, U.truth_x(acq24), acq24.p0, NOISE, w)
+    c = E.predict_covariance(robot, log, truth_x(acq24), acq24.p0, NOISE, w)
     np.testing.assert_allclose(a.std_p0, c.std_p0, rtol=0.05)
 
 
@@ -182,9 +187,9 @@ def test_predicted_std_of_p0_matches_a_small_monte_carlo(robot, acq24):
     """250 noisy calibrations (fixed seeds): each std within 25 % (about 4 standard errors of
     a standard deviation estimated from 250 samples), each mean within 4 standard errors."""
     log = acq24.to_log()
-    w = U.measurement_weights(NOISE, 3)
+    w = noise_mod.measurement_weights(NOISE, 3)
     guess = initial_guess(robot, log, guess_T0=T0_PERT)
-    pred = U.predict_covariance(robot, log, U.truth_x(acq24), acq24.p0, NOISE, w)
+    pred = E.predict_covariance(robot, log, truth_x(acq24), acq24.p0, NOISE, w)
     N = 250
     err = np.empty((N, 6))
     for i in range(N):
@@ -235,7 +240,7 @@ def test_actuator_order_does_not_change_the_spectrum(robot):
     for order in ([0, 1, 2], [2, 1, 0]):
         log, x, p0 = design.ideal_log(robot, *design.schedule("one-at-a-time", T0, TM, 12, order=order))
         prob = CalibrationProblem(robot, log)
-        spectra.append(U.jacobian_spectrum(*prob.blocks(x)))
+        spectra.append(E.jacobian_spectrum(*prob.blocks(x)))
     np.testing.assert_allclose(spectra[0].singular_values, spectra[1].singular_values, rtol=1e-7)
 
 
@@ -243,19 +248,19 @@ def test_ideal_log_of_the_paper_design_is_simulate_acquisition(robot, acq24):
     log, x, p0 = design.ideal_log(robot, *design.schedule("one-at-a-time", T0, TM, 24))
     np.testing.assert_allclose(log.dl, acq24.dl, atol=1e-9)
     np.testing.assert_allclose(log.dsigma, acq24.dsigma, atol=1e-9)
-    np.testing.assert_allclose(x, U.truth_x(acq24), atol=1e-9)
+    np.testing.assert_allclose(x, truth_x(acq24), atol=1e-9)
 
 
 def test_jacobian_spectrum_is_the_svd(robot, acq24):
-    prob = CalibrationProblem(robot, acq24.to_log(), weights=U.measurement_weights(NOISE, 3))
-    A, B = prob.blocks(U.truth_x(acq24))
-    sp = U.jacobian_spectrum(A, B)
+    prob = CalibrationProblem(robot, acq24.to_log(), weights=noise_mod.measurement_weights(NOISE, 3))
+    A, B = prob.blocks(truth_x(acq24))
+    sp = E.jacobian_spectrum(A, B)
     sv = np.linalg.svd(prob.assemble(A, B).toarray(), compute_uv=False)
     np.testing.assert_allclose(sp.singular_values, sv, rtol=1e-9)
     assert sp.condition == pytest.approx(sv[0] / sv[-1])
     parts = sp.weakest_parts
     assert parts["sigma0"] + parts["l0"] + parts["positions"] + parts["angles"] == pytest.approx(1.0)
-    _, S = U.shared_covariance(A, B, 1.0)
+    _, S = E.shared_covariance(A, B, 1.0)
     np.testing.assert_allclose(sp.S_eigenvalues, np.linalg.eigvalsh(S), rtol=1e-9)
 
 
@@ -291,10 +296,10 @@ def test_second_order_bias_matches_the_dense_formula(robot, weighted):
         w[:2 * n] = 1.0 / sd[:2 * n]
         w[2 * n:] = 10.0
     prob = CalibrationProblem(robot, acq.to_log(), weights=w)
-    x = U.truth_x(acq)
+    x = truth_x(acq)
     A, B = prob.blocks(x)
     row_std = np.broadcast_to((np.ones(m) if w is None else w) * sd, (12, m))
-    got = U.second_order_bias(prob, x, A, B, row_std)
+    got = E.second_order_bias(prob, x, A, B, row_std)
     ref = _dense_box_bias(prob, x, row_std)[: 2 * n]
     assert np.abs(ref).max() > 1e-4  # a bias worth comparing
     np.testing.assert_allclose(got, ref, rtol=2e-3, atol=1e-4 * np.abs(ref).max())
@@ -302,13 +307,13 @@ def test_second_order_bias_matches_the_dense_formula(robot, weighted):
 
 def test_per_row_variance_coefficients_sum_to_the_kinds(robot, acq24):
     prob = CalibrationProblem(robot, acq24.to_log())
-    A, B = prob.blocks(U.truth_x(acq24))
+    A, B = prob.blocks(truth_x(acq24))
     j = np.arange(9)
     kinds = [j < 3, (j >= 3) & (j < 6)]
     w = np.broadcast_to(np.r_[np.full(3, 1e3), np.full(3, 1e4), np.full(3, 10.0)], (24, 9))
     for ww in (None, w):
-        C = U.residual_variance_coefficients(A, B, ww, kinds)
-        c = U.residual_variance_coefficients(A, B, ww, kinds, per_row=True)
+        C = E.residual_variance_coefficients(A, B, ww, kinds)
+        c = E.residual_variance_coefficients(A, B, ww, kinds, per_row=True)
         for a, k in enumerate(kinds):
             np.testing.assert_allclose(c[:, k, :].sum(axis=(0, 1)), C[a], rtol=1e-9, atol=1e-12 * np.abs(C).max())
 
@@ -318,7 +323,7 @@ def test_per_row_variance_coefficients_sum_to_the_kinds(robot, acq24):
 def test_second_order_bias_of_other_sensors_matches_the_dense_formula(robot, sensors, estimate):
     """The same check for other sensors and an estimated group (other blocks, other shared
     unknowns), at the calibrated solution of an ideal lam = 12 log."""
-    from cdprlib.calibration.sensors import sensor_log
+    from cdprlib.acquisition import sensor_log
 
     acq = simulate_acquisition(robot, T0, TM, 12)
     log = sensor_log(acq, robot, sensors=sensors, seed=0)
@@ -332,7 +337,7 @@ def test_second_order_bias_of_other_sensors_matches_the_dense_formula(robot, sen
         if kind in prob.row_slices:
             sd[prob.row_slices[kind]] = v
     row_std = np.broadcast_to(sd, (12, prob.m))
-    got = U.second_order_bias(prob, res.x, A, B, row_std)
+    got = E.second_order_bias(prob, res.x, A, B, row_std)
     ref = _dense_box_bias(prob, res.x, row_std)[: prob.ns]
     assert np.abs(ref).max() > 1e-5
     np.testing.assert_allclose(got, ref, rtol=2e-3, atol=1e-4 * np.abs(ref).max())

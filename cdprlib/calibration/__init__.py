@@ -9,59 +9,59 @@ the start pose p0 from sigma^0 and l^0 by Eq. (15).
 
 One module per concept:
 
-* :mod:`cdprlib.calibration.model` - the residual G(X) of Eqs. (18)-(21), its per-pose
-  blocks (Eqs. 23-28, fused), the unknowns' layout, the weights;
-* :mod:`cdprlib.calibration.jacobians` - the Jacobian strategies: analytic (Eq. 22),
-  dense and sparse finite differences;
-* :mod:`cdprlib.calibration.sparse` - the arrow structure of Eq. (22): CSR assembly and back;
-* :mod:`cdprlib.calibration.solvers` - the Schur-complement Gauss-Newton and scipy's
-  least_squares, one common :class:`~cdprlib.calibration.solvers.SolverRecord`;
+* :mod:`cdprlib.calibration.blocks` - the measurement blocks (swivel Eq. 19, length Eq. 18,
+  equilibrium Eq. 13, accelerometer, tension) and the parameter groups (winch-scale,
+  swivel-axis), one module each, registered in one place; the paper's calibration is the
+  block set swivel + length + equilibrium;
+* :mod:`cdprlib.calibration.state` - the model at the poses that every block reads, and the
+  rates it differentiates (Eqs. 9-13, 23-28);
+* :mod:`cdprlib.calibration.layout` - the rows of a set, the shared unknowns, X of Eq. (20);
+* :mod:`cdprlib.calibration.problem` - G(X) of Eq. (21) and its Jacobian (Eq. 22) as a stack
+  of blocks: the only residual;
+* :mod:`cdprlib.calibration.sparse` - the bordered pattern of Eq. (22), structural zeros dropped;
+* :mod:`cdprlib.calibration.jacobians` - the Jacobian strategies: analytic, dense and sparse
+  finite differences;
+* :mod:`cdprlib.calibration.solver` - one damped Gauss-Newton core on the arrow structure,
+  batched over starts, and scipy's least_squares;
 * :mod:`cdprlib.calibration.guess` - the initial guess of Eq. (29);
-* :mod:`cdprlib.calibration.search` - the guess that needs no tension: a multi-start over
-  the start pose (``guess="search"``);
-* :mod:`cdprlib.calibration.start_pose` - p0 from sigma^0, l^0 by Eq. (15);
-* :mod:`cdprlib.calibration.sensors` - the measurement blocks (swivel Eq. 19, length
-  Eq. 18, equilibrium Eq. 13, accelerometer, tension) and the parameter groups estimated
-  with the start pose (winch-scale, swivel-axis), ``calibrate(sensors=, estimate=)``;
-* :mod:`cdprlib.calibration.identify` - the identifiability pre-check of a choice of
-  sensors and groups (the count, the scaled singular values, the predicted std);
-* :mod:`cdprlib.calibration.solve` - :func:`~cdprlib.calibration.solve.calibrate` and
-  :class:`~cdprlib.calibration.solve.CalibrationResult`.
+* :mod:`cdprlib.calibration.search` - the guess that needs no tension (``guess="search"``);
+* :mod:`cdprlib.calibration.start_pose` - p0 by Eq. (15);
+* :mod:`cdprlib.calibration.evidence` - identifiability, uncertainty, bias, consistency,
+  admissibility, and :func:`~cdprlib.calibration.evidence.diagnose` composing them;
+* :mod:`cdprlib.calibration.result` - :class:`~cdprlib.calibration.result.CalibrationResult`;
+* :mod:`cdprlib.calibration.calibrate` - :func:`~cdprlib.calibration.calibrate.calibrate`.
 
 The measurement-log format is described in :mod:`cdprlib.logs`; ``cdpr simulate --truth``
 writes the truth of a simulated log as ``{"p0": [6], "sigma0": [n], "l0": [n], "poses":
 [[6], ...]}`` (poses p_1..p_lam).
 """
 
+from .blocks import DEFAULT_SENSORS, GROUPS, MEASUREMENTS, PARAMETER_GROUPS, REFUSED_GROUPS, SENSORS
+from .calibrate import EQ29_STARTS, GUESSES, JACOBIANS, LOSSES, calibrate
+from .evidence import IdentifiabilityError, IdentifiabilityReport, diagnose, identifiability_report, precheck
 from .guess import CalibrationGuess, initial_guess
-from .jacobians import (
-    STRATEGIES,
-    EvaluatedPoint,
-    analytic_blocks,
-    fd_dense_blocks,
-    fd_dense_jacobian,
-    fd_sparse_blocks,
-)
-from .model import CalibrationProblem, PoseState, check_log, fused_pose_block, pack_unknowns, pose_block_reference
+from .jacobians import STRATEGIES, EvaluatedPoint, analytic_blocks, fd_dense_blocks, fd_dense_jacobian, fd_sparse_blocks
+from .layout import Layout, check_estimate, check_sensors, equation_count, make_layout, pack_unknowns, truth_x
+from .problem import CalibrationProblem, check_log
+from .result import CalibrationResult
 from .search import SEARCH_STARTS, SearchSummary, choose_minimum, pose_guess, sample_start_poses, search_guess
-from .solve import EQ29_STARTS, GUESSES, JACOBIANS, CalibrationResult, calibrate
-from .solvers import METHODS, SOLVERS, SolverRecord, schur_least_squares, solve_schur, solve_scipy
-from .identify import IdentifiabilityReport, identifiability_report, precheck
-from .sensors import PARAMETER_GROUPS, REFUSED_GROUPS, SENSORS, IdentifiabilityError, sensor_log
-from .sparse import ArrowPattern, BorderedPattern, blocks_from_jacobian
+from .solver import METHODS, SOLVERS, SolverRecord, arrow_least_squares, schur_least_squares, solve_schur, solve_scipy
+from .sparse import BorderedPattern, blocks_from_jacobian
 from .start_pose import StartPose, start_pose
+from .state import PoseState, pose_block_reference
 
 __all__ = [
-    "JACOBIANS", "METHODS", "STRATEGIES", "SOLVERS",
+    "JACOBIANS", "METHODS", "STRATEGIES", "SOLVERS", "LOSSES",
     "CalibrationGuess", "initial_guess",
     "GUESSES", "EQ29_STARTS", "SEARCH_STARTS", "SearchSummary", "search_guess", "pose_guess", "sample_start_poses",
     "choose_minimum",
-    "CalibrationProblem", "PoseState", "check_log", "pack_unknowns", "fused_pose_block", "pose_block_reference",
+    "CalibrationProblem", "PoseState", "check_log", "pack_unknowns", "truth_x", "pose_block_reference",
+    "Layout", "make_layout", "check_sensors", "check_estimate", "equation_count",
     "EvaluatedPoint", "analytic_blocks", "fd_sparse_blocks", "fd_dense_blocks", "fd_dense_jacobian",
-    "ArrowPattern", "BorderedPattern", "blocks_from_jacobian",
-    "SENSORS", "PARAMETER_GROUPS", "REFUSED_GROUPS", "IdentifiabilityError", "sensor_log",
-    "IdentifiabilityReport", "identifiability_report", "precheck",
-    "SolverRecord", "schur_least_squares", "solve_schur", "solve_scipy",
+    "BorderedPattern", "blocks_from_jacobian",
+    "MEASUREMENTS", "GROUPS", "SENSORS", "DEFAULT_SENSORS", "PARAMETER_GROUPS", "REFUSED_GROUPS",
+    "IdentifiabilityError", "IdentifiabilityReport", "identifiability_report", "precheck", "diagnose",
+    "SolverRecord", "arrow_least_squares", "schur_least_squares", "solve_schur", "solve_scipy",
     "StartPose", "start_pose",
     "CalibrationResult", "calibrate",
 ]

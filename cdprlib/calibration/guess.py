@@ -2,7 +2,7 @@ r"""The initial guess of the calibration, Eq. (29).
 
 The equilibria p_k,comp for the tension set-points T_k, found by continuation from the
 start equilibrium (the unique stable solution of Eq. 9 for T_0,
-:func:`cdprlib.acquisition.start_equilibrium`), with sigma^0 and l^0 taken at p_0,comp. By
+:func:`cdprlib.continuation.start_equilibrium`), with sigma^0 and l^0 taken at p_0,comp. By
 default the set-points are the log's own. With an assumed start tension ``guess_T0`` the
 set-points are rebuilt by the schedule of Sec. 4 from ``guess_T0`` to the log's largest
 set-point of each actuator, which is how Sec. 5.1 builds its perturbed guess
@@ -18,10 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..acquisition import AcquisitionError, follow_equilibria, start_equilibrium, tension_schedule
+from ..acquisition import tension_schedule
+from ..continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from ..kinematics import inverse_kinematics
 from ..logs import MeasurementLog
-from .model import check_log, pack_unknowns
+from .layout import pack_unknowns
+from .problem import check_log
 
 __all__ = ["CalibrationGuess", "initial_guess"]
 
@@ -77,7 +79,7 @@ def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, st
     start_pose : (6,) optional; picks the start equilibrium when the start tension has
         several stable ones.
     starts, seed : the multi-start for the start equilibrium (run once per process for the
-        same robot and start tension: :func:`cdprlib.acquisition.start_equilibrium` keeps
+        same robot and start tension: :func:`cdprlib.continuation.start_equilibrium` keeps
         the pose it found).
     progress : a progress bar of the continuation over the set-points on stderr; off by default.
 

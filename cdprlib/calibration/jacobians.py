@@ -1,13 +1,14 @@
 """The Jacobian strategies of the calibration: analytic (Eq. 22), dense and sparse finite differences.
 
 Each strategy maps an evaluated point of the residual model to the blocks of Eq. (22),
-``strategy(problem, point) -> (A (lam, m, 2n), B (lam, m, 6))`` or None where the model is
-not defined; :data:`STRATEGIES` names them (``calibrate(jacobian=...)``):
+``strategy(problem, point) -> (A (lam, m, ns), B (lam, m, 6))`` or None where the model is
+not defined (``problem``: a :class:`~cdprlib.calibration.problem.CalibrationProblem`);
+:data:`STRATEGIES` names them (``calibrate(jacobian=...)``):
 
 * ``"analytic"``: the shared block -I and the per-pose blocks of Eqs. (23)-(28)
-  (:meth:`CalibrationProblem.pose_block`), from the kinematics already computed for the
+  (:meth:`~cdprlib.calibration.problem.CalibrationProblem.pose_block`), from the kinematics already computed for the
   residual at that point;
-* ``"fd"``: dense forward differences, one residual evaluation per unknown (6 lam + 2n
+* ``"fd"``: dense forward differences, one residual evaluation per unknown (6 lam + ns
   per Jacobian), knowing nothing of the structure: the comparison of Sec. 5.1;
 * ``"fd-sparse"``: forward differences that use the known structure: the pose
   coordinates of all poses are perturbed together (one residual evaluation per pose
@@ -27,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import CalibrationProblem, PoseState
+from .state import PoseState
 
 __all__ = ["EvaluatedPoint", "STRATEGIES", "analytic_blocks", "fd_sparse_blocks", "fd_dense_blocks",
            "fd_dense_jacobian"]
@@ -39,8 +40,8 @@ _EPS = np.finfo(float).eps
 class EvaluatedPoint:
     """A point (s, P) of the unknowns with the residual and the model state computed there.
 
-    s : (2n,) [sigma0; l0]; P : (lam, 6) p_1..p_lam; r : (lam, 6 + n) the weighted
-    residual; state : the :class:`PoseState` at P.
+    s : (ns,) the shared unknowns; P : (lam, 6) p_1..p_lam; r : (lam, m) the weighted
+    residual; state : the :class:`~cdprlib.calibration.state.PoseState` at P.
     """
 
     s: np.ndarray
@@ -49,7 +50,7 @@ class EvaluatedPoint:
     state: PoseState
 
 
-def analytic_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
+def analytic_blocks(problem, point: EvaluatedPoint):
     """(A, B) of Eq. (22) from the state of ``point`` (no new kinematics evaluation)."""
     if problem.A is not None:  # the shared block is constant (the default: -I)
         return problem.A, problem.pose_block(point.state)
@@ -61,11 +62,11 @@ def _step(v):
     return math.sqrt(_EPS) * np.where(np.asarray(v) >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(v))
 
 
-def fd_sparse_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
-    """(A, B) by forward differences that use the sparsity: 6 + 2n residual evaluations.
+def fd_sparse_blocks(problem, point: EvaluatedPoint):
+    """(A, B) by forward differences that use the sparsity: 6 + ns residual evaluations.
 
     All poses are perturbed in the same coordinate at once (G_k depends on p_k only):
-    6 evaluations. The 2n shared unknowns are perturbed one at a time; the poses do not
+    6 evaluations. The ns shared unknowns are perturbed one at a time; the poses do not
     move then, so these evaluations reuse the kinematics of ``point.state``.
     """
     s, P, r = point.s, point.P, point.r
@@ -98,10 +99,10 @@ def fd_sparse_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
     return A, B
 
 
-def fd_dense_jacobian(problem: CalibrationProblem, x, f0=None) -> np.ndarray | None:
-    """Dense forward-difference Jacobian (lam (6 + n), 2n + 6 lam): one residual per unknown.
+def fd_dense_jacobian(problem, x, f0=None) -> np.ndarray | None:
+    """Dense forward-difference Jacobian (lam m, ns + 6 lam): one residual per unknown.
 
-    x : (2n + 6 lam,); f0 : the flat residual at x (computed if omitted). None where no
+    x : (ns + 6 lam,); f0 : the flat residual at x (computed if omitted). None where no
     forward or backward point is inside the model's domain.
     """
     x = np.asarray(x, dtype=float)
@@ -120,7 +121,7 @@ def fd_dense_jacobian(problem: CalibrationProblem, x, f0=None) -> np.ndarray | N
     return D
 
 
-def fd_dense_blocks(problem: CalibrationProblem, point: EvaluatedPoint):
+def fd_dense_blocks(problem, point: EvaluatedPoint):
     """(A, B) taken out of the dense forward-difference Jacobian (:func:`fd_dense_jacobian`)."""
     D = fd_dense_jacobian(problem, problem.join_x(point.s, point.P), point.r.ravel())
     if D is None:

@@ -28,10 +28,10 @@ example it lands on other solutions of Eq. (15).
 
 The search (:func:`search_guess`)
 ---------------------------------
-Every start is solved at once: the damped Gauss-Newton iteration of
-:func:`cdprlib.calibration.solvers.schur_least_squares` (Schur complement of the arrow
+Every start is solved at once by the calibration's own damped Gauss-Newton iteration,
+:func:`cdprlib.calibration.solver.arrow_least_squares` (Schur complement of the arrow
 structure of Eq. 22, Armijo line search), batched over the starts in numpy, one damping
-factor and one line search per start (:func:`batched_schur`). The stage-1 solutions that
+factor and one line search per start (:func:`solve_starts`). The stage-1 solutions that
 converged are grouped into distinct minima (the same minimum: sigma^0 within
 :data:`SAME_MINIMUM_TOL` rad and l^0 within :data:`SAME_MINIMUM_TOL` m); the lowest
 :data:`STAGE2_MINIMA` go to stage 2, whose solutions are grouped again. Of these, the
@@ -53,17 +53,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..equilibria import solve_static, stability
 from ..fgs import wrap_angle
 from ..kinematics import inverse_kinematics
 from ..logs import MeasurementLog
 from ..rotation import angles_from_rotation, canonical_angles, rotation_distance
 from .guess import CalibrationGuess
-from .model import CalibrationProblem, check_log
-from .solvers import normal_equations, schur_step
+from .problem import CalibrationProblem, check_log
+from .solver import arrow_least_squares
 from .start_pose import start_pose as solve_start_pose
 
 __all__ = ["SEARCH_STARTS", "SAME_MINIMUM_TOL", "TENSION_RANGE", "STAGE1_SETS", "STAGE2_MINIMA", "SearchSummary",
-           "sample_start_poses", "batched_schur", "admissible_minimum", "choose_minimum", "search_guess", "pose_guess"]
+           "sample_start_poses", "solve_starts", "admissible_minimum", "choose_minimum", "search_guess", "pose_guess"]
 
 #: Default number of start poses of the search.
 SEARCH_STARTS = 32
@@ -149,8 +150,6 @@ def sample_start_poses(robot, count: int, seed: int = 0) -> np.ndarray:
     deterministic function of the seed). Fewer than ``count`` poses come back only if 20
     rounds did not find enough.
     """
-    from ..equilibria import solve_static, stability
-
     if count <= 0:
         return np.zeros((0, 6))
     rng = np.random.default_rng(seed)
@@ -194,13 +193,13 @@ def pose_guess(robot, log: MeasurementLog, p0, problem=None, split=None) -> tupl
 def _evaluate(problem: CalibrationProblem, s, P):
     """(r (b, lam, m) weighted, states, ok (b,)) at b points (s (b, 2n), P (b, lam, 6)).
 
-    ``states`` is one :class:`~cdprlib.calibration.model.PoseState` of all the b lam poses
-    when the model is defined at every point, else a list of b states (None where it is
+    ``states`` is one :class:`~cdprlib.calibration.state.PoseState` of all the b lam poses
+    when the model is defined at every point, else a list of b pose blocks (None where it is
     not); r is inf where it is not defined."""
     b, lam = P.shape[0], problem.lam
     st = problem.evaluate(P.reshape(-1, 6))
     if st is not None:
-        r = _residual(problem, s, st, b)
+        r = problem.residual_at(s, st, check=False)
         ok = np.isfinite(r).all((1, 2))
         return r, st, ok
     ok = np.zeros(b, dtype=bool)
@@ -215,7 +214,7 @@ def _evaluate(problem: CalibrationProblem, s, P):
         g = todo.pop()
         st = problem.evaluate(P[g].reshape(-1, 6))
         if st is not None:
-            r[g] = _residual(problem, s[g], st, g.size)
+            r[g] = problem.residual_at(s[g], st, check=False)
             ok[g] = np.isfinite(r[g]).all((1, 2))
             B = _blocks(problem, st, g.size)
             for j, i in enumerate(g):
@@ -225,140 +224,34 @@ def _evaluate(problem: CalibrationProblem, s, P):
     return r, states, ok
 
 
-def _residual(problem, s, st, b):
-    n, lam = problem.n, problem.lam
-    kin = st.kin
-    r = np.empty((b, lam, problem.m))
-    r[..., :n] = wrap_angle(kin.sigma.reshape(b, lam, n) - s[:, None, :n] - problem.dsigma)
-    r[..., n:2 * n] = kin.l.reshape(b, lam, n) - s[:, None, n:] - problem.dl
-    r[..., 2 * n:] = st.F3.reshape(b, lam, -1)
-    if problem.w is not None:
-        r *= problem.w
-    return r
-
-
 def _blocks(problem, states, b):
     """The pose blocks B (b, lam, m, 6) of Eq. (22), weighted, from :func:`_evaluate`'s states."""
     lam, m = problem.lam, problem.m
-    if isinstance(states, list):  # per point: a state, blocks already made, or None
-        return np.stack([np.zeros((lam, m, 6)) if st is None else st if isinstance(st, np.ndarray)
-                         else _blocks(problem, st, 1)[0] for st in states])
+    if isinstance(states, list):  # per point: blocks already made, or None
+        return np.stack([np.zeros((lam, m, 6)) if st is None else st for st in states])
     B = problem.pose_block(states, weighted=False).reshape(b, lam, m, 6)
     if problem.w is not None:
         B = B * problem.w[..., None]
     return B
 
 
-def _cost(r, ok):
-    """0.5 ||r_b||^2 (b,), inf where not ok."""
-    rr = np.where(ok[:, None, None], r, 0.0)
-    return np.where(ok, 0.5 * np.einsum("bkm,bkm->b", rr, rr), np.inf)
+def solve_starts(problem: CalibrationProblem, s, P, max_iter: int = SEARCH_MAX_ITER):
+    """Eq. (21) of ``problem`` (the paper's sensors) from S starting points (s (S, 2n), P (S, lam, 6))
+    at once: :func:`cdprlib.calibration.solver.arrow_least_squares` over the points, each
+    with its own damping (starting at 1e-3: the starts are far from a minimum), line search
+    and termination (:data:`SEARCH_FTOL`, :data:`SEARCH_XTOL`, :data:`SEARCH_GTOL`, at most
+    ``max_iter`` steps). Returns (s, P, cost (S,), status (S,)) with the status codes of
+    :mod:`cdprlib.lm` (> 0 converged)."""
+    def model(sb, Pb, idx):
+        r, states, ok = _evaluate(problem, sb, Pb)
+        return r, ok, states
 
+    def blocks(states, mask):
+        return problem.A, _blocks(problem, states, mask.size)[mask], np.ones(int(mask.sum()), bool)
 
-def batched_schur(problem: CalibrationProblem, s, P, max_iter=SEARCH_MAX_ITER, ftol=SEARCH_FTOL,
-                   xtol=SEARCH_XTOL, gtol=SEARCH_GTOL, mu0=1e-3, mu_min=1e-10, armijo=1e-4, max_backtracks=12):
-    """Eq. (21) from S starting points (s (S, 2n), P (S, lam, 6)) at once.
-
-    The iteration of :func:`cdprlib.calibration.solvers.schur_least_squares` for each point,
-    in numpy over the points, with the same numerics (its
-    :func:`~cdprlib.calibration.solvers.normal_equations` and
-    :func:`~cdprlib.calibration.solvers.schur_step`, batched): the damped normal equations
-    by the Schur complement, an Armijo line search by halving, the damping raised tenfold
-    when no step is accepted and lowered after a full step. What differs is the
-    bookkeeping of many points at once, and the damping a point starts with (``mu0``: the
-    starts are far from a minimum). Returns (s, P, cost (S,), status (S,)) with the status
-    codes of :mod:`cdprlib.lm` (> 0 converged).
-    """
-    from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
-
-    s, P = np.array(s, float), np.array(P, float)
-    S, lam, m = s.shape[0], problem.lam, problem.m
-    A = problem.A  # (lam, m, ns), weighted, the same at every point
-    r, states, ok = _evaluate(problem, s, P)
-    status = np.where(ok, LIMIT, INVALID_START)
-    F = _cost(r, ok)
-    B = np.zeros((S, lam, m, 6))
-    if ok.any():
-        B[ok] = _blocks(problem, states, S)[ok]
-    Ds = np.tile(np.einsum("kmi,kmi->i", A, A), (S, 1))  # diag(U)
-    Dp = np.einsum("bkmi,bkmi->bki", B, B)
-    mu = np.full(S, mu0)
-    active = ok.copy()
-    for _ in range(max_iter):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        U, Wt, V, gs, gp = normal_equations(A, B[idx], r[idx])
-        gnorm = np.maximum(np.abs(gs).max(1), np.abs(gp).max((1, 2)))
-        done = (gnorm < gtol) | (F[idx] == 0.0)
-        status[idx[done & (F[idx] == 0.0)]] = RESIDUAL_ZERO
-        status[idx[done & (F[idx] != 0.0)]] = GTOL
-        active[idx[done]] = False
-        keep = ~done
-        idx, Wt, V, gs, gp = idx[keep], Wt[keep], V[keep], gs[keep], gp[keep]
-        if idx.size == 0:
-            break
-        dsh, dph = schur_step(U, Wt, V, gs, gp, mu[idx], Ds[idx], Dp[idx])
-        slope = np.einsum("bi,bi->b", gs, dsh) + np.einsum("bki,bki->b", gp, dph)
-        step_norm = np.sqrt(np.einsum("bi,bi->b", dsh, dsh) + np.einsum("bki,bki->b", dph, dph))
-        x_norm = np.sqrt(np.einsum("bi,bi->b", s[idx], s[idx]) + np.einsum("bki,bki->b", P[idx], P[idx]))
-        tiny = step_norm < xtol * (xtol + x_norm)
-        descent = np.isfinite(slope) & (slope < 0) & np.isfinite(step_norm)
-        # no descent left at the scale of x: converged (xtol)
-        stop = tiny & ~descent
-        status[idx[stop]] = XTOL
-        active[idx[stop]] = False
-        # line search, batched over the points still searching
-        t = np.ones(idx.size)
-        accepted = np.zeros(idx.size, dtype=bool)
-        searching = descent.copy()
-        new_r = np.zeros((idx.size, lam, m))
-        new_B = np.zeros((idx.size, lam, m, 6))
-        F_new = np.full(idx.size, np.inf)
-        for _ls in range(max_backtracks + 1):
-            j = np.flatnonzero(searching)
-            if j.size == 0:
-                break
-            st_ = s[idx[j]] + t[j, None] * dsh[j]
-            Pt = P[idx[j]] + t[j, None, None] * dph[j]
-            with np.errstate(all="ignore"):
-                rt, states_t, okt = _evaluate(problem, st_, Pt)
-                Ft = _cost(rt, okt)
-            good = okt & (Ft <= F[idx[j]] + armijo * t[j] * slope[j])
-            if good.any():
-                Bt = _blocks(problem, states_t, j.size)
-                gj = j[good]
-                new_r[gj], new_B[gj], F_new[gj] = rt[good], Bt[good], Ft[good]
-                accepted[gj] = True
-                searching[gj] = False
-            t[j[~good]] *= 0.5
-        # the points with no accepted step: more damping (or converged / stalled)
-        fail = ~accepted & ~stop
-        conv_fail = fail & tiny
-        status[idx[conv_fail]] = XTOL
-        active[idx[conv_fail]] = False
-        more = fail & ~tiny
-        mu[idx[more]] = np.maximum(10.0 * mu[idx[more]], 1e-6)
-        stalled = more & (mu[idx] > 1e12)
-        status[idx[stalled]] = STALLED
-        active[idx[stalled]] = False
-        a = np.flatnonzero(accepted)
-        if a.size:
-            ia = idx[a]
-            F_old = F[ia].copy()
-            s[ia] = s[ia] + t[a, None] * dsh[a]
-            P[ia] = P[ia] + t[a, None, None] * dph[a]
-            r[ia], B[ia], F[ia] = new_r[a], new_B[a], F_new[a]
-            Dp[ia] = np.maximum(Dp[ia], np.einsum("bkmi,bkmi->bki", B[ia], B[ia]))
-            full = t[a] == 1.0
-            mu[ia[full]] = np.maximum(mu[ia[full]] / 10.0, mu_min)
-            f_stop = full & (F_old - F[ia] < ftol * F_old)
-            status[ia[f_stop]] = FTOL
-            active[ia[f_stop]] = False
-            x_stop = ~f_stop & tiny[a]
-            status[ia[x_stop]] = XTOL
-            active[ia[x_stop]] = False
-    return s, P, F, status
+    res = arrow_least_squares(model, blocks, s, P, ftol=SEARCH_FTOL, xtol=SEARCH_XTOL, gtol=SEARCH_GTOL,
+                              max_iter=max_iter, mu0=1e-3)
+    return res.s, res.P, res.cost, res.status
 
 
 # ------------------------------------------------------------------ choosing the minimum
@@ -467,7 +360,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
     u = np.flatnonzero(usable)
     if u.size:
         s_start = np.concatenate([wrap_angle(kin.sigma[u]), kin.l[u]], axis=1)
-        s1[u], P1[u], cost1[u], status1[u] = batched_schur(sub_problem, s_start, np.repeat(p0s[u, None], ks.size, 1))
+        s1[u], P1[u], cost1[u], status1[u] = solve_starts(sub_problem, s_start, np.repeat(p0s[u, None], ks.size, 1))
     conv = np.flatnonzero((status1 > 0) & np.isfinite(cost1))
     if conv.size == 0:
         raise ValueError(f"guess='search': none of the {S} starts (seed {seed}) converged; try more starts or "
@@ -488,7 +381,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
         near = np.clip(np.searchsorted(ks, k), 0, ks.size - 1)
         near = np.where((near > 0) & (np.abs(ks[near - 1] - k) <= np.abs(ks[near] - k)), near - 1, near)
         P_start = P1[rep][:, near]  # (M, lam, 6)
-        s2, P2, cost2, status2 = batched_schur(problem, s1[rep], P_start)
+        s2, P2, cost2, status2 = solve_starts(problem, s1[rep], P_start)
     ok2 = np.flatnonzero((status2 > 0) & np.isfinite(cost2))
     if ok2.size == 0:
         raise ValueError(f"guess='search': the {len(follow)} lowest minima of the first stage (of {S} starts, seed "
@@ -501,7 +394,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
     def describe(gi):
         i = ok2[groups2[gi][0]]
         s, P = s2[i], P2[i]
-        sp = solve_start_pose(problem, wrap_angle(s[:n]), s[n:], P, fallback=P[0])
+        sp = solve_start_pose(problem, s, P, fallback=P[0])
         adm = bool(sp.success) and admissible_minimum(problem, sp.x, P)
         return {"i": i, "cost": float(cost2[i]), "p0": sp.x, "admissible": adm, "count": reached[gi]}
 

@@ -1,11 +1,14 @@
-"""The sparse structure of the calibration Jacobian (22): assembly from blocks and back.
+"""The sparse structure of the calibration Jacobian (22): one bordered pattern, assembly from blocks and back.
 
-Row block k of Eq. (22) (6 + n rows) holds -I (weighted) in the 2n shared columns of the
-sigma and l rows and the (6 + n) x 6 pose block B_k in the columns of p_k. Per set, the 2n
-sigma / l rows have 7 structural nonzeros each and the 6 - n F3 rows 6 each.
-:class:`ArrowPattern` stores that pattern once as CSR index arrays; :meth:`ArrowPattern.assemble`
-fills it from the blocks (A, B), and :func:`blocks_from_jacobian` takes a Jacobian apart
-again (e.g. ``CalibrationResult.jac``).
+Row block k of Eq. (22) (the m rows of set k) holds A_k in the ns shared columns and the
+m x 6 pose block B_k in the columns of p_k; every other entry is zero (98 % of them at
+lam = 60). Within A_k and B_k only some entries can be nonzero, the same in every set:
+for the paper's sensors A_k is -I in the sigma^0 and l^0 columns of the swivel and length
+rows and zero on the F3 rows, so a swivel or length row has 7 structural nonzeros and an F3
+row 6. :class:`BorderedPattern` takes these masks from the blocks
+(:func:`structure`) and stores the pattern once as CSR index arrays, structural zeros left
+out; :meth:`BorderedPattern.assemble` fills it from the blocks (A, B) and
+:meth:`BorderedPattern.blocks` (:func:`blocks_from_jacobian`) takes a Jacobian apart again.
 """
 
 from __future__ import annotations
@@ -13,90 +16,91 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 
-__all__ = ["ArrowPattern", "BorderedPattern", "blocks_from_jacobian"]
+from .blocks import GROUPS, MEASUREMENTS
+
+__all__ = ["structure", "BorderedPattern", "blocks_from_jacobian"]
 
 
-class ArrowPattern:
-    """CSR index arrays of Eq. (22) for n cables and lam measurement sets.
+def structure(layout) -> tuple[np.ndarray, np.ndarray]:
+    """The masks (A (m, ns), B (m, 6)) of the entries of A_k and B_k that can be nonzero.
 
-    Parameters
-    ----------
-    n, lam : int
+    From the blocks: each measurement block's offset (sigma^0, l^0: diagonal on its own rows),
+    each group's ``pattern``, and each measurement block's ``POSE_COLUMNS``.
     """
-
-    def __init__(self, n: int, lam: int) -> None:
-        self.n, self.lam, self.m = n, lam, 6 + n
-        self.shape = (lam * self.m, 2 * n + 6 * lam)
-        n2 = 2 * n
-        k = np.arange(lam)
-        pose_cols = n2 + 6 * k[:, None] + np.arange(6)  # (lam, 6)
-        top = np.concatenate(
-            [np.broadcast_to(np.arange(n2)[None, :, None], (lam, n2, 1)),
-             np.broadcast_to(pose_cols[:, None, :], (lam, n2, 6))], axis=2)  # (lam, 2n, 7)
-        bot = np.broadcast_to(pose_cols[:, None, :], (lam, 6 - n, 6))
-        self.indices = np.concatenate([top.reshape(lam, -1), bot.reshape(lam, -1)], axis=1).ravel().astype(np.int32)
-        per_row = np.array([7] * n2 + [6] * (6 - n))
-        self.indptr = np.concatenate([[0], np.cumsum(np.tile(per_row, lam))]).astype(np.int32)
-        self._diag = (slice(None), np.arange(n2), np.arange(n2))
-
-    def assemble(self, A, B) -> scipy.sparse.csr_matrix:
-        """Eq. (22) as a CSR matrix (lam (6 + n), 2n + 6 lam) from A (lam, m, 2n), B (lam, m, 6).
-
-        Only the structural nonzeros are stored: in A the diagonal entries of the sigma and
-        l rows (the other entries of A are zero by construction, and exactly zero in the
-        finite-difference estimates too).
-        """
-        n2, lam = 2 * self.n, self.lam
-        a = np.asarray(A)[self._diag]  # (lam, 2n)
-        top = np.concatenate([a[..., None], B[:, :n2, :]], axis=2)  # (lam, 2n, 7)
-        data = np.concatenate([top.reshape(lam, -1), B[:, n2:, :].reshape(lam, -1)], axis=1).ravel()
-        return scipy.sparse.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
-
-    def sparsity(self) -> scipy.sparse.csr_matrix:
-        """The pattern as a CSR matrix of ones (for scipy's ``jac_sparsity=``)."""
-        return scipy.sparse.csr_matrix((np.ones(self.indices.size), self.indices, self.indptr), shape=self.shape)
-
-
-def blocks_from_jacobian(jac, n: int, lam: int) -> tuple[np.ndarray, np.ndarray]:
-    """The blocks (A (lam, 6 + n, 2n), B (lam, 6 + n, 6)) of a Jacobian (22).
-
-    ``jac`` : (lam (6 + n), 2n + 6 lam), sparse or dense, e.g. ``CalibrationResult.jac``
-    (weighted when the calibration was). The inverse of :meth:`ArrowPattern.assemble`;
-    entries outside the pattern are ignored.
-    """
-    m = 6 + n
-    D = jac.toarray() if hasattr(jac, "toarray") else np.asarray(jac, dtype=float)
-    if D.shape != (lam * m, 2 * n + 6 * lam):
-        raise ValueError(f"jac must have shape {(lam * m, 2 * n + 6 * lam)}, got {D.shape}")
-    D = D.reshape(lam, m, 2 * n + 6 * lam)
-    A = D[:, :, : 2 * n].copy()
-    k = np.arange(lam)
-    B = D[:, :, 2 * n:].reshape(lam, m, lam, 6)[k, :, k, :].copy()
+    n = layout.n
+    A = np.zeros((layout.m, layout.ns), bool)
+    B = np.zeros((layout.m, 6), bool)
+    for kind, rows in layout.row_slices.items():
+        block = MEASUREMENTS[kind]
+        B[rows] = block.POSE_COLUMNS
+        if block.OFFSET in layout.shared_slices:
+            A[rows, layout.shared_slices[block.OFFSET]] = np.eye(n, dtype=bool)
+        for g in layout.estimate:
+            mask = GROUPS[g].pattern(kind, n)
+            if mask is not None:
+                A[rows, layout.shared_slices[g]] = mask
     return A, B
 
 
 class BorderedPattern:
-    """CSR index arrays of a Jacobian (22) with a dense border: lam row blocks of m rows, each
-    with all ns shared columns and its own 6 pose columns (the layout of a
-    :class:`~cdprlib.calibration.model.CalibrationProblem` with other sensors or estimated
-    parameter groups). Same interface as :class:`ArrowPattern`.
+    """CSR index arrays of the Jacobian (22) of a :class:`~cdprlib.calibration.layout.Layout`.
+
+    lam row blocks of m rows; row i of set k holds the shared columns where ``A_mask[i]``
+    and the pose columns of p_k where ``B_mask[i]`` (:func:`structure`), in ascending order.
+
+    Attributes
+    ----------
+    shape : (lam m, ns + 6 lam)
+    indices, indptr : the CSR index arrays (int32).
+    nnz : the number of structural nonzeros.
     """
 
-    def __init__(self, lam: int, m: int, ns: int) -> None:
+    def __init__(self, layout) -> None:
+        lam, m, ns = layout.lam, layout.m, layout.ns
         self.lam, self.m, self.ns = lam, m, ns
         self.shape = (lam * m, ns + 6 * lam)
-        k = np.arange(lam)
-        pose_cols = ns + 6 * k[:, None] + np.arange(6)  # (lam, 6)
-        cols = np.concatenate([np.broadcast_to(np.arange(ns)[None, None, :], (lam, m, ns)),
-                               np.broadcast_to(pose_cols[:, None, :], (lam, m, 6))], axis=2)
+        A_mask, B_mask = structure(layout)
+        mask = np.concatenate([A_mask, B_mask], axis=1)  # (m, ns + 6)
+        self._take = np.flatnonzero(mask.ravel())  # the entries of [A_k, B_k] stored, row by row
+        cols = np.tile(np.arange(ns + 6), (m, 1))[mask]  # their column within [s, p_k]
+        k = np.arange(lam)[:, None]
+        cols = np.where(cols < ns, cols, cols + 6 * k)  # (lam, nnz per set)
         self.indices = cols.ravel().astype(np.int32)
-        self.indptr = (np.arange(lam * m + 1) * (ns + 6)).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.tile(mask.sum(axis=1), lam))]).astype(np.int32)
+        self.nnz = int(self.indices.size)
 
     def assemble(self, A, B) -> scipy.sparse.csr_matrix:
-        """The Jacobian as CSR (lam m, ns + 6 lam) from A (lam, m, ns), B (lam, m, 6)."""
-        data = np.concatenate([np.asarray(A), np.asarray(B)], axis=2).ravel()
+        """Eq. (22) as CSR (lam m, ns + 6 lam) from A (lam, m, ns), B (lam, m, 6); entries outside
+        the pattern are not stored (they are zero by construction)."""
+        AB = np.concatenate([np.asarray(A), np.asarray(B)], axis=2).reshape(self.lam, -1)
+        data = AB[:, self._take].ravel()
         return scipy.sparse.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
 
     def sparsity(self) -> scipy.sparse.csr_matrix:
         """The pattern as a CSR matrix of ones (for scipy's ``jac_sparsity=``)."""
-        return scipy.sparse.csr_matrix((np.ones(self.indices.size), self.indices, self.indptr), shape=self.shape)
+        return scipy.sparse.csr_matrix((np.ones(self.nnz), self.indices, self.indptr), shape=self.shape)
+
+    def blocks(self, jac) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks (A (lam, m, ns), B (lam, m, 6)) of a Jacobian (22) of this shape, sparse or
+        dense (e.g. ``CalibrationResult.jac``); entries outside the row blocks' A and B
+        columns are ignored. The inverse of :meth:`assemble`."""
+        if jac.shape != self.shape:
+            raise ValueError(f"jac must have shape {self.shape}, got {jac.shape}")
+        lam, m, ns = self.lam, self.m, self.ns
+        rows = np.arange(lam * m).reshape(lam, m, 1)
+        k = np.arange(lam).reshape(lam, 1, 1)
+        cols = np.concatenate([np.broadcast_to(np.arange(ns), (lam, 1, ns)),
+                               ns + 6 * k + np.arange(6)], axis=2)  # (lam, 1, ns + 6)
+        r, c = np.broadcast_arrays(rows, cols)
+        if scipy.sparse.issparse(jac):
+            vals = np.asarray(scipy.sparse.csr_matrix(jac)[r.ravel(), c.ravel()]).ravel()
+        else:
+            vals = np.asarray(jac, dtype=float)[r, c]
+        AB = np.asarray(vals, dtype=float).reshape(lam, m, ns + 6)
+        return AB[:, :, :ns].copy(), AB[:, :, ns:].copy()
+
+
+def blocks_from_jacobian(jac, layout) -> tuple[np.ndarray, np.ndarray]:
+    """The blocks (A (lam, m, ns), B (lam, m, 6)) of a Jacobian (22) of ``layout``
+    (:meth:`BorderedPattern.blocks`)."""
+    return BorderedPattern(layout).blocks(jac)

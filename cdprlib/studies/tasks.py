@@ -3,7 +3,7 @@
 Each task is a top-level function ``task(params, seed) -> dict`` of JSON data, so that
 Dask workers can import it by name; it reads its parameters from the ``params`` dict,
 keeps what does not depend on the seed in a per-process cache, and calls the numeric
-modules (:mod:`cdprlib.acquisition`, :mod:`cdprlib.calibration`, :mod:`cdprlib.uncertainty`,
+modules (:mod:`cdprlib.acquisition`, :mod:`cdprlib.calibration` and its evidence,
 :mod:`cdprlib.design`). Random draws come from ``seed`` only (per repetition r of a task,
 the seed ``SeedSequence(seed).spawn``-ed), so a task is a function of its parameters and
 its seed.
@@ -26,11 +26,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..acquisition import AcquisitionError, MeasurementModel, noisy_log, simulate_acquisition
+from ..acquisition import noisy_log, simulate_acquisition
 from ..calibration import CalibrationProblem, calibrate, initial_guess
+from ..calibration.evidence import jacobian_spectrum, predict_covariance
+from ..continuation import AcquisitionError
 from ..design import (
     CASE_ERRORS,
-    DEFAULT_NOISE,
     GUESS_STRATEGIES,
     MIN_CLEARANCE,
     OrientationCase,
@@ -44,9 +45,10 @@ from ..design import (
 from ..fgs import wrap_angle
 from ..robot import load_robot
 from ..rotation import rotation_distance
-from ..uncertainty import F3_WEIGHT, jacobian_spectrum, measurement_weights, predict_covariance
+from ..noise import F3_WEIGHT, MeasurementModel, measurement_weights
 
 __all__ = [
+    "ENCODER_NOISE",
     "SUCCESS_TOL",
     "BASIN_MAX_NFEV",
     "repetition_seeds",
@@ -58,6 +60,12 @@ __all__ = [
     "spin_task",
     "basin_task",
 ]
+
+
+#: The noise of the pulley-orientation studies: encoder level, one count of the 16-bit swivel
+#: encoders of Sec. 5.2 (2 pi / 2**16 = 9.6e-5 rad) and 10 micrometres on the lengths (the
+#: 20-bit motor encoders resolve far less; 10 um stands for the winch model's repeatability).
+ENCODER_NOISE = MeasurementModel(dl_std=1e-5, dsigma_std=2.0 * math.pi / 2**16)
 
 
 def repetition_seeds(seed: int, reps: int) -> list[int]:
@@ -86,7 +94,7 @@ def monte_carlo_task(params: Mapping, seed: int) -> dict:
     params : ``robot`` (file path), ``T0``, ``Tm`` (N), ``lam``, ``guess_T0`` (N or None),
     ``dl_std`` (m), ``dsigma_std`` (rad), optional ``quantize``/``drum_radius``,
     ``weighting`` ("measurement": :func:`measurement_weights`, or "none": unweighted as in
-    the paper), ``f3_weight`` (default :data:`cdprlib.uncertainty.F3_WEIGHT`), ``tol`` (ftol = xtol = gtol of
+    the paper), ``f3_weight`` (default :data:`cdprlib.noise.F3_WEIGHT`), ``tol`` (ftol = xtol = gtol of
     the solver, default 1e-10).
 
     Returns {"success", "e_p0" (6: p0,opt - p0), "e_sigma0", "e_l0" (n), "e_p" (norm of the position
@@ -196,8 +204,8 @@ def _paper_setup(params: Mapping):
     T0 = np.asarray(params.get("T0", [40.0, 40.0, 40.0]), float)
     Tm = np.asarray(params.get("Tm", [80.0, 80.0, 80.0]), float)
     lam = int(params.get("lam", 60))
-    noise = MeasurementModel(dl_std=float(params.get("dl_std", DEFAULT_NOISE.dl_std)),
-                             dsigma_std=float(params.get("dsigma_std", DEFAULT_NOISE.dsigma_std)))
+    noise = MeasurementModel(dl_std=float(params.get("dl_std", ENCODER_NOISE.dl_std)),
+                             dsigma_std=float(params.get("dsigma_std", ENCODER_NOISE.dsigma_std)))
     return robot, T0, Tm, lam, noise
 
 
@@ -227,7 +235,7 @@ def orientation_task(params: Mapping, seed: int) -> dict:
     conditioning only), optional ``T0``, ``Tm``, ``lam``, ``dl_std``, ``dsigma_std``.
 
     Returns ``ok`` (the acquisition worked), ``error`` (why not, else ""), the metric of
-    :func:`cdprlib.uncertainty.conditioning`, the smallest stability margin along the acquisition, the true
+    :func:`cdprlib.calibration.evidence.identifiability.conditioning`, the smallest stability margin along the acquisition, the true
     p0 and sigma0, and the Monte Carlo statistics of ||e_p|| (m) and ||e_eps|| (rad).
     """
     robot, T0, Tm, lam, noise = _paper_setup(params)
@@ -253,7 +261,7 @@ def optimise_task(params: Mapping, seed: int) -> dict:
 
     params: ``robot``, ``start`` ((n, 2) rad, the initial simplex's centre), ``step`` (rad,
     the initial simplex size), ``bound`` (rad, ||tilt|| allowed), ``maxfev``, ``key`` (the
-    metric of :func:`cdprlib.uncertainty.conditioning` to minimise, default ``"kappa"``), ``min_clearance``
+    metric of :func:`cdprlib.calibration.evidence.identifiability.conditioning` to minimise, default ``"kappa"``), ``min_clearance``
     (rad, default :data:`cdprlib.design.MIN_CLEARANCE`), and the acquisition parameters of
     :func:`orientation_task`. Infeasible orientations (see :func:`cdprlib.design.orientation_objective`) count as
     +inf. Returns the best tilts, their metric, the evaluation count and the search

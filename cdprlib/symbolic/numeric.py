@@ -91,10 +91,13 @@ def _cable_functions():
 def _platform_functions():
     plat = M.platform_model()
     args = list(M.POSE) + list(plat.parameters)
+    f = M.pose_model().R.T * (-plat.gvec)  # what an accelerometer at rest reads, platform frame
     return {
         "W": _vectorized(plat.W, args),
         "W_p": _vectorized(plat.W.jacobian(M.POSE), args),
         "g_rel": _vectorized(plat.g_rel, args),
+        "f": _vectorized(f, args),
+        "f_p": _vectorized(f.jacobian(M.POSE), args),
     }
 
 
@@ -150,7 +153,9 @@ def reference(robot, poses, split=None) -> dict:
         dsigma_dp, dpsi_dp, dl_dp (..., n, 6) (implicit route); cf_dsigma_dp, cf_dpsi_dp,
         cf_dl_dp (closed-form route); dt_dp (..., n, 3, 6); J (..., n, 6); dJT_dp
         (..., n, 6, 6); W (..., 6); dW_dp (..., 6, 6); constraint_residual (..., n, 3);
-        and with a split: T (..., n), F3 (..., 6 - n), dF3_dp (..., 6 - n, 6).
+        specific_force (..., 3) and dspecific_force_dp (..., 3, 6): what an accelerometer at
+        rest reads, R^T (-g) in the platform frame, and its derivative; and with a split:
+        T (..., n), dT_dp (..., n, 6), F3 (..., 6 - n), dF3_dp (..., 6 - n, 6).
     """
     poses = np.asarray(poses, dtype=float)
     batch = poses.shape[:-1]
@@ -196,6 +201,8 @@ def reference(robot, poses, split=None) -> dict:
     out["W"] = pf["W"](*pv, *pp)[..., 0]
     out["dW_dp"] = pf["W_p"](*pv, *pp)
     out["g_rel"] = pf["g_rel"](*pv, *pp)[..., 0]
+    out["specific_force"] = pf["f"](*pv, *pp)[..., 0]
+    out["dspecific_force_dp"] = pf["f_p"](*pv, *pp)
     out["R"] = cf["R"](*pv)
     out["H"] = cf["H"](*pv)
     if split is not None:
@@ -210,6 +217,7 @@ def reference(robot, poses, split=None) -> dict:
         dF3_dJW = sf["F3_JW"](*args) + sf["F3_T"](*args) @ dT
         dJW_dp = np.concatenate([out["dJT_dp"].reshape(batch + (6 * n, 6)), out["dW_dp"]], axis=-2)
         out["T"] = T
+        out["dT_dp"] = dT @ dJW_dp  # Eq. (12) differentiated: J_a^T dT = -d(J_a^T) T + dW_a
         out["F3"] = sf["F3"](*args)[..., 0]
         out["dF3_dp"] = dF3_dJW @ dJW_dp  # row 6 i + j of dJW_dp: dJ_ij/dp; then dW/dp
     return out

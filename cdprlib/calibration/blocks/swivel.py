@@ -1,0 +1,60 @@
+r"""The swivel encoders: Eq. (19), the rows sigma(p_k) - sigma^0 - Delta sigma*_k.
+
+Incremental swivel encoders give each angle only up to its unknown start value sigma^0
+(a shared unknown of Eq. 21): sigma*_k = sigma^0 + Delta sigma*_k. The residual is wrapped to
+(-pi, pi]; the measured increments are unwrapped (encoder counts), so the wrap only removes
+whole turns. Log columns ``dsigma_1..dsigma_n`` (rad). Pose Jacobian: Eq. (23); the
+sigma^0 column is -I.
+
+References: [IMC19]_, Eqs. (16), (19), (23).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...fgs import wrap_angle
+
+__all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
+           "swivel_residual", "residual", "jacobian"]
+
+KIND = "swivel"
+OFFSET = "sigma0"
+NOISE = "dsigma_std"
+POSE_COLUMNS = np.ones(6, bool)
+
+
+def rows(n: int) -> int:
+    return n
+
+
+def equations(n: int) -> int:
+    return n
+
+
+def row_names(n: int) -> list[str]:
+    return [f"dsigma_{i + 1}" for i in range(n)]
+
+
+def readings(log) -> np.ndarray | None:
+    """The increments Delta sigma*_k (lam + 1, n), rad, or None when the log has no dsigma_i columns."""
+    return None if log.dsigma is None else np.array(log.dsigma)
+
+
+def swivel_residual(sigma, sigma0, dsigma) -> np.ndarray:
+    """Eq. (19): wrap(sigma(p_k) - sigma^0 - Delta sigma*_k), (..., n), rad.
+
+    sigma : (..., n) the swivel angles of Eq. (3) at the poses; sigma0 : the start angles,
+    broadcastable; dsigma : (..., n) the measured increments.
+    """
+    return wrap_angle(sigma - sigma0 - dsigma)
+
+
+def residual(inp) -> np.ndarray:
+    """The swivel rows (lead..., n) at the poses of ``inp``."""
+    return swivel_residual(inp.view(inp.state.kin.sigma), inp.shared["sigma0"], inp.readings[KIND])
+
+
+def jacobian(inp, rates) -> np.ndarray:
+    """d sigma / dq (N, n, q): with the pose rates, Eq. (23)."""
+    return rates.dsigma

@@ -1,0 +1,51 @@
+r"""The ``winch-scale`` parameter group: one factor c_i per winch, true increment = c_i x logged.
+
+A transmission ratio or a drum radius off by c_i - 1 scales every logged length increment
+of winch i. The factors enter Eq. (18) (:func:`cdprlib.calibration.blocks.length.length_residual`);
+nominal 1. Needs the winch encoders. Jacobian: -Delta l*_{k,i} on the length row i.
+
+References: [IMC19]_, Eq. (18).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "size", "nominal", "check", "pattern", "columns"]
+
+NAME = "winch-scale"
+DESCRIPTION = "one factor per winch: true length increment = factor x logged increment (nominal 1)"
+#: The group does not change the robot's geometry.
+KINEMATIC = False
+
+
+def size(n: int) -> int:
+    return n
+
+
+def nominal(n: int) -> np.ndarray:
+    """The nominal values (what the robot file assumes): the start of the solve."""
+    return np.ones(n)
+
+
+def check(sensors) -> None:
+    """ValueError unless the winch encoders are among the sensors."""
+    if "length" not in sensors:
+        raise ValueError("cannot estimate 'winch-scale' without the winch encoders (sensor 'length'): it scales "
+                         "their increments")
+
+
+def pattern(kind: str, n: int) -> np.ndarray | None:
+    """The (rows, n) mask of the group's columns on the rows of ``kind``: diagonal on the length rows."""
+    return np.eye(n, dtype=bool) if kind == "length" else None
+
+
+def columns(inp, kind: str) -> np.ndarray | None:
+    """d(length rows)/dc (lam, n, n), unweighted: -Delta l*_{k,i} on the diagonal; None for other kinds."""
+    if kind != "length":
+        return None
+    dl = inp.readings["length"]
+    A = np.zeros(dl.shape + (dl.shape[-1],))
+    i = np.arange(dl.shape[-1])
+    A[:, i, i] = -dl
+    return A

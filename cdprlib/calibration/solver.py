@@ -1,0 +1,546 @@
+r"""The solver of the calibration NLLS (Eq. 21): one damped Gauss-Newton core on the arrow structure, and scipy's.
+
+:func:`arrow_least_squares` minimises 0.5 ||r(s, P)||^2 for arrow-structured residuals:
+shared unknowns s (ns) and lam blocks of 6 own unknowns P[k], each residual block r_k
+depending on s and P[k] only (Eq. 22), for b points at once (numpy over the points, each
+with its own damping, line search and termination). It serves
+
+* the calibration (:func:`solve_schur`, ``method="schur"``, one point);
+* the tension-free search's starts (:func:`cdprlib.calibration.search.search_guess`, many
+  points at once);
+* the start pose of Eq. (15) (:func:`cdprlib.calibration.start_pose.start_pose`: no shared
+  unknowns, one block).
+
+The damped normal equations (J^T J + mu D) dX = -J^T G split into lam independent 6 x 6
+pose blocks V_k, an ns x ns shared block U and the couplings W_k (:func:`normal_equations`).
+The poses are eliminated block by block (one batched numpy solve), the ns x ns Schur
+complement S = U - sum_k W_k V_k^{-1} W_k^T is solved for the shared step, and the pose
+steps follow by back-substitution (:func:`schur_step`): O(lam) work per iteration, as in
+bundle adjustment [TMHF00]_. D is Marquardt's diagonal of J^T J (running maximum, as in
+MINPACK); mu stays tiny unless a step fails, and each step is searched along (Armijo
+backtracking). The residual and the Jacobian share one model evaluation per accepted point.
+
+Why these choices: measured on the paper's case, trust-region-style damping (Nielsen's
+rule) needs ~26 Jacobians, because the damping throttles the weakest direction of J^T J
+(its smallest eigenvalue is ~1e-5 of the largest, scaled); near-Gauss-Newton steps with a
+line search need ~8. mu grows tenfold only when the line search fails, and shrinks back
+after full steps.
+
+:func:`solve_scipy` (``method="scipy"``) is :func:`scipy.optimize.least_squares`
+(``method="trf"``), the reference the fast path is tested against: the analytic Jacobian
+as a sparse matrix, the trust-region subproblems solved by LSMR (to 1e-12, without trf's
+extra regularization: with scipy's defaults the steps were too inexact to terminate on
+noisy logs); dense finite differences with the exact (SVD) subproblem solver;
+``fd-sparse`` passes the pattern as ``jac_sparsity=``.
+
+The other iterations of cdprlib, and why they remain: :func:`cdprlib.lm.batched_lm`
+solves many independent *square or tiny* problems to a zero of the residual (the static
+problem of Eq. 9 and its multi-starts, the stand-alone forward geometrico-static problem
+:func:`cdprlib.fgs.solve_fgs` with its residual tolerance), with trust-region damping and
+no shared unknowns; the continuation of :mod:`cdprlib.continuation` is a path-following
+of Eq. (9), not a minimisation.
+
+Both paths report in the vocabulary of scipy's ``OptimizeResult`` (``x``, ``fun``,
+``jac``, ``cost``, ``nfev``, ``njev``, ``status``, ``message``, ``success``), with the status
+codes of :mod:`cdprlib.lm` (:data:`cdprlib.lm.STATUS_MESSAGES`). ``nfev`` counts the
+solver's residual evaluations (not those made for finite differences, as in scipy's
+``trf``), ``njev`` its Jacobian evaluations, and ``iterations`` the steps it computed
+(accepted or not): on the Schur path one per solve of the damped normal equations, on the
+scipy path one per trust-region step, i.e. ``nfev - 1``.
+
+.. [TMHF00] B. Triggs, P. McLauchlan, R. Hartley, A. Fitzgibbon, "Bundle adjustment - a
+   modern synthesis", Vision Algorithms: Theory and Practice, 2000 (the Schur complement
+   of arrow-structured normal equations).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+import scipy.sparse
+
+from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
+from .jacobians import STRATEGIES, EvaluatedPoint
+
+__all__ = ["METHODS", "SolverRecord", "ArrowResult", "normal_equations", "schur_step", "arrow_least_squares",
+           "schur_least_squares", "solve_schur", "solve_scipy", "SOLVERS"]
+
+#: The solvers by the names of ``calibrate(method=...)``.
+METHODS = ("schur", "scipy")
+
+
+@dataclass
+class SolverRecord:
+    """What a calibration solver returns for one point (scipy's ``OptimizeResult`` vocabulary).
+
+    Attributes
+    ----------
+    x : (ns + 6 lam,) the last iterate X (the solution when ``success``).
+    fun : (lam, m) the weighted residual G at x, or None where it is not defined.
+    jac : CSR (lam m, ns + 6 lam) the Jacobian (22) at x (of the kind asked for), or None.
+    cost : 0.5 ||fun||^2 (inf where undefined).
+    nfev, njev, iterations : see the module docstring.
+    status : a code of :data:`cdprlib.lm.STATUS_MESSAGES`; message : what it means here.
+    blocks : (A (lam, m, ns), B (lam, m, 6)) the Jacobian blocks at x (Schur path), or None.
+    """
+
+    x: np.ndarray
+    fun: np.ndarray | None
+    jac: scipy.sparse.csr_matrix | None
+    cost: float
+    nfev: int
+    njev: int
+    iterations: int
+    status: int
+    message: str
+    blocks: tuple | None = None
+
+    @property
+    def success(self) -> bool:
+        """Converged: status > 0."""
+        return self.status > 0
+
+
+def normal_equations(A, B, r):
+    """The blocks of J^T J and J^T G for the arrow-structured Jacobian of Eq. (22).
+
+    Batched over any leading shape (...) of B and r; A may have it or not (shared by every
+    point of a batch).
+
+    Parameters
+    ----------
+    A : (..., lam, m, ns) the blocks of the shared unknowns.
+    B : (..., lam, m, 6) the pose blocks.
+    r : (..., lam, m) the residual G.
+
+    Returns
+    -------
+    U (..., ns, ns) = sum_k A_k^T A_k; Wt (..., lam, 6, ns), W_k^T = B_k^T A_k;
+    V (..., lam, 6, 6) = B_k^T B_k; gs (..., ns) = sum_k A_k^T r_k; gp (..., lam, 6) = B_k^T r_k.
+    """
+    U = np.einsum("...kmi,...kmj->...ij", A, A)
+    Bt = np.swapaxes(B, -1, -2)
+    Wt = Bt @ A
+    V = Bt @ B
+    gs = np.einsum("...kmi,...km->...i", A, r)
+    gp = np.einsum("...kmi,...km->...ki", B, r)
+    return U, Wt, V, gs, gp
+
+
+def _solve_or_nan(M, R):
+    """np.linalg.solve(M, R) over the leading shape; NaN for the systems that are singular."""
+    try:
+        return np.linalg.solve(M, R)
+    except np.linalg.LinAlgError:
+        out = np.full(np.broadcast_shapes(M.shape[:-2], R.shape[:-2]) + R.shape[-2:], np.nan)
+        Mb = np.broadcast_to(M, out.shape[:-2] + M.shape[-2:])
+        Rb = np.broadcast_to(R, out.shape)
+        for i in np.ndindex(out.shape[:-2]):
+            try:
+                out[i] = np.linalg.solve(Mb[i], Rb[i])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
+def schur_step(U, Wt, V, gs, gp, mu, Ds, Dp):
+    """The step of the damped normal equations (J^T J + mu D) dX = -J^T G by the Schur
+    complement (module docstring), batched over any leading shape (...).
+
+    Parameters
+    ----------
+    U, Wt, V, gs, gp : the blocks of :func:`normal_equations`.
+    mu : (...) the damping factors.
+    Ds (..., ns), Dp (..., lam, 6) : Marquardt's diagonal D of the shared and pose unknowns
+        (floored at 1e-12 of its largest entry).
+
+    Returns
+    -------
+    ds (..., ns), dp (..., lam, 6): NaN for a point whose damped system is singular.
+
+    Notes
+    -----
+    With V_k = B_k^T B_k + mu D_k, W_k = A_k^T B_k and U = sum_k A_k^T A_k + mu D_s:
+    S = U - sum_k W_k V_k^{-1} W_k^T, S ds = -g_s + sum_k W_k V_k^{-1} g_k,
+    dp_k = -V_k^{-1} (g_k + W_k^T ds): one batched 6 x 6 solve and one ns x ns solve.
+    """
+    ns = U.shape[-1]
+    floor = 1e-12 * np.maximum(np.maximum(Ds.max(-1, initial=0.0), Dp.max((-2, -1), initial=0.0)), 1e-300)
+    ds_ = np.maximum(Ds, floor[..., None])
+    dp_ = np.maximum(Dp, floor[..., None, None])
+    mu = np.asarray(mu, dtype=float)
+    with np.errstate(all="ignore"):
+        sol = _solve_or_nan(V + mu[..., None, None, None] * (dp_[..., None] * np.eye(6)),
+                            np.concatenate([Wt, gp[..., None]], axis=-1))
+        Y, z = sol[..., :ns], sol[..., ns]
+        S = U + mu[..., None, None] * (ds_[..., None] * np.eye(ns)) - np.einsum("...kji,...kjl->...il", Wt, Y)
+        dsh = _solve_or_nan(S, (-gs + np.einsum("...kji,...kj->...i", Wt, z))[..., None])[..., 0]
+        dph = -z - np.einsum("...kij,...j->...ki", Y, dsh)
+    return dsh, dph
+
+
+# Why a point stopped, for its message (the status says how it ended).
+_NO_DESCENT, _NO_DECREASE, _STEP, _NFEV, _ITER, _NO_JACOBIAN = 1, 2, 3, 4, 5, 6
+
+
+@dataclass
+class ArrowResult:
+    """What :func:`arrow_least_squares` returns for b points.
+
+    Attributes
+    ----------
+    s : (b, ns), P : (b, lam, 6) the last accepted iterates.
+    r : (b, lam, m) the residuals there (inf where never defined).
+    A : (lam, m, ns) shared, or (b, lam, m, ns); B : (b, lam, m, 6) the Jacobian blocks there.
+    cost : (b,) 0.5 ||r||^2 (inf where never defined).
+    status : (b,) codes of :data:`cdprlib.lm.STATUS_MESSAGES`.
+    nfev, njev, iterations : (b,) see the module docstring.
+    gnorm : (b,) max |J^T G| at the last iterate.
+    """
+
+    s: np.ndarray
+    P: np.ndarray
+    r: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    cost: np.ndarray
+    status: np.ndarray
+    nfev: np.ndarray
+    njev: np.ndarray
+    iterations: np.ndarray
+    gnorm: np.ndarray
+    why: np.ndarray
+    max_nfev: int | None = None
+    max_iter: int | None = None
+
+    def message(self, i: int = 0) -> str:
+        """What stopped point i, in words."""
+        st, why = int(self.status[i]), int(self.why[i])
+        if st == GTOL:
+            return f"`gtol` termination condition is satisfied (max |J^T G| = {self.gnorm[i]:.2e})"
+        if st == RESIDUAL_ZERO:
+            return "the residual is exactly zero"
+        if st == FTOL:
+            return "`ftol` termination condition is satisfied"
+        if st == XTOL:
+            return "`xtol` termination condition is satisfied" + {
+                _NO_DESCENT: " (no descent left)", _NO_DECREASE: " (no smaller cost nearby)"}.get(why, "")
+        if st == STALLED:
+            return "the iteration stalled: no step lowers the cost, even heavily damped"
+        if st == INVALID_START:
+            return ("the Jacobian is not defined at the initial guess" if why == _NO_JACOBIAN
+                    else "the initial guess is outside the region where the model is defined")
+        if why == _ITER:
+            return f"the iteration limit ({self.max_iter}) was reached"
+        return f"the maximum number of residual evaluations ({self.max_nfev}) was reached"
+
+
+def _bar(progress: bool, desc: str, unit: str):
+    """A tqdm bar of unknown length on stderr (a no-op one unless ``progress``)."""
+    from tqdm import tqdm  # lazy: a progress bar is rare, and the import costs startup time
+
+    return tqdm(desc=desc, unit=unit, file=sys.stderr, disable=not progress, dynamic_ncols=True, mininterval=0.5)
+
+
+class _Normal:
+    """The normal-equation blocks of every point, updated where a step is accepted."""
+
+    def __init__(self, A, B, r, shared: bool) -> None:
+        self.shared = shared
+        self.U, self.Wt, self.V, self.gs, self.gp = normal_equations(A, B, r)
+        if shared:
+            self.U = np.broadcast_to(self.U, (B.shape[0],) + self.U.shape).copy()
+        self.Ds = np.einsum("...ii->...i", self.U).copy()
+        self.Dp = np.einsum("...kii->...ki", self.V).copy()
+
+    def update(self, i, A, B, r) -> None:
+        U, Wt, V, gs, gp = normal_equations(A, B, r)
+        self.U[i], self.Wt[i], self.V[i], self.gs[i], self.gp[i] = U, Wt, V, gs, gp
+        self.Ds[i] = np.maximum(self.Ds[i], np.einsum("...ii->...i", self.U[i]))
+        self.Dp[i] = np.maximum(self.Dp[i], np.einsum("...kii->...ki", V))
+
+    def gnorm(self, i) -> np.ndarray:
+        return np.maximum(np.abs(self.gs[i]).max(-1, initial=0.0), np.abs(self.gp[i]).max((-2, -1), initial=0.0))
+
+
+def _cost(r, ok):
+    """0.5 ||r_b||^2 (b,), inf where not ok."""
+    rr = np.where(ok[:, None, None], r, 0.0)
+    return np.where(ok, 0.5 * np.einsum("bkm,bkm->b", rr, rr), np.inf)
+
+
+def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
+                        max_nfev: int | None = None, max_iter: int | None = None, mu0: float | None = None,
+                        mu_min: float = 1e-10, armijo: float = 1e-4, max_backtracks: int = 12,
+                        progress: bool = False, desc: str = "least squares") -> ArrowResult:
+    """Damped Gauss-Newton with a line search for b arrow-structured least-squares problems at once.
+
+    Parameters
+    ----------
+    model : callable
+        ``model(s, P, idx) -> (r (b', lam, m), ok (b',), state)`` at b' points (s (b', ns),
+        P (b', lam, 6)) of the problems ``idx``; ``ok`` where the model is defined.
+    blocks : callable
+        ``blocks(state, mask) -> (A, B, ok)``: the Jacobian blocks at the points of ``state``
+        selected by ``mask``: A (lam, m, ns) shared by every point or (b'', lam, m, ns),
+        B (b'', lam, m, 6), ok (b'',) where they are defined.
+    s : (b, ns), P : (b, lam, 6)
+        The starting points.
+    ftol, xtol, gtol : float
+        As in scipy's least_squares: stop when a full step lowers the cost by less than
+        ftol times itself, when the step is shorter than xtol (xtol + ||X||), or when
+        max |J^T G| < gtol.
+    max_nfev : residual evaluations allowed per point (checked before each step, and
+        during the line search), or None.
+    max_iter : steps allowed per point (the point after the last one is not tested), or None.
+    mu0 : the damping a point starts with (default ``mu_min``: start near Gauss-Newton).
+    mu_min, armijo, max_backtracks : the damping that is always present (relative to
+        diag(J^T J)), the sufficient-decrease constant and the halvings of the line search.
+    progress, desc : a progress bar of the iterations (and the lowest cost) on stderr.
+    """
+    s, P = np.array(s, dtype=float), np.array(P, dtype=float)
+    b = s.shape[0]
+    r, ok, state = model(s, P, np.arange(b))
+    nfev, njev, iters = np.ones(b, int), np.zeros(b, int), np.zeros(b, int)
+    status = np.where(ok, LIMIT, INVALID_START)
+    why = np.zeros(b, int)
+    F = _cost(r, ok)
+    m, ns = r.shape[-1], s.shape[1]
+    B_all = np.zeros(P.shape[:2] + (m, 6))
+    A_all = np.zeros(P.shape[:2] + (m, ns))
+    okb = np.zeros(0, bool)
+    shared = False
+    if ok.any():
+        A, B, okb = blocks(state, ok)
+        B_all[ok] = B
+        shared = A.ndim == 3
+        if shared:
+            A_all = A
+        else:
+            A_all[ok] = A
+    bad = np.flatnonzero(ok)[~okb]
+    status[bad], why[bad] = INVALID_START, _NO_JACOBIAN
+    active = status == LIMIT
+    njev[active] = 1
+    ne = _Normal(A_all, B_all, np.where(np.isfinite(r), r, 0.0), shared)
+    mu = np.full(b, mu_min if mu0 is None else mu0)
+    gnorm = np.full(b, np.nan)
+    bar = _bar(progress, desc, "it")
+    it = 0
+    while active.any():
+        act = np.flatnonzero(active)
+        bar.set_postfix_str(f"cost {F[act].min():.3e}", refresh=False)
+        if max_iter is not None and it >= max_iter:
+            why[act] = _ITER
+            break
+        gnorm[act] = ne.gnorm(act)
+        g_stop, z_stop = gnorm[act] < gtol, F[act] == 0.0
+        n_stop = (nfev[act] >= max_nfev) if max_nfev is not None else np.zeros(act.size, bool)
+        status[act[g_stop]] = GTOL
+        status[act[~g_stop & z_stop]] = RESIDUAL_ZERO
+        why[act[~g_stop & ~z_stop & n_stop]] = _NFEV
+        active[act[g_stop | z_stop | n_stop]] = False
+        act = act[~(g_stop | z_stop | n_stop)]
+        if act.size == 0:
+            break
+        it += 1
+        iters[act] += 1
+        bar.update(1)
+        _iteration(model, blocks, act, s, P, r, F, A_all, B_all, shared, ne, mu, nfev, njev, status, why, active,
+                   ftol=ftol, xtol=xtol, max_nfev=max_nfev, mu_min=mu_min, armijo=armijo,
+                   max_backtracks=max_backtracks)
+    bar.set_postfix_str(f"cost {F.min():.3e}")
+    bar.close()
+    return ArrowResult(s=s, P=P, r=r, A=A_all, B=B_all, cost=F, status=status, nfev=nfev, njev=njev,
+                       iterations=iters, gnorm=gnorm, why=why, max_nfev=max_nfev, max_iter=max_iter)
+
+
+def _line_search(model, blocks, act, s, P, F, dsh, dph, slope, searching, nfev, max_nfev, armijo, max_backtracks):
+    """Armijo backtracking by halving for the points ``act[searching]``: (accepted (a,), t (a,),
+    and the accepted trials' r, A, B, F)."""
+    a = act.size
+    t = np.ones(a)
+    accepted = np.zeros(a, dtype=bool)
+    new_r, new_B, new_A, F_new = [None] * a, [None] * a, [None] * a, np.full(a, np.inf)
+    for _ in range(max_backtracks + 1):
+        j = np.flatnonzero(searching)
+        if j.size == 0:
+            break
+        with np.errstate(all="ignore"):
+            rt, okt, st_t = model(s[act[j]] + t[j, None] * dsh[j], P[act[j]] + t[j, None, None] * dph[j], act[j])
+            Ft = _cost(rt, okt)
+        nfev[act[j]] += 1
+        armijo_ok = okt & (Ft <= F[act[j]] + armijo * t[j] * slope[j])
+        good = np.zeros(j.size, bool)
+        if armijo_ok.any():
+            At, Bt, okb = blocks(st_t, armijo_ok)
+            good[np.flatnonzero(armijo_ok)[okb]] = True
+            for q, g in enumerate(np.flatnonzero(armijo_ok)):
+                if okb[q]:
+                    new_r[j[g]], new_B[j[g]], F_new[j[g]] = rt[g], Bt[q], Ft[g]
+                    new_A[j[g]] = At if At.ndim == 3 else At[q]
+        accepted[j[good]] = True
+        searching[j[good]] = False
+        rest = j[~good]
+        if max_nfev is not None:
+            out = nfev[act[rest]] >= max_nfev
+            searching[rest[out]] = False
+            rest = rest[~out]
+        t[rest] *= 0.5
+    return accepted, t, new_r, new_A, new_B, F_new
+
+
+def _iteration(model, blocks, act, s, P, r, F, A_all, B_all, shared, ne, mu, nfev, njev, status, why, active, *,
+               ftol, xtol, max_nfev, mu_min, armijo, max_backtracks) -> None:
+    """One step of every point of ``act``, in place: the damped Gauss-Newton step by the Schur
+    complement, the line search along it, then the damping and the termination tests."""
+    dsh, dph = schur_step(ne.U[act], ne.Wt[act], ne.V[act], ne.gs[act], ne.gp[act], mu[act], ne.Ds[act],
+                          ne.Dp[act])
+    slope = np.einsum("bi,bi->b", ne.gs[act], dsh) + np.einsum("bki,bki->b", ne.gp[act], dph)  # g^T dX < 0
+    step_norm = np.sqrt(np.einsum("bi,bi->b", dsh, dsh) + np.einsum("bki,bki->b", dph, dph))
+    x_norm = np.sqrt(np.einsum("bi,bi->b", s[act], s[act]) + np.einsum("bki,bki->b", P[act], P[act]))
+    tiny = step_norm < xtol * (xtol + x_norm)
+    descent = np.isfinite(slope) & (slope < 0)
+    stop = ~descent & tiny  # no descent left at the scale of x: converged
+    status[act[stop]], why[act[stop]] = XTOL, _NO_DESCENT
+    active[act[stop]] = False
+    accepted, t, new_r, new_A, new_B, F_new = _line_search(model, blocks, act, s, P, F, dsh, dph, slope,
+                                                           descent.copy(), nfev, max_nfev, armijo, max_backtracks)
+    fail = ~accepted & ~stop
+    status[act[fail & tiny]], why[act[fail & tiny]] = XTOL, _NO_DECREASE
+    active[act[fail & tiny]] = False
+    more = fail & ~tiny
+    mu[act[more]] = np.maximum(10.0 * mu[act[more]], 1e-6)
+    stalled = more & (mu[act] > 1e12)
+    status[act[stalled]] = STALLED
+    active[act[stalled]] = False
+    for q in np.flatnonzero(accepted):
+        i = act[q]
+        F_old = F[i]
+        s[i], P[i] = s[i] + t[q] * dsh[q], P[i] + t[q] * dph[q]
+        r[i], F[i], B_all[i] = new_r[q], F_new[q], new_B[q]
+        if not shared:
+            A_all[i] = new_A[q]
+        njev[i] += 1
+        ne.update(i, A_all if shared else A_all[i], B_all[i], r[i])
+        if t[q] == 1.0:
+            mu[i] = max(mu[i] / 10.0, mu_min)
+            if F_old - F[i] < ftol * F_old:
+                status[i], active[i] = FTOL, False
+                continue
+        if tiny[q]:
+            status[i], why[i], active[i] = XTOL, _STEP, False
+
+
+def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
+                        max_nfev: int | None = None, mu_min: float = 1e-10, armijo: float = 1e-4,
+                        max_backtracks: int = 12, progress: bool = False,
+                        desc: str = "least squares") -> SolverRecord:
+    """:func:`arrow_least_squares` for one point, with the callables of one point.
+
+    Parameters
+    ----------
+    residual : callable
+        ``residual(s, P) -> (r (lam, m), state)``, or None where the model is undefined.
+    blocks : callable
+        ``blocks(point) -> (A (lam, m, ns), B (lam, m, 6))`` or None, the Jacobian blocks at
+        an :class:`~cdprlib.calibration.jacobians.EvaluatedPoint`.
+    s : (ns,), P : (lam, 6)
+        The starting point.
+    max_nfev : residual evaluations allowed (default 100 (ns + 6 lam), scipy's default).
+    ftol, xtol, gtol, mu_min, armijo, max_backtracks, progress, desc : as for :func:`arrow_least_squares`.
+
+    Returns
+    -------
+    SolverRecord with x = [s; P.ravel()] (the layout of
+    :func:`cdprlib.calibration.layout.pack_unknowns`), fun = r, jac None and blocks = (A, B).
+    """
+    s = np.asarray(s, dtype=float)
+    P = np.asarray(P, dtype=float)
+    if max_nfev is None:
+        max_nfev = 100 * (s.size + 6 * P.shape[0])
+
+    def model(sb, Pb, idx):
+        out = residual(sb[0], Pb[0])
+        if out is None:
+            return np.full((1,) + Pb.shape[1:2] + (0,), np.inf), np.array([False]), None
+        r, st = out
+        return r[None], np.array([True]), (sb[0], Pb[0], r, st)
+
+    def model_blocks(state, mask):
+        AB = blocks(EvaluatedPoint(*state))
+        if AB is None:
+            m = state[2].shape[-1]
+            return np.zeros((1, P.shape[0], m, s.size)), np.zeros((1, P.shape[0], m, 6)), np.array([False])
+        return AB[0][None], AB[1][None], np.array([True])
+
+    res = arrow_least_squares(model, model_blocks, s[None], P[None], ftol=ftol, xtol=xtol, gtol=gtol,
+                              max_nfev=max_nfev, mu_min=mu_min, armijo=armijo, max_backtracks=max_backtracks,
+                              progress=progress, desc=desc)
+    x = np.concatenate([res.s[0], res.P[0].ravel()])
+    ok = res.status[0] != INVALID_START
+    fun = res.r[0] if np.isfinite(res.cost[0]) else None
+    return SolverRecord(x=x, fun=fun, jac=None, cost=float(res.cost[0]), nfev=int(res.nfev[0]),
+                        njev=int(res.njev[0]), iterations=int(res.iterations[0]), status=int(res.status[0]),
+                        message=res.message(0), blocks=(res.A[0], res.B[0]) if ok else None)
+
+
+def solve_schur(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12, xtol: float = 1e-12,
+                gtol: float = 1e-12, max_nfev: int | None = None, progress: bool = False) -> SolverRecord:
+    """Solve Eq. (21) of ``problem`` (a :class:`~cdprlib.calibration.problem.CalibrationProblem`)
+    from x0 (ns + 6 lam,) by :func:`schur_least_squares` with the Jacobian strategy ``jacobian``
+    (:data:`cdprlib.calibration.jacobians.STRATEGIES`); ``progress``: a bar of the iterations on stderr."""
+    strategy = STRATEGIES[jacobian]
+    s0, P0 = problem.split_x(x0)
+    rec = schur_least_squares(problem.residual_state, lambda point: strategy(problem, point), s0, P0,
+                              ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev, progress=progress,
+                              desc="calibration, Eq. (21)")
+    if rec.blocks is not None:
+        rec.jac = problem.assemble(*rec.blocks)
+    return rec
+
+
+def solve_scipy(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12, xtol: float = 1e-12,
+                gtol: float = 1e-12, max_nfev: int | None = None, progress: bool = False) -> SolverRecord:
+    """Solve Eq. (21) from x0 by :func:`scipy.optimize.least_squares` (trf), the reference path;
+    ``progress``: a bar of the residual evaluations (and the cost) on stderr.
+
+    Raises ValueError when the model is not defined at x0 (scipy would fail obscurely).
+    """
+    if not np.isfinite(problem.residual(x0)).all():
+        raise ValueError("the initial guess is outside the region where the model is defined")
+    kw = dict(method="trf", ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev)
+    # LSMR solved to 1e-12 and without trf's extra regularization: with scipy's
+    # defaults (1e-6) the steps are too inexact to meet these tolerances on noisy logs.
+    lsmr = dict(tr_solver="lsmr", tr_options={"regularize": False, "atol": 1e-12, "btol": 1e-12})
+    if jacobian == "analytic":
+        kw.update(jac=problem.jacobian, **lsmr)
+    elif jacobian == "fd-sparse":
+        kw.update(jac="2-point", jac_sparsity=problem.sparsity(), **lsmr)
+    elif jacobian == "fd":
+        kw.update(jac="2-point", tr_solver="exact")
+    else:
+        raise ValueError(f"unknown jacobian {jacobian!r}")
+    fun = problem.residual
+    bar = _bar(progress, "calibration, Eq. (21), scipy", "eval")
+    if progress:
+        def fun(x):
+            r = problem.residual(x)
+            bar.update(1)
+            bar.set_postfix_str(f"cost {0.5 * float(r @ r):.3e}", refresh=False)
+            return r
+    try:
+        res = scipy.optimize.least_squares(fun, x0, **kw)
+    finally:
+        bar.close()
+    nfev = int(res.nfev)
+    return SolverRecord(x=res.x, fun=res.fun.reshape(problem.lam, problem.m), jac=scipy.sparse.csr_matrix(res.jac),
+                        cost=float(res.cost), nfev=nfev, njev=int(res.njev) if res.njev is not None else 0,
+                        iterations=max(nfev - 1, 0), status=int(res.status), message=str(res.message))
+
+
+#: The solvers by the names of ``calibrate(method=...)``.
+SOLVERS = {"schur": solve_schur, "scipy": solve_scipy}

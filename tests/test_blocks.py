@@ -1,0 +1,127 @@
+"""Every block of the calibration residual (cdprlib.calibration.blocks): its Jacobian against finite
+differences, and, for the geometric ones, against the symbolic derivation (cdprlib.symbolic).
+
+``FD_CASES`` names every block module with a choice of sensors and groups that exercises it;
+tests/test_architecture.py checks that no module of the package is left out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from cdprlib.calibration import CalibrationProblem
+from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS
+from cdprlib.kinematics import inverse_kinematics
+from cdprlib.logs import MeasurementLog
+from cdprlib.symbolic.numeric import reference
+from strategies import make_random_robot, random_poses, seeds, well_conditioned
+
+#: block module -> (sensors, estimated groups) of a problem that has it.
+FD_CASES = {
+    "swivel": (("swivel", "length"), ()),
+    "length": (("length", "accelerometer"), ()),
+    "equilibrium": (("swivel",), ()),
+    "accelerometer": (("length", "accelerometer"), ()),
+    "tension": (("swivel", "tension"), ()),
+    "winch_scale": (("swivel", "length"), ("winch-scale",)),
+    "swivel_axis": (("swivel", "length", "accelerometer", "tension"), ("swivel-axis",)),
+}
+
+#: geometric measurement block -> the key of its pose Jacobian in cdprlib.symbolic.numeric.reference.
+SYMBOLIC = {"swivel": "dsigma_dp", "length": "dl_dp", "equilibrium": "dF3_dp", "accelerometer": "dspecific_force_dp",
+            "tension": "dT_dp"}
+
+
+def _kind(module: str) -> str:
+    return module.replace("_", "-")
+
+
+def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
+    """A problem of a random robot with ``sets`` random measurement sets, and a point x of it
+    (random poses away from the singularities, random shared unknowns); None when unsuitable."""
+    rng = np.random.default_rng(seed)
+    robot = make_random_robot(rng, n)
+    P = random_poses(rng, 60)
+    P = P[well_conditioned(inverse_kinematics(robot, P, check=False), 0.1)][:sets]
+    if len(P) < sets:
+        return None
+    T = rng.uniform(5.0, 50.0, (sets + 1, n))
+    inc = np.vstack([np.zeros((1, n)), rng.normal(0, 0.1, (sets, n))])
+    log = MeasurementLog(T=T, dl=inc, dsigma=2 * inc, acc=rng.normal(0, 5.0, (sets + 1, 3)))
+    problem = CalibrationProblem(robot, log, sensors=sensors, estimate=groups, weights=rng.uniform(0.5, 2.0))
+    st_ = problem.evaluate(P)
+    if st_ is None or np.linalg.cond(np.linalg.inv(st_.Jinv)).max() > 1e4:
+        return None
+    s = problem.layout.pack_shared(rng.normal(0, 1, n), rng.uniform(1, 2, n), winch_scale=rng.uniform(0.95, 1.05, n),
+                                   swivel_axis=rng.uniform(-0.05, 0.05, 2 * n))
+    return problem, problem.join_x(s, P)
+
+
+def _central(problem, x, cols, h=1e-6) -> np.ndarray:
+    D = np.empty((problem.rows, len(cols)))
+    for c, j in enumerate(cols):
+        xp, xm = x.copy(), x.copy()
+        xp[j] += h
+        xm[j] -= h
+        D[:, c] = (problem.residual(xp) - problem.residual(xm)) / (2 * h)
+    return D
+
+
+@pytest.mark.parametrize("module", sorted(FD_CASES))
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds, n=st.integers(2, 5))
+def test_block_jacobian_matches_finite_differences(module, seed, n):
+    """The analytic Jacobian of one block (its rows, for a measurement; its columns, for a group)
+    against central differences, on random robots (n = 2..5), poses, shared unknowns and weights."""
+    sensors, groups = FD_CASES[module]
+    case = _random_problem(seed, n, sensors, groups)
+    assume(case is not None)
+    problem, x = case
+    J = problem.jacobian(x).toarray()
+    if _kind(module) in GROUPS:
+        cols = list(range(*problem.shared_slices[_kind(module)].indices(problem.ns)))
+        J, rows = J[:, cols], np.arange(problem.rows)
+    else:
+        cols = list(range(problem.size))
+        sl = problem.row_slices[module]
+        rows = (np.arange(problem.lam)[:, None] * problem.m + np.arange(sl.start, sl.stop)[None, :]).ravel()
+        J = J[rows]
+    D = _central(problem, x, cols)[rows]
+    assert np.isfinite(D).all()
+    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)  # per column
+    err = np.abs(J - D) / scale
+    assert err.max() < 1e-5, (module, float(err.max()))
+
+
+@pytest.mark.parametrize("module", sorted(SYMBOLIC))
+@settings(max_examples=10, deadline=None)
+@given(seed=seeds, n=st.integers(2, 5))
+def test_geometric_block_matches_the_symbolic_derivation(module, seed, n):
+    """A geometric block's pose Jacobian (its rows of B_k, Eq. 22) and, where it reads the model,
+    its residual equal the lambdified sympy derivation of cdprlib.symbolic to rounding."""
+    sensors = ("swivel", "length", "accelerometer", "tension")
+    case = _random_problem(seed, n, sensors, (), sets=4)
+    assume(case is not None)
+    problem, x = case
+    s, P = problem.split_x(x)
+    st_ = problem.evaluate(P, s)
+    B = problem.pose_block(st_, weighted=False)[:, problem.row_slices[module]]
+    ref = reference(problem.robot, P, problem.split)
+    R = ref[SYMBOLIC[module]]
+    np.testing.assert_allclose(B, R, rtol=0, atol=1e-9 * max(1.0, np.abs(R).max()))
+    if module == "accelerometer":
+        np.testing.assert_allclose(problem.residual_at(s, st_, weighted=False)[:, problem.row_slices[module]]
+                                   + problem.readings[module], ref["specific_force"], atol=1e-12)
+    if module == "tension":
+        np.testing.assert_allclose(st_.T, ref["T"], rtol=1e-10, atol=1e-10 * np.abs(ref["T"]).max())
+
+
+def test_the_registry_lists_every_block_once():
+    """The measurement blocks in row order, the groups in shared order, each module once."""
+    assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension"]
+    assert list(GROUPS) == ["winch-scale", "swivel-axis"]
+    modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
+    assert sorted(modules) == sorted(FD_CASES)
