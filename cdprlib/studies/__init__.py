@@ -7,7 +7,9 @@ on a remote cluster only an installed module can be imported, and the tests run 
 runner and the tasks like any other part of the library.
 
 * :mod:`cdprlib.studies.runner` - :func:`run_study`, :func:`collect`: seeded tasks, atomic
-  resumable parts, Dask distributed (general job-running code, nothing CDPR-specific);
+  resumable parts, Dask distributed (general job-running code, nothing CDPR-specific),
+  built on :mod:`cdprlib.studies.store` (the study directory: task list, manifest, parts,
+  lock) and :mod:`cdprlib.studies.execution` (seeds, chunks, this process or Dask);
 * :mod:`cdprlib.studies.files` - the one atomic file writer and the one reader of the
   code version (git revision), also used by the experiment scripts;
 * :mod:`cdprlib.studies.tasks` - the task functions of the Monte Carlo, identifiability,
@@ -18,18 +20,9 @@ runner and the tasks like any other part of the library.
 """
 
 from .files import TMP_PREFIX, atomic_write_text, code_version, git_revision
+from .execution import MAX_CHUNK, THREAD_ENV, task_seed
 from .runner import (
-    FORMAT,
-    LOCK,
-    MANIFEST,
-    MAX_CHUNK,
-    PARTS,
-    TASKS,
-    THREAD_ENV,
     StudyCodeChangedWarning,
-    StudyError,
-    StudyLockedError,
-    StudyMismatchError,
     StudyResult,
     add_study_arguments,
     collect,
@@ -37,8 +30,8 @@ from .runner import (
     positive_int,
     run_study,
     study_options,
-    task_seed,
 )
+from .store import FORMAT, LOCK, MANIFEST, PARTS, TASKS, StudyError, StudyLockedError, StudyMismatchError
 
 __all__ = [
     "FORMAT", "LOCK", "MANIFEST", "MAX_CHUNK", "PARTS", "TASKS", "THREAD_ENV", "TMP_PREFIX",
