@@ -30,26 +30,10 @@ Frames and symbols (Section 2.1 of [IMC19]_):
 Cables are numbered from 0 in the arrays and from 1 in every message and in
 the robot file ("cable 1" is ``d[0]``), as in the paper.
 
-The robot file is TOML; ``data/robots/README.md`` documents it.  Its keys are
-exactly::
-
-    name = "..."                 # non-empty string
-    gravity = 9.81               # m/s^2, > 0, along -z of the base frame; or
-    gravity = [gx, gy, gz]       # the gravity vector, base frame, m/s^2
-    [platform]
-    mass = 8.0                   # kg, > 0
-    center_of_mass = [x, y, z]   # P p'_G, platform frame, m
-    [[cables]]                   # one table per cable, at least one
-    d = [x, y, z]                # D_i, base frame, m
-    radius = 0.025               # r_i, m, > 0
-    attachment = [x, y, z]       # P a'_i, platform frame, m
-    x = [..]                     # i_i, base frame, unit vector
-    y = [..]                     # j_i
-    z = [..]                     # k_i, the swivel axis
-
-Any other key, a missing key, a non-number (booleans are not numbers), a
-non-finite number or a badly shaped vector is rejected with a
-:class:`RobotFileError` that names the file, the cable and the field.
+The robot file (TOML; ``data/robots/README.md`` documents it) is read and written by
+:func:`load_robot` and :func:`save_robot`; its format, its parsing and the
+:class:`RobotFileError` of every check are :mod:`cdprlib.robotfile`. A robot built in
+code passes the same checks of its values as one loaded from a file.
 
 References
 ----------
@@ -60,17 +44,23 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field as _dc_field
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from numbers import Real
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
+from .robotfile import (
+    FRAME_KEYS,
+    NO_FILE,
+    RobotFileError,
+    describe_value,
+    parse_robot_dict,
+    read_robot_file,
+    write_robot_file,
+)
+from .rotation import alignment_rotation
 
 __all__ = [
     "FRAME_TOLERANCE",
@@ -97,67 +87,6 @@ MAX_COORDINATE = 1e3
 #: Platform mass (kg) and gravity (m/s^2) allowed, inclusive.
 MASS_RANGE = (1e-6, 1e6)
 GRAVITY_RANGE = (1e-3, 1e3)
-
-#: What messages call a robot that was not loaded from a file.
-_NO_FILE = "<in-memory robot>"
-
-_TOP_KEYS = ("name", "gravity", "platform", "cables")
-_PLATFORM_KEYS = ("mass", "center_of_mass")
-_CABLE_KEYS = ("d", "radius", "attachment", "x", "y", "z")
-_FRAME_KEYS = ("x", "y", "z")
-
-
-class RobotFileError(ValueError):
-    """An invalid robot description, from a file or built in code.
-
-    The message reads ``"<file>: cable <k>: field '<field>': <reason>"``, with the
-    parts that do not apply left out; ``k`` is 1-based.  The parts are also
-    available as attributes.
-
-    Attributes
-    ----------
-    reason : str
-        What is wrong, without the location.
-    source : str or None
-        The file (or ``"<in-memory robot>"``).
-    cable : int or None
-        1-based cable number, when the problem is in one cable.
-    field : str or None
-        The key as spelled in the robot file (``"radius"``, ``"x"``,
-        ``"platform.mass"``, ...).
-    """
-
-    def __init__(
-        self,
-        reason: str,
-        *,
-        source: str | None = None,
-        cable: int | None = None,
-        field: str | None = None,
-    ) -> None:
-        self.reason = reason
-        self.source = source
-        self.cable = cable
-        self.field = field
-        parts = []
-        if source is not None:
-            parts.append(str(source))
-        if cable is not None:
-            parts.append(f"cable {cable}")
-        if field is not None:
-            parts.append(f"field '{field}'")
-        parts.append(reason)
-        super().__init__(": ".join(parts))
-
-    def __reduce__(self):  # keep the attributes through pickling
-        return (
-            _rebuild_robot_file_error,
-            (type(self), self.reason, self.source, self.cable, self.field),
-        )
-
-
-def _rebuild_robot_file_error(cls, reason, source, cable, field):
-    return cls(reason, source=source, cable=cable, field=field)
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,118 +138,22 @@ class Robot:
     attachment: np.ndarray
     frames: np.ndarray
     source: str | None = None
-    gravity_vector: np.ndarray | None = _dc_field(default=None, repr=False)
+    gravity_vector: np.ndarray | None = dataclass_field(default=None, repr=False)
 
     # ------------------------------------------------------------------ checks
     def __post_init__(self) -> None:
-        source = self.source
-        if source is not None and not isinstance(source, str):
-            if not isinstance(source, os.PathLike):
-                raise RobotFileError(
-                    f"source must be a path or None, got {type(source).__name__}",
-                    source=_NO_FILE,
-                )
-            source = os.fspath(source)
-            object.__setattr__(self, "source", source)
-        where = source if source is not None else _NO_FILE
-
-        def fail(reason: str, *, cable: int | None = None, field: str | None = None):
-            raise RobotFileError(reason, source=where, cable=cable, field=field)
-
-        # name
-        if not isinstance(self.name, str):
-            fail(f"must be a string, got {type(self.name).__name__}", field="name")
-        if not self.name.strip():
-            fail("must be a non-blank string", field="name")
-        try:
-            self.name.encode("utf-8")
-        except UnicodeEncodeError:
-            fail("must be valid Unicode text (no lone surrogates)", field="name")
-
-        # scalars
-        gvec = _gravity(self.gravity, where)
-        if self.gravity_vector is not None:  # e.g. dataclasses.replace: gravity (the norm) and the vector
-            given = _gravity(self.gravity_vector, where)
-            if given.shape != (3,) or np.ndim(self.gravity_vector) != 1:
-                fail("gravity_vector must be a vector of 3 numbers", field="gravity")
-            if not math.isclose(float(np.linalg.norm(given)), float(np.linalg.norm(gvec)), rel_tol=1e-12) or (
-                    np.ndim(self.gravity) == 1 and not np.array_equal(given, gvec)):
-                fail(f"gravity = {np.asarray(self.gravity).tolist()} and gravity_vector = {given.tolist()} "
-                     "disagree (give one of them)", field="gravity")
-            gvec = given
-        for attr, key, unit in (("gravity", "gravity", "m/s^2"), ("mass", "platform.mass", "kg")):
-            value = getattr(self, attr)
-            if attr == "gravity":
-                value = float(np.linalg.norm(gvec))
-            else:
-                value = _scalar(value, where, key)
-            if value <= 0.0:
-                fail(f"must be > 0 {unit}" + (" in magnitude" if attr == "gravity" else "")
-                     + f", got {value!r}", field=key)
-            lo, hi = MASS_RANGE if attr == "mass" else GRAVITY_RANGE
-            if not lo <= value <= hi:
-                fail(f"must be in {lo:g} .. {hi:g} {unit}" + (" in magnitude" if attr == "gravity" else "")
-                     + f", got {value!r}", field=key)
-            object.__setattr__(self, attr, value)
+        where = _normalise_source(self)
+        _check_name(self.name, where)
+        gvec = _checked_gravity(self.gravity, self.gravity_vector, where)
+        object.__setattr__(self, "gravity", _bounded(float(np.linalg.norm(gvec)), where, "gravity", "m/s^2",
+                                                     GRAVITY_RANGE, " in magnitude"))
+        object.__setattr__(self, "mass", _bounded(_scalar(self.mass, where, "platform.mass"), where,
+                                                  "platform.mass", "kg", MASS_RANGE, ""))
         gvec.setflags(write=False)
         object.__setattr__(self, "gravity_vector", gvec)
-
-        # arrays: convert, check shapes
-        d = _array(self.d, where, "d")
-        if d.ndim != 2 or d.shape[1] != 3:
-            fail(f"expected shape (n, 3), got {d.shape}", field="d")
-        n = d.shape[0]
-        if n == 0:
-            fail("at least one cable is required, got 0", field="cables")
-        if n > MAX_CABLES:
-            fail(f"n = {n} cables: the model holds for n = 1..{MAX_CABLES} (under-actuated: the split of "
-                 "Eq. (13) needs n < 6)", field="cables")
-        com = _array(self.center_of_mass, where, "platform.center_of_mass")
-        radius = _array(self.radius, where, "radius")
-        attachment = _array(self.attachment, where, "attachment")
-        frames = _array(self.frames, where, "frames")
-        for arr, field, shape in (
-            (com, "platform.center_of_mass", (3,)),
-            (radius, "radius", (n,)),
-            (attachment, "attachment", (n, 3)),
-            (frames, "frames", (n, 3, 3)),
-        ):
-            if arr.shape != shape:
-                fail(f"expected shape {shape} (n = {n} cables), got {arr.shape}", field=field)
-
-        # values
-        big = f"|coordinates| <= {MAX_COORDINATE:g} m"
-        if not np.all(np.isfinite(com)):
-            fail(f"must be finite, got {com.tolist()}", field="platform.center_of_mass")
-        if np.abs(com).max() > MAX_COORDINATE:
-            fail(f"must be within {big}, got {com.tolist()}", field="platform.center_of_mass")
-        for i in range(n):
-            c = i + 1
-            for arr, field in ((d, "d"), (attachment, "attachment")):
-                if not np.all(np.isfinite(arr[i])):
-                    fail(f"must be finite, got {arr[i].tolist()}", cable=c, field=field)
-                if np.abs(arr[i]).max() > MAX_COORDINATE:
-                    fail(f"must be within {big}, got {arr[i].tolist()}", cable=c, field=field)
-            if not math.isfinite(radius[i]) or radius[i] <= 0.0:
-                fail(f"must be finite and > 0 m, got {float(radius[i])!r}", cable=c, field="radius")
-            if radius[i] > MAX_COORDINATE:
-                fail(f"must be <= {MAX_COORDINATE:g} m, got {float(radius[i])!r}", cable=c, field="radius")
-            for k, field in enumerate(_FRAME_KEYS):
-                if not np.all(np.isfinite(frames[i, k])):
-                    fail(f"must be finite, got {frames[i, k].tolist()}", cable=c, field=field)
-            _check_frame(frames[i], where, c)
-            for j in range(i):  # one cable twice: J_a of Eq. (12) is singular at every pose
-                if np.array_equal(d[i], d[j]) and np.array_equal(attachment[i], attachment[j]):
-                    fail(f"coincides with cable {j + 1} (the same d and attachment): the statics of "
-                         "Eq. (12) is singular at every pose", cable=c, field="d")
-
-        for attr, arr in (
-            ("center_of_mass", com),
-            ("d", d),
-            ("radius", radius),
-            ("attachment", attachment),
-            ("frames", frames),
-        ):
+        arrays = _shaped_arrays(self, where)
+        _check_values(where, **arrays)
+        for attr, arr in arrays.items():
             arr.setflags(write=False)
             object.__setattr__(self, attr, arr)
 
@@ -338,7 +171,6 @@ class Robot:
         the identity when gravity is along -z of the base frame. "Below the pulleys" and
         "hanging level" (starting poses, the sampling box) are meant in the level frame.
         """
-        from .rotation import alignment_rotation
         return alignment_rotation(self.gravity_vector, np.array([0.0, 0.0, -1.0]))
 
     @property
@@ -381,55 +213,8 @@ class Robot:
         RobotFileError
             Naming ``source``, the cable (1-based) and the field.
         """
-        where = os.fspath(source) if source is not None else _NO_FILE
-
-        def fail(reason: str, *, cable: int | None = None, field: str | None = None):
-            raise RobotFileError(reason, source=where, cable=cable, field=field)
-
-        if not isinstance(data, dict):
-            fail(f"expected a table of robot data, got {type(data).__name__}")
-        _check_keys(data, _TOP_KEYS, where, cable=None, prefix="")
-
-        name = data["name"]
-        if not isinstance(name, str):
-            fail(f"must be a string, got {_describe_value(name)}", field="name")
-        g = data["gravity"]
-        gravity = _vector(g, where, None, "gravity") if isinstance(g, list) else _number(g, where, None, "gravity")
-
-        platform = data["platform"]
-        if not isinstance(platform, dict):
-            fail(f"must be a table [platform], got {_describe_value(platform)}", field="platform")
-        _check_keys(platform, _PLATFORM_KEYS, where, cable=None, prefix="platform.")
-        mass = _number(platform["mass"], where, None, "platform.mass")
-        com = _vector(platform["center_of_mass"], where, None, "platform.center_of_mass")
-
-        cables = data["cables"]
-        if not isinstance(cables, list):
-            fail(f"must be an array of tables [[cables]], got {_describe_value(cables)}", field="cables")
-        if len(cables) == 0:
-            fail("at least one cable is required, got 0", field="cables")
-        d, radius, attachment, frames = [], [], [], []
-        for i, cable in enumerate(cables):
-            c = i + 1
-            if not isinstance(cable, dict):
-                fail(f"must be a table [[cables]], got {_describe_value(cable)}", cable=c)
-            _check_keys(cable, _CABLE_KEYS, where, cable=c, prefix="")
-            d.append(_vector(cable["d"], where, c, "d"))
-            radius.append(_number(cable["radius"], where, c, "radius"))
-            attachment.append(_vector(cable["attachment"], where, c, "attachment"))
-            frames.append([_vector(cable[k], where, c, k) for k in _FRAME_KEYS])
-
-        return cls(
-            name=name,
-            gravity=gravity,
-            mass=mass,
-            center_of_mass=com,
-            d=d,
-            radius=radius,
-            attachment=attachment,
-            frames=frames,
-            source=where if source is not None else None,
-        )
+        where = os.fspath(source) if source is not None else NO_FILE
+        return cls(**parse_robot_dict(data, where), source=where if source is not None else None)
 
     def to_dict(self) -> dict[str, Any]:
         """The robot as a robot-file dict (plain Python floats and lists).
@@ -492,27 +277,7 @@ def load_robot(path: str | os.PathLike) -> Robot:
         valid robot (the message names the cable and the field).
     """
     source = os.fspath(path)
-    try:
-        raw = Path(source).read_bytes()
-    except FileNotFoundError:
-        raise RobotFileError("file does not exist", source=source) from None
-    except IsADirectoryError:
-        raise RobotFileError("is a directory, not a robot file", source=source) from None
-    except OSError as exc:
-        raise RobotFileError(f"cannot read file: {exc.strerror or exc}", source=source) from exc
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise RobotFileError(
-            f"not UTF-8 text (invalid byte at offset {exc.start})", source=source
-        ) from None
-    if text.startswith("\ufeff"):  # a UTF-8 byte order mark, as the log reader accepts
-        text = text[1:]
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RobotFileError(f"TOML syntax error: {exc}", source=source) from exc
-    return Robot.from_dict(data, source=source)
+    return Robot.from_dict(read_robot_file(source), source=source)
 
 
 def save_robot(robot: Robot, path: str | os.PathLike) -> None:
@@ -521,127 +286,135 @@ def save_robot(robot: Robot, path: str | os.PathLike) -> None:
     Numbers are written with ``repr(float)``, so ``load_robot(path)`` gives
     back bit-identical arrays.  ``robot.source`` is not written.
     """
-    Path(os.fspath(path)).write_text(_to_toml(robot), encoding="utf-8", newline="\n")
+    write_robot_file(path, robot.to_dict())
 
 
-def _to_toml(robot: Robot) -> str:
-    """The text of the robot file for ``robot`` (hand-written TOML)."""
-    data = robot.to_dict()
-    out = [
-        f"name = {_toml_string(data['name'])}",
-        (f"gravity = {_toml_float(data['gravity'])}  # m/s^2, along -z of the base frame"
-         if not isinstance(data["gravity"], list) else
-         f"gravity = {_toml_vector(data['gravity'])}  # gravity vector, base frame, m/s^2"),
-        "",
-        "[platform]",
-        f"mass = {_toml_float(data['platform']['mass'])}  # kg",
-        f"center_of_mass = {_toml_vector(data['platform']['center_of_mass'])}  # P->G, platform frame, m",
-    ]
-    for cable in data["cables"]:
-        out += [
-            "",
-            "[[cables]]",
-            f"d = {_toml_vector(cable['d'])}  # D_i, base frame, m",
-            f"radius = {_toml_float(cable['radius'])}  # r_i, m",
-            f"attachment = {_toml_vector(cable['attachment'])}  # P->A_i, platform frame, m",
-            f"x = {_toml_vector(cable['x'])}  # i_i, base frame",
-            f"y = {_toml_vector(cable['y'])}  # j_i, base frame",
-            f"z = {_toml_vector(cable['z'])}  # k_i, swivel axis, base frame",
-        ]
-    return "\n".join(out) + "\n"
-
-
-_TOML_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
-
-
-def _toml_string(s: str) -> str:
-    """``s`` as a TOML basic string (control characters escaped)."""
-    chars = []
-    for ch in s:
-        if ch in _TOML_ESCAPES:
-            chars.append(_TOML_ESCAPES[ch])
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            chars.append(f"\\u{ord(ch):04X}")
-        else:
-            chars.append(ch)
-    return '"' + "".join(chars) + '"'
-
-
-def _toml_float(x: float) -> str:
-    # repr of a Python float is the shortest text that reads back to the same
-    # double, and every finite repr ("0.1", "1e-05", "5e-324", "-0.0") is a TOML float.
-    return repr(float(x))
-
-
-def _toml_vector(v) -> str:
-    return "[" + ", ".join(_toml_float(x) for x in v) + "]"
-
-
-# ----------------------------------------------------------------- helpers
-def _check_keys(table: dict, allowed: tuple[str, ...], where: str, *, cable: int | None, prefix: str) -> None:
-    """Missing keys first (in format order), then unknown keys."""
-    for key in allowed:
-        if key not in table:
-            raise RobotFileError("missing", source=where, cable=cable, field=prefix + key)
-    for key in table:
-        if key not in allowed:
+# ------------------------------------------------------------- the checks
+def _normalise_source(robot: Robot) -> str:
+    """Make ``robot.source`` a str (from a path) or None; the name messages give the robot."""
+    source = robot.source
+    if source is not None and not isinstance(source, str):
+        if not isinstance(source, os.PathLike):
             raise RobotFileError(
-                f"unknown field (allowed: {', '.join(allowed)})",
-                source=where,
-                cable=cable,
-                field=prefix + str(key),
+                f"source must be a path or None, got {type(source).__name__}",
+                source=NO_FILE,
             )
+        source = os.fspath(source)
+        object.__setattr__(robot, "source", source)
+    return source if source is not None else NO_FILE
 
 
-def _describe_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return f"boolean {str(value).lower()}"
-    if isinstance(value, str):
-        return f"string {value!r}"
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        return f"an array of {len(value)} elements"
-    return f"{type(value).__name__} {value!r}"
-
-
-def _number(value: Any, where: str, cable: int | None, field: str) -> float:
-    """A TOML number (int or float, not bool) as a float; finiteness is checked later."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise RobotFileError(f"expected a number, got {_describe_value(value)}", source=where, cable=cable, field=field)
+def _check_name(name: Any, where: str) -> None:
+    """A str, not blank, and encodable (no lone surrogates)."""
+    if not isinstance(name, str):
+        raise RobotFileError(f"must be a string, got {type(name).__name__}", source=where, field="name")
+    if not name.strip():
+        raise RobotFileError("must be a non-blank string", source=where, field="name")
     try:
-        return float(value)
-    except OverflowError:
-        raise RobotFileError(f"integer {value} is too large for a float", source=where, cable=cable, field=field) from None
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        raise RobotFileError("must be valid Unicode text (no lone surrogates)", source=where, field="name")
 
 
-def _vector(value: Any, where: str, cable: int | None, field: str) -> list[float]:
-    """A TOML array of exactly 3 numbers."""
-    if not isinstance(value, list):
-        raise RobotFileError(
-            f"expected an array of 3 numbers, got {_describe_value(value)}", source=where, cable=cable, field=field
-        )
-    if len(value) != 3:
-        raise RobotFileError(
-            f"expected an array of 3 numbers, got {len(value)} element{'s' if len(value) != 1 else ''}",
-            source=where,
-            cable=cable,
-            field=field,
-        )
-    out = []
-    for k, item in enumerate(value):
-        if isinstance(item, bool) or not isinstance(item, (int, float)):
-            raise RobotFileError(
-                f"element {k + 1} must be a number, got {_describe_value(item)}", source=where, cable=cable, field=field
-            )
-        out.append(_number(item, where, cable, field))
-    return out
+def _checked_gravity(gravity: Any, given_vector: Any, where: str) -> np.ndarray:
+    """The gravity vector (3,) of ``gravity`` (a number or a vector), checked against ``given_vector`` if given."""
+    gvec = _gravity(gravity, where)
+    if given_vector is not None:  # e.g. dataclasses.replace: gravity (the norm) and the vector
+        given = _gravity(given_vector, where)
+        if given.shape != (3,) or np.ndim(given_vector) != 1:
+            raise RobotFileError("gravity_vector must be a vector of 3 numbers", source=where, field="gravity")
+        if not math.isclose(float(np.linalg.norm(given)), float(np.linalg.norm(gvec)), rel_tol=1e-12) or (
+                np.ndim(gravity) == 1 and not np.array_equal(given, gvec)):
+            raise RobotFileError(f"gravity = {np.asarray(gravity).tolist()} and gravity_vector = {given.tolist()} "
+                                 "disagree (give one of them)", source=where, field="gravity")
+        gvec = given
+    return gvec
 
 
+def _bounded(value: float, where: str, key: str, unit: str, bounds: tuple[float, float], what: str) -> float:
+    """``value`` if it is > 0 and within ``bounds`` (inclusive); ``what`` qualifies the messages."""
+    if value <= 0.0:
+        raise RobotFileError(f"must be > 0 {unit}" + what + f", got {value!r}", source=where, field=key)
+    lo, hi = bounds
+    if not lo <= value <= hi:
+        raise RobotFileError(f"must be in {lo:g} .. {hi:g} {unit}" + what + f", got {value!r}",
+                             source=where, field=key)
+    return value
+
+
+def _shaped_arrays(robot: Robot, where: str) -> dict[str, np.ndarray]:
+    """Fresh float64 copies of the robot's arrays, with the shapes of n = 1..MAX_CABLES cables."""
+    d = _array(robot.d, where, "d")
+    if d.ndim != 2 or d.shape[1] != 3:
+        raise RobotFileError(f"expected shape (n, 3), got {d.shape}", source=where, field="d")
+    n = d.shape[0]
+    if n == 0:
+        raise RobotFileError("at least one cable is required, got 0", source=where, field="cables")
+    if n > MAX_CABLES:
+        raise RobotFileError(f"n = {n} cables: the model holds for n = 1..{MAX_CABLES} (under-actuated: the split "
+                             "of Eq. (13) needs n < 6)", source=where, field="cables")
+    com = _array(robot.center_of_mass, where, "platform.center_of_mass")
+    radius = _array(robot.radius, where, "radius")
+    attachment = _array(robot.attachment, where, "attachment")
+    frames = _array(robot.frames, where, "frames")
+    for arr, field, shape in (
+        (com, "platform.center_of_mass", (3,)),
+        (radius, "radius", (n,)),
+        (attachment, "attachment", (n, 3)),
+        (frames, "frames", (n, 3, 3)),
+    ):
+        if arr.shape != shape:
+            raise RobotFileError(f"expected shape {shape} (n = {n} cables), got {arr.shape}", source=where, field=field)
+    return {"center_of_mass": com, "d": d, "radius": radius, "attachment": attachment, "frames": frames}
+
+
+def _check_values(where: str, *, center_of_mass: np.ndarray, d: np.ndarray, radius: np.ndarray,
+                  attachment: np.ndarray, frames: np.ndarray) -> None:
+    """Finite values within MAX_COORDINATE, radii > 0, proper pulley frames, no cable twice."""
+    com = center_of_mass
+    big = f"|coordinates| <= {MAX_COORDINATE:g} m"
+    if not np.all(np.isfinite(com)):
+        raise RobotFileError(f"must be finite, got {com.tolist()}", source=where, field="platform.center_of_mass")
+    if np.abs(com).max() > MAX_COORDINATE:
+        raise RobotFileError(f"must be within {big}, got {com.tolist()}", source=where,
+                             field="platform.center_of_mass")
+    for i in range(d.shape[0]):
+        _check_cable(i, where, d, radius, attachment, frames)
+
+
+def _check_cable(i: int, where: str, d: np.ndarray, radius: np.ndarray, attachment: np.ndarray,
+                 frames: np.ndarray) -> None:
+    """The values of cable ``i`` (0-based; messages say ``i + 1``), and that no earlier cable is the same."""
+    c = i + 1
+
+    def fail(reason: str, field: str):
+        raise RobotFileError(reason, source=where, cable=c, field=field)
+
+    big = f"|coordinates| <= {MAX_COORDINATE:g} m"
+    for arr, field in ((d, "d"), (attachment, "attachment")):
+        if not np.all(np.isfinite(arr[i])):
+            fail(f"must be finite, got {arr[i].tolist()}", field)
+        if np.abs(arr[i]).max() > MAX_COORDINATE:
+            fail(f"must be within {big}, got {arr[i].tolist()}", field)
+    if not math.isfinite(radius[i]) or radius[i] <= 0.0:
+        fail(f"must be finite and > 0 m, got {float(radius[i])!r}", "radius")
+    if radius[i] > MAX_COORDINATE:
+        fail(f"must be <= {MAX_COORDINATE:g} m, got {float(radius[i])!r}", "radius")
+    for k, field in enumerate(FRAME_KEYS):
+        if not np.all(np.isfinite(frames[i, k])):
+            fail(f"must be finite, got {frames[i, k].tolist()}", field)
+    _check_frame(frames[i], where, c)
+    for j in range(i):  # one cable twice: J_a of Eq. (12) is singular at every pose
+        if np.array_equal(d[i], d[j]) and np.array_equal(attachment[i], attachment[j]):
+            fail(f"coincides with cable {j + 1} (the same d and attachment): the statics of "
+                 "Eq. (12) is singular at every pose", "d")
+
+
+# ------------------------------------------------------------- values
 def _scalar(value: Any, where: str, field: str) -> float:
     """A real, finite scalar (not bool) as a Python float."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, Real):
-        raise RobotFileError(f"expected a number, got {_describe_value(value)}", source=where, field=field)
+        raise RobotFileError(f"expected a number, got {describe_value(value)}", source=where, field=field)
     try:
         x = float(value)
     except OverflowError:
@@ -657,13 +430,13 @@ def gravity_vector(gravity) -> np.ndarray:
     A number g means gravity along ``-z``: ``[0, 0, -g]``; a 3-vector is the vector itself.
     No range check (the :class:`Robot` does that).
     """
-    return _gravity(gravity, _NO_FILE)
+    return _gravity(gravity, NO_FILE)
 
 
 def _gravity(value: Any, where: str) -> np.ndarray:
     """``value`` (a number g, or a 3-vector) as a fresh finite gravity vector (3,)."""
     if isinstance(value, (bool, np.bool_)):
-        raise RobotFileError(f"expected a number or 3 numbers, got {_describe_value(value)}", source=where, field="gravity")
+        raise RobotFileError(f"expected a number or 3 numbers, got {describe_value(value)}", source=where, field="gravity")
     scalar = isinstance(value, Real) and not isinstance(value, np.ndarray)
     arr = None if scalar else _array(value, where, "gravity")
     if scalar or arr.shape == ():
@@ -693,7 +466,7 @@ def _array(value: Any, where: str, field: str) -> np.ndarray:
 def _check_frame(frame: np.ndarray, where: str, cable: int) -> None:
     """``frame`` (3, 3), rows ``i, j, k``: orthonormal and ``i x j = k`` within FRAME_TOLERANCE."""
     tol = FRAME_TOLERANCE
-    for k, field in enumerate(_FRAME_KEYS):
+    for k, field in enumerate(FRAME_KEYS):
         norm = float(np.linalg.norm(frame[k]))
         if abs(norm - 1.0) > tol:
             raise RobotFileError(
@@ -706,7 +479,7 @@ def _check_frame(frame: np.ndarray, where: str, cable: int) -> None:
     for a, b in ((0, 1), (0, 2), (1, 2)):
         dot = float(frame[a] @ frame[b])
         if abs(dot) > tol:
-            fa, fb = _FRAME_KEYS[a], _FRAME_KEYS[b]
+            fa, fb = FRAME_KEYS[a], FRAME_KEYS[b]
             raise RobotFileError(
                 f"pulley frame axes must be orthogonal, got {fa} . {fb} = {dot!r}",
                 source=where,
