@@ -18,10 +18,10 @@ The stable names used by scripts and tests:
 Solvers report scipy's ``OptimizeResult`` vocabulary (``x``, ``fun``, ``cost``, ``status``,
 ``message``, ``success``) with the status codes of :data:`STATUS_MESSAGES`.
 
-The layers: the numeric modules (robot, rotation, kinematics, statics, equilibria, fgs,
-lm, acquisition, logs, calibration, uncertainty, design, symbolic) import each other
-bottom-up and never the study layer :mod:`cdprlib.studies` (runner, files, tasks), which
-imports them; the readers of other programs' files (:mod:`cdprlib.irma`) use robot and
+The layers: the numeric modules (robotfile, rotation, robot, kinematics, statics,
+equilibria, fgs, lm, acquisition, logs, calibration, uncertainty, design, symbolic) import
+each other bottom-up and never the study layer :mod:`cdprlib.studies` (runner, store,
+execution, files, tasks), which imports them; the readers of other programs' files (:mod:`cdprlib.irma`) use robot and
 logs only; the command line :mod:`cdprlib.cli` sits on top.
 
 References
