@@ -8,7 +8,8 @@ Modules
 :mod:`~cdprlib.symbolic.paper`
     The paper's closed forms of Eqs. (23)-(28), the statements under test.
 :mod:`~cdprlib.symbolic.points`
-    Random valid robots and poses at which every quantity is an exact rational.
+    Random valid robots and poses at which every quantity is an exact rational, and the
+    derived quantities evaluated there exactly.
 :mod:`~cdprlib.symbolic.check`
     :func:`run_check` / :func:`main_check` (``cdpr derive --check``) and
     :func:`write_latex` (``cdpr derive --latex DIR``).

@@ -55,8 +55,9 @@ from fractions import Fraction
 import sympy as sp
 
 from . import model as M
+from .latex import write_latex
 from .paper import PAPER, PaperForms
-from .points import ExactPoint, random_exact_point
+from .points import ExactPoint, derived_at_point, exact_value, random_exact_point
 
 __all__ = ["CheckResult", "EQUATIONS", "run_check", "main_check", "write_latex", "format_results",
            "derived_at_point"]
@@ -153,89 +154,6 @@ def _is_zero(exprs, angles) -> bool:
     return all(M.trig_normal_form(v, angles) == 0 for v in sp.Matrix(exprs))
 
 
-def exact_value(expr, subs) -> sp.Matrix:
-    """Evaluate ``expr`` (a sympy matrix or expression) with ``subs`` exactly; every entry must come out a
-    rational number (ValueError otherwise). Used at the exact rational points of :mod:`cdprlib.symbolic.points`."""
-    out = sp.Matrix(expr).xreplace(subs)
-    out = out.applyfunc(lambda v: v if v.is_Rational else sp.expand(v))
-    bad = [v for v in out if not v.is_Rational]
-    if bad:
-        raise ValueError(f"not an exact rational after substitution: {bad[0]}")
-    return out
-
-
-@functools.lru_cache(maxsize=None)
-def _pieces():
-    """Symbolic derivatives of cable 1 and of the platform, computed once."""
-    c = M.cable_model(1)
-    pm = M.pose_model()
-    plat = M.platform_model()
-    Fq, Fp = c.partials
-    q = c.joints
-    X = sp.Matrix(c.local)
-    cfl = c.cf_local
-    loc_vals = sp.Matrix([cfl["sigma"], cfl["psi"], cfl["l"]])
-    return {
-        "Fq": Fq,
-        "Fp": Fp,
-        "t_p": c.t.jacobian(M.POSE),
-        "t_q": c.t.jacobian(q),
-        "a_p": c.a_rel.jacobian(M.POSE),
-        "JT": c.JT,
-        "JT_p": c.JT.jacobian(M.POSE),
-        "JT_q": c.JT.jacobian(q),
-        "e_p": c.e.jacobian(M.POSE),
-        "H": pm.H,
-        "W": plat.W,
-        "W_p": plat.W.jacobian(M.POSE),
-        "g_rel": plat.g_rel,
-        # closed forms in pulley-frame components, differentiated directly
-        "cf_q_local": loc_vals.jacobian(X),
-        "cf_t_local": cfl["t"].jacobian(X),
-    }
-
-
-def derived_at_point(point: ExactPoint) -> dict:
-    """Exact derived quantities at ``point``: per cable and for the platform.
-
-    Returns a dict with ``H``, ``W``, ``dW`` (6 x 6), ``g_rel``, ``J`` (n x 6), and
-    ``cables``: a list of dicts with ``dq`` (3 x 6: rows dsigma, dpsi, dl, implicit route),
-    ``dt`` (3 x 6), ``da`` (3 x 6), ``JT`` (6 x 1), ``dJT`` (6 x 6), ``a_rel``, ``cf_dq``
-    and ``cf_dt`` (the closed-form route), and the basic vectors of ``point.values``.
-    """
-    P = _pieces()
-    c = M.cable_model(1)
-    out = {
-        "H": exact_value(P["H"], point.subs),
-        "W": exact_value(P["W"], point.subs),
-        "dW": exact_value(P["W_p"], point.subs),
-        "g_rel": exact_value(P["g_rel"], point.subs),
-        "cables": [],
-    }
-    for cs_map, vals in zip(point.cable_subs, point.values):
-        s = {**point.subs, **cs_map}
-        Fq, Fp = exact_value(P["Fq"], s), exact_value(P["Fp"], s)
-        dq = -Fq.LUsolve(Fp)  # implicit-function theorem, exact
-        dt = exact_value(P["t_p"], s) + exact_value(P["t_q"], s) * dq
-        da = exact_value(P["a_p"], s)
-        dJT = exact_value(P["JT_p"], s) + exact_value(P["JT_q"], s) * dq
-        a_rel = exact_value(c.a_rel, s)
-        # closed-form route: d(.)/dp = d(.)/d[X, Y, h] * Q * de/dp
-        Q = exact_value(c.frame, s)
-        local = Q * vals["e"]
-        ls = dict(zip(c.local, local))
-        ls[c.r] = vals["r"]
-        dXdp = Q * exact_value(P["e_p"], s)
-        cf_dq = exact_value(P["cf_q_local"], ls) * dXdp
-        cf_dt = Q.T * exact_value(P["cf_t_local"], ls) * dXdp
-        out["cables"].append(
-            {**vals, "dq": dq, "dt": dt, "da": da, "JT": exact_value(P["JT"], s), "dJT": dJT,
-             "a_rel": a_rel, "cf_dq": cf_dq, "cf_dt": cf_dt}
-        )
-    out["J"] = sp.Matrix.vstack(*[cb["JT"].T for cb in out["cables"]])
-    return out
-
-
 @functools.lru_cache(maxsize=None)
 def _F3_gradient(n: int, split: tuple):
     """Sympy's gradient of F3 (Eq. 13) w.r.t. the entries of J (n x 6) and W (6), lambdified.
@@ -277,82 +195,90 @@ def _derived_dF3(J: sp.Matrix, W: sp.Matrix, dJT: list, dW: sp.Matrix, split) ->
 
 # ----------------------------------------------------------------------------- symbolic
 
+_SYMBOLIC = "symbolic identity (sympy; numerator reduced modulo cos^2 + sin^2 - 1)"
+
+
 def _symbolic_checks(forms: PaperForms) -> dict[str, list[_Sub]]:
+    """The symbolic sub-checks of each equation, {label: [_Sub]}, timed one by one."""
     c = M.cable_model(1)
     pm = M.pose_model()
     plat = M.platform_model()
     H = pm.H
     res: dict[str, list[_Sub]] = {k: [] for k in EQUATIONS}
-    sym = "symbolic identity (sympy; numerator reduced modulo cos^2 + sin^2 - 1)"
 
-    def timed(label, name, fn, method=sym):
+    def timed(label, name, fn):
         t0 = time.perf_counter()
         ok, detail = fn()
-        res[label].append(_Sub(name, method, ok, detail, time.perf_counter() - t0))
+        res[label].append(_Sub(name, _SYMBOLIC, ok, detail, time.perf_counter() - t0))
 
-    # (24): H derived from R (omega~ = R_dot R^T) against the printed H.
-    def h24():
-        Hd, resid = M.derive_angular_velocity_map()
-        ok_res = all(v == 0 for v in resid)
-        ok = ok_res and _is_zero(Hd - forms.angular_velocity_map(M.phi, M.theta), M.EPS)
-        return ok, ("R_dot R^T is skew; derived H equals Eq. (24)" if ok else
-                    f"derived H = {Hd.tolist()} differs from the printed form")
-
-    timed("(24)", "H", h24)
-
-    # (26), right: da'/dp = Jacobian of R Pa' against [0, -ã H].
-    def da26():
-        d = c.a_rel.jacobian(M.POSE) - forms.da_rel_dp(c.a_rel, H)
-        ok = _is_zero(d, M.EPS)
-        return ok, "da'/dp: Jacobian of R Pa'_i equals [0, -ã H]" if ok else "da'/dp differs"
-
-    timed("(26)", "da'/dp", da26)
-
-    # (25), right: dW/dp.
-    def dw25():
-        d = plat.W.jacobian(M.POSE) - forms.dW_dp(plat.m, plat.gvec, plat.g_rel, H)
-        ok = _is_zero(d, M.EPS)
-        return ok, ("dW/dp: Jacobian of m [g; p'_G x g] (any gravity vector g) equals the printed form"
-                    if ok else "dW/dp differs")
-
-    timed("(25)", "dW/dp", dw25)
-
+    timed("(24)", "H", lambda: _check_H(forms))
+    timed("(26)", "da'/dp", lambda: _check_da_rel(forms, c, H))
+    timed("(25)", "dW/dp", lambda: _check_dW(forms, plat, H))
     # (26), left, and (25), left: identities in a free joint-rate matrix D = dq/dp.
     D = sp.Matrix(3, 6, lambda i, j: sp.Symbol(f"D{i}{j}", real=True))
     t_der = c.t.jacobian(M.POSE) + c.t.jacobian(c.joints) * D
+    timed("(26)", "dt/dp", lambda: _check_dt(forms, c, D, t_der))
+    timed("(25)", "dJ^T/dp", lambda: _check_dJT(forms, c, D, t_der))
+    for label, sub in _implicit_rate_checks(forms, c, H):
+        res[label].append(sub)
+    return res
 
-    def dt26():
-        d = t_der - forms.dt_dp(c.w, c.nvec, sp.sin(c.psi), D[0, :], D[1, :])
-        ok = _is_zero(d, M.EPS + (c.sigma, c.psi))
-        return ok, ("dt/dp: total derivative of t(sigma, psi) equals w sin(psi) dsigma/dp + n dpsi/dp"
-                    " for any dsigma/dp, dpsi/dp" if ok else "dt/dp differs")
 
-    timed("(26)", "dt/dp", dt26)
+def _check_H(forms: PaperForms) -> tuple[bool, str]:
+    """(24): H derived from R (omega~ = R_dot R^T) against the printed H."""
+    Hd, resid = M.derive_angular_velocity_map()
+    ok_res = all(v == 0 for v in resid)
+    ok = ok_res and _is_zero(Hd - forms.angular_velocity_map(M.phi, M.theta), M.EPS)
+    return ok, ("R_dot R^T is skew; derived H equals Eq. (24)" if ok else
+                f"derived H = {Hd.tolist()} differs from the printed form")
 
-    def djt25():
-        d_der = c.JT.jacobian(M.POSE) + c.JT.jacobian(c.joints) * D
-        d = d_der - forms.dJT_dp(t_der, c.a_rel, c.t, c.a_rel.jacobian(M.POSE))
-        ok = _is_zero(d, M.EPS + (c.sigma, c.psi))
-        return ok, ("dJ_i^T/dp: total derivative of [t; a' x t] equals the printed form for any"
-                    " dq/dp" if ok else "dJ^T/dp differs")
 
-    timed("(25)", "dJ^T/dp", djt25)
+def _check_da_rel(forms: PaperForms, c, H) -> tuple[bool, str]:
+    """(26), right: da'/dp = Jacobian of R Pa' against [0, -ã H]."""
+    d = c.a_rel.jacobian(M.POSE) - forms.da_rel_dp(c.a_rel, H)
+    ok = _is_zero(d, M.EPS)
+    return ok, "da'/dp: Jacobian of R Pa'_i equals [0, -ã H]" if ok else "da'/dp differs"
 
-    # (23), (27): frame invariance, then the identity at Q = I on the solution manifold.
-    def invariance():
-        E = sp.Matrix(sp.symbols("e1 e2 e3", real=True))
-        Q = M.quaternion_frame(*sp.symbols("qb qc qd", real=True))
-        g1 = M.pulley_geometry(E, Q, c.r, c.sigma, c.psi, c.l)
-        g2 = M.pulley_geometry(Q * E, sp.eye(3), c.r, c.sigma, c.psi, c.l)
-        ok = all(sp.cancel(sp.expand(v)) == 0 for v in g1["constraints"] - g2["constraints"])
-        for name in ("u", "w", "n", "t"):
-            ok = ok and all(sp.cancel(v) == 0 for v in g1[name] - Q.T * g2[name])
-        return ok
 
-    inv_t0 = time.perf_counter()
-    inv_ok = invariance()
-    inv_s = time.perf_counter() - inv_t0
+def _check_dW(forms: PaperForms, plat, H) -> tuple[bool, str]:
+    """(25), right: dW/dp."""
+    d = plat.W.jacobian(M.POSE) - forms.dW_dp(plat.m, plat.gvec, plat.g_rel, H)
+    ok = _is_zero(d, M.EPS)
+    return ok, ("dW/dp: Jacobian of m [g; p'_G x g] (any gravity vector g) equals the printed form"
+                if ok else "dW/dp differs")
 
+
+def _check_dt(forms: PaperForms, c, D, t_der) -> tuple[bool, str]:
+    """(26), left: dt/dp for the free joint rates D, against w sin(psi) dsigma/dp + n dpsi/dp."""
+    d = t_der - forms.dt_dp(c.w, c.nvec, sp.sin(c.psi), D[0, :], D[1, :])
+    ok = _is_zero(d, M.EPS + (c.sigma, c.psi))
+    return ok, ("dt/dp: total derivative of t(sigma, psi) equals w sin(psi) dsigma/dp + n dpsi/dp"
+                " for any dsigma/dp, dpsi/dp" if ok else "dt/dp differs")
+
+
+def _check_dJT(forms: PaperForms, c, D, t_der) -> tuple[bool, str]:
+    """(25), left: dJ_i^T/dp for the free joint rates D."""
+    d_der = c.JT.jacobian(M.POSE) + c.JT.jacobian(c.joints) * D
+    d = d_der - forms.dJT_dp(t_der, c.a_rel, c.t, c.a_rel.jacobian(M.POSE))
+    ok = _is_zero(d, M.EPS + (c.sigma, c.psi))
+    return ok, ("dJ_i^T/dp: total derivative of [t; a' x t] equals the printed form for any"
+                " dq/dp" if ok else "dJ^T/dp differs")
+
+
+def _frame_invariance(c) -> bool:
+    """Step 1 of (23), (27): the constraints and the vectors u, w, n, t move with the pulley frame Q."""
+    E = sp.Matrix(sp.symbols("e1 e2 e3", real=True))
+    Q = M.quaternion_frame(*sp.symbols("qb qc qd", real=True))
+    g1 = M.pulley_geometry(E, Q, c.r, c.sigma, c.psi, c.l)
+    g2 = M.pulley_geometry(Q * E, sp.eye(3), c.r, c.sigma, c.psi, c.l)
+    ok = all(sp.cancel(sp.expand(v)) == 0 for v in g1["constraints"] - g2["constraints"])
+    for name in ("u", "w", "n", "t"):
+        ok = ok and all(sp.cancel(v) == 0 for v in g1[name] - Q.T * g2[name])
+    return ok
+
+
+def _implicit_joint_rates(c) -> sp.Matrix:
+    """dq/dp (3 x 6, rows dsigma, dpsi, dl) of Eqs. (3), (7), (8) by implicit differentiation."""
     Fq, Fp = c.partials
     dq = sp.zeros(3, 6)
     # Eq. (3) involves sigma only, Eq. (7) sigma and psi: df/dq is lower triangular.
@@ -360,6 +286,14 @@ def _symbolic_checks(forms: PaperForms) -> dict[str, list[_Sub]]:
     dq[0, :] = -Fp[0, :] / Fq[0, 0]
     dq[1, :] = -(Fp[1, :] + Fq[1, 0] * dq[0, :]) / Fq[1, 1]
     dq[2, :] = -(Fp[2, :] + Fq[2, 0] * dq[0, :] + Fq[2, 1] * dq[1, :]) / Fq[2, 2]
+    return dq
+
+
+def _on_solution_manifold(c):
+    """Step 2 of (23), (27): a map of expressions to Q = I with d and l eliminated by the constraints.
+
+    a - d = r (u + n) + ||rho|| t and l = ||rho|| + r (pi - psi), with ||rho|| a free positive symbol.
+    """
     L = sp.Symbol("rho_norm", positive=True)
     identity = dict(zip(list(c.frame), list(sp.eye(3))))
     geo = M.pulley_geometry(sp.zeros(3, 1), sp.eye(3), c.r, c.sigma, c.psi, c.l)
@@ -371,12 +305,28 @@ def _symbolic_checks(forms: PaperForms) -> dict[str, list[_Sub]]:
     def on_manifold(expr):
         return sp.Matrix(expr).xreplace(identity).xreplace(d_sol).xreplace(l_sol)
 
+    return on_manifold
+
+
+def _implicit_rate_checks(forms: PaperForms, c, H) -> list[tuple[str, _Sub]]:
+    """(23), (27): frame invariance, then the identity at Q = I on the solution manifold.
+
+    One ``(label, _Sub)`` per rate (dsigma/dp, dpsi/dp, dl/dp); each is charged a third
+    of the invariance lemma's time.
+    """
+    inv_t0 = time.perf_counter()
+    inv_ok = _frame_invariance(c)
+    inv_s = time.perf_counter() - inv_t0
+
+    dq = _implicit_joint_rates(c)
+    on_manifold = _on_solution_manifold(c)
     angles = M.EPS + (c.sigma, c.psi)
     printed = {
         "dsigma/dp": forms.dsigma_dp(c.w, c.u, c.e, c.a_rel, H),
         "dpsi/dp": forms.dpsi_dp(c.nvec, c.rho_norm, c.a_rel, H),
         "dl/dp": forms.dl_dp(c.t, c.a_rel, H),
     }
+    out = []
     for k, (name, label) in enumerate(
         (("dsigma/dp", "(23)"), ("dpsi/dp", "(27)"), ("dl/dp", "(23)"))
     ):
@@ -389,8 +339,8 @@ def _symbolic_checks(forms: PaperForms) -> dict[str, list[_Sub]]:
             (f"{name}: the implicit derivative differs from the printed form"
              if inv_ok else "the frame-invariance lemma failed")
         )
-        res[label].append(_Sub(name, sym, ok, detail, time.perf_counter() - t0 + inv_s / 3))
-    return res
+        out.append((label, _Sub(name, _SYMBOLIC, ok, detail, time.perf_counter() - t0 + inv_s / 3)))
+    return out
 
 
 # ----------------------------------------------------------------------------- exact points
@@ -564,13 +514,6 @@ def main_check(argv=None) -> int:
     ok = all(r.verified for r in results)
     print(f"{'all verified' if ok else 'FAILED'} in {time.perf_counter() - t0:.1f} s")
     return 0 if ok else 1
-
-
-def write_latex(directory, results=None):
-    """Write the derived forms as LaTeX (Markdown) files; see :func:`cdprlib.symbolic.latex.write_latex`."""
-    from .latex import write_latex as _write
-
-    return _write(directory, results)
 
 
 if __name__ == "__main__":  # pragma: no cover

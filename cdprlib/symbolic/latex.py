@@ -42,8 +42,12 @@ def _gravity_block_latex() -> str:
 
 def equation_texts() -> dict[str, tuple[str, str]]:
     """{label: (title, Markdown body)} for Eqs. (23)-(28)."""
-    texts = {}
-    texts["(23)"] = (
+    return {"(23)": _eq23(), "(24)": _eq24(), "(25)": _eq25(), "(26)": _eq26(), "(27)": _eq27(), "(28)": _eq28()}
+
+
+def _eq23() -> tuple[str, str]:
+    """Title and Markdown body of Eq. (23)."""
+    return (
         "Swivel angle and cable length rates, Eq. (23)",
         rf"""
 Both quantities depend on the pose only through the attachment point, whose
@@ -73,7 +77,11 @@ $$
 $$
 """,
     )
-    texts["(24)"] = (
+
+
+def _eq24() -> tuple[str, str]:
+    """Title and Markdown body of Eq. (24)."""
+    return (
         "Angular velocity map, Eq. (24)",
         rf"""
 For $R = R_x(\phi)R_y(\theta)R_z(\chi)$ the angular velocity in the base frame follows
@@ -88,7 +96,11 @@ Its columns are the three rotation axes seen in the base frame: $e_x$, $R_x e_y$
 $R_x R_y e_z$. $H$ is singular at $\cos\theta = 0$.
 """,
     )
-    texts["(25)"] = (
+
+
+def _eq25() -> tuple[str, str]:
+    """Title and Markdown body of Eq. (25)."""
+    return (
         "Jacobian-row and gravity-wrench rates, Eq. (25)",
         rf"""
 The transposed row of the geometric Jacobian is $J_i^T = [\,t_i;\; a'_i \times t_i\,]$
@@ -127,7 +139,11 @@ random point, so it covers a base frame that is not levelled as well as the pape
 $0_{{3\times1}}$; the blocks above are the ones that check.)
 """,
     )
-    texts["(26)"] = (
+
+
+def _eq26() -> tuple[str, str]:
+    """Title and Markdown body of Eq. (26)."""
+    return (
         "Cable-direction and attachment-vector rates, Eq. (26)",
         rf"""
 $t_i = \sin\psi_i\,u_i - \cos\psi_i\,k_i$ depends on the pose through $\sigma_i$ and
@@ -144,7 +160,11 @@ $$
 The second form is $\mathrm{{d}}a'_i = \omega\times a'_i = -{_AT}\,\omega$.
 """,
     )
-    texts["(27)"] = (
+
+
+def _eq27() -> tuple[str, str]:
+    """Title and Markdown body of Eq. (27)."""
+    return (
         "Wrap angle rate, Eq. (27)",
         rf"""
 Differentiate the tangency condition $n_i \cdot \rho_i = 0$ (Eq. 7). With
@@ -159,7 +179,11 @@ $$
 $$
 """,
     )
-    texts["(28)"] = (
+
+
+def _eq28() -> tuple[str, str]:
+    """Title and Markdown body of Eq. (28)."""
+    return (
         "Static-constraint rate, Eq. (28)",
         r"""
 With the split of the wrench coordinates into $n$ "a" coordinates ($J_a$, invertible) and
@@ -179,7 +203,6 @@ $K = \sum_i T_i\,\partial J_i^T/\partial p - \partial W/\partial p$ (the derivat
 Eq. 9 at fixed tensions), $\partial F_3/\partial p = K_u - J_u^T J_a^{-T} K_a$.
 """,
     )
-    return texts
 
 
 def _status_md(result) -> str:

@@ -25,6 +25,11 @@ cable leaves the pulley (||rho|| > 0), psi in (-pi, pi), and the closed forms
 sigma = atan2(j.(a-d), i.(a-d)), psi = atan2(h, s - r) + acos(r / R0) return the drawn
 angles (so the point lies on the branch the numeric code uses).
 
+:func:`derived_at_point` evaluates the derivation of :mod:`cdprlib.symbolic.model` at such
+a point, exactly (:func:`exact_value`): the joint rates by the implicit-function theorem
+and by the closed forms, dt/dp, da'/dp, dJ^T/dp, H, W and dW/dp; the check
+(:mod:`cdprlib.symbolic.check`) compares them with the paper's forms.
+
 References
 ----------
 Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
@@ -32,6 +37,7 @@ Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 
 from __future__ import annotations
 
+import functools
 import math
 import random
 from dataclasses import dataclass, field
@@ -41,9 +47,9 @@ import mpmath
 import numpy as np
 import sympy as sp
 
-from .model import EPS, POSE, cable_model, platform_model, quaternion_frame, rotation_matrix
+from .model import EPS, POSE, cable_model, platform_model, pose_model, quaternion_frame, rotation_matrix
 
-__all__ = ["ExactPoint", "random_exact_point", "half_angle"]
+__all__ = ["ExactPoint", "random_exact_point", "half_angle", "exact_value", "derived_at_point"]
 
 
 def _rat(rng: random.Random, lo: float, hi: float, den: int = 64) -> sp.Rational:
@@ -224,3 +230,88 @@ def robot_arrays(point: ExactPoint) -> dict:
         "attachment": np.array(f["attachment"]),
         "frames": np.array(f["frames"]),
     }
+
+
+# ----------------------------------------------------------------------------- derived values
+
+def exact_value(expr, subs) -> sp.Matrix:
+    """Evaluate ``expr`` (a sympy matrix or expression) with ``subs`` exactly; every entry must come out a
+    rational number (ValueError otherwise). Used at the exact rational points of this module."""
+    out = sp.Matrix(expr).xreplace(subs)
+    out = out.applyfunc(lambda v: v if v.is_Rational else sp.expand(v))
+    bad = [v for v in out if not v.is_Rational]
+    if bad:
+        raise ValueError(f"not an exact rational after substitution: {bad[0]}")
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def _pieces():
+    """Symbolic derivatives of cable 1 and of the platform, computed once."""
+    c = cable_model(1)
+    pm = pose_model()
+    plat = platform_model()
+    Fq, Fp = c.partials
+    q = c.joints
+    X = sp.Matrix(c.local)
+    cfl = c.cf_local
+    loc_vals = sp.Matrix([cfl["sigma"], cfl["psi"], cfl["l"]])
+    return {
+        "Fq": Fq,
+        "Fp": Fp,
+        "t_p": c.t.jacobian(POSE),
+        "t_q": c.t.jacobian(q),
+        "a_p": c.a_rel.jacobian(POSE),
+        "JT": c.JT,
+        "JT_p": c.JT.jacobian(POSE),
+        "JT_q": c.JT.jacobian(q),
+        "e_p": c.e.jacobian(POSE),
+        "H": pm.H,
+        "W": plat.W,
+        "W_p": plat.W.jacobian(POSE),
+        "g_rel": plat.g_rel,
+        # closed forms in pulley-frame components, differentiated directly
+        "cf_q_local": loc_vals.jacobian(X),
+        "cf_t_local": cfl["t"].jacobian(X),
+    }
+
+
+def derived_at_point(point: ExactPoint) -> dict:
+    """Exact derived quantities at ``point``: per cable and for the platform.
+
+    Returns a dict with ``H``, ``W``, ``dW`` (6 x 6), ``g_rel``, ``J`` (n x 6), and
+    ``cables``: a list of dicts with ``dq`` (3 x 6: rows dsigma, dpsi, dl, implicit route),
+    ``dt`` (3 x 6), ``da`` (3 x 6), ``JT`` (6 x 1), ``dJT`` (6 x 6), ``a_rel``, ``cf_dq``
+    and ``cf_dt`` (the closed-form route), and the basic vectors of ``point.values``.
+    """
+    P = _pieces()
+    c = cable_model(1)
+    out = {
+        "H": exact_value(P["H"], point.subs),
+        "W": exact_value(P["W"], point.subs),
+        "dW": exact_value(P["W_p"], point.subs),
+        "g_rel": exact_value(P["g_rel"], point.subs),
+        "cables": [],
+    }
+    for cs_map, vals in zip(point.cable_subs, point.values):
+        s = {**point.subs, **cs_map}
+        Fq, Fp = exact_value(P["Fq"], s), exact_value(P["Fp"], s)
+        dq = -Fq.LUsolve(Fp)  # implicit-function theorem, exact
+        dt = exact_value(P["t_p"], s) + exact_value(P["t_q"], s) * dq
+        da = exact_value(P["a_p"], s)
+        dJT = exact_value(P["JT_p"], s) + exact_value(P["JT_q"], s) * dq
+        a_rel = exact_value(c.a_rel, s)
+        # closed-form route: d(.)/dp = d(.)/d[X, Y, h] * Q * de/dp
+        Q = exact_value(c.frame, s)
+        local = Q * vals["e"]
+        ls = dict(zip(c.local, local))
+        ls[c.r] = vals["r"]
+        dXdp = Q * exact_value(P["e_p"], s)
+        cf_dq = exact_value(P["cf_q_local"], ls) * dXdp
+        cf_dt = Q.T * exact_value(P["cf_t_local"], ls) * dXdp
+        out["cables"].append(
+            {**vals, "dq": dq, "dt": dt, "da": da, "JT": exact_value(P["JT"], s), "dJT": dJT,
+             "a_rel": a_rel, "cf_dq": cf_dq, "cf_dt": cf_dt}
+        )
+    out["J"] = sp.Matrix.vstack(*[cb["JT"].T for cb in out["cables"]])
+    return out
