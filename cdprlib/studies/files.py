@@ -14,6 +14,8 @@ import subprocess
 import uuid
 from pathlib import Path
 
+from .. import __version__
+
 __all__ = ["TMP_PREFIX", "atomic_write_text", "code_version", "git_revision"]
 
 #: Prefix of the hidden temporary files of :func:`atomic_write_text` (readers skip them).
@@ -81,6 +83,4 @@ def git_revision(short: bool = True, dirty: bool = True) -> str | None:
 
 def code_version() -> dict:
     """``{"cdprlib": version, "git": "rev[+dirty]" or None}`` of the running library (:func:`git_revision`)."""
-    from .. import __version__
-
     return {"cdprlib": __version__, "git": git_revision()}

@@ -305,7 +305,7 @@ def run_study(
         size = int(chunk) if chunk is not None else auto_chunk(len(todo), n_workers or 16)
         chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
 
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy, as pandas below: only a run needs it (~0.1 s to import)
 
         bar = tqdm(total=len(task_list), initial=n_skipped, desc=desc or out_dir.name,
                    unit="task", file=sys.stderr, disable=not progress, dynamic_ncols=True)
@@ -429,7 +429,7 @@ def collect(out_dir: str | os.PathLike, *, params: bool = True, meta: bool = Fal
     are in :func:`failures`. Can be called while a study is running (it sees the parts
     written so far).
     """
-    import pandas as pd
+    import pandas as pd  # lazy: a heavy import (~0.5 s) that only the readers of results need
 
     out_dir = Path(out_dir)
     if not (out_dir / MANIFEST).exists():
@@ -464,7 +464,7 @@ def collect(out_dir: str | os.PathLike, *, params: bool = True, meta: bool = Fal
 
 def failures(out_dir: str | os.PathLike):
     """The failed tasks of a study: a DataFrame of ``task_id``, ``error``, ``traceback``."""
-    import pandas as pd
+    import pandas as pd  # lazy: a heavy import (~0.5 s) that only the readers of results need
 
     out_dir = Path(out_dir)
     tasks = [row["task_id"] for row in read_tasks(out_dir)]
