@@ -10,7 +10,9 @@
 #                 `make -n book` shows what would run
 #   make bench    run experiments/bench_core.py; `make bench-calibration` runs
 #                 experiments/bench_calibration.py --routes, `make bench-guess`
-#                 experiments/bench_guess.py (measurements, see below)
+#                 experiments/bench_guess.py (measurements, see below), `make
+#                 bench-symbolic` experiments/bench_symbolic.py (the full check of
+#                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -43,7 +45,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -268,6 +270,9 @@ bench-calibration: venv
 
 bench-guess: venv
 	$(VPY) experiments/bench_guess.py
+
+bench-symbolic: venv
+	$(VPY) experiments/bench_symbolic.py
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)

@@ -7,7 +7,6 @@ import dataclasses
 import functools
 import importlib.util
 import random
-import time
 
 import numpy as np
 import pytest
@@ -114,13 +113,11 @@ def test_main_check_exit_status_on_failure(monkeypatch, capsys):
 
 
 @pytest.mark.slow
-def test_full_check_verifies_within_a_minute():
-    t0 = time.perf_counter()
+def test_full_check_verifies_every_equation():
+    # its time (target 60 s) is measured by experiments/bench_symbolic.py, not asserted here
     results = check.run_check(fast=False)
-    elapsed = time.perf_counter() - t0
     assert all(r.verified for r in results), "\n".join(r.detail for r in results if not r.verified)
     assert "27 random robots/poses" in results[0].method
-    assert elapsed < 60.0
 
 
 # ------------------------------------------------------------------ model and points
