@@ -10,7 +10,9 @@
 #                 `make -n book` shows what would run
 #   make bench    run experiments/bench_core.py; `make bench-calibration` runs
 #                 experiments/bench_calibration.py --routes, `make bench-guess`
-#                 experiments/bench_guess.py (measurements, see below)
+#                 experiments/bench_guess.py (measurements, see below), `make
+#                 bench-symbolic` experiments/bench_symbolic.py (the full check of
+#                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -43,7 +45,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -122,10 +124,11 @@ $(eval $(call result,bias_study,bias_study.csv bias_study.meta.json,$(ROBOT) $(P
 # the GRAB prototype (data/real/grab33_2019/, GPL-3.0: see the README there) made into a
 # robot file and a measurement log by the two import commands, committed so that the book
 # can read them. Prerequisites: the raw files and the modules that convert them (the
-# readers of cdprlib/irma.py, the writers of robot.py and logs.py, the command). The
-# conversion is deterministic: tests/test_irma.py checks it gives the committed files.
+# readers of cdprlib/irma.py, the writers of robot.py, robotfile.py and logs.py, the
+# command). The conversion is deterministic: tests/test_irma.py checks it gives the
+# committed files.
 REAL := data/real/grab33_2019
-IMPORT_MODULES := cdprlib/irma.py cdprlib/robot.py cdprlib/logs.py cdprlib/cli.py cdprlib/__main__.py
+IMPORT_MODULES := cdprlib/irma.py cdprlib/robot.py cdprlib/robotfile.py cdprlib/logs.py cdprlib/cli.py cdprlib/__main__.py
 CONVERTED := $(REAL)/grab33.toml $(REAL)/grab33_log.csv
 $(REAL)/grab33.toml: $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
 	$(VPY) -m cdprlib import-robot --format irma-json $< --out $@
@@ -267,6 +270,9 @@ bench-calibration: venv
 
 bench-guess: venv
 	$(VPY) experiments/bench_guess.py
+
+bench-symbolic: venv
+	$(VPY) experiments/bench_symbolic.py
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)
