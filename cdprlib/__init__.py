@@ -19,10 +19,11 @@ Solvers report scipy's ``OptimizeResult`` vocabulary (``x``, ``fun``, ``cost``, 
 ``message``, ``success``) with the status codes of :data:`STATUS_MESSAGES`.
 
 The layers: the numeric modules (robot, rotation, kinematics, statics, equilibria, fgs,
-lm, acquisition, logs, calibration, uncertainty, design, symbolic) import each other
-bottom-up and never the study layer :mod:`cdprlib.studies` (runner, files, tasks), which
-imports them; the readers of other programs' files (:mod:`cdprlib.irma`) use robot and
-logs only; the command line :mod:`cdprlib.cli` sits on top.
+lm, acquisition, the measurement log io.logs, calibration, uncertainty, design, symbolic)
+import each other bottom-up and never the study layer :mod:`cdprlib.studies` (runner,
+files, tasks), which imports them; the file formats are the subpackage :mod:`cdprlib.io`,
+whose readers of other programs' files (:mod:`cdprlib.io.irma`) use robot and io.logs
+only; the command line :mod:`cdprlib.cli` sits on top.
 
 References
 ----------
@@ -45,7 +46,7 @@ from .acquisition import (
     start_equilibrium,
     tension_schedule,
 )
-from .logs import LogError, LogWarning, MeasurementLog, read_log, write_log
+from .io.logs import LogError, LogWarning, MeasurementLog, read_log, write_log
 from .calibration import CalibrationGuess, CalibrationProblem, CalibrationResult, calibrate, initial_guess
 from .lm import STATUS_MESSAGES
 

@@ -685,7 +685,7 @@ class Acquisition:
 
     def to_log(self, source: str | None = None):
         """The measurement log (:class:`cdprlib.logs.MeasurementLog`): commanded T, dl, dsigma."""
-        from .logs import MeasurementLog
+        from .io.logs import MeasurementLog
 
         return MeasurementLog(T=self.T, dl=self.dl, dsigma=self.dsigma, source=source)
 
@@ -768,7 +768,7 @@ def noisy_log(acq: "Acquisition", model: MeasurementModel, seed=0):
     simulation: ValueError. Returns a :class:`cdprlib.logs.MeasurementLog` with the
     commanded set-points.
     """
-    from .logs import MeasurementLog
+    from .io.logs import MeasurementLog
 
     if model.tension_std > 0:
         raise ValueError("a tension set-point error moves the poses: use simulate_acquisition")

@@ -168,7 +168,7 @@ def cmd_derive(args) -> int:
 def cmd_simulate(args) -> int:
     """Simulate the acquisition of Sec. 4 and write the measurement log (and the truth)."""
     from .acquisition import MeasurementModel, simulate_acquisition
-    from .logs import write_log
+    from .io.logs import write_log
 
     robot = _robot(args)
     T0 = _floats(args.T0, "--T0", robot.n)
@@ -214,7 +214,7 @@ def cmd_calibrate(args) -> int:
     import warnings
 
     from .calibration import EQ29_STARTS, SEARCH_STARTS, calibrate, initial_guess
-    from .logs import read_log, with_start_as_set
+    from .io.logs import read_log, with_start_as_set
 
     robot = _robot(args)
     with warnings.catch_warnings(record=True) as caught:
@@ -339,7 +339,7 @@ def cmd_import_robot(args) -> int:
 def cmd_import_log(args) -> int:
     """Convert a controller's log into a measurement log (CSV)."""
     from .irma import read_irma_log
-    from .logs import write_log
+    from .io.logs import write_log
 
     robot = _robot(args)
     log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config,  # --format irma-log

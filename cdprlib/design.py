@@ -65,7 +65,7 @@ from .acquisition import (
 )
 from .calibration import CalibrationGuess, initial_guess, pack_unknowns
 from .kinematics import KinematicsError, inverse_kinematics
-from .logs import MeasurementLog
+from .io.logs import MeasurementLog
 from .robot import Robot, RobotFileError
 from .rotation import rotation_matrix
 from .uncertainty import conditioning, truth_x

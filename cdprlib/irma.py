@@ -4,7 +4,7 @@ The IRMA lab (University of Bologna) describes its cable robots in a JSON config
 file and its controller writes a comma-separated log of the drives' status. This module
 reads both into the project's own objects: the configuration into a :class:`~cdprlib.robot.Robot`
 (:func:`read_irma_robot`), the log of a self-calibration ("homing") run into a
-:class:`~cdprlib.logs.MeasurementLog` (:func:`read_irma_log`). Each reader also returns
+:class:`~cdprlib.io.logs.MeasurementLog` (:func:`read_irma_log`). Each reader also returns
 a report that says what it found and what it did not use; nothing is dropped silently.
 ``data/real/grab33_2019/README.md`` describes a real pair of such files.
 
@@ -76,7 +76,7 @@ recorded measurement, and the lab's own homing code fits them all. So by default
 (``first_equilibrium="set"``) every logged equilibrium is a measured set of the fit: of
 m logged equilibria, row ``k = 0`` is the start (the first one), row ``k = 1`` the first
 one again (zero increments; the log is
-:func:`cdprlib.logs.with_start_as_set` of the other reading) and row ``k = e + 1`` the
+:func:`cdprlib.io.logs.with_start_as_set` of the other reading) and row ``k = e + 1`` the
 logged equilibrium ``e`` (``e = 0..m-1`` in time order): lam = m. With
 ``first_equilibrium="start"`` (the paper's reading of Eq. 21 and Eq. 15) the first
 logged equilibrium is the start only: row ``k = e``, lam = m - 1, and the calibration gets
@@ -114,7 +114,7 @@ from typing import Any
 
 import numpy as np
 
-from .logs import MeasurementLog, with_start_as_set
+from .io.logs import MeasurementLog, with_start_as_set
 from .robot import FRAME_TOLERANCE, Robot, RobotFileError
 
 __all__ = [
@@ -962,7 +962,7 @@ def _slope(dc: np.ndarray, dq: np.ndarray) -> float | None:
 def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilibrium: str = "set",
                   duplicate_tolerance: tuple[float, float] = (1e-4, 1e-4),
                   speed_limit: float = MAX_STATIC_SPEED) -> tuple[MeasurementLog, IrmaLogReport]:
-    """Read an IRMA controller log into a :class:`~cdprlib.logs.MeasurementLog`.
+    """Read an IRMA controller log into a :class:`~cdprlib.io.logs.MeasurementLog`.
 
     See the module docstring for the fields and the result.
 
@@ -985,7 +985,7 @@ def read_irma_log(path, robot: Robot, *, drives=None, config=None, first_equilib
         after the platform settled, the first included, relative to its own zero): row 0
         is the first logged equilibrium (the start), row 1 the same again with zero
         increments, row ``e + 1`` the logged equilibrium ``e``; lam = m for m logged
-        equilibria. This log is :func:`cdprlib.logs.with_start_as_set` of the
+        equilibria. This log is :func:`cdprlib.io.logs.with_start_as_set` of the
         ``"start"`` one. ``"start"``: the paper's reading, the first logged equilibrium
         is the start only (row ``e`` = logged equilibrium ``e``, lam = m - 1), and the
         calibration gets its pose from Eq. (15) after the fit.

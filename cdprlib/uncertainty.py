@@ -98,7 +98,7 @@ from .acquisition import Acquisition, MeasurementModel
 from .calibration.model import CalibrationProblem, pack_unknowns, pose_block_reference
 from .calibration.sparse import blocks_from_jacobian
 from .calibration.start_pose import start_pose
-from .logs import MeasurementLog
+from .io.logs import MeasurementLog
 
 __all__ = [
     "F3_WEIGHT",

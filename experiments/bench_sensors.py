@@ -40,7 +40,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 import cdprlib  # noqa: E402
 from cdprlib.acquisition import simulate_acquisition  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
-from cdprlib.logs import MeasurementLog  # noqa: E402
+from cdprlib.io.logs import MeasurementLog  # noqa: E402
 
 T0, TM, T0_PERT = [40.0, 40.0, 40.0], [80.0, 80.0, 80.0], [46.6, 23.9, 32.6]
 

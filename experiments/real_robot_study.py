@@ -15,7 +15,7 @@ the start, row 1 the same again with zero increments, row e + 1 the logged equil
 as the lab's homing code fits them: that log, as read, is the ``start-as-set``
 formulation. The ``paper`` formulation fits the log of the ``first_equilibrium="start"``
 reading of ``data.log`` (row e = logged equilibrium e, lam = 26, p0 from Eq. 15 after the
-fit); the script asserts that :func:`cdprlib.logs.with_start_as_set` of it is the
+fit); the script asserts that :func:`cdprlib.io.logs.with_start_as_set` of it is the
 committed log exactly, so the two cannot drift apart.
 
 Numbering: every ``k`` in the outputs is the logged equilibrium's number, k = 0 the first
@@ -82,7 +82,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 
 from cdprlib.calibration import CalibrationProblem, calibrate  # noqa: E402
 from cdprlib.irma import read_irma_log, read_irma_robot  # noqa: E402
-from cdprlib.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
+from cdprlib.io.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 

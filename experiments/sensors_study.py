@@ -35,7 +35,7 @@ Three parts, one script (:mod:`cdprlib.calibration.sensors`, :mod:`cdprlib.calib
   ``grab33_log.csv`` as read, the importer's default reading, every one of the 27 logged
   equilibria a measured set, row 0 the start = row 1) and in the paper's formulation
   (``paper``: the same log without its row 1, i.e. the importer's
-  ``first_equilibrium="start"`` reading, lam = 26: :func:`cdprlib.logs.without_start_set`,
+  ``first_equilibrium="start"`` reading, lam = 26: :func:`cdprlib.io.logs.without_start_set`,
   which checks that row 1 repeats row 0 exactly): residual
   RMS, the move of p0 from the answer
   without estimated groups, the estimated factors and tilts with their predicted standard
@@ -78,7 +78,7 @@ from cdprlib.calibration.identify import precheck, row_noise_std, sensor_weights
 from cdprlib.calibration.sensors import IdentifiabilityError, specific_force, tilted_frames  # noqa: E402
 from cdprlib.fgs import wrap_angle  # noqa: E402
 from cdprlib.kinematics import inverse_kinematics  # noqa: E402
-from cdprlib.logs import MeasurementLog, read_log, without_start_set  # noqa: E402
+from cdprlib.io.logs import MeasurementLog, read_log, without_start_set  # noqa: E402
 from cdprlib.paperdata import read_paper_values  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.rotation import rotation_distance  # noqa: E402

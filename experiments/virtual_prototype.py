@@ -77,7 +77,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 import cdprlib  # noqa: E402
 from cdprlib.acquisition import AcquisitionError, MeasurementModel, simulate_acquisition, start_equilibrium  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
-from cdprlib.logs import MeasurementLog  # noqa: E402
+from cdprlib.io.logs import MeasurementLog  # noqa: E402
 from cdprlib.rotation import angles_from_rotation, rotation_distance, rotation_matrix  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 

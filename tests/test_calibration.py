@@ -25,7 +25,7 @@ from cdprlib.calibration import (
     pose_block_reference,
 )
 from cdprlib.fgs import solve_fgs, wrap_angle
-from cdprlib.logs import MeasurementLog, read_log
+from cdprlib.io.logs import MeasurementLog, read_log
 from cdprlib.statics import default_split
 
 from conftest import P0_COMP_PAPER, P0_PAPER, PAPER_ROBOT, T0, T0_PERT, TM

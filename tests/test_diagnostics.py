@@ -19,7 +19,7 @@ from cdprlib import cli
 from cdprlib.acquisition import MeasurementModel, noisy_log
 from cdprlib.calibration import CalibrationProblem, blocks_from_jacobian, calibrate, initial_guess
 from cdprlib.calibration.diagnostics import DEFAULT_NOISE, IDENTIFIABILITY_TOL, OUTLIER_THRESHOLD, diagnose
-from cdprlib.logs import MeasurementLog, write_log
+from cdprlib.io.logs import MeasurementLog, write_log
 from cdprlib.uncertainty import identifiability, jackknife, jacobian_spectrum, start_pose_map, truth_x
 
 from conftest import PAPER_ROBOT, T0, T0_PERT, TM

@@ -32,7 +32,7 @@ from hypothesis import strategies as st
 
 from cdprlib import cli
 from cdprlib.acquisition import simulate_acquisition
-from cdprlib.logs import format_log
+from cdprlib.io.logs import format_log
 from cdprlib.robot import load_robot
 
 from conftest import PAPER_ROBOT, T0, TM

@@ -22,7 +22,7 @@ from cdprlib.acquisition import simulate_acquisition
 from cdprlib.calibration import CalibrationProblem, calibrate, fused_pose_block, pose_block_reference
 from cdprlib.equilibria import static_equilibria
 from cdprlib.kinematics import inverse_kinematics
-from cdprlib.logs import MeasurementLog
+from cdprlib.io.logs import MeasurementLog
 from cdprlib.rotation import alignment_rotation, angles_from_rotation, rotation_distance, rotation_matrix
 from cdprlib.statics import dW_dp, external_wrench, potential, tensions, wrench_residual
 

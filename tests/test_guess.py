@@ -24,7 +24,7 @@ from cdprlib.calibration import (
     search_guess,
 )
 from cdprlib.equilibria import static_equilibria, stability
-from cdprlib.logs import write_log
+from cdprlib.io.logs import write_log
 
 from conftest import PAPER_ROBOT, ROOT, T0, T0_PERT, TM
 from strategies import make_random_robot, seeds

@@ -10,7 +10,7 @@ import pytest
 
 from cdprlib.cli import main
 from cdprlib.irma import FIRST_EQUILIBRIUM, G0, TENSION_UNIT, IrmaFormatError, read_irma_log, read_irma_robot
-from cdprlib.logs import read_log, with_start_as_set, write_log
+from cdprlib.io.logs import read_log, with_start_as_set, write_log
 from cdprlib.robot import FRAME_TOLERANCE, load_robot, save_robot
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""Tests of cdprlib.logs: the measurement-log CSV format, one test per validation rule."""
+"""Tests of cdprlib.io.logs: the measurement-log CSV format, one test per validation rule."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pytest
 
 import cdprlib
 from cdprlib import cli
-from cdprlib.logs import (
+from cdprlib.io.logs import (
     LogError,
     LogWarning,
     MeasurementLog,
@@ -348,7 +348,7 @@ def test_eq29_guess_refuses_a_log_not_in_newtons(robot):
 
 
 def test_with_start_as_set_repeats_the_start_row():
-    from cdprlib.logs import with_start_as_set
+    from cdprlib.io.logs import with_start_as_set
     log = _log()
     aug = with_start_as_set(log)
     assert aug.lam == log.lam + 1 and aug.tension_unit == log.tension_unit
@@ -359,7 +359,7 @@ def test_with_start_as_set_repeats_the_start_row():
 
 
 def test_without_start_set_inverts_with_start_as_set():
-    from cdprlib.logs import with_start_as_set, without_start_set
+    from cdprlib.io.logs import with_start_as_set, without_start_set
     log = _log()
     back = without_start_set(with_start_as_set(log))
     assert back.lam == log.lam and back.tension_unit == log.tension_unit

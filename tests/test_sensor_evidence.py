@@ -16,7 +16,7 @@ from cdprlib.calibration.diagnostics import RMS_KEYS
 from cdprlib.calibration.identify import row_noise_std
 from cdprlib.calibration.sensors import sensor_log
 from cdprlib.cli import main
-from cdprlib.logs import MeasurementLog, format_log
+from cdprlib.io.logs import MeasurementLog, format_log
 from cdprlib.uncertainty import covariance_from_blocks, problem_covariance, truth_x
 from conftest import PAPER_ROBOT, T0, TM
 

@@ -21,7 +21,7 @@ from cdprlib.calibration.sensors import (
 )
 from cdprlib.cli import main
 from cdprlib.kinematics import inverse_kinematics
-from cdprlib.logs import LogError, MeasurementLog, format_log, parse_log
+from cdprlib.io.logs import LogError, MeasurementLog, format_log, parse_log
 from conftest import PAPER_ROBOT, T0, TM
 from strategies import make_random_robot, random_poses, seeds, well_conditioned
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..acquisition import AcquisitionError, follow_equilibria, start_equilibrium, tension_schedule
 from ..kinematics import inverse_kinematics
-from ..logs import MeasurementLog
+from ..io.logs import MeasurementLog
 from .model import check_log, pack_unknowns
 
 __all__ = ["CalibrationGuess", "initial_guess"]

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..fgs import fgs_jacobian, wrap_angle
 from ..kinematics import Kinematics, inverse_kinematics
-from ..logs import MIN_LAMBDA, LogError, MeasurementLog
+from ..io.logs import MIN_LAMBDA, LogError, MeasurementLog
 from ..rotation import cross
 from ..statics import check_split, complement, external_wrench, geometric_jacobian, wrench_residual_jacobian
 from .sparse import ArrowPattern

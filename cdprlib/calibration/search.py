@@ -55,7 +55,7 @@ import numpy as np
 
 from ..fgs import wrap_angle
 from ..kinematics import inverse_kinematics
-from ..logs import MeasurementLog
+from ..io.logs import MeasurementLog
 from ..rotation import angles_from_rotation, canonical_angles, rotation_distance
 from .guess import CalibrationGuess
 from .model import CalibrationProblem, check_log

@@ -274,7 +274,7 @@ def sensor_log(acq, robot, sensors=("swivel", "length", "accelerometer"), acc_st
     always there.)
     """
     from ..kinematics import inverse_kinematics
-    from ..logs import MeasurementLog
+    from ..io.logs import MeasurementLog
 
     sensors = check_sensors(sensors)
     acc = None

@@ -22,7 +22,7 @@ import scipy.sparse
 
 from ..acquisition import MeasurementModel
 from ..fgs import wrap_angle
-from ..logs import read_log
+from ..io.logs import read_log
 from .diagnostics import Diagnostics, diagnose
 from ..rotation import canonical_angles
 from .guess import CalibrationGuess, initial_guess
