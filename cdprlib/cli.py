@@ -326,7 +326,7 @@ def _print_report(report, args, out_path: str) -> None:
 
 def cmd_import_robot(args) -> int:
     """Convert another program's robot description into a robot file (TOML)."""
-    from .irma import read_irma_robot
+    from .io.irma import read_irma_robot
     from .robot import save_robot
 
     robot, report = read_irma_robot(args.config)  # --format irma-json: the only choice
@@ -338,7 +338,7 @@ def cmd_import_robot(args) -> int:
 
 def cmd_import_log(args) -> int:
     """Convert a controller's log into a measurement log (CSV)."""
-    from .irma import read_irma_log
+    from .io.irma import read_irma_log
     from .io.logs import write_log
 
     robot = _robot(args)
@@ -421,7 +421,7 @@ _SEED = _int_in("seed", 0, what="a non-negative integer")
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cdpr`` command: one subcommand per task (see ``cdpr -h``)."""
-    from .irma import FIRST_EQUILIBRIUM
+    from .io.irma import FIRST_EQUILIBRIUM
 
     p = argparse.ArgumentParser(
         prog="cdpr",
@@ -565,7 +565,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Convert another program's robot description into a robot file (TOML). --format irma-json: "
                     "the IRMA lab's JSON configuration (active actuators in their order, pulley frames made "
                     "orthonormal, gravity from grav_ax); prints what was found and every key not used "
-                    "(cdprlib.irma). Exit status 0, or 2 on bad input (file, line and key named).")
+                    "(cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and key named).")
     ir.add_argument("--format", required=True, choices=("irma-json",), help="the input's format")
     ir.add_argument("config", metavar="CONFIG.json", help="the robot description to convert")
     ir.add_argument("--out", required=True, metavar="ROBOT.toml", help="the robot file to write")
@@ -581,7 +581,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "set (rows 1..m, row 0 the start = row 1, as the lab's homing code fits them; "
                     "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the "
                     "checks (drives, speeds, modes, near-duplicate equilibria, and with --config the "
-                    "transmission ratios; cdprlib.irma). Exit status 0, or 2 on bad input (file, line and field "
+                    "transmission ratios; cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and field "
                     "named).")
     il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
     il.add_argument("log", metavar="LOG", help="the controller log to convert")

@@ -81,7 +81,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
 from cdprlib.calibration import CalibrationProblem, calibrate  # noqa: E402
-from cdprlib.irma import read_irma_log, read_irma_robot  # noqa: E402
+from cdprlib.io.irma import read_irma_log, read_irma_robot  # noqa: E402
 from cdprlib.io.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402

@@ -1,4 +1,4 @@
-"""The IRMA lab's formats (cdprlib.irma): the real files of data/real/grab33_2019/, bad input, round trips."""
+"""The IRMA lab's formats (cdprlib.io.irma): the real files of data/real/grab33_2019/, bad input, round trips."""
 
 import json
 import math
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cdprlib.cli import main
-from cdprlib.irma import FIRST_EQUILIBRIUM, G0, TENSION_UNIT, IrmaFormatError, read_irma_log, read_irma_robot
+from cdprlib.io.irma import FIRST_EQUILIBRIUM, G0, TENSION_UNIT, IrmaFormatError, read_irma_log, read_irma_robot
 from cdprlib.io.logs import read_log, with_start_as_set, write_log
 from cdprlib.robot import FRAME_TOLERANCE, load_robot, save_robot
 

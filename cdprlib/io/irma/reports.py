@@ -1,0 +1,281 @@
+"""The reports of the IRMA readers: what they found and did not use, as text and as a dict.
+
+:class:`IrmaRobotReport` is returned by :func:`~cdprlib.io.irma.read_irma_robot`,
+:class:`IrmaLogReport` by :func:`~cdprlib.io.irma.read_irma_log`; ``cdpr import-robot``
+and ``cdpr import-log`` print their :meth:`~IrmaLogReport.lines`, or with ``--json``
+their :meth:`~IrmaLogReport.to_dict`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from .constants import G0, TENSION_UNIT, TORQUE_CONTROL, log_row
+
+__all__ = ["IrmaRobotReport", "IrmaLogReport"]
+
+
+def _g(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _opt(x, fmt: str = ".6g") -> str:
+    return "n/a" if x is None else format(x, fmt)
+
+
+@dataclass(frozen=True, eq=False)
+class IrmaRobotReport:
+    """What :func:`~cdprlib.io.irma.read_irma_robot` found in a configuration, and what it did not use.
+
+    Attributes
+    ----------
+    source : str
+        The configuration file.
+    drive_ids : tuple of int
+        The drive id (index in the ``actuator`` list) of each cable, in cable order.
+    winch_ratio : tuple of float
+        ``winch.transmission_ratio`` of each cable as stored: m of cable per motor count.
+    pulley_ratio : tuple of float
+        ``pulley.transmission_ratio`` of each cable as stored (turns per pulley count, as
+        the controller uses it).
+    raw_frames : ndarray, shape (n, 3, 3)
+        The stored pulley frames, rows ``vers_i, vers_j, vers_k``, base frame.
+    orthonormalised : bool
+        Whether the robot's frames are the orthonormalised ones (else the stored ones).
+    frame_errors : tuple of float
+        Per cable, how far its stored frame is from orthonormal: the largest of
+        ``| |v| - 1 |``, the dot products of pairs and the components of ``i x j - k``.
+    corrections : tuple of float
+        Per cable, the largest absolute change of a frame component made by the
+        orthonormalisation (zeros when ``orthonormalised`` is false).
+    max_correction : float
+        The largest of ``corrections``.
+    correction_at : tuple (int, str)
+        The drive id and the vector (``vers_i``, ``vers_j``, ``vers_k``) of that change.
+    gravity_tilt_deg : float
+        The angle between gravity (``-grav_ax``) and ``-z`` of the base frame, degrees.
+    unmapped : tuple of (str, str)
+        (key path, why it is not used), for every key of the file that is not in the robot.
+    warnings : tuple of str
+        What the robot leaves out that may matter (e.g. a nonzero external force).
+    """
+
+    source: str
+    drive_ids: tuple
+    winch_ratio: tuple
+    pulley_ratio: tuple
+    raw_frames: np.ndarray
+    orthonormalised: bool
+    frame_errors: tuple
+    corrections: tuple
+    max_correction: float
+    correction_at: tuple
+    gravity_tilt_deg: float
+    unmapped: tuple
+    warnings: tuple
+
+    def lines(self) -> list[str]:
+        """The report as human-readable lines."""
+        out = [f"IRMA configuration {self.source}: {len(self.drive_ids)} active actuator(s), drive ids "
+               + ", ".join(map(str, self.drive_ids)) + " (cables 1.." + str(len(self.drive_ids)) + ")"]
+        drive, axis = self.correction_at
+        errors = ", ".join(f"{e:.2e} (actuator {d})" for d, e in zip(self.drive_ids, self.frame_errors))
+        if self.orthonormalised:
+            out.append(f"  pulley frames: stored vectors orthonormal to {errors}; orthonormalised "
+                       f"(k normalised, i = j x k normalised, j = k x i): largest change {self.max_correction:.3e} "
+                       f"(actuator {drive}, {axis})")
+        else:
+            out.append(f"  pulley frames: the stored ones (orthonormal to {errors})")
+        out.append(f"  gravity: -{G0:g} grav_ax/|grav_ax|, {self.gravity_tilt_deg:.4f} deg from -z of the base frame")
+        out.append("  transmission ratios (kept for the log check): winch "
+                   + ", ".join(f"{_g(r)}" for r in self.winch_ratio) + " m/count; pulley "
+                   + ", ".join(f"{_g(r)}" for r in self.pulley_ratio) + " turn/count")
+        out.append(f"  not used ({len(self.unmapped)} key(s)):")
+        out += [f"    {key}: {why}" for key, why in self.unmapped]
+        out += [f"  warning: {w}" for w in self.warnings]
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report as a JSON-able dict."""
+        return {
+            "source": self.source,
+            "drive_ids": list(self.drive_ids),
+            "winch_ratio_m_per_count": list(self.winch_ratio),
+            "pulley_ratio_turn_per_count": list(self.pulley_ratio),
+            "raw_frames": self.raw_frames.tolist(),
+            "orthonormalised": self.orthonormalised,
+            "frame_errors": list(self.frame_errors),
+            "corrections": list(self.corrections),
+            "max_correction": self.max_correction,
+            "correction_at": {"drive_id": self.correction_at[0], "vector": self.correction_at[1]},
+            "gravity_tilt_deg": self.gravity_tilt_deg,
+            "unmapped": [{"key": k, "why": w} for k, w in self.unmapped],
+            "warnings": list(self.warnings),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class IrmaLogReport:
+    """What :func:`~cdprlib.io.irma.read_irma_log` checked and found.
+
+    Attributes
+    ----------
+    source : str
+        The log file.
+    n_lines : int
+        Data lines read.
+    drive_ids : tuple of int
+        The drive of each cable, in cable order.
+    drive_ids_from : str
+        Where the mapping came from (the ``drives`` argument, a configuration, or the
+        log's own ids in ascending order).
+    timestamps : tuple of float
+        The timestamp of each logged equilibrium, in time order, s (logged equilibrium
+        ``e`` is row ``k = e`` of the log under ``first_equilibrium="start"``, row
+        ``k = e + 1`` under ``"set"``, where row 0 is the first one again).
+    in_time_order : bool
+        Whether the file's lines came in time order (the rows are sorted either way).
+    max_speed : float
+        The largest ``|motor speed|``, counts/s.
+    max_speed_at : tuple (int, int, int)
+        Its row k (of the log returned), drive id and line.
+    speed_limit : float
+        The ``|speed|`` above which a drive is reported as not static, counts/s.
+    modes : tuple of int
+        The operating modes found (10 = torque control).
+    states : tuple of int
+        The state words found (1 = enabled).
+    near_duplicates : tuple of NearDuplicate
+        The equilibria that nearly repeat the one before.
+    duplicate_tolerance : tuple (float, float)
+        The tolerances of that test: cable length (m) and pulley angle (rad).
+    controller_ratio : tuple of (float or None, float or None)
+        Per cable, the controller's conversion as the log shows it: m per motor count and
+        rad per pulley count (least-squares slopes).
+    ratio_checks : tuple of RatioCheck or None
+        Against the configuration's transmission ratios, when a configuration was given.
+    warnings : tuple of str
+        Findings that may matter for using the log.
+    first_equilibrium : str
+        The reading used (:data:`~cdprlib.io.irma.FIRST_EQUILIBRIUM`): ``"set"``, every logged equilibrium is
+        a measured set (rows 1..m; row 0 the start, = row 1), or ``"start"``, the first
+        logged equilibrium is the start only (rows 1..m-1 are the sets).
+    """
+
+    source: str
+    n_lines: int
+    drive_ids: tuple
+    drive_ids_from: str
+    timestamps: tuple
+    in_time_order: bool
+    max_speed: float
+    max_speed_at: tuple
+    speed_limit: float
+    modes: tuple
+    states: tuple
+    near_duplicates: tuple
+    duplicate_tolerance: tuple
+    controller_ratio: tuple
+    ratio_checks: tuple | None
+    warnings: tuple
+    first_equilibrium: str = "set"
+
+    @property
+    def lam(self) -> int:
+        """The number of measurement sets of the log returned: every logged equilibrium
+        (``"set"``), or those after the first (``"start"``)."""
+        return len(self.timestamps) - (1 if self.first_equilibrium == "start" else 0)
+
+    def row(self, e: int) -> int:
+        """The row k of the log returned that holds logged equilibrium ``e`` (0-based)."""
+        return log_row(e, self.first_equilibrium)
+
+    def reading(self) -> str:
+        """What row k means, in words."""
+        m = len(self.timestamps)
+        if self.first_equilibrium == "start":
+            return (f"the first logged equilibrium is the start only (rows 1..{m - 1} are the sets; "
+                    f"row k = logged equilibrium k)")
+        return (f"every logged equilibrium is a measured set (rows 1..{m}; row 0 the start, = row 1), "
+                "as the lab's homing code fits it (row k = logged equilibrium k - 1)")
+
+    def lines(self) -> list[str]:
+        """The report as human-readable lines."""
+        n = len(self.drive_ids)
+        k, drive, line = self.max_speed_at
+        out = [
+            f"IRMA controller log {self.source}: {self.n_lines} lines, {len(self.timestamps)} logged equilibria "
+            f"(t = {_g(self.timestamps[0])} .. {_g(self.timestamps[-1])} s) -> k = 0..{self.lam}, n = {n}",
+            f"  first equilibrium = {self.first_equilibrium}: {self.reading()}; every k below is a row of "
+            "the log written",
+            "  cables 1.." + str(n) + " = drives " + ", ".join(map(str, self.drive_ids))
+            + f" (from {self.drive_ids_from}); every equilibrium has every drive exactly once"
+            + ("" if self.in_time_order else "; the lines were not in time order (sorted)"),
+            f"  T = motor torque as logged, {TENSION_UNIT} (negative pulls; not newtons); "
+            "dl, dsigma relative to the first logged equilibrium (k = 0)",
+            f"  speeds: largest |speed| {_g(self.max_speed)} counts/s (k = {k}, drive {drive}, line {line}); "
+            + ("all below" if self.max_speed <= self.speed_limit else "ABOVE") + f" {_g(self.speed_limit)} counts/s",
+            "  operating modes: " + ", ".join(map(str, self.modes))
+            + (" (torque control)" if self.modes == (TORQUE_CONTROL,) else "")
+            + "; states: " + ", ".join(map(str, self.states)),
+        ]
+        tl, ta = self.duplicate_tolerance
+        out.append(f"  near-duplicate equilibria (|dl| <= {_g(tl)} m and |dsigma| <= {_g(ta)} rad from the logged "
+                   f"one before): {len(self.near_duplicates)} of {len(self.timestamps) - 1}"
+                   + ("" if self.first_equilibrium == "start" else " (row 1 repeats row 0 by construction: "
+                      "not counted)"))
+        for nd in self.near_duplicates:
+            out.append(f"    k = {nd.k} (logged equilibrium e = {nd.equilibrium}; step: {nd.step}): max |dl| "
+                       f"{nd.max_dl:.2e} m, max |dsigma| {nd.max_dsigma:.2e} rad")
+        out.append("  controller's conversion (slope in the log): "
+                   + "; ".join(f"drive {d}: {_opt(w)} m/count, {_opt(p)} rad/count"
+                               for d, (w, p) in zip(self.drive_ids, self.controller_ratio)))
+        if self.ratio_checks is None:
+            out.append("  transmission ratios: no configuration given, not checked")
+        else:
+            out.append("  against the configuration's transmission ratios (winch m/count; pulley 2 pi x turn/count):")
+            for quantity, unit in (("cable length", "m"), ("pulley angle", "rad")):
+                worst = max((rc for rc in self.ratio_checks if rc.quantity == quantity), key=lambda rc: rc.max_mismatch)
+                out.append(f"    largest {quantity} mismatch: {worst.max_mismatch:.3e} {unit} "
+                           f"({100 * worst.relative_mismatch:.3g} % of the increment; drive {worst.drive_id}, "
+                           f"k = {worst.at_k})")
+            for rc in self.ratio_checks:
+                rel = "" if rc.relative_difference is None else f" ({100 * rc.relative_difference:+.3g} %)"
+                fac = "" if rc.stored_factor is None or rc.quantity != "pulley angle" else \
+                    f", log/stored = {rc.stored_factor:.6g}"
+                out.append(f"    drive {rc.drive_id} {rc.quantity}: config {_g(rc.config_ratio)}, log "
+                           f"{_opt(rc.log_ratio)}{rel}{fac}; largest mismatch {rc.max_mismatch:.3e} "
+                           f"({100 * rc.relative_mismatch:.3g} % of the increment, k = {rc.at_k}); "
+                           f"log's own rounding {_opt(rc.fit_residual, '.1e')}")
+        out += [f"  warning: {w}" for w in self.warnings]
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report as a JSON-able dict."""
+        k, drive, line = self.max_speed_at
+        return {
+            "source": self.source,
+            "n_lines": self.n_lines,
+            "lam": self.lam,
+            "first_equilibrium": self.first_equilibrium,
+            "reading": self.reading(),
+            "drive_ids": list(self.drive_ids),
+            "drive_ids_from": self.drive_ids_from,
+            "tension_unit": TENSION_UNIT,
+            "timestamps": list(self.timestamps),
+            "in_time_order": self.in_time_order,
+            "max_speed": self.max_speed,
+            "max_speed_at": {"k": k, "drive_id": drive, "line": line},
+            "speed_limit": self.speed_limit,
+            "modes": list(self.modes),
+            "states": list(self.states),
+            "near_duplicates": [asdict(nd) for nd in self.near_duplicates],
+            "duplicate_tolerance": {"length_m": self.duplicate_tolerance[0], "angle_rad": self.duplicate_tolerance[1]},
+            "controller_ratio": [{"drive_id": d, "winch_m_per_count": w, "pulley_rad_per_count": p}
+                                 for d, (w, p) in zip(self.drive_ids, self.controller_ratio)],
+            "ratio_checks": None if self.ratio_checks is None else [asdict(rc) for rc in self.ratio_checks],
+            "warnings": list(self.warnings),
+        }
