@@ -336,6 +336,36 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     LogWarning
         For each ignored column.
     """
+    rows = _csv_rows(text, source)
+    unit, body = _tension_unit(rows, source)
+    if not body:
+        raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
+    hline, header = body[0]
+    head = _header(header, hline, source, n)
+    if head.ignored:
+        warnings.warn(
+            f"{source or 'log'}: ignoring column(s) {', '.join(repr(x) for x in head.ignored)} "
+            "(only k, T_i, dl_i, dsigma_i, acc_x, acc_y, acc_z are read)",
+            LogWarning, stacklevel=2)
+    by_k = _data_rows(body[1:], head, source)
+    if not by_k:
+        raise LogError("no data rows after the header", source=source, line=hline)
+    lines, data = _in_k_order(by_k, len(head.wanted) - 1, source)
+    n_log = head.n_log
+    T, j = data[:, :n_log], n_log
+    dl = dsigma = acc = None
+    if head.length:
+        dl, j = data[:, j:j + n_log], j + n_log
+    if head.swivel:
+        dsigma, j = data[:, j:j + n_log], j + n_log
+    if head.accelerometer:
+        acc = data[:, j:j + 3]
+    _check_values(T, dl, dsigma, source, lines, unit=unit, acc=acc)
+    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit, acc=acc)
+
+
+def _csv_rows(text: str, source: str | None) -> list[tuple[int, list[str]]]:
+    """(line number, fields) of every non-blank line of the CSV text (a leading BOM dropped)."""
     if "\x00" in text:
         raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
     if text.startswith("\ufeff"):
@@ -347,10 +377,14 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     # csv.reader gives one row per physical line (a blank line is an empty row), so the
     # row index is the line number; a log never has quoted multi-line fields.
     numbered = [(i + 1, row) for i, row in enumerate(rows)]
-    numbered = [(ln, row) for ln, row in numbered if row and any(c.strip() for c in row)]
+    return [(ln, row) for ln, row in numbered if row and any(c.strip() for c in row)]
+
+
+def _tension_unit(rows: list, source: str | None) -> tuple[str, list]:
+    """The ``# tension_unit:`` of the comment lines (N without one), and the other lines."""
     unit, unit_line = NEWTON, None
     body = []
-    for ln, row in numbered:
+    for ln, row in rows:
         first = row[0].lstrip()
         if not first.startswith("#"):
             body.append((ln, row))
@@ -365,10 +399,26 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
             if not _UNIT.match(unit):
                 raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', got {unit!r}",
                                source=source, line=ln)
-    numbered = body
-    if not numbered:
-        raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
-    hline, header = numbered[0]
+    return unit, body
+
+
+@dataclass(frozen=True)
+class _Header:
+    """What the header line says: the columns read (``wanted``, in order), their indices in a
+    line (``col``), the line's width, n, the sensors, and the columns ignored."""
+
+    wanted: list
+    col: dict
+    width: int
+    n_log: int
+    length: bool
+    swivel: bool
+    accelerometer: bool
+    ignored: list
+
+
+def _header(header: list[str], hline: int, source: str | None, n: int | None) -> _Header:
+    """The columns of the header line ``hline``: each needed one once (k, the T_i, the sensors')."""
     names = [h.strip() for h in header]
     seen: dict[str, int] = {}
     for j, name in enumerate(names):
@@ -398,20 +448,19 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
                            f"the dsigma_i of a sensor the robot does not have may be left out, all of them; "
                            f"acc_x, acc_y, acc_z are optional, all three)",
                            source=source, line=hline, column=name)
-    ignored = [x for x in names if x not in wanted]
-    if ignored:
-        warnings.warn(
-            f"{source or 'log'}: ignoring column(s) {', '.join(repr(x) for x in ignored)} "
-            "(only k, T_i, dl_i, dsigma_i, acc_x, acc_y, acc_z are read)",
-            LogWarning, stacklevel=2)
-    col = {name: seen[name] for name in wanted}
-    width = len(names)
-    n_rows = len(numbered) - 1
+    return _Header(wanted=wanted, col={name: seen[name] for name in wanted}, width=len(names), n_log=n_log,
+                   length=has["dl"], swivel=has["dsigma"], accelerometer=has_acc,
+                   ignored=[x for x in names if x not in wanted])
+
+
+def _data_rows(rows: list, head: _Header, source: str | None) -> dict[int, tuple[int, list[float]]]:
+    """``{k: (line, the values of head.wanted[1:])}`` of the data lines; each k once."""
+    n_rows = len(rows)
     by_k: dict[int, tuple[int, list[float]]] = {}
-    for ln, row in numbered[1:]:
-        if len(row) != width:
-            raise LogError(f"expected {width} fields like the header, got {len(row)}", source=source, line=ln)
-        ks = row[col["k"]].strip()
+    for ln, row in rows:
+        if len(row) != head.width:
+            raise LogError(f"expected {head.width} fields like the header, got {len(row)}", source=source, line=ln)
+        ks = row[head.col["k"]].strip()
         if not re.fullmatch(r"[0-9]+", ks):
             raise LogError(f"k must be a non-negative integer, got {ks!r}", source=source, line=ln, column="k")
         if len(ks.lstrip("0")) > len(str(n_rows)):  # k >= 10**digits > n_rows - 1: no int, no set of that size
@@ -421,21 +470,26 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
         k = int(ks)
         if k in by_k:
             raise LogError(f"k = {k} is repeated (first on line {by_k[k][0]})", source=source, line=ln, k=k, column="k")
-        vals = []
-        for name in wanted[1:]:
-            s = row[col[name]].strip()
-            if not s:
-                raise LogError("empty value", source=source, line=ln, k=k, column=name)
-            try:
-                v = float(s)
-            except ValueError:
-                raise LogError(f"not a number: {s!r}", source=source, line=ln, k=k, column=name) from None
-            if not math.isfinite(v):
-                raise LogError(f"value is not finite: {s!r}", source=source, line=ln, k=k, column=name)
-            vals.append(v)
-        by_k[k] = (ln, vals)
-    if not by_k:
-        raise LogError("no data rows after the header", source=source, line=hline)
+        by_k[k] = (ln, [_value(row[head.col[name]], source, ln, k, name) for name in head.wanted[1:]])
+    return by_k
+
+
+def _value(text: str, source: str | None, line: int, k: int, column: str) -> float:
+    """One field of a data line as a finite float."""
+    s = text.strip()
+    if not s:
+        raise LogError("empty value", source=source, line=line, k=k, column=column)
+    try:
+        v = float(s)
+    except ValueError:
+        raise LogError(f"not a number: {s!r}", source=source, line=line, k=k, column=column) from None
+    if not math.isfinite(v):
+        raise LogError(f"value is not finite: {s!r}", source=source, line=line, k=k, column=column)
+    return v
+
+
+def _in_k_order(by_k: dict, width: int, source: str | None) -> tuple[list[int], np.ndarray]:
+    """The file line of each row and the (lam + 1, width) values, in k order; k = 0..lam without gaps."""
     kmax = max(by_k)
     n_missing = kmax + 1 - len(by_k)  # the k are distinct: a gap iff kmax > rows - 1
     if n_missing:
@@ -447,17 +501,8 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
             source=source, column="k")
     order = sorted(by_k)
     lines = [by_k[k][0] for k in order]
-    data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), len(wanted) - 1)
-    T, j = data[:, :n_log], n_log
-    dl = dsigma = acc = None
-    if has["dl"]:
-        dl, j = data[:, j:j + n_log], j + n_log
-    if has["dsigma"]:
-        dsigma, j = data[:, j:j + n_log], j + n_log
-    if has_acc:
-        acc = data[:, j:j + 3]
-    _check_values(T, dl, dsigma, source, lines, unit=unit, acc=acc)
-    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit, acc=acc)
+    data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), width)
+    return lines, data
 
 
 def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
