@@ -36,7 +36,8 @@ What it computes
     (1 mm on the lengths, 0.1 deg on the swivel angles and 1 % of the weight m g on the
     equilibrium rows as the scales of the three residual kinds);
   - pulley frames (the configuration's are orthonormal only to 2.5e-3): ``k-kept`` (the
-    importer's: swivel axis k kept, i = j x k, j = k x i), ``ij-kept`` (i kept, j
+    importer's, :func:`cdprlib.io.irma.orthonormal_frame`: swivel axis k kept,
+    i = j x k, j = k x i: the frames of the committed robot file), ``ij-kept`` (i kept, j
     orthogonalised against it, k = i x j: the stored k's third component changes sign on
     drive 0) or ``nearest`` (the nearest rotation, by SVD);
   - gravity: ``tilted`` (the configuration's grav_ax, 0.98 deg from -z) or ``minus-z``
@@ -81,7 +82,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
 from cdprlib.calibration import CalibrationProblem, calibrate  # noqa: E402
-from cdprlib.io.irma import read_irma_log, read_irma_robot  # noqa: E402
+from cdprlib.io.irma import orthonormal_frame, read_irma_log, read_irma_robot  # noqa: E402
 from cdprlib.io.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
@@ -130,10 +131,8 @@ def frames_variant(stored: np.ndarray, which: str) -> np.ndarray:
     out = []
     for fr in stored:
         i, j, k = (v / np.linalg.norm(v) for v in fr)
-        if which == "k-kept":
-            i = np.cross(j, k)
-            i /= np.linalg.norm(i)
-            j = np.cross(k, i)
+        if which == "k-kept":  # the importer's frames
+            i, j, k = orthonormal_frame(fr)
         elif which == "ij-kept":
             j = j - (j @ i) * i
             j /= np.linalg.norm(j)
