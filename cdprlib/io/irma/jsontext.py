@@ -54,8 +54,8 @@ def value_lines(text: str) -> dict[tuple, int]:
     -------
     dict
         ``{key path: line}`` for every value, the top-level one at ``()``; a key that an
-        object repeats names its last value, the one :func:`json.loads` keeps. Lines are
-        counted by ``"\\n"``, as :class:`json.JSONDecodeError` counts them. Only for
+        object repeats names its last value, the one ``json.loads`` keeps. Lines are
+        counted by ``"\\n"``, as ``json.JSONDecodeError`` counts them. Only for
         messages: ``{}`` when the text is not JSON after all.
     """
     try:
@@ -152,7 +152,7 @@ class JsonText:
     source : str
         The file (for messages).
     data : object
-        The parsed value (:func:`json.loads` of ``text``).
+        The parsed value (``json.loads`` of ``text``).
     """
 
     def __init__(self, text: str, source: str, data: Any) -> None:
