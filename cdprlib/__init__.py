@@ -19,7 +19,8 @@ Solvers report scipy's ``OptimizeResult`` vocabulary (``x``, ``fun``, ``cost``, 
 ``message``, ``success``) with the status codes of :data:`STATUS_MESSAGES`.
 
 The layers: the numeric modules (robotfile, rotation, robot, kinematics, statics,
-equilibria, fgs, lm, noise, continuation, acquisition, io, calibration, design, symbolic)
+equilibria, fgs, lm, noise, continuation, acquisition, the file formats io, calibration,
+design, symbolic)
 import each other bottom-up, without cycles, and never the study layer
 :mod:`cdprlib.studies` (runner, store, execution, files, tasks), which imports them; the
 readers of other programs' files (:mod:`cdprlib.io.irma`) use robot and the log format only;
@@ -39,7 +40,7 @@ from .fgs import FGSResult, solve_fgs
 from .noise import DEFAULT_NOISE, MeasurementModel
 from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from .acquisition import Acquisition, noisy_log, simulate_acquisition, tension_schedule
-from .logs import LogError, LogWarning, MeasurementLog, read_log, write_log
+from .io.logs import LogError, LogWarning, MeasurementLog, read_log, write_log
 from .calibration import CalibrationGuess, CalibrationProblem, CalibrationResult, calibrate, initial_guess
 from .lm import STATUS_MESSAGES
 

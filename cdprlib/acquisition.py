@@ -20,7 +20,7 @@ equilibria quasi-statically (each one by continuation from the previous one, and
 checked stable), and :func:`simulate_acquisition` puts both together with an optional,
 seeded :class:`~cdprlib.noise.MeasurementModel` and returns an :class:`Acquisition` (the truth and the
 measurements); :meth:`Acquisition.to_log` gives the measurement log of
-:mod:`cdprlib.logs`.
+:mod:`cdprlib.io.logs`.
 
 The start pose and the continuation (:func:`~cdprlib.continuation.start_equilibrium`,
 :func:`~cdprlib.continuation.follow_equilibria`) are in :mod:`cdprlib.continuation`; the
@@ -58,7 +58,7 @@ import numpy as np
 
 from .continuation import AcquisitionError, follow_equilibria, start_equilibrium, tension_vector
 from .kinematics import inverse_kinematics
-from .logs import MeasurementLog
+from .io.logs import MeasurementLog
 from .noise import MeasurementModel
 from .statics import specific_force
 
@@ -188,7 +188,7 @@ class Acquisition:
         return self.l[0]
 
     def to_log(self, source: str | None = None):
-        """The measurement log (:class:`cdprlib.logs.MeasurementLog`): commanded T, dl, dsigma."""
+        """The measurement log (:class:`cdprlib.io.logs.MeasurementLog`): commanded T, dl, dsigma."""
         return MeasurementLog(T=self.T, dl=self.dl, dsigma=self.dsigma, source=source)
 
     def truth(self) -> dict:
@@ -267,7 +267,7 @@ def noisy_log(acq: "Acquisition", model: MeasurementModel, seed=0):
     the measurement noise). The errors are drawn by :func:`measure`, exactly as
     :func:`simulate_acquisition` draws them (same seed, same streams), without following
     the equilibria again. A tension error changes the true poses, so it needs the full
-    simulation: ValueError. Returns a :class:`cdprlib.logs.MeasurementLog` with the
+    simulation: ValueError. Returns a :class:`cdprlib.io.logs.MeasurementLog` with the
     commanded set-points.
     """
     if model.tension_std > 0:

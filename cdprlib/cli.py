@@ -169,7 +169,7 @@ def cmd_simulate(args) -> int:
     """Simulate the acquisition of Sec. 4 and write the measurement log (and the truth)."""
     from .acquisition import simulate_acquisition
     from .noise import MeasurementModel
-    from .logs import write_log
+    from .io.logs import write_log
 
     robot = _robot(args)
     T0 = _floats(args.T0, "--T0", robot.n)
@@ -215,7 +215,7 @@ def cmd_calibrate(args) -> int:
     import warnings
 
     from .calibration import EQ29_STARTS, SEARCH_STARTS, calibrate, initial_guess
-    from .logs import read_log, with_start_as_set
+    from .io.logs import read_log, with_start_as_set
 
     robot = _robot(args)
     with warnings.catch_warnings(record=True) as caught:
@@ -327,7 +327,7 @@ def _print_report(report, args, out_path: str) -> None:
 
 def cmd_import_robot(args) -> int:
     """Convert another program's robot description into a robot file (TOML)."""
-    from .irma import read_irma_robot
+    from .io.irma import read_irma_robot
     from .robot import save_robot
 
     robot, report = read_irma_robot(args.config)  # --format irma-json: the only choice
@@ -339,8 +339,8 @@ def cmd_import_robot(args) -> int:
 
 def cmd_import_log(args) -> int:
     """Convert a controller's log into a measurement log (CSV)."""
-    from .irma import read_irma_log
-    from .logs import write_log
+    from .io.irma import read_irma_log
+    from .io.logs import write_log
 
     robot = _robot(args)
     log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config,  # --format irma-log
@@ -422,7 +422,7 @@ _SEED = _int_in("seed", 0, what="a non-negative integer")
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``cdpr`` command: one subcommand per task (see ``cdpr -h``)."""
-    from .irma import FIRST_EQUILIBRIUM
+    from .io.irma import FIRST_EQUILIBRIUM
 
     p = argparse.ArgumentParser(
         prog="cdpr",
@@ -566,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Convert another program's robot description into a robot file (TOML). --format irma-json: "
                     "the IRMA lab's JSON configuration (active actuators in their order, pulley frames made "
                     "orthonormal, gravity from grav_ax); prints what was found and every key not used "
-                    "(cdprlib.irma). Exit status 0, or 2 on bad input (file, line and key named).")
+                    "(cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and key named).")
     ir.add_argument("--format", required=True, choices=("irma-json",), help="the input's format")
     ir.add_argument("config", metavar="CONFIG.json", help="the robot description to convert")
     ir.add_argument("--out", required=True, metavar="ROBOT.toml", help="the robot file to write")
@@ -582,7 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "set (rows 1..m, row 0 the start = row 1, as the lab's homing code fits them; "
                     "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the "
                     "checks (drives, speeds, modes, near-duplicate equilibria, and with --config the "
-                    "transmission ratios; cdprlib.irma). Exit status 0, or 2 on bad input (file, line and field "
+                    "transmission ratios; cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and field "
                     "named).")
     il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
     il.add_argument("log", metavar="LOG", help="the controller log to convert")

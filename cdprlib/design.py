@@ -60,7 +60,7 @@ from .calibration.guess import CalibrationGuess, initial_guess
 from .calibration.layout import pack_unknowns, truth_x
 from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from .kinematics import KinematicsError, inverse_kinematics
-from .logs import MeasurementLog
+from .io.logs import MeasurementLog
 from .noise import MeasurementModel
 from .robot import Robot, RobotFileError
 from .rotation import rotation_matrix

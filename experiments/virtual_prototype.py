@@ -79,7 +79,7 @@ from cdprlib.continuation import AcquisitionError, start_equilibrium  # noqa: E4
 from cdprlib.noise import MeasurementModel  # noqa: E402
 from cdprlib.acquisition import simulate_acquisition  # noqa: E402
 from cdprlib.calibration import calibrate, initial_guess  # noqa: E402
-from cdprlib.logs import MeasurementLog  # noqa: E402
+from cdprlib.io.logs import MeasurementLog  # noqa: E402
 from cdprlib.rotation import angles_from_rotation, rotation_distance, rotation_matrix  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 

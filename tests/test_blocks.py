@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from cdprlib.calibration import CalibrationProblem
 from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS
 from cdprlib.kinematics import inverse_kinematics
-from cdprlib.logs import MeasurementLog
+from cdprlib.io.logs import MeasurementLog
 from cdprlib.symbolic.numeric import reference
 from strategies import make_random_robot, random_poses, seeds, well_conditioned
 

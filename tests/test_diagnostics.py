@@ -21,7 +21,7 @@ from cdprlib.acquisition import noisy_log
 from cdprlib.calibration import CalibrationProblem, blocks_from_jacobian, calibrate, initial_guess
 from cdprlib.noise import DEFAULT_NOISE
 from cdprlib.calibration.evidence import IDENTIFIABILITY_TOL, OUTLIER_THRESHOLD, diagnose
-from cdprlib.logs import MeasurementLog, write_log
+from cdprlib.io.logs import MeasurementLog, write_log
 from cdprlib.calibration.evidence import identifiability, jackknife, jacobian_spectrum, start_map
 from cdprlib.calibration.layout import truth_x
 

@@ -17,7 +17,7 @@ from cdprlib.calibration.evidence import RMS_KEYS
 from cdprlib.noise import row_std
 from cdprlib.acquisition import sensor_log
 from cdprlib.cli import main
-from cdprlib.logs import MeasurementLog, format_log
+from cdprlib.io.logs import MeasurementLog, format_log
 from cdprlib.calibration.evidence import dense_covariance, problem_covariance
 from cdprlib.calibration.layout import truth_x
 from conftest import PAPER_ROBOT, T0, TM

@@ -17,7 +17,7 @@ from cdprlib.statics import specific_force
 from cdprlib.calibration.blocks.swivel_axis import tilted_frames
 from cdprlib.cli import main
 from cdprlib.kinematics import inverse_kinematics
-from cdprlib.logs import LogError, MeasurementLog, format_log, parse_log
+from cdprlib.io.logs import LogError, MeasurementLog, format_log, parse_log
 from conftest import PAPER_ROBOT, T0, TM
 
 LAM = 60

@@ -31,7 +31,7 @@ One module per concept:
 * :mod:`cdprlib.calibration.result` - :class:`~cdprlib.calibration.result.CalibrationResult`;
 * :mod:`cdprlib.calibration.calibrate` - :func:`~cdprlib.calibration.calibrate.calibrate`.
 
-The measurement-log format is described in :mod:`cdprlib.logs`; ``cdpr simulate --truth``
+The measurement-log format is described in :mod:`cdprlib.io.logs`; ``cdpr simulate --truth``
 writes the truth of a simulated log as ``{"p0": [6], "sigma0": [n], "l0": [n], "poses":
 [[6], ...]}`` (poses p_1..p_lam).
 """

@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from ..logs import read_log
+from ..io.logs import read_log
 from ..noise import MeasurementModel, row_std, row_weights
 from .evidence import diagnose, precheck
 from .guess import CalibrationGuess, initial_guess
@@ -198,7 +198,7 @@ def calibrate(
     Parameters
     ----------
     robot : Robot
-    log : MeasurementLog, or a path to a log file (read with :func:`cdprlib.logs.read_log`).
+    log : MeasurementLog, or a path to a log file (read with :func:`cdprlib.io.logs.read_log`).
     guess : how to build the initial guess X_guess of Eq. (21):
 
         * ``"eq29"``: the guess of Eq. (29) (:func:`~cdprlib.calibration.guess.initial_guess`):

@@ -21,7 +21,7 @@ import numpy as np
 from ..acquisition import tension_schedule
 from ..continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from ..kinematics import inverse_kinematics
-from ..logs import MeasurementLog
+from ..io.logs import MeasurementLog
 from .layout import pack_unknowns
 from .problem import check_log
 

@@ -39,7 +39,7 @@ import copy
 
 import numpy as np
 
-from ..logs import MIN_LAMBDA, LogError, MeasurementLog
+from ..io.logs import MIN_LAMBDA, LogError, MeasurementLog
 from ..statics import check_split
 from .blocks import DEFAULT_SENSORS, GROUPS, MEASUREMENTS, BlockInput
 from .blocks import swivel_axis
@@ -51,9 +51,9 @@ __all__ = ["CalibrationProblem", "check_log"]
 
 
 def check_log(robot, log) -> None:
-    """Raise TypeError / :class:`cdprlib.logs.LogError` unless ``log`` is a usable log for ``robot``."""
+    """Raise TypeError / :class:`cdprlib.io.logs.LogError` unless ``log`` is a usable log for ``robot``."""
     if not isinstance(log, MeasurementLog):
-        raise TypeError(f"log must be a MeasurementLog (see cdprlib.logs.read_log), got {type(log).__name__}")
+        raise TypeError(f"log must be a MeasurementLog (see cdprlib.io.logs.read_log), got {type(log).__name__}")
     if log.n != robot.n:
         raise LogError(f"the log has n = {log.n} cables, the robot {robot.name!r} has {robot.n}", source=log.source)
     if log.lam < MIN_LAMBDA:  # MeasurementLog already enforces it; kept for clarity

@@ -56,7 +56,7 @@ import numpy as np
 from ..equilibria import solve_static, stability
 from ..fgs import wrap_angle
 from ..kinematics import inverse_kinematics
-from ..logs import MeasurementLog
+from ..io.logs import MeasurementLog
 from ..rotation import angles_from_rotation, canonical_angles, rotation_distance
 from .guess import CalibrationGuess
 from .problem import CalibrationProblem, check_log

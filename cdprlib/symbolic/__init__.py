@@ -19,8 +19,9 @@ Modules
 :mod:`~cdprlib.symbolic.latex`
     The derived forms as MyST Markdown with LaTeX, one file per equation.
 
-The numeric library does not import this package; this package imports the numeric one
-only in :func:`cdprlib.symbolic.numeric.compare_with_numeric`.
+The numeric library does not import this package; :mod:`cdprlib.symbolic.numeric` imports
+the numeric kinematics and statics, to compare them with the derivation
+(:func:`cdprlib.symbolic.numeric.compare_with_numeric`).
 
 References
 ----------

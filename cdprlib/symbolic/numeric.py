@@ -29,6 +29,8 @@ import functools
 import numpy as np
 import sympy as sp
 
+from .. import kinematics as K
+from .. import statics as S
 from . import model as M
 
 __all__ = ["reference", "compare_with_numeric", "relative_error", "MAX_CABLES"]
@@ -241,15 +243,11 @@ def relative_error(numeric, ref, batch_ndim: int, floor: float = 0.0) -> np.ndar
 def compare_with_numeric(robot, poses, split=None) -> dict[str, np.ndarray]:
     """Relative errors (per pose) of the numeric library against :func:`reference`.
 
-    Calls ``cdprlib.kinematics`` and ``cdprlib.statics`` (imported here, so that the
-    symbolic package does not depend on them). ``split`` defaults to the library's
+    Calls ``cdprlib.kinematics`` and ``cdprlib.statics``. ``split`` defaults to the library's
     ``default_split(robot)``. Returns ``{quantity name: array (...)}``; the names are the
     library's function or attribute names. sigma is compared modulo 2 pi; the angles
     sigma, psi relative to ``max(|angle|, 1 rad)``.
     """
-    from cdprlib import kinematics as K
-    from cdprlib import statics as S
-
     poses = np.asarray(poses, dtype=float)
     bnd = poses.ndim - 1
     if split is None:

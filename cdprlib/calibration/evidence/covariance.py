@@ -72,7 +72,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...logs import MeasurementLog
+from ...io.logs import MeasurementLog
 from ...noise import MeasurementModel, row_std
 from ..problem import CalibrationProblem
 from ..start_pose import start_weights

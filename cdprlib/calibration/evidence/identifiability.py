@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse.linalg as sla
 
-from ...logs import MeasurementLog
+from ...io.logs import MeasurementLog
 from ...noise import MeasurementModel, row_std
 from ..layout import count_sentence, equation_count
 from ..problem import CalibrationProblem
