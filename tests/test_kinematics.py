@@ -12,6 +12,7 @@ from cdprlib.kinematics import (
     dt_dp,
     inverse_kinematics,
 )
+from cdprlib.pulleys import pulley_geometry
 from cdprlib.rotation import (
     angular_velocity_map,
     canonical_angles,
@@ -266,3 +267,26 @@ def test_pose_too_far_for_floating_point_is_reported_not_nan(paper_robot, x):
     kin = inverse_kinematics(paper_robot, pose, check=False)
     assert not kin.valid.any() and (kin.invalid_reason == 3).all()
     assert np.isnan(kin.l).all()
+
+
+def test_pulley_geometry_points(paper_robot):
+    """The drawing points of each pulley: the circle in the swivel plane through D_i, the
+    wrapped arc from D_i to the tangent point B_i, of length r_i (pi - psi_i) (Eq. 6)."""
+    kin = inverse_kinematics(paper_robot, P0)
+    for i in range(paper_robot.n):
+        g = pulley_geometry(paper_robot, kin, i, npts=720)
+        r, k = paper_robot.radius[i], paper_robot.frames[i, 2]
+        assert g["circle"].shape == (720, 3) and g["B"].shape == g["C"].shape == g["D"].shape == (3,)
+        np.testing.assert_allclose(g["D"], paper_robot.d[i])
+        np.testing.assert_allclose(g["C"], g["D"] + r * kin.u[i], atol=1e-15)
+        for pts in (g["circle"], g["arc"]):
+            np.testing.assert_allclose(np.linalg.norm(pts - g["C"], axis=1), r, rtol=1e-12)
+            np.testing.assert_allclose((pts - g["C"]) @ kin.w[i], 0.0, atol=1e-15)  # in the plane (u_i, k_i)
+        np.testing.assert_allclose(g["circle"][0], g["C"] + r * kin.u[i], atol=1e-15)
+        np.testing.assert_allclose(g["arc"][0], g["D"], atol=1e-15)
+        np.testing.assert_allclose(g["arc"][-1], g["B"], atol=1e-14)
+        np.testing.assert_allclose(g["B"], g["C"] + r * kin.n[i], atol=1e-14)  # B_i = C_i + r_i n_i
+        assert abs(k @ kin.u[i]) < 1e-15
+        chords = np.linalg.norm(np.diff(g["arc"], axis=0), axis=1).sum()
+        np.testing.assert_allclose(chords, r * (np.pi - kin.psi[i]), rtol=1e-4)
+        assert len(g["arc"]) == max(8, int(720 * (np.pi - kin.psi[i]) / (2 * np.pi)))
