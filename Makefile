@@ -80,6 +80,8 @@ R := data/results
 ROBOT := data/robots/cablecon2019.toml
 ROBOT_PRINTED := data/robots/cablecon2019_as_printed.toml
 PAPER := data/paper/section5.csv
+TABLE2 := data/paper/table2.csv
+EXAMPLE := data/robots/example_4cables.toml
 
 # $(call result,SCRIPT,OUTPUTS,DATA,ARGS): the OUTPUTS (file names under data/results/) are
 # written by one run of `experiments/SCRIPT.py ARGS` (a grouped target); prerequisites: the
@@ -113,7 +115,17 @@ $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_b
 # the tension-free search (calibrate(guess="search")): recovery of the truth over 100 seeds
 # on the paper robot and the 4-cable example (about 2-3 min)
 $(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.json,\
-  $(ROBOT) data/robots/example_4cables.toml))
+  $(ROBOT) $(EXAMPLE)))
+# the equilibria of Sec. 5.1 that the book shows (a few seconds): all of them for T0, T0,pert and
+# T0,pert as printed (Table 1 corrected) and for T0 (Table 1 as printed), the stable one along a
+# scan of T0,pert's first component, and those for the Eq. (12) tensions at Table 2's start poses
+$(eval $(call result,start_equilibria,start_equilibria.json start_equilibria.meta.json,\
+  $(ROBOT) $(ROBOT_PRINTED) $(PAPER) $(TABLE2)))
+# the acquisition of Sec. 4 for lambda = 60 from that start pose (the reproduction summary)
+$(eval $(call result,acquisition_path,acquisition_path.json acquisition_path.meta.json,\
+  $(ROBOT) $(PAPER) $(R)/start_equilibria.json))
+# SIMULATED: the 4-cable example's ideal log calibrated from a wrong guess (the own-robot chapter)
+$(eval $(call result,own_robot_example,own_robot_example.json own_robot_example.meta.json,$(EXAMPLE)))
 # SIMULATED: the bias of p0 at a large noise on the lengths and whether p0_std (std and the
 # predicted bias in quadrature) covers the error, lam = 60 and 240 (about 1.5 min)
 $(eval $(call result,bias_study,bias_study.csv bias_study.meta.json,$(ROBOT) $(PAPER)))
