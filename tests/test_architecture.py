@@ -71,7 +71,8 @@ def test_numeric_modules_do_not_import_the_study_layer(path):
 def test_the_library_does_not_import_scripts_or_the_book(path):
     for mod, _ in _imports(path):
         root = mod.split(".")[0]
-        assert root not in {"experiments", "book", "bookhelpers", "_provenance", "_blas", "conftest"}, \
+        assert root not in {"experiments", "book", "bookhelpers", "bookfigures", "bookverdicts", "booksummary",
+                            "_provenance", "_blas", "conftest"}, \
             f"{_module_name(path)} imports {mod}"
 
 
@@ -92,7 +93,8 @@ def _private(name: str) -> bool:
 def test_no_private_names_of_other_modules(path):
     here = _module_name(path) if PKG in path.parents else path.stem
     for mod, names in _imports(path):
-        if mod.startswith("cdprlib") or mod in {"_provenance", "bookhelpers", "conftest", "strategies"}:
+        if mod.startswith("cdprlib") or mod in {"_provenance", "bookhelpers", "bookfigures", "bookverdicts",
+                                                 "booksummary", "conftest", "strategies"}:
             bad = [n for n in names if _private(n)]
             assert not bad, f"{here} imports the private name(s) {bad} of {mod}"
     tree = ast.parse(path.read_text(encoding="utf-8"))

@@ -1,12 +1,16 @@
 """The book's verdicts are computed: cdprlib.paperdata.verdict under data/paper/tolerances.csv.
 
 Checks the verdict function itself, that every quantity of data/paper has a tolerance and a
-reason, that the start-pose allowances are what the rounding of Table 1 gives, that
-book/bookhelpers.py writes no status itself, and that the summary rows follow their numbers.
+reason, that the start-pose allowances are what the rounding of Table 1 gives, that the
+book's helper modules (book/*.py) write no status themselves and only load, compare and
+draw, that the equilibria they read back are those the script wrote, and that the summary
+rows follow their numbers.
 """
 
 import ast
 import dataclasses
+import importlib
+import json
 import math
 import pathlib
 import sys
@@ -32,14 +36,31 @@ def tolerances():
     return read_tolerances(PAPER / "tolerances.csv")
 
 
-@pytest.fixture(scope="module")
-def bh():
+def _book_module(name):
     sys.path.insert(0, str(BOOK))
     try:
-        import bookhelpers
+        return importlib.import_module(name)
     finally:
         sys.path.remove(str(BOOK))
-    return bookhelpers
+
+
+@pytest.fixture(scope="module")
+def bh():
+    return _book_module("bookhelpers")
+
+
+@pytest.fixture(scope="module")
+def bv():
+    return _book_module("bookverdicts")
+
+
+@pytest.fixture(scope="module")
+def bs():
+    return _book_module("booksummary")
+
+
+#: the book's helper modules
+BOOK_MODULES = sorted(BOOK.glob("*.py"))
 
 
 # --- the verdict function ----------------------------------------------------------------
@@ -122,8 +143,8 @@ def test_every_quantity_of_the_paper_files_has_a_tolerance_with_a_reason(toleran
             assert math.isfinite(t.value) and t.value >= 0, t
 
 
-def test_every_tolerance_the_summary_uses_is_stated_once(bh, tolerances):
-    src = (BOOK / "bookhelpers.py").read_text(encoding="utf-8")
+def test_every_tolerance_the_summary_uses_is_stated_once(bv, tolerances):
+    src = (BOOK / "booksummary.py").read_text(encoding="utf-8")
     used = set()
     for node in ast.walk(ast.parse(src)):
         if isinstance(node, ast.Call) and getattr(node.func, "id", None) in ("check", "tolerance", "pose_checks"):
@@ -136,7 +157,7 @@ def test_every_tolerance_the_summary_uses_is_stated_once(bh, tolerances):
     comparable = [(q, c) for (_, q, c), t in tolerances.items() if t.kind != "input"]
     for key in used:
         assert comparable.count(key) == 1, key
-        assert bh.tolerance(*key).reason
+        assert bv.tolerance(*key).reason
 
 
 def test_start_pose_allowance_is_the_rounding_of_table1(paper_robot, paper, tolerances):
@@ -177,9 +198,10 @@ def test_start_pose_allowance_is_the_rounding_of_table1(paper_robot, paper, tole
 
 # --- the book's helpers ------------------------------------------------------------------
 
-def test_bookhelpers_writes_no_status_literal():
+@pytest.mark.parametrize("path", BOOK_MODULES, ids=lambda p: p.name)
+def test_book_modules_write_no_status_literal(path):
     """Every status of the summary comes from verdict(): no status string in the source."""
-    tree = ast.parse((BOOK / "bookhelpers.py").read_text(encoding="utf-8"))
+    tree = ast.parse(path.read_text(encoding="utf-8"))
     keys = set()  # "erratum" is also a column of table2.csv: row["erratum"], row.get("erratum")
     for n in ast.walk(tree):
         if isinstance(n, ast.Subscript):
@@ -192,8 +214,37 @@ def test_bookhelpers_writes_no_status_literal():
     assert literals == []
 
 
-def test_summary_table_statuses_are_verdicts(bh):
-    table = bh.summary_table()
+#: what the book's helpers must not call: they load results, compare and draw
+SOLVERS = {"calibrate", "initial_guess", "simulate_acquisition", "follow_equilibria", "start_equilibrium",
+           "static_equilibria", "solve_static", "solve_fgs", "noisy_log", "run_study"}
+
+
+@pytest.mark.parametrize("path", BOOK_MODULES, ids=lambda p: p.name)
+def test_book_modules_solve_nothing(path):
+    """No solve, calibration, simulation or equilibrium search in book/*.py: the experiment
+    scripts compute, the chapters read their results files."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    names |= {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+    assert not names & SOLVERS
+
+
+def test_equilibria_read_back_as_written(bh, paper_robot, paper):
+    """experiments/start_equilibria.py writes every field of an Equilibrium; the book rebuilds it."""
+    sys.path.insert(0, str(ROOT / "experiments"))
+    try:
+        script = importlib.import_module("start_equilibria")
+    finally:
+        sys.path.remove(str(ROOT / "experiments"))
+    for e in static_equilibria(paper_robot, paper["T0"], starts=50):
+        back = bh.as_equilibrium(json.loads(json.dumps(script.equilibrium_json(e))))
+        for f in dataclasses.fields(e):
+            np.testing.assert_array_equal(getattr(back, f.name), getattr(e, f.name), err_msg=f.name)
+
+
+def test_summary_table_statuses_are_verdicts(bs):
+    table = bs.summary_table()
     assert len(table) > 20
     assert set(table.status) <= set(STATUSES)
     assert table.tolerance.str.len().min() > 0
@@ -208,35 +259,35 @@ def _row(rows, prefix):
     return hits[0]
 
 
-def test_start_pose_rows_follow_a_perturbed_paper_value(bh, monkeypatch):
+def test_start_pose_rows_follow_a_perturbed_paper_value(bh, bv, bs, monkeypatch):
     """Move the paper's p0 z to just within, then just beyond, its tolerance of our number."""
     pv = dict(bh.paper())
-    ours = bh.stable_equilibrium(bh.robot(), pv["T0"]).pose
-    tol = bh.tolerance("p0", "position").value
+    ours = bh.stable_equilibrium("T0").pose
+    tol = bv.tolerance("p0", "position").value
     for factor, expected in ((0.9, "reproduced"), (1.1, "not reproduced")):
         p0 = ours.copy()
         p0[2] += factor * tol
         monkeypatch.setattr(bh, "paper", lambda p0=p0: {**pv, "p0": p0})
-        assert _row(bh.start_pose_rows(), "p0 (T0)").status == expected
+        assert _row(bs.start_pose_rows(), "p0 (T0)").status == expected
     # sigma0 is open at the printed values and reproduced if the paper printed ours
     monkeypatch.setattr(bh, "paper", lambda: pv)
-    assert _row(bh.start_pose_rows(), "sigma0 [rad]").status == "open"
-    sigma = bh.stable_equilibrium(bh.robot(), pv["T0"]).sigma
+    assert _row(bs.start_pose_rows(), "sigma0 [rad]").status == "open"
+    sigma = bh.stable_equilibrium("T0").sigma
     monkeypatch.setattr(bh, "paper", lambda: {**pv, "sigma0": sigma + 0.0005})
-    assert _row(bh.start_pose_rows(), "sigma0 [rad]").status == "reproduced"
+    assert _row(bs.start_pose_rows(), "sigma0 [rad]").status == "reproduced"
 
 
-def test_erratum_row_follows_the_printed_value(bh, monkeypatch):
+def test_erratum_row_follows_the_printed_value(bh, bs, monkeypatch):
     pv = dict(bh.paper())
-    assert _row(bh.start_pose_rows(), "T0,pert first").status == "erratum"
+    assert _row(bs.start_pose_rows(), "T0,pert first").status == "erratum"
     # had the paper printed 46.6 N, there would be nothing to correct
     monkeypatch.setattr(bh, "paper", lambda: {**pv, "T0_pert_printed": pv["T0_pert"]})
-    assert _row(bh.start_pose_rows(), "T0,pert first").status == "reproduced"
+    assert _row(bs.start_pose_rows(), "T0,pert first").status == "reproduced"
 
 
-def test_a_tightened_tolerance_turns_the_row_red(bh, monkeypatch):
+def test_a_tightened_tolerance_turns_the_row_red(bv, bs, monkeypatch):
     tight = {k: (dataclasses.replace(t, value=1e-4) if k == ("section5.csv", "l0", "all") else t)
-             for k, t in bh.tolerances().items()}
-    monkeypatch.setattr(bh, "tolerances", lambda: tight)
-    assert _row(bh.start_pose_rows(), "l0 [m]").status == "not reproduced"
-    assert _row(bh.start_pose_rows(), "p0 (T0)").status == "reproduced"
+             for k, t in bv.tolerances().items()}
+    monkeypatch.setattr(bv, "tolerances", lambda: tight)
+    assert _row(bs.start_pose_rows(), "l0 [m]").status == "not reproduced"
+    assert _row(bs.start_pose_rows(), "p0 (T0)").status == "reproduced"
