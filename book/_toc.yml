@@ -28,7 +28,7 @@ parts:
       - file: reference/equilibria
       - file: reference/acquisition
       - file: reference/calibration
-      - file: reference/uncertainty
+      - file: reference/design
       - file: reference/studies
       - file: reference/symbolic
       - file: reference/cli

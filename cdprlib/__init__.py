@@ -26,36 +26,61 @@ import each other bottom-up, without cycles, and never the study layer
 readers of other programs' files (:mod:`cdprlib.io.irma`) use robot and the log format only;
 the command line :mod:`cdprlib.cli` sits on top.
 
+The names are loaded when first used (``cdprlib.calibrate`` imports
+:mod:`cdprlib.calibration` then; so does ``cdprlib.calibration`` itself), so that
+``import cdprlib`` costs nothing and the ``cdpr`` command starts fast: ``cdpr --help``
+needs neither numpy nor scipy. This lazy namespace is the package's only import inside a
+function; the library's modules never import from it (they import from the module that
+defines a name), so it can hide no import cycle.
+
 References
 ----------
 Idà, Merlet, Carricato, CableCon 2019 [IMC19]_ (the Bibliography of the API reference).
 """
 
-from .robot import Robot, RobotFileError, load_robot, save_robot
-from .kinematics import Kinematics, KinematicsError, inverse_kinematics
-from .statics import default_split, geometric_jacobian, static_residual, tensions
-from .equilibria import Equilibrium, StaticSolveResult, solve_static, static_equilibria
-from .fgs import FGSResult, solve_fgs
-# Sec. 4 (acquisition), the measurement log, and the calibration (Eqs. 16-22, 29).
-from .noise import DEFAULT_NOISE, MeasurementModel
-from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
-from .acquisition import Acquisition, noisy_log, simulate_acquisition, tension_schedule
-from .io.logs import LogError, LogWarning, MeasurementLog, read_log, write_log
-from .calibration import CalibrationGuess, CalibrationProblem, CalibrationResult, calibrate, initial_guess
-from .lm import STATUS_MESSAGES
+
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "Robot", "RobotFileError", "load_robot", "save_robot",
-    "Kinematics", "KinematicsError", "inverse_kinematics",
-    "default_split", "geometric_jacobian", "static_residual", "tensions",
-    "Equilibrium", "StaticSolveResult", "solve_static", "static_equilibria",
-    "FGSResult", "solve_fgs",
-    "Acquisition", "AcquisitionError", "MeasurementModel", "DEFAULT_NOISE", "follow_equilibria", "noisy_log",
-    "simulate_acquisition", "start_equilibrium", "tension_schedule",
-    "LogError", "LogWarning", "MeasurementLog", "read_log", "write_log",
-    "CalibrationGuess", "CalibrationProblem", "CalibrationResult", "calibrate", "initial_guess",
-    "STATUS_MESSAGES",
-    "__version__",
-]
+#: Where each name of the package is defined (a module of cdprlib).
+_EXPORTS = {
+    "Robot": "robot", "RobotFileError": "robotfile", "load_robot": "robot", "save_robot": "robot",
+    "Kinematics": "kinematics", "KinematicsError": "kinematics", "inverse_kinematics": "kinematics",
+    "default_split": "statics", "geometric_jacobian": "statics", "static_residual": "statics", "tensions": "statics",
+    "Equilibrium": "equilibria", "StaticSolveResult": "equilibria", "solve_static": "equilibria",
+    "static_equilibria": "equilibria",
+    "FGSResult": "fgs", "solve_fgs": "fgs",
+    "DEFAULT_NOISE": "noise", "MeasurementModel": "noise",
+    "AcquisitionError": "continuation", "follow_equilibria": "continuation", "start_equilibrium": "continuation",
+    "Acquisition": "acquisition", "noisy_log": "acquisition", "simulate_acquisition": "acquisition",
+    "tension_schedule": "acquisition",
+    "LogError": "io.logs", "LogWarning": "io.logs", "MeasurementLog": "io.logs", "read_log": "io.logs",
+    "write_log": "io.logs",
+    "CalibrationGuess": "calibration", "CalibrationProblem": "calibration", "CalibrationResult": "calibration",
+    "calibrate": "calibration", "initial_guess": "calibration",
+    "STATUS_MESSAGES": "lm",
+}
+
+#: The subpackages and modules reachable as attributes (``cdprlib.calibration``), imported when first used.
+_SUBMODULES = ("acquisition", "calibration", "cli", "continuation", "design", "equilibria", "fgs", "io", "kinematics",
+               "lm", "noise", "paperdata", "pulleys", "robot", "robotfile", "rotation", "statics", "studies",
+               "symbolic")
+
+__all__ = list(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str):
+    """Load a name of :data:`__all__` (or a submodule) when it is first used, and keep it."""
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+    elif name in _SUBMODULES:
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_SUBMODULES))

@@ -59,7 +59,6 @@ import sys
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 import scipy.sparse
 
 from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
@@ -532,6 +531,8 @@ def solve_scipy(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
             bar.update(1)
             bar.set_postfix_str(f"cost {0.5 * float(r @ r):.3e}", refresh=False)
             return r
+    import scipy.optimize  # lazy: the reference path is rare, and the import costs start-up time
+
     try:
         res = scipy.optimize.least_squares(fun, x0, **kw)
     finally:

@@ -24,13 +24,14 @@ References: [IMC19]_, Sec. 5.2.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
-import scipy.optimize
 
 from ...noise import MeasurementModel
 
-__all__ = ["ROBUST_NOISE_ROUNDS", "MEASURED_KINDS", "residual_variance_coefficients", "noise_from_residuals",
-           "residual_noise"]
+__all__ = ["ROBUST_NOISE_ROUNDS", "MEASURED_KINDS", "nnls_small", "residual_variance_coefficients",
+           "noise_from_residuals", "residual_noise"]
 
 #: Rounds of the robust noise estimate of :func:`noise_from_residuals` (it stops earlier
 #: when the variances change by less than 1e-6, relative; three or four rounds are usual).
@@ -38,6 +39,34 @@ ROBUST_NOISE_ROUNDS = 20
 
 #: The measured kinds of rows, in the order of the estimate.
 MEASURED_KINDS = ("swivel", "length", "accelerometer", "tension")
+
+
+def nnls_small(C, R) -> tuple[np.ndarray, float]:
+    """(v, ||C v - R||): the non-negative least-squares solution v >= 0 of C v ~ R, exactly, for
+    a few unknowns (K = C.shape[1] <= 6, the kinds of rows).
+
+    The solution is the unconstrained least-squares solution on its own support, which is
+    then non-negative; so every support is tried (2^K - 1 small solves) and the feasible one
+    of the smallest residual is the answer (the same as scipy.optimize.nnls to rounding,
+    without importing scipy.optimize, which costs a fifth of a second of the command's
+    start-up).
+    """
+    C, R = np.asarray(C, float), np.asarray(R, float)
+    K = C.shape[1]
+    if K > 6:
+        raise ValueError(f"nnls_small is for at most 6 unknowns, got {K}")
+    best, best_res = np.zeros(K), float(np.linalg.norm(R))
+    for size in range(1, K + 1):
+        for idx in itertools.combinations(range(K), size):
+            cols = list(idx)
+            sub = np.linalg.lstsq(C[:, cols], R, rcond=None)[0]
+            if (sub >= 0).all():
+                v = np.zeros(K)
+                v[cols] = sub
+                res = float(np.linalg.norm(C @ v - R))
+                if res < best_res:
+                    best, best_res = v, res
+    return best, best_res
 
 
 def residual_variance_coefficients(A, B, w, kinds, per_row: bool = False) -> np.ndarray:
@@ -128,13 +157,13 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
     if not robust:
         C = residual_variance_coefficients(A, B, w, kinds)
         R = np.array([float(np.sum(r[:, k] ** 2)) for k in masks])
-        return np.sqrt(scipy.optimize.nnls(C, R)[0])
+        return np.sqrt(nnls_small(C, R)[0])
     c = residual_variance_coefficients(A, B, w, kinds, per_row=True)  # (lam, m, K)
     C = kind_sums(c, masks)  # (K, K)
     # start: every row of a kind with the same variance; then scale each kind's predicted
     # variances by the robust ratio of the actual residuals to them (their leverages differ)
     R = np.array([r[:, k].size * (1.4826 * float(np.median(np.abs(r[:, k])))) ** 2 for k in masks])
-    v = scipy.optimize.nnls(C, R)[0]
+    v = nnls_small(C, R)[0]
     for _ in range(ROBUST_NOISE_ROUNDS):
         pred = c @ v  # (lam, m) predicted residual variances
         R_new = np.zeros(len(masks))
@@ -146,7 +175,7 @@ def noise_from_residuals(A, B, r, w, kinds, robust: bool = True) -> np.ndarray:
                 continue
             q = (1.4826 * float(np.median(rk[ok] / np.sqrt(pk[ok])))) ** 2
             R_new[a] = q * float(pk[ok].sum()) + float(np.sum(rk[~ok] ** 2))
-        v_new = scipy.optimize.nnls(C, R_new)[0]
+        v_new = nnls_small(C, R_new)[0]
         done = np.allclose(v_new, v, rtol=1e-6, atol=0.0)
         v, R = v_new, R_new
         if done:
