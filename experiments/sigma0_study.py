@@ -178,7 +178,7 @@ class Study:
             # worst case) plus +-0.0005 on the printed sigma itself.
             band = 0.0005 * np.abs(dsigma_dp(kin)).sum(-1) + 0.0005
             self.add("base", "Eq. (3) at our equilibrium", key, kin.sigma, kin.l,
-                     self.eq[key].residual, "rounding band (rad)", band)
+                     self.eq[key].residual_max, "rounding band (rad)", band)
             p = self.pv[key]
             kp = cdprlib.inverse_kinematics(self.robot, p)
             self.add("base", "Eq. (3) at the printed pose", key, kp.sigma, kp.l,
@@ -216,7 +216,7 @@ class Study:
             for j, e in enumerate(stable):
                 dist = float(np.linalg.norm(e.pose[:3] - self.pv[key][:3]))
                 self.add("c", f"printed a'_3, at its stable equilibrium {j + 1}", key, e.sigma, e.l,
-                         e.residual, "distance of P from the printed pose (m)", dist)
+                         e.residual_max, "distance of P from the printed pose (m)", dist)
 
     def d_encoder_offset(self):
         off = {key: wrap_angle(self.kin(key).sigma - self.sigma_paper(key)) for key in POSES}

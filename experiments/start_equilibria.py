@@ -17,7 +17,7 @@ starts=..., seed=0)`` (stable equilibria first). Three parts:
   400 starts (the experiments chapter).
 
 Each equilibrium is written with every field of ``cdprlib.Equilibrium`` (pose (6,) m and
-rad, l and sigma (n,) m and rad, tension (n,) N, residual, stability flags and margins,
+rad, l and sigma (n,) m and rad, tension (n,) N, residual_max, stability flags and margins,
 eigenvalues (6,), potential J), as JSON numbers that read back bit for bit.
 
 Outputs: ``data/results/start_equilibria.json`` and ``start_equilibria.meta.json``

@@ -244,3 +244,15 @@ def test_library_functions_and_modules_are_small(path):
 
 def test_the_book_helper_is_small():
     assert len((ROOT / "book" / "bookhelpers.py").read_text(encoding="utf-8").splitlines()) < MAX_BOOK_HELPER_LINES
+
+
+@pytest.mark.parametrize("path", _library_files(), ids=lambda p: _module_name(p))
+def test_the_library_does_not_import_from_the_lazy_package_namespace(path):
+    """``cdprlib/__init__.py`` loads its names when first used (a lazy namespace, for start-up);
+    the library imports every name from the module that defines it, so the namespace can hide
+    no import cycle. (``__version__`` is defined in the package itself.)"""
+    modules = {_module_name(p) for p in _library_files()}
+    for mod, names in _imports(path):
+        if mod == "cdprlib":
+            bad = [n for n in names if f"cdprlib.{n}" not in modules and n != "__version__"]
+            assert not bad, f"{_module_name(path)} imports {bad} from the package cdprlib: import from their module"

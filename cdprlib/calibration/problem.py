@@ -222,8 +222,10 @@ class CalibrationProblem:
         return BlockInput(robot=robot, state=st, lead=lead, shared=shared, readings=readings)
 
     def residual_at(self, s, st: PoseState, weighted: bool = True, readings=None, check: bool = True):
-        """The residual G (lead..., m) at the shared unknowns s (ns,) or (b, ns) and the poses
-        of ``st`` (lam or b lam of them), times the row weights unless ``weighted`` is False.
+        """Eq. (21): the residual G(X) of the calibration, (lead..., m): each set's rows are its
+        measurement blocks' (Eqs. 18, 19, 13 for the paper's sensors; :mod:`.blocks`) at the
+        shared unknowns s (ns,) or (b, ns) and the poses of ``st`` (lam or b lam of them), times
+        the row weights unless ``weighted`` is False.
 
         readings : the blocks' readings (default: the sets 1..lam). With ``check`` None is
         returned when G is not finite; without, it is returned as it is.
@@ -320,11 +322,13 @@ class CalibrationProblem:
         return self.shared_block(s, st), self.pose_block(st)
 
     def jacobian(self, x):
-        """The analytic Jacobian (22) at x as CSR (lam m, ns + 6 lam)."""
+        """Eq. (22): the analytic Jacobian dG/dX of Eq. (21) at x, as CSR (lam m, ns + 6 lam): the
+        shared blocks A_k (:meth:`shared_block`) and the pose blocks B_k (:meth:`pose_block`)
+        in the bordered pattern (:class:`~cdprlib.calibration.sparse.BorderedPattern`)."""
         return self.pattern.assemble(*self.blocks(x))
 
     def assemble(self, A, B):
-        """Eq. (22) as CSR from its blocks (:meth:`BorderedPattern.assemble`)."""
+        """The Jacobian of Eq. (22) as CSR from its blocks (:meth:`BorderedPattern.assemble`)."""
         return self.pattern.assemble(A, B)
 
     def sparsity(self):

@@ -236,7 +236,7 @@ def _blocks(problem, states, b):
 
 
 def solve_starts(problem: CalibrationProblem, s, P, max_iter: int = SEARCH_MAX_ITER):
-    """Eq. (21) of ``problem`` (the paper's sensors) from S starting points (s (S, 2n), P (S, lam, 6))
+    """Solve Eq. (21) of ``problem`` (the paper's sensors) from S starting points (s (S, 2n), P (S, lam, 6))
     at once: :func:`cdprlib.calibration.solver.arrow_least_squares` over the points, each
     with its own damping (starting at 1e-3: the starts are far from a minimum), line search
     and termination (:data:`SEARCH_FTOL`, :data:`SEARCH_XTOL`, :data:`SEARCH_GTOL`, at most

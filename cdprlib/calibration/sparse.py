@@ -70,7 +70,7 @@ class BorderedPattern:
         self.nnz = int(self.indices.size)
 
     def assemble(self, A, B) -> scipy.sparse.csr_matrix:
-        """Eq. (22) as CSR (lam m, ns + 6 lam) from A (lam, m, ns), B (lam, m, 6); entries outside
+        """The Jacobian of Eq. (22) as CSR (lam m, ns + 6 lam) from A (lam, m, ns), B (lam, m, 6); entries outside
         the pattern are not stored (they are zero by construction)."""
         AB = np.concatenate([np.asarray(A), np.asarray(B)], axis=2).reshape(self.lam, -1)
         data = AB[:, self._take].ravel()

@@ -57,8 +57,10 @@ class Diagnostics:
     condition_number : float
         Of the column-scaled Jacobian (22) at the solution.
     weakest_parts : dict
-        Shares of the weakest direction (:class:`~cdprlib.calibration.evidence.identifiability.Identifiability`).
-    residual_rms, standardized, rows, outliers : the residuals (:class:`~cdprlib.calibration.evidence.consistency.Consistency`).
+        Shares of the weakest direction
+        (:class:`~cdprlib.calibration.evidence.identifiability.Identifiability`).
+    residual_rms, standardized, rows, outliers : the residuals
+        (:class:`~cdprlib.calibration.evidence.consistency.Consistency`).
     outlier_threshold : float
     noise : MeasurementModel
         The noise used to standardize (declared, or :data:`cdprlib.noise.DEFAULT_NOISE`).
@@ -77,7 +79,8 @@ class Diagnostics:
         deviations, ``"not identifiable"``.
     p0_std_covariance, p0_std_jackknife : (6,) ndarray
         Both standard deviations (without the bias), whichever is reported.
-    admissible, min_tension, min_tension_at : the tensions (:class:`~cdprlib.calibration.evidence.admissibility.Admissibility`).
+    admissible, min_tension, min_tension_at : the tensions
+        (:class:`~cdprlib.calibration.evidence.admissibility.Admissibility`).
     notes : list of str
         One sentence per finding that the result's message should carry.
     shared_std : dict
