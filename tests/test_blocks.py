@@ -125,3 +125,27 @@ def test_the_registry_lists_every_block_once():
     assert list(GROUPS) == ["winch-scale", "swivel-axis"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
+
+
+@pytest.mark.parametrize("module", sorted(FD_CASES))
+def test_the_pattern_stores_no_structural_zero(module):
+    """The bordered pattern of Eq. (22) holds exactly the entries a block can make nonzero: at a
+    generic point every stored entry is nonzero, and nothing outside it is (e.g. the paper's
+    sensors: a swivel or length row has its sigma^0 or l^0 column and the 6 pose columns)."""
+    sensors, groups = FD_CASES[module]
+    case = None
+    for seed in range(50):
+        case = _random_problem(seed, 3, sensors, groups)
+        if case is not None:
+            break
+    problem, x = case
+    A, B = problem.blocks(x)
+    J = problem.jacobian(x)
+    dense = np.zeros(J.shape)
+    for k in range(problem.lam):
+        rows = slice(k * problem.m, (k + 1) * problem.m)
+        dense[rows, :problem.ns] = A[k]
+        dense[rows, problem.ns + 6 * k: problem.ns + 6 * k + 6] = B[k]
+    stored = J.toarray() != 0
+    assert J.nnz == np.count_nonzero(J.data) == problem.pattern.nnz  # every stored entry is nonzero
+    np.testing.assert_array_equal(stored, dense != 0)  # and nothing nonzero is left out
