@@ -304,7 +304,7 @@ def simulate_acquisition(
         ones (see :func:`start_equilibrium`). With a tension error the start equilibrium
         is the one for the perturbed T0, reached from this pose or from the unique stable
         equilibrium for the commanded T0.
-    starts, equilibria_seed : the multi-start of :func:`static_equilibria` for the start.
+    starts, equilibria_seed : the multi-start of :func:`cdprlib.equilibria.static_equilibria` for the start.
     tol : static-solve tolerance (relative to m g).
     progress : a progress bar of the continuation over the set-points on stderr; off by default.
 

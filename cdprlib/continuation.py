@@ -49,6 +49,7 @@ __all__ = [
     "tension_vector",
     "start_equilibrium",
     "clear_start_cache",
+    "START_CACHE_SIZE",
     "follow_equilibria",
     "SAME_EQUILIBRIUM_TOL",
 ]

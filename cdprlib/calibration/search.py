@@ -64,7 +64,8 @@ from .solver import arrow_least_squares
 from .start_pose import start_pose as solve_start_pose
 
 __all__ = ["SEARCH_STARTS", "SAME_MINIMUM_TOL", "TENSION_RANGE", "STAGE1_SETS", "STAGE2_MINIMA", "SearchSummary",
-           "sample_start_poses", "solve_starts", "admissible_minimum", "choose_minimum", "search_guess", "pose_guess"]
+           "SEARCH_MAX_ITER", "SEARCH_FTOL", "SEARCH_XTOL", "SEARCH_GTOL", "sample_start_poses", "solve_starts",
+           "admissible_minimum", "choose_minimum", "search_guess", "pose_guess"]
 
 #: Default number of start poses of the search.
 SEARCH_STARTS = 32

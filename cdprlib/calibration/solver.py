@@ -197,7 +197,7 @@ class ArrowResult:
     cost : (b,) 0.5 ||r||^2 (inf where never defined).
     status : (b,) codes of :data:`cdprlib.lm.STATUS_MESSAGES`.
     nfev, njev, iterations : (b,) see the module docstring.
-    gnorm : (b,) max |J^T G| at the last iterate.
+    gnorm : (b,) max abs(J^T G) at the last iterate.
     """
 
     s: np.ndarray
@@ -291,7 +291,7 @@ def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float
     ftol, xtol, gtol : float
         As in scipy's least_squares: stop when a full step lowers the cost by less than
         ftol times itself, when the step is shorter than xtol (xtol + ||X||), or when
-        max |J^T G| < gtol.
+        max abs(J^T G) < gtol.
     max_nfev : residual evaluations allowed per point (checked before each step, and
         during the line search), or None.
     max_iter : steps allowed per point (the point after the last one is not tested), or None.

@@ -2,8 +2,8 @@
 
 The seed of a task derives from the study seed and the task's id only (:func:`task_seed`),
 so the results do not depend on where the tasks run or how they are chunked. A chunk (a
-list of ``(task_id, params, seed)``) is run by :func:`run_chunk`, in the driver when a
-study is serial, else on a Dask worker (:func:`run_on_dask`: a local cluster started for
+list of ``(task_id, params, seed)``) is run by ``run_chunk``, in the driver when a
+study is serial, else on a Dask worker (``run_on_dask``: a local cluster started for
 the study, or an existing scheduler); either way the rows come back to the driver, which
 alone writes files (:mod:`cdprlib.studies.store`). The task function runs with the
 BLAS/OpenMP pools limited to one thread, and local-cluster workers are started with the

@@ -3,19 +3,19 @@ r"""The blocks of the calibration residual: one module per measurement or parame
 The residual G_k of one set (Eq. 20) is a stack of *measurement blocks*, in this row
 order (:data:`MEASUREMENTS`):
 
-===================  =====  ==============================================  ====================
-block                rows   residual                                         noise
-===================  =====  ==============================================  ====================
-``swivel``           n      wrap(sigma(p_k) - sigma^0 - Delta sigma*_k),     ``dsigma_std`` rad
+==================  ======  =====================================================  ===================
+block               rows    residual                                               noise
+==================  ======  =====================================================  ===================
+``swivel``          n       wrap(sigma(p_k) - sigma^0 - Delta sigma*_k),           ``dsigma_std`` rad
                             Eq. (19) (:mod:`.swivel`), log ``dsigma_i``
-``length``           n      l(p_k) - l^0 - c o Delta l*_k, Eq. (18)          ``dl_std`` m
+``length``          n       l(p_k) - l^0 - c o Delta l*_k, Eq. (18)                ``dl_std`` m
                             (:mod:`.length`), log ``dl_i``
-``equilibrium``      6 - n  F3(p_k), Eq. (13) (:mod:`.equilibrium`), always  exact (F3_WEIGHT)
-``accelerometer``    3      f(p_k) - f*_k, f = R^T (-g) (:mod:`.accelerometer`),  ``acc_std`` m/s^2
+``equilibrium``     6 - n   F3(p_k), Eq. (13) (:mod:`.equilibrium`), always        exact (F3_WEIGHT)
+``accelerometer``   3       f(p_k) - f*_k, f = R^T (-g) (:mod:`.accelerometer`),   ``acc_std`` m/s^2
                             log ``acc_x, acc_y, acc_z``
-``tension``          n      T(p_k) - T*_k, T of Eq. (12) (:mod:`.tension`),  ``tension_std`` N
+``tension``         n       T(p_k) - T*_k, T of Eq. (12) (:mod:`.tension`),        ``tension_std`` N
                             the log's T columns in newtons
-===================  =====  ==============================================  ====================
+==================  ======  =====================================================  ===================
 
 The paper's calibration is the set swivel + length + equilibrium (:data:`DEFAULT_SENSORS`
 and the equilibrium, always). *Parameter groups* (:data:`GROUPS`, ``estimate=``) add shared

@@ -20,9 +20,13 @@ from ...statics import specific_force
 __all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "COLUMNS", "rows", "equations", "row_names", "readings",
            "residual", "jacobian"]
 
+#: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "accelerometer"
+#: The shared unknown the block brings (its start value), or None.
 OFFSET = None
+#: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows, or None (exact rows).
 NOISE = "acc_std"
+#: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.array([False, False, False, True, True, True])
 #: The log columns.
 COLUMNS = ("acc_x", "acc_y", "acc_z")

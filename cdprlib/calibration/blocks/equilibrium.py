@@ -18,9 +18,13 @@ from ...statics import complement
 __all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
            "residual", "equilibrium_jacobian", "jacobian"]
 
+#: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "equilibrium"
+#: The shared unknown the block brings (its start value), or None.
 OFFSET = None
+#: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows, or None (exact rows).
 NOISE = None
+#: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 
 

@@ -15,9 +15,13 @@ import numpy as np
 __all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
            "length_residual", "residual", "jacobian"]
 
+#: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "length"
+#: The shared unknown the block brings (its start value), or None.
 OFFSET = "l0"
+#: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows, or None (exact rows).
 NOISE = "dl_std"
+#: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 
 

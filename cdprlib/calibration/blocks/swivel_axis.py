@@ -30,7 +30,9 @@ from ..state import Rates, tension_rates
 __all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "size", "nominal", "check", "pattern", "columns",
            "tilt_rotations", "tilted_frames", "tilted_robot", "rates"]
 
+#: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "swivel-axis"
+#: One line: what the group's parameters are.
 DESCRIPTION = ("two tilt angles (alpha_i about i_i, beta_i about j_i, rad) of each pulley frame, hence of its "
                "swivel axis k_i, about D_i (nominal 0)")
 #: The group changes the robot's geometry: the kinematics depends on it.

@@ -13,7 +13,9 @@ import numpy as np
 
 __all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "size", "nominal", "check", "pattern", "columns"]
 
+#: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "winch-scale"
+#: One line: what the group's parameters are.
 DESCRIPTION = "one factor per winch: true length increment = factor x logged increment (nominal 1)"
 #: The group does not change the robot's geometry.
 KINEMATIC = False
