@@ -40,6 +40,8 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
+from .io.files import atomic_write_text
+
 __all__ = ["RobotFileError", "parse_robot_dict", "read_robot_file", "robot_toml", "write_robot_file"]
 
 #: What messages call a robot that was not loaded from a file.
@@ -213,8 +215,12 @@ def _parse_cables(cables: Any, where: str) -> dict[str, list]:
 
 # ----------------------------------------------------------------- writing
 def write_robot_file(path: str | os.PathLike, data: dict) -> None:
-    """Write the robot-file dict ``data`` (:meth:`cdprlib.robot.Robot.to_dict`) at ``path`` (UTF-8 TOML)."""
-    Path(os.fspath(path)).write_text(robot_toml(data), encoding="utf-8", newline="\n")
+    """Write the robot-file dict ``data`` (:meth:`cdprlib.robot.Robot.to_dict`) at ``path`` (UTF-8 TOML).
+
+    Atomically (:func:`cdprlib.io.files.atomic_write_text`): killed at any moment, ``path`` is
+    the old file or the complete new one. The folder must exist (``FileNotFoundError``).
+    """
+    atomic_write_text(path, robot_toml(data), make_parents=False)
 
 
 def robot_toml(data: dict) -> str:

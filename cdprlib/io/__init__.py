@@ -5,7 +5,11 @@
   :func:`~cdprlib.io.logs.read_log`, :func:`~cdprlib.io.logs.write_log`);
 * :mod:`cdprlib.io.irma` - the IRMA lab's robot configuration (JSON) and controller log,
   read into a :class:`~cdprlib.robot.Robot` and a measurement log, with a report of what
-  was found and not used.
+  was found and not used;
+* :mod:`cdprlib.io.files` - the one way cdprlib writes a file (a temporary file in the same
+  folder, then a rename: the old file or the complete new one, never a lost or half file),
+  for one file or several that are written both or neither; the standard library only, so
+  that the robot file, the logs and the study layer all use it.
 
 The robot file (TOML) is read and written by :mod:`cdprlib.robot` itself. The modules
 here import the numeric core (robot) and never the calibration or the study layer.

@@ -74,6 +74,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .files import atomic_write_text
+
 __all__ = [
     "LogError",
     "LogWarning",
@@ -592,6 +594,6 @@ def without_start_set(log: MeasurementLog) -> MeasurementLog:
 
 
 def write_log(log: MeasurementLog, path) -> None:
-    """Write ``log`` to ``path`` as CSV (see :func:`format_log`); reading it back gives identical arrays."""
-    with open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(format_log(log))
+    """Write ``log`` to ``path`` as CSV (see :func:`format_log`); reading it back gives identical arrays.
+    Atomic (:func:`cdprlib.io.files.atomic_write_text`: the old file or the new one); the folder must exist."""
+    atomic_write_text(path, format_log(log), make_parents=False)

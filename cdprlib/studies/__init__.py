@@ -10,8 +10,8 @@ runner and the tasks like any other part of the library.
   resumable parts, Dask distributed (general job-running code, nothing CDPR-specific),
   built on :mod:`cdprlib.studies.store` (the study directory: task list, manifest, parts,
   lock) and :mod:`cdprlib.studies.execution` (seeds, chunks, this process or Dask);
-* :mod:`cdprlib.studies.files` - the one atomic file writer and the one reader of the
-  code version (git revision), also used by the experiment scripts;
+* :mod:`cdprlib.studies.files` - the atomic file writer (defined in :mod:`cdprlib.io.files`)
+  and the one reader of the code version (git revision), also used by the experiment scripts;
 * :mod:`cdprlib.studies.tasks` - the task functions of the Monte Carlo, identifiability,
   pulley-orientation and convergence-basin studies: they parse a ``params`` dict, keep
   per-process caches and call the numeric modules;

@@ -7,7 +7,7 @@ A study directory (see :mod:`cdprlib.studies.runner` for what a study is) holds:
     out_dir/parts/part-RRRR-KKKKK.jsonl   results of one chunk of tasks (run R, chunk K)
     out_dir/.lock             held (flock) by the running driver
 
-Every file is written atomically (:func:`cdprlib.studies.files.atomic_write_text`), and
+Every file is written atomically (:func:`cdprlib.io.files.atomic_write_text`), and
 only by the driver. This module reads and writes these files and nothing else: the
 canonical JSON of tasks and results, the task list and the study's identity (the task
 function's name, the seed, the task list's SHA-256, the study parameters), the manifest

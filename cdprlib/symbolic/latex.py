@@ -22,6 +22,7 @@ from pathlib import Path
 
 import sympy as sp
 
+from ..io.files import atomic_write_text
 from . import model as M
 
 __all__ = ["write_latex", "equation_texts"]
@@ -217,7 +218,8 @@ def write_latex(directory, results=None) -> list[Path]:
     Parameters
     ----------
     directory : str or Path
-        Created if missing; existing files of the same names are overwritten.
+        Created if missing; existing files of the same names are overwritten, each atomically
+        (:func:`cdprlib.io.files.atomic_write_text`).
     results : list of CheckResult, optional
         If given (from :func:`cdprlib.symbolic.check.run_check`), each file ends with how
         its equation was verified.
@@ -245,11 +247,11 @@ def write_latex(directory, results=None) -> list[Path]:
         text = f"# {title}\n{body}"
         if label in by_label:
             text += _status_md(by_label[label])
-        path.write_text(text, encoding="utf-8")
+        atomic_write_text(path, text)
         written.append(path)
         status = ("verified" if by_label[label].verified else "FAILED") if label in by_label else "-"
         index.append(f"| Eq. {label} | {title.split(', Eq.')[0]} | [{path.name}]({path.name}) | {status} |")
     idx = out / "index.md"
-    idx.write_text("\n".join(index) + "\n", encoding="utf-8")
+    atomic_write_text(idx, "\n".join(index) + "\n")
     written.append(idx)
     return written
