@@ -136,12 +136,12 @@ $(eval $(call result,bias_study,bias_study.csv bias_study.meta.json,$(ROBOT) $(P
 # the GRAB prototype (data/real/grab33_2019/, GPL-3.0: see the README there) made into a
 # robot file and a measurement log by the two import commands, committed so that the book
 # can read them. Prerequisites: the raw files and the modules that convert them (the
-# readers of cdprlib/io/irma/, the writers of robot.py, robotfile.py and io/logs.py, the
-# command). The conversion is deterministic: tests/test_irma.py checks it gives the
-# committed files.
+# readers of cdprlib/io/irma/, the writers of robot.py, robotfile.py, io/logs.py and
+# io/files.py, the command). The conversion is deterministic: tests/test_irma.py checks it
+# gives the committed files.
 REAL := data/real/grab33_2019
-IMPORT_MODULES := $(sort $(wildcard cdprlib/io/irma/*.py)) cdprlib/io/__init__.py cdprlib/io/logs.py \
-  cdprlib/robot.py cdprlib/robotfile.py cdprlib/cli.py cdprlib/__main__.py
+IMPORT_MODULES := $(sort $(wildcard cdprlib/io/irma/*.py) $(wildcard cdprlib/cli/*.py)) cdprlib/io/__init__.py \
+  cdprlib/io/logs.py cdprlib/io/files.py cdprlib/robot.py cdprlib/robotfile.py cdprlib/__main__.py
 CONVERTED := $(REAL)/grab33.toml $(REAL)/grab33_log.csv
 $(REAL)/grab33.toml: $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
 	$(VPY) -m cdprlib import-robot --format irma-json $< --out $@

@@ -311,4 +311,86 @@ def test_simulate_truth_with_a_non_finite_value_is_not_written(tmp_path, capsys,
                          "80", "80", "--lambda", "12", "--start-pose", *P0, "--out", str(tmp_path / "log.csv"),
                          "--truth", str(truth))
     assert (code, out) == (2, "") and not truth.exists()
+    assert not (tmp_path / "log.csv").exists()  # both files or neither
     assert "p0[1] = nan" in err.splitlines()[-1] and "truth.json not written" in err
+
+
+# ------------------------------------------------------------------ startup, the library's policy
+
+HELP_PROBE = """
+import contextlib, io, sys
+from cdprlib.cli import main
+names = [None, "ik", "static", "fgs", "derive", "simulate", "calibrate", "import-robot", "import-log"]
+for name in names:
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        try:
+            main(["--help"] if name is None else [name, "--help"])
+        except SystemExit as exc:
+            assert exc.code == 0, (name, exc.code)
+    assert "usage: cdpr" in out.getvalue(), name
+heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("numpy", "scipy", "sympy", "tqdm")
+               or m in ("cdprlib.robot", "cdprlib.calibration", "cdprlib.io.irma", "cdprlib.io.logs"))
+print(len(names), heavy)
+"""
+
+
+def test_help_imports_neither_numpy_nor_the_library():
+    """`cdpr --help` and `cdpr SUBCOMMAND --help` in a fresh process: no numpy, scipy, sympy, no numerics."""
+    proc = subprocess.run([sys.executable, "-c", HELP_PROBE], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["9", "[]"], proc.stdout  # the command and its 8 subcommands
+
+
+def test_the_command_runs_as_a_module():
+    for module in ("cdprlib", "cdprlib.cli"):
+        proc = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True)
+        assert proc.returncode == 0 and proc.stdout.startswith("usage: cdpr"), proc.stderr
+
+
+def test_the_parser_states_the_library_choices_and_defaults():
+    """The help's copies of the library's choices (literals, so that the parser needs no numpy) are the library's."""
+    import importlib
+    import inspect
+
+    from cdprlib.cli.parser import LIBRARY_CHOICES
+
+    for where, value in LIBRARY_CHOICES.items():
+        module, _, name = where.partition(":")
+        mod = importlib.import_module(module)
+        if name.endswith(")"):
+            func, _, arg = name[:-1].partition("(")
+            actual = inspect.signature(getattr(mod, func)).parameters[arg].default
+        else:
+            actual = getattr(mod, name)
+        assert actual == value, f"{where} is {actual!r}, the parser says {value!r}"
+
+
+def test_calibrate_leaves_the_guess_to_the_library(capsys, tmp_path, monkeypatch):
+    """`--guess` is passed as given (None when absent) and what was used is reported from the result."""
+    import cdprlib.calibration
+
+    log = tmp_path / "log.csv"
+    assert main(["simulate", "--robot", str(PAPER_ROBOT), "--T0", "40", "40", "40", "--Tm", "80", "80", "80",
+                 "--lambda", "12", "--starts", "50", "--out", str(log)]) == 0
+    calls = []
+    real = cdprlib.calibration.calibrate
+
+    def spy(*args, **kwargs):
+        calls.append(kwargs)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(cdprlib.calibration, "calibrate", spy)
+    capsys.readouterr()
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(log), "--starts", "50",
+                         "--json")
+    assert code == 0 and calls[-1]["guess"] is None and calls[-1]["guess_T0"] is None
+    assert json.loads(out)["guess"] == "eq29"
+    assert re.search(r"initial guess \(Eq\. 29\) by continuation over the log's set-points, [0-9.]+ ms", err)
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(log), "--guess", "search",
+                         "--starts", "4", "--seed", "3", "--json")
+    assert code == 0 and calls[-1]["guess"] == "search" and json.loads(out)["search"]["starts"] == 4
+    assert "initial guess by a search over 4 start poses (seed 3; no tension used)" in err
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(log), "--guess-T0",
+                         "46.6", "23.9", "32.6", "--starts", "50", "--json")
+    assert code == 0 and calls[-1]["guess_T0"].tolist() == [46.6, 23.9, 32.6]
+    assert "by continuation from guess T0 = [46.6, 23.9, 32.6] N" in err

@@ -370,4 +370,4 @@ def test_fuzz_simulate(files, mutations, t0, lam, noise):
         truth = json.loads(files["truth"].read_text(), parse_constant=refuse_constant)
         assert len(truth["poses"]) == int(lam), where  # p_1..p_lam
     else:
-        assert not files["truth"].exists(), where
+        assert not files["truth"].exists() and not files["out"].exists(), where  # both files or neither

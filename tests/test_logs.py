@@ -269,10 +269,10 @@ def test_cli_prints_a_notice_for_ignored_columns(tmp_path, capsys, monkeypatch):
     path = tmp_path / "extra.csv"
     path.write_text(_text(lines))
 
-    def fake_guess(*a, **k):  # the notice is what is tested; stop right after reading
+    def fake_calibrate(*a, **k):  # the notice is what is tested; stop right after reading
         raise ValueError("stop here")
 
-    monkeypatch.setattr(cdprlib.calibration, "initial_guess", fake_guess)
+    monkeypatch.setattr(cdprlib.calibration, "calibrate", fake_calibrate)
     status = cli.main(["calibrate", "--robot", str(ROBOT), "--log", str(path), "--json"])
     err = capsys.readouterr().err
     assert status == 2

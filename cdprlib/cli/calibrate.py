@@ -1,0 +1,143 @@
+"""``cdpr calibrate``: the start pose from a measurement log (Eqs. 21, 15, 29).
+
+The subcommand reads the log, turns the options into the arguments of
+:func:`cdprlib.calibration.calibrate` and prints its result; every choice of the method
+(which initial guess, how many starts) is the library's: ``--guess`` is passed as given
+(None when absent) and what was used is reported afterwards from the result
+(``guess.source``, ``search``, ``timings["guess_s"]``). numpy and the library are imported
+when the subcommand runs.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from .common import CLIError, floats, load_robot_arg, print_json
+
+__all__ = ["cmd_calibrate", "guess_sentence"]
+
+
+def _read(args, robot):
+    """The log of ``--log`` (its warnings printed as notices), with ``--start-as-set`` applied."""
+    import warnings
+
+    from ..io.logs import read_log, with_start_as_set
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = read_log(args.log, robot=robot)
+    for w in caught:
+        print(f"cdpr: notice: {w.message}", file=sys.stderr)
+    if args.start_as_set:
+        log = with_start_as_set(log)
+        print("cdpr calibrate: the start (k = 0) is also measurement set k = 1 of the fit; the log's sets "
+              f"k = 1..{log.lam - 1} are k = 2..{log.lam} in the output", file=sys.stderr)
+    return log
+
+
+def _noise(args):
+    """The declared noise of ``--sigma-*`` (a MeasurementModel), or None; CLIError for bad values."""
+    if (args.sigma_length is None) != (args.sigma_swivel is None):
+        raise CLIError("--sigma-length and --sigma-swivel go together: declare the noise of both sensors")
+    sigmas = {"--sigma-length": args.sigma_length, "--sigma-swivel": args.sigma_swivel,
+              "--sigma-acc": args.sigma_acc, "--sigma-tension": args.sigma_tension}
+    for name, v in sigmas.items():
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise CLIError(f"{name} must be a finite number > 0, got {v}")
+    if all(v is None for v in sigmas.values()):
+        return None
+    from ..noise import MeasurementModel
+
+    return MeasurementModel(dl_std=args.sigma_length or 0.0, dsigma_std=args.sigma_swivel or 0.0,
+                            acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
+
+
+def guess_sentence(res, guess_T0=None) -> str:
+    """How the result's initial guess was made, from the result (``guess.source``, ``search``)."""
+    source = str(getattr(res.guess, "source", "eq29"))
+    if source == "eq29":
+        return "initial guess (Eq. 29) by continuation" + (
+            f" from guess T0 = {list(guess_T0)} N" if guess_T0 is not None else " over the log's set-points")
+    if source == "search" and res.search is not None:
+        return (f"initial guess by a search over {res.search.starts} start poses (seed {res.search.seed}; "
+                "no tension used)")
+    if source == "pose":
+        return "initial guess from the start pose (no tension used)"
+    return f"initial guess ({source})"
+
+
+def _print_identifiability(rep) -> None:
+    """The pre-check of a calibration with other sensors or estimated groups, on stderr."""
+    std = "; ".join(f"{k} " + " ".join(f"{x:.2e}" for x in v) for k, v in rep.std.items())
+    print(f"cdpr calibrate: identifiable at the guess with {', '.join(rep.sensors)}"
+          + (f", estimating {', '.join(rep.estimate)}" if rep.estimate else "")
+          + f": {rep.count['equations']} equations for {rep.count['unknowns']} unknowns, smallest scaled singular "
+            f"value {rep.smallest:.2e}, condition number {rep.condition_number:.3g}; predicted std "
+            f"({rep.noise_source}): {std}", file=sys.stderr)
+
+
+def _print_answer(res, robot, args, log) -> None:
+    """The converged result as text on stdout (without --json)."""
+    print(f"robot {robot.name}, log {args.log}: lambda = {log.lam}")
+    print("p0 [x y z phi theta chi]:", " ".join(f"{x:.6f}" for x in res.p0))
+    print("sigma0 [rad]:", " ".join(f"{x:.6f}" for x in res.sigma0))
+    print("l0 [m]:", " ".join(f"{x:.6f}" for x in res.l0))
+    for g, v in res.parameters.items():
+        std = " ".join(f"{x:.2e}" for x in res.parameters_std[g])
+        print(f"{g}:", " ".join(f"{x:.8g}" for x in v), f"(std {std})")
+    if res.evidence is None:
+        print(f"sensors {', '.join(res.sensors)}; condition number {res.condition_number:.3g}; "
+              f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
+        return
+    print("p0 std [m, rad] (" + str(res.uncertainty_source) + "):", " ".join(f"{x:.2e}" for x in res.p0_std))
+    print("sigma0 std [rad]:", " ".join(f"{x:.2e}" for x in res.sigma0_std) + "; l0 std [m]:",
+          " ".join(f"{x:.2e}" for x in res.l0_std))
+    rms = res.residual_rms
+    labels = (("length_m", "lengths", " m"), ("swivel_rad", "swivel angles", " rad"),
+              ("equilibrium", "equilibrium", ""), ("accelerometer_ms2", "accelerometer", " m/s^2"),
+              ("tension_n", "tensions", " N"))
+    text = ", ".join(f"{label} {rms[key]:.2e}{unit}" for key, label, unit in labels if key in rms)
+    print(f"residual RMS: {text}; condition number {res.condition_number:.3g}; "
+          f"consistent {res.consistent}; admissible {res.admissible} (min tension {res.min_tension:.3g} N)")
+    if res.outliers:
+        print("outlier sets k:", " ".join(map(str, res.outliers)))
+    print(f"cost {res.cost:.3e}, nfev {res.nfev}, njev {res.njev}, time {res.time_s * 1e3:.2f} ms")
+
+
+def cmd_calibrate(args) -> int:
+    """Calibrate the start pose from a measurement log (Eqs. 21, 15, 29).
+
+    Exit status 0 on success; 1 when the solver did not converge (the JSON then has
+    success false, the reason in message, and null answers); 2 on bad input.
+    """
+    from ..calibration import calibrate
+
+    robot = load_robot_arg(args)
+    log = _read(args, robot)
+    guess_T0 = None if args.guess_T0 is None else floats(args.guess_T0, "--guess-T0", robot.n)
+    start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
+    print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}", file=sys.stderr)
+    noise = _noise(args)
+    if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
+        raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
+    res = calibrate(robot, log, guess=args.guess, guess_T0=guess_T0, start_pose=start, starts=args.starts,
+                    seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss,
+                    f_scale=args.loss_scale, progress=sys.stderr.isatty() if args.progress is None else args.progress,
+                    sensors=args.sensors, estimate=args.estimate or ())
+    if res.precheck is not None:
+        _print_identifiability(res.precheck)
+    print(f"cdpr calibrate: {guess_sentence(res, None if guess_T0 is None else guess_T0.tolist())}, "
+          f"{res.timings.get('guess_s', 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, {args.jacobian} "
+          "Jacobian)", file=sys.stderr)
+    verdict = "converged" if res.success else ("NOT IDENTIFIABLE" if res.identifiable is False else "NOT CONVERGED")
+    print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
+          f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
+          file=sys.stderr)
+    if args.json:
+        print_json(res.to_json())
+    elif res.success:
+        _print_answer(res, robot, args, log)
+    else:
+        print(f"{verdict.lower()}: {res.message}")
+    return 0 if res.success else 1

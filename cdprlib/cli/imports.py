@@ -1,0 +1,53 @@
+"""``cdpr import-robot``, ``cdpr import-log``: other programs' files converted (:mod:`cdprlib.io.irma`).
+
+The output (``--out``) is checked before anything is read: it may be none of the inputs
+(the positional file, ``--robot``, ``--config``); it is written atomically
+(:func:`cdprlib.robot.save_robot`, :func:`cdprlib.io.logs.write_log`). numpy and the
+readers are imported when the subcommand runs.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from .common import load_robot_arg, print_json
+from .outputs import check_outputs
+
+__all__ = ["cmd_import_log", "cmd_import_robot"]
+
+
+def _print_report(report, args, out_path: str) -> None:
+    """The report of an import: its lines on stdout, or with --json one JSON document (plus ``"out"``)."""
+    if args.json:
+        print_json({**report.to_dict(), "out": out_path})
+    else:
+        print("\n".join(report.lines()))
+
+
+def cmd_import_robot(args) -> int:
+    """Convert another program's robot description into a robot file (TOML)."""
+    from ..io.irma import read_irma_robot
+    from ..robot import save_robot
+
+    check_outputs([("--out", args.out)], [("the input", args.config)])
+    robot, report = read_irma_robot(args.config)  # --format irma-json: the only choice
+    save_robot(robot, args.out)  # atomic
+    print(f"cdpr import-robot: {robot.n} cables; robot file written to {args.out}", file=sys.stderr)
+    _print_report(report, args, args.out)
+    return 0
+
+
+def cmd_import_log(args) -> int:
+    """Convert a controller's log into a measurement log (CSV)."""
+    from ..io.irma import read_irma_log
+    from ..io.logs import write_log
+
+    check_outputs([("--out", args.out)], [("the input", args.log), ("--robot", args.robot), ("--config", args.config)])
+    robot = load_robot_arg(args)
+    log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config,  # --format irma-log
+                                first_equilibrium=args.first_equilibrium)
+    write_log(log, args.out)  # atomic
+    print(f"cdpr import-log: n = {log.n}, lambda = {log.lam} (first equilibrium: {report.first_equilibrium}), "
+          f"T in {log.tension_unit}; measurement log written to {args.out}", file=sys.stderr)
+    _print_report(report, args, args.out)
+    return 0

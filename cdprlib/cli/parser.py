@@ -1,0 +1,298 @@
+"""The argument parser of ``cdpr``: one subparser per subcommand, the standard library only.
+
+The parser imports neither numpy nor the library (``cdpr --help`` and ``cdpr SUBCOMMAND
+--help`` start in a few tens of milliseconds); the subcommand modules it points to import
+what they need when they run. The choices and defaults of the library that the help
+states are written here as literals for that reason (:data:`LIBRARY_CHOICES`); a test
+checks that each equals the library's own.
+
+Negative numbers: argparse takes a token that starts with '-' and is not a plain decimal
+for an option, so :func:`positional_negatives` makes every other negative number
+(``-1.2e-05``, ``-inf``) a value before parsing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+from .calibrate import cmd_calibrate
+from .common import FGS_MAX_RESIDUAL, FGS_TOL, MAX_LAMBDA, MAX_STARTS
+from .derive import cmd_derive
+from .imports import cmd_import_log, cmd_import_robot
+from .model import cmd_fgs, cmd_ik, cmd_static
+from .simulate import cmd_simulate
+
+__all__ = ["LIBRARY_CHOICES", "build_parser", "int_in", "positional_negatives"]
+
+#: The library's choices and defaults that the help states, by where they are defined
+#: (``module:NAME``, or ``module:function(argument)`` for a default argument).
+LIBRARY_CHOICES = {
+    "cdprlib.calibration.calibrate:GUESSES": ("eq29", "search", "pose"),
+    "cdprlib.calibration.calibrate:JACOBIANS": ("analytic", "fd", "fd-sparse"),
+    "cdprlib.calibration.solver:METHODS": ("schur", "scipy"),
+    "cdprlib.calibration.calibrate:LOSSES": ("linear", "soft_l1", "huber", "cauchy"),
+    "cdprlib.calibration.calibrate:EQ29_STARTS": 400,
+    "cdprlib.calibration.search:SEARCH_STARTS": 32,
+    "cdprlib.equilibria:static_equilibria(starts)": 400,
+    "cdprlib.acquisition:simulate_acquisition(starts)": 400,
+    "cdprlib.io.irma.constants:FIRST_EQUILIBRIUM": ("set", "start"),
+}
+_C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items()}
+
+#: What argparse itself reads as a negative number (its own pattern); other negative numbers
+#: (-1.2e-05, -inf, -nan, -1.) it takes for options.
+_ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")
+#: Options whose value is a file or folder name, never a number.
+_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex", "--config"})
+_POSE = ("X", "Y", "Z", "PHI", "THETA", "CHI")
+
+
+def positional_negatives(argv: list[str]) -> list[str]:
+    """Make every negative number a value: ``-1.2e-05``, ``-inf`` become `` -1.2e-05``, `` -inf``.
+
+    argparse takes a token that starts with '-' and is not a plain decimal for an option
+    and stops reading the values of --pose, --sigma, ... there. With a leading space it
+    is a value, and ``float``/``int`` read it as the same number (they ignore spaces).
+    """
+    out = []
+    for i, a in enumerate(argv):
+        prev = argv[i - 1] if i else ""
+        if a.startswith("-") and not a.startswith("--") and not _ARGPARSE_NEGATIVE.match(a) \
+                and prev not in _PATH_OPTIONS and _is_float(a):
+            a = " " + a
+        out.append(a)
+    return out
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def int_in(name: str, lo: int, hi: int | None = None, what: str = "an integer in"):
+    """An argparse type: an integer in lo..hi, else an error that names the option and the range."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text.strip()!r}") from None
+        if value < lo or (hi is not None and value > hi):
+            rng = f"{lo}..{hi}" if hi is not None else ""
+            raise argparse.ArgumentTypeError(f"must be {what}{' ' + rng if rng else ''}, got {value}")
+        return value
+
+    parse.__name__ = name  # argparse names the type in some messages
+    return parse
+
+
+_STARTS = int_in("starts", 0, MAX_STARTS)
+_SEED = int_in("seed", 0, what="a non-negative integer")
+
+
+def _add_model_commands(sub) -> None:
+    """ik, static, fgs and derive (the order of ``cdpr -h``)."""
+    ik = sub.add_parser("ik", help="inverse kinematics and statics at one pose (Eqs. 1-13)")
+    ik.add_argument("--robot", required=True, help="robot file (TOML)")
+    ik.add_argument("--pose", required=True, nargs=6, type=float, metavar=_POSE)
+    ik.add_argument("--json", action="store_true", help="print JSON")
+    ik.set_defaults(func=cmd_ik)
+
+    st = sub.add_parser("static", help="all equilibria for assigned tensions (Eq. 9), with stability")
+    st.add_argument("--robot", required=True)
+    st.add_argument("--tension", required=True, nargs="+", type=float, metavar="T")
+    st.add_argument("--starts", type=_STARTS, default=_C["static_equilibria(starts)"],
+                    help=f"number of seeded random starts, 0..{MAX_STARTS} (default {_C['static_equilibria(starts)']})")
+    st.add_argument("--seed", type=_SEED, default=0, help="seed of the starts, a non-negative integer (default 0)")
+    st.add_argument("--json", action="store_true")
+    st.set_defaults(func=cmd_static)
+
+    fg = sub.add_parser(
+        "fgs", help="forward geometrico-static problem (Eq. 15): pose from sigma and l",
+        description="Forward geometrico-static problem (Eq. 15): the pose from swivel angles and cable lengths. "
+                    f"The solver's tolerance is max |F| <= {FGS_TOL:g}; a pose is an answer only when it "
+                    f"converged with |F| <= --max-residual (default {FGS_MAX_RESIDUAL:g}, the square root of "
+                    "that tolerance: sigma and l consistent to about six digits). Exit status: 0 solved; 1 no "
+                    "solution (the residual in the message, nothing on stdout); 2 bad input.")
+    fg.add_argument("--robot", required=True)
+    fg.add_argument("--sigma", required=True, nargs="+", type=float)
+    fg.add_argument("--length", required=True, nargs="+", type=float)
+    fg.add_argument("--guess", nargs=6, type=float, metavar=_POSE)
+    fg.add_argument("--max-residual", type=float, default=FGS_MAX_RESIDUAL, metavar="F",
+                    help=f"largest |F| (2-norm of Eq. 15: rad, m, N, N m) accepted (default {FGS_MAX_RESIDUAL:g})")
+    fg.add_argument("--json", action="store_true")
+    fg.set_defaults(func=cmd_fgs)
+
+    dv = sub.add_parser("derive", help="symbolic derivation and check of Eqs. (23)-(28)")
+    dv.add_argument("--check", action="store_true", help="verify the paper's closed forms (default)")
+    dv.add_argument("--fast", action="store_true", help="the quick subset of the check")
+    dv.add_argument("--latex", metavar="DIR", help="write the derived forms as LaTeX into DIR")
+    dv.set_defaults(func=cmd_derive)
+
+
+def _add_simulate(sub) -> None:
+    starts = _C["simulate_acquisition(starts)"]
+    sm = sub.add_parser("simulate", help="simulate the acquisition of Sec. 4 and write a measurement log (CSV)")
+    sm.add_argument("--robot", required=True, help="robot file (TOML)")
+    sm.add_argument("--T0", required=True, nargs="+", type=float, metavar="T", help="start tensions, N")
+    sm.add_argument("--Tm", required=True, nargs="+", type=float, metavar="T", help="maximum tensions, N")
+    sm.add_argument("--lambda", dest="lam", required=True, type=int_in("lambda", 1, MAX_LAMBDA), metavar="L",
+                    help=f"number of measurement sets, a multiple of 2n, at most {MAX_LAMBDA}")
+    sm.add_argument("--seed", type=_SEED, default=0, help="seed of the measurement errors (default 0)")
+    sm.add_argument("--start-pose", nargs=6, type=float, metavar=_POSE,
+                    help="picks the start equilibrium when T0 has several stable ones")
+    sm.add_argument("--starts", type=_STARTS, default=starts,
+                    help=f"multi-start size for the start equilibrium, 0..{MAX_STARTS} (default {starts})")
+    sm.add_argument("--dl-std", type=float, default=0.0, metavar="M", help="Gaussian error on each dl, m")
+    sm.add_argument("--dsigma-std", type=float, default=0.0, metavar="RAD", help="Gaussian error on each dsigma, rad")
+    sm.add_argument("--tension-std", type=float, default=0.0, metavar="N", help="error on each tension set-point, N")
+    sm.add_argument("--acc-std", type=float, default=0.0, metavar="M/S2",
+                    help="Gaussian error on each accelerometer component, m/s^2 (with --sensors accelerometer)")
+    sm.add_argument("--sensors", metavar="LIST",
+                    help="the sensors the log records, comma-separated: swivel, length, accelerometer (default "
+                         "swivel,length; accelerometer adds acc_x, acc_y, acc_z)")
+    sm.add_argument("--quantize", action="store_true", help="quantize dl and dsigma by the encoder resolutions")
+    sm.add_argument("--swivel-bits", type=int, default=16, help="swivel encoder bits per turn (default 16)")
+    sm.add_argument("--motor-bits", type=int, default=20, help="motor encoder bits per turn (default 20)")
+    sm.add_argument("--drum-radius", type=float, metavar="M", help="winch drum radius, m (needed by --quantize)")
+    sm.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
+    sm.add_argument("--truth", metavar="TRUTH.json", help="also write the truth (p0, sigma0, l0, poses) as JSON")
+    sm.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="a progress bar of the continuation over the set-points on stderr "
+                         "(default: when stderr is a terminal)")
+    sm.set_defaults(func=cmd_simulate)
+
+
+_CALIBRATE_DESCRIPTION = (
+    "Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 converged and "
+    "identifiable; 1 not converged or not identifiable (the JSON then has success false, the reason in message, "
+    "and null answers); 2 bad input. The JSON carries the evidence: identifiable, condition_number, p0_std, "
+    "l0_std, sigma0_std, residual_rms, outliers, consistent, admissible, min_tension; guess (eq29, pose, search) "
+    "and, for a tension-free guess, search (starts, converged, reached_best, tolerance, minima, best_cost, "
+    "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed). time_s "
+    "is the solve alone (the guess is not timed).")
+
+
+def _add_calibrate_guess(ca) -> None:
+    """The options of the initial guess."""
+    ca.add_argument("--guess", choices=_C["GUESSES"], default=None,
+                    help="the initial guess: eq29, the equilibria of the set-points by continuation (Eq. 29; needs "
+                         "the log's T columns in newtons); search, a seeded multi-start over start poses that uses "
+                         "no tension (--starts, --seed; --start-pose adds one start); pose, the same from "
+                         "--start-pose alone. Default: eq29, or pose for a log not in newtons given --start-pose")
+    ca.add_argument("--guess-T0", nargs="+", type=float, metavar="T",
+                    help="assumed start tension for the guess of Eq. (29): the set-points are rebuilt by Sec. 4 "
+                         "from it")
+    ca.add_argument("--start-pose", nargs=6, type=float, metavar=_POSE,
+                    help="with eq29: the guess's start equilibrium is the one reached from it (one static solve, "
+                         "its stability checked, no multi-start): the start pose computed once beforehand "
+                         "(cdpr static --tension T0), or the pick when several are stable; with pose (or a log not "
+                         "in newtons): the start of the tension-free guess; with search: one more start")
+    ca.add_argument("--starts", type=_STARTS, default=None,
+                    help=f"eq29: multi-start size for the guess's start equilibrium (default {_C['EQ29_STARTS']}); "
+                         f"search: the number of start poses (default {_C['SEARCH_STARTS']}); 0..{MAX_STARTS}")
+    ca.add_argument("--start-as-set", action="store_true",
+                    help="put the start equilibrium into the fit of Eq. (21) as a measured set too (its increments "
+                         "are zero), instead of using it only in Eq. (15) for p0; the log's sets k = 1..lam are then "
+                         "numbered k = 2..lam + 1 in the output (this is how the IRMA lab's homing code treats a "
+                         "run; a log from 'cdpr import-log' holds its start as a set already, unless imported "
+                         "with --first-equilibrium start)")
+    ca.add_argument("--seed", type=_SEED, default=0,
+                    help="seed of those starts, a non-negative integer (default 0)")
+
+
+def _add_calibrate(sub) -> None:
+    ca = sub.add_parser("calibrate", help="calibrate the start pose from a measurement log (Eqs. 21, 15, 29)",
+                        description=_CALIBRATE_DESCRIPTION)
+    ca.add_argument("--robot", required=True, help="robot file (TOML)")
+    ca.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
+    _add_calibrate_guess(ca)
+    ca.add_argument("--jacobian", choices=_C["JACOBIANS"], default="analytic")
+    ca.add_argument("--method", choices=_C["METHODS"], default="schur",
+                    help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
+    ca.add_argument("--sigma-length", type=float, metavar="M",
+                    help="declared noise (std) of each cable-length increment, m: weights the fit, standardizes "
+                         "the residuals and gives the uncertainty (with --sigma-swivel)")
+    ca.add_argument("--sigma-swivel", type=float, metavar="RAD",
+                    help="declared noise (std) of each swivel-angle increment, rad (with --sigma-length)")
+    ca.add_argument("--sigma-acc", type=float, metavar="M/S2",
+                    help="declared noise (std) of each accelerometer component, m/s^2")
+    ca.add_argument("--sigma-tension", type=float, metavar="N",
+                    help="declared noise (std) of each measured tension (sensor 'tension'), N")
+    ca.add_argument("--sensors", metavar="LIST",
+                    help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension (the "
+                         "equilibrium condition always); default: what the log holds (swivel,length when both)")
+    ca.add_argument("--estimate", metavar="LIST",
+                    help="parameter groups estimated with the start pose, comma-separated: winch-scale (one factor "
+                         "per winch), swivel-axis (two tilt angles per pulley); checked for identifiability first")
+    ca.add_argument("--loss", choices=_C["LOSSES"], default="linear",
+                    help="robust loss, as scipy names them (default linear: least squares)")
+    ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",
+                    help="the robust loss's scale, in standard deviations of the (declared or default) noise")
+    ca.add_argument("--json", action="store_true", help="print JSON on stdout")
+    ca.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="progress bars on stderr of the guess's continuation over the set-points and of the "
+                         "solver's iterations (default: when stderr is a terminal)")
+    ca.set_defaults(func=cmd_calibrate)
+
+
+def _add_imports(sub) -> None:
+    ir = sub.add_parser(
+        "import-robot", help="convert another program's robot description into a robot file (TOML)",
+        description="Convert another program's robot description into a robot file (TOML). --format irma-json: "
+                    "the IRMA lab's JSON configuration (active actuators in their order, pulley frames made "
+                    "orthonormal, gravity from grav_ax); prints what was found and every key not used "
+                    "(cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and key named).")
+    ir.add_argument("--format", required=True, choices=("irma-json",), help="the input's format")
+    ir.add_argument("config", metavar="CONFIG.json", help="the robot description to convert")
+    ir.add_argument("--out", required=True, metavar="ROBOT.toml", help="the robot file to write")
+    ir.add_argument("--json", action="store_true", help="print the report as JSON")
+    ir.set_defaults(func=cmd_import_robot)
+
+    il = sub.add_parser(
+        "import-log", help="convert a controller's log into a measurement log (CSV)",
+        description="Convert a controller's log into a measurement log (CSV). --format irma-log: the IRMA lab's "
+                    "controller log (11 fields per line, one line per drive per equilibrium); the T columns are "
+                    "the motor torques as logged ('# tension_unit: permille_rated_torque'), dl and dsigma are "
+                    "relative to the first logged equilibrium. By default every logged equilibrium is a measured "
+                    "set (rows 1..m, row 0 the start = row 1, as the lab's homing code fits them; "
+                    "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the "
+                    "checks (drives, speeds, modes, near-duplicate equilibria, and with --config the "
+                    "transmission ratios; cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and field "
+                    "named).")
+    il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
+    il.add_argument("log", metavar="LOG", help="the controller log to convert")
+    il.add_argument("--robot", required=True, metavar="ROBOT.toml", help="robot file (TOML): its number of cables")
+    il.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
+    il.add_argument("--config", metavar="CONFIG.json",
+                    help="the robot's IRMA configuration: the drive ids of the cables (its active actuators) and "
+                         "the transmission ratios to check the log against")
+    il.add_argument("--drives", nargs="+", type=int_in("drives", 0, what="a non-negative integer"), metavar="ID",
+                    help="the drive id of each cable, in cable order (default: from --config, else the log's ids "
+                         "in ascending order)")
+    il.add_argument("--first-equilibrium", choices=_C["FIRST_EQUILIBRIUM"], default=_C["FIRST_EQUILIBRIUM"][0],
+                    help="set (default): every logged equilibrium is a measured set (the controller recorded each "
+                         "one after the platform settled, the first included, relative to its own zero): row 0 is "
+                         "the first logged equilibrium, row 1 the same again with zero increments (as "
+                         "'calibrate --start-as-set' would make it), lambda = the number of logged equilibria; "
+                         "start: the paper's reading, the first logged equilibrium is the start only and p0 comes "
+                         "from Eq. (15) after the fit, lambda = one fewer")
+    il.add_argument("--json", action="store_true", help="print the report as JSON")
+    il.set_defaults(func=cmd_import_log)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cdpr`` command: one subcommand per task (see ``cdpr -h``)."""
+    p = argparse.ArgumentParser(
+        prog="cdpr",
+        description="Suspended under-actuated CDPR model and self-calibration (Idà, Merlet, Carricato, CableCon 2019).",
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    _add_model_commands(sub)
+    _add_simulate(sub)
+    _add_calibrate(sub)
+    _add_imports(sub)
+    return p
