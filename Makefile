@@ -12,7 +12,9 @@
 #                 experiments/bench_calibration.py --routes, `make bench-guess`
 #                 experiments/bench_guess.py (measurements, see below), `make
 #                 bench-symbolic` experiments/bench_symbolic.py (the full check of
-#                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing)
+#                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing), `make
+#                 bench-startup` experiments/bench_startup.py --write (the `cdpr`
+#                 command's startup as whole processes, see below)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -45,7 +47,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -172,10 +174,16 @@ $(MEASURED) &: | $(STAMP)
 MEASURED_GUESS := $(R)/bench_guess.csv $(R)/bench_guess.meta.json
 $(MEASURED_GUESS) &: | $(STAMP)
 	$(VPY) experiments/bench_guess.py
+# And for the startup of the `cdpr` command (whole processes: `cdpr --help`, `cdpr calibrate`
+# of a simulated lambda = 60 log, `import cdprlib`; about a minute): made when missing,
+# measured again with `make bench-startup`.
+MEASURED_STARTUP := $(R)/bench_startup.csv $(R)/bench_startup.meta.json
+$(MEASURED_STARTUP) &: | $(STAMP)
+	$(VPY) experiments/bench_startup.py --write
 
 # Tracked files: never deleted by make, even when their recipe fails or is interrupted
 # (the scripts write atomically; derive_check.py writes its files on failure on purpose).
-.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(CONVERTED)
+.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(MEASURED_STARTUP) $(CONVERTED)
 
 results: $(RESULTS) $(CONVERTED)
 
@@ -286,6 +294,9 @@ bench-guess: venv
 
 bench-symbolic: venv
 	$(VPY) experiments/bench_symbolic.py
+
+bench-startup: venv
+	$(VPY) experiments/bench_startup.py --write
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)
