@@ -215,7 +215,8 @@ def main(argv=None) -> int:
         "cdpr": "console script" if len(cdpr) == 1 else "python -m cdprlib",
         "bytecode": "cdprlib precompiled (python -m compileall -q cdprlib) before timing",
         "case": {"robot": "data/robots/cablecon2019.toml", "T0": [40.0] * 3, "Tm": [80.0] * 3, "lambda": 60,
-                 "measurements": "ideal", "log": "cdpr " + " ".join(SIMULATE[:1] + SIMULATE[3:])},
+                 "measurements": "ideal", "log": "cdpr " + " ".join(os.path.relpath(a, ROOT) if a == str(ROBOT)
+                                                                 else a for a in SIMULATE) + " --out LOG"},
         "timing": "wall clock of whole processes (subprocess.run), medians after one untimed run",
         "medians_s": medians, "targets_s": TARGETS_S, "met": met, "calibrate_breakdown": detail,
         "machine_note": "2 cores shared with other jobs: timings move by tens of percent between runs",
