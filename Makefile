@@ -12,7 +12,9 @@
 #                 experiments/bench_calibration.py --routes, `make bench-guess`
 #                 experiments/bench_guess.py (measurements, see below), `make
 #                 bench-symbolic` experiments/bench_symbolic.py (the full check of
-#                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing)
+#                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing), `make
+#                 bench-startup` experiments/bench_startup.py --write (the `cdpr`
+#                 command's startup as whole processes, see below)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -45,7 +47,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -136,12 +138,12 @@ $(eval $(call result,bias_study,bias_study.csv bias_study.meta.json,$(ROBOT) $(P
 # the GRAB prototype (data/real/grab33_2019/, GPL-3.0: see the README there) made into a
 # robot file and a measurement log by the two import commands, committed so that the book
 # can read them. Prerequisites: the raw files and the modules that convert them (the
-# readers of cdprlib/io/irma/, the writers of robot.py, robotfile.py and io/logs.py, the
-# command). The conversion is deterministic: tests/test_irma.py checks it gives the
-# committed files.
+# readers of cdprlib/io/irma/, the writers of robot.py, robotfile.py, io/logs.py and
+# io/files.py, the command). The conversion is deterministic: tests/test_irma.py checks it
+# gives the committed files.
 REAL := data/real/grab33_2019
-IMPORT_MODULES := $(sort $(wildcard cdprlib/io/irma/*.py)) cdprlib/io/__init__.py cdprlib/io/logs.py \
-  cdprlib/robot.py cdprlib/robotfile.py cdprlib/cli.py cdprlib/__main__.py
+IMPORT_MODULES := $(sort $(wildcard cdprlib/io/irma/*.py) $(wildcard cdprlib/cli/*.py)) cdprlib/io/__init__.py \
+  cdprlib/io/logs.py cdprlib/io/files.py cdprlib/robot.py cdprlib/robotfile.py cdprlib/__main__.py
 CONVERTED := $(REAL)/grab33.toml $(REAL)/grab33_log.csv
 $(REAL)/grab33.toml: $(REAL)/Grab_prototype_33.json $(IMPORT_MODULES) | $(STAMP)
 	$(VPY) -m cdprlib import-robot --format irma-json $< --out $@
@@ -172,10 +174,16 @@ $(MEASURED) &: | $(STAMP)
 MEASURED_GUESS := $(R)/bench_guess.csv $(R)/bench_guess.meta.json
 $(MEASURED_GUESS) &: | $(STAMP)
 	$(VPY) experiments/bench_guess.py
+# And for the startup of the `cdpr` command (whole processes: `cdpr --help`, `cdpr calibrate`
+# of a simulated lambda = 60 log, `import cdprlib`; about a minute): made when missing,
+# measured again with `make bench-startup`.
+MEASURED_STARTUP := $(R)/bench_startup.csv $(R)/bench_startup.meta.json
+$(MEASURED_STARTUP) &: | $(STAMP)
+	$(VPY) experiments/bench_startup.py --write
 
 # Tracked files: never deleted by make, even when their recipe fails or is interrupted
 # (the scripts write atomically; derive_check.py writes its files on failure on purpose).
-.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(CONVERTED)
+.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(MEASURED_STARTUP) $(CONVERTED)
 
 results: $(RESULTS) $(CONVERTED)
 
@@ -286,6 +294,9 @@ bench-guess: venv
 
 bench-symbolic: venv
 	$(VPY) experiments/bench_symbolic.py
+
+bench-startup: venv
+	$(VPY) experiments/bench_startup.py --write
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)
