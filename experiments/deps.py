@@ -15,7 +15,11 @@ anything, so it keeps up when library modules are added, moved or renamed:
   package itself);
 * imports anywhere in a file count (inside functions, and under ``if __name__ ==
   "__main__":``), except under ``if TYPE_CHECKING:``; so do
-  ``importlib.import_module("a.b")`` and ``__import__("a.b")`` with a literal name.
+  ``importlib.import_module("a.b")`` and ``__import__("a.b")`` with a literal name;
+* a package's lazy namespace counts as importing what it exports: a module-level
+  ``_EXPORTS = {"name": "module", ...}`` (``cdprlib/__init__.py``: each name is loaded
+  from ``cdprlib.<module>`` when first used) is read as ``from .<module> import name``
+  for each entry.
 
 A module is looked up in the script's own folder, then in the repository root (the
 scripts put both on ``sys.path``); names found in neither (numpy, the standard library)
@@ -89,8 +93,20 @@ def _type_checking_test(node: ast.AST) -> bool:
         isinstance(node, ast.Attribute) and node.attr == "TYPE_CHECKING")
 
 
+def _lazy_exports(tree: ast.AST):
+    """The imports a lazy namespace stands for: ``_EXPORTS = {"name": "module"}`` at module level."""
+    for node in getattr(tree, "body", []):
+        if (isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "_EXPORTS" for t in node.targets)
+                and isinstance(node.value, ast.Dict)):
+            for key, value in zip(node.value.keys, node.value.values):
+                if isinstance(key, ast.Constant) and isinstance(value, ast.Constant) and isinstance(value.value, str):
+                    yield ast.ImportFrom(module=value.value, names=[ast.alias(name=key.value)], level=1)
+
+
 def _import_nodes(tree: ast.AST):
-    """Every Import / ImportFrom / literal importlib call, skipping ``if TYPE_CHECKING:`` bodies."""
+    """Every Import / ImportFrom / literal importlib call, skipping ``if TYPE_CHECKING:`` bodies, and
+    the imports of a lazy namespace (:func:`_lazy_exports`)."""
+    yield from _lazy_exports(tree)
     stack = [tree]
     while stack:
         node = stack.pop()
