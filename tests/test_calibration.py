@@ -536,11 +536,14 @@ def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):
     for b in range(3):
         J = _dense_arrow(A[b], B[b])
         JtJ = J.T @ J
-        dense = np.linalg.solve(JtJ + mus[b] * np.diag(np.diag(JtJ)), -J.T @ r[b].ravel())
+        damped = JtJ + mus[b] * np.diag(np.diag(JtJ))
+        dense = np.linalg.solve(damped, -J.T @ r[b].ravel())
         U, Wt, V, gs, gp = normal_equations(A[b], B[b], r[b])
         d_s, d_p = schur_step(U, Wt, V, gs, gp, mus[b], np.diag(U), np.einsum("kii->ki", V))
-        scale = np.abs(dense).max()
-        np.testing.assert_allclose(np.concatenate([d_s, d_p.ravel()]), dense, atol=1e-8 * scale)
+        # both solves are backward stable: they agree to about eps times the condition number
+        # (a tiny mu on a rank-deficient J, e.g. fewer rows than unknowns, makes it 1e10)
+        scale = np.abs(dense).max() * max(1e-8, 1e-13 * np.linalg.cond(damped))
+        np.testing.assert_allclose(np.concatenate([d_s, d_p.ravel()]), dense, atol=scale)
         ds.append(d_s)
         dp.append(d_p)
     U, Wt, V, gs, gp = normal_equations(A, B, r)  # batched over the three points
