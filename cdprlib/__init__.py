@@ -64,8 +64,8 @@ _EXPORTS = {
 
 #: The subpackages and modules reachable as attributes (``cdprlib.calibration``), imported when first used.
 _SUBMODULES = ("acquisition", "calibration", "cli", "continuation", "design", "equilibria", "fgs", "io", "kinematics",
-               "lm", "noise", "paperdata", "pulleys", "robot", "robotfile", "rotation", "statics", "studies",
-               "symbolic")
+               "lm", "noise", "paperdata", "progress", "pulleys", "robot", "robotfile", "rotation", "statics",
+               "studies", "symbolic")
 
 __all__ = list(_EXPORTS) + ["__version__"]
 

@@ -36,11 +36,11 @@ Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Sec. 4.
 from __future__ import annotations
 
 import functools
-import sys
 
 import numpy as np
 
 from .equilibria import solve_static, stability, static_equilibria
+from .progress import progress_bar
 from .kinematics import inverse_kinematics
 from .statics import geometric_jacobian, wrench_residual_jacobian
 
@@ -398,10 +398,7 @@ def follow_equilibria(
     K = T.shape[0] - 1
     poses = np.empty((K + 1, 6))
     poses[0] = p
-    from tqdm import tqdm  # lazy: a progress bar is rare, and the import costs startup time
-
-    bar = tqdm(total=K, desc=f"continuation over the {what}s", unit=what.split()[-1], file=sys.stderr,
-               disable=not progress, dynamic_ncols=True, mininterval=0.5)
+    bar = progress_bar(progress, f"continuation over the {what}s", what.split()[-1], total=K)
     same = np.zeros(K + 1, dtype=bool)
     same[1:] = (T[1:] == T[:-1]).all(-1)
     try:

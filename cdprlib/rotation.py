@@ -25,6 +25,8 @@ The angle convention is that of [IMC19]_ (Sec. 2.1).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = [
@@ -117,6 +119,13 @@ def skew(v: np.ndarray) -> np.ndarray:
     return S
 
 
+@functools.lru_cache(maxsize=None)
+def _component_index(axis: int) -> tuple:
+    """The indices of the three components along the negative ``axis``: (..., k, :, ..., :)."""
+    tail = (slice(None),) * (-axis - 1)
+    return tuple((Ellipsis, k) + tail for k in range(3))
+
+
 def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     """Cross product a x b along ``axis`` (a negative axis of length 3), broadcasting the rest.
 
@@ -126,8 +135,7 @@ def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
     """
     if axis >= 0:
         raise ValueError("cross takes a negative axis")
-    tail = (slice(None),) * (-axis - 1)
-    i0, i1, i2 = ((Ellipsis, k) + tail for k in range(3))
+    i0, i1, i2 = _component_index(axis)
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     a0, a1, a2 = a[i0], a[i1], a[i2]

@@ -152,24 +152,17 @@ class CalibrationProblem:
             raise LogError(f"the sensor 'tension' reads the T columns as measured tensions in newtons; this log's are "
                            f"in {log.tension_unit!r}", source=log.source)
         self.robot, self.split, self.layout, self.source = robot, check_split(robot, split), layout, log.source
+        # the layout's numbers, by name (plain attributes: the residual reads them at every evaluation)
+        self.n, self.lam, self.m, self.ns, self.size, self.rows = (layout.n, layout.lam, layout.m, layout.ns,
+                                                                   layout.size, layout.rows)
+        self.sensors, self.estimate, self.kinematic = layout.sensors, layout.estimate, layout.kinematic
+        self.row_slices, self.shared_slices = layout.row_slices, layout.shared_slices
         zeros = np.zeros((layout.lam, layout.n))
         self.dsigma, self.dl = self.readings.get("swivel", zeros), self.readings.get("length", zeros)
         self._tilted = None  # (tilts as bytes, the tilted robot): the last robot_at
         self.pattern = BorderedPattern(layout)
         self.w, self.A = _weights(self, weights)
 
-    # the layout's numbers, by name
-    n = property(lambda self: self.layout.n)
-    lam = property(lambda self: self.layout.lam)
-    m = property(lambda self: self.layout.m)
-    ns = property(lambda self: self.layout.ns)
-    size = property(lambda self: self.layout.size)
-    rows = property(lambda self: self.layout.rows)
-    sensors = property(lambda self: self.layout.sensors)
-    estimate = property(lambda self: self.layout.estimate)
-    row_slices = property(lambda self: self.layout.row_slices)
-    shared_slices = property(lambda self: self.layout.shared_slices)
-    kinematic = property(lambda self: self.layout.kinematic)
 
     def with_weights(self, weights) -> CalibrationProblem:
         """The same problem with other row weights (the log, layout and pattern shared, not rebuilt)."""

@@ -55,12 +55,12 @@ scipy path one per trust-region step, i.e. ``nfev - 1``.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse
 
+from ..progress import progress_bar
 from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
 from .jacobians import STRATEGIES, EvaluatedPoint
 
@@ -103,7 +103,7 @@ class SolverRecord:
         return self.status > 0
 
 
-def normal_equations(A, B, r):
+def normal_equations(A, B, r, U=None):
     """The blocks of J^T J and J^T G for the arrow-structured Jacobian of Eq. (22).
 
     Batched over any leading shape (...) of B and r; A may have it or not (shared by every
@@ -114,13 +114,15 @@ def normal_equations(A, B, r):
     A : (..., lam, m, ns) the blocks of the shared unknowns.
     B : (..., lam, m, 6) the pose blocks.
     r : (..., lam, m) the residual G.
+    U : U of an A that has not changed (a constant A), returned as it is; None: computed.
 
     Returns
     -------
     U (..., ns, ns) = sum_k A_k^T A_k; Wt (..., lam, 6, ns), W_k^T = B_k^T A_k;
     V (..., lam, 6, 6) = B_k^T B_k; gs (..., ns) = sum_k A_k^T r_k; gp (..., lam, 6) = B_k^T r_k.
     """
-    U = np.einsum("...kmi,...kmj->...ij", A, A)
+    if U is None:
+        U = np.einsum("...kmi,...kmj->...ij", A, A)
     Bt = np.swapaxes(B, -1, -2)
     Wt = Bt @ A
     V = Bt @ B
@@ -237,38 +239,78 @@ class ArrowResult:
         return f"the maximum number of residual evaluations ({self.max_nfev}) was reached"
 
 
-def _bar(progress: bool, desc: str, unit: str):
-    """A tqdm bar of unknown length on stderr (a no-op one unless ``progress``)."""
-    from tqdm import tqdm  # lazy: a progress bar is rare, and the import costs startup time
-
-    return tqdm(desc=desc, unit=unit, file=sys.stderr, disable=not progress, dynamic_ncols=True, mininterval=0.5)
-
-
-class _Normal:
-    """The normal-equation blocks of every point, updated where a step is accepted."""
-
-    def __init__(self, A, B, r, shared: bool) -> None:
-        self.shared = shared
-        self.U, self.Wt, self.V, self.gs, self.gp = normal_equations(A, B, r)
-        if shared:
-            self.U = np.broadcast_to(self.U, (B.shape[0],) + self.U.shape).copy()
-        self.Ds = np.einsum("...ii->...i", self.U).copy()
-        self.Dp = np.einsum("...kii->...ki", self.V).copy()
-
-    def update(self, i, A, B, r) -> None:
-        U, Wt, V, gs, gp = normal_equations(A, B, r)
-        self.U[i], self.Wt[i], self.V[i], self.gs[i], self.gp[i] = U, Wt, V, gs, gp
-        self.Ds[i] = np.maximum(self.Ds[i], np.einsum("...ii->...i", self.U[i]))
-        self.Dp[i] = np.maximum(self.Dp[i], np.einsum("...kii->...ki", V))
-
-    def gnorm(self, i) -> np.ndarray:
-        return np.maximum(np.abs(self.gs[i]).max(-1, initial=0.0), np.abs(self.gp[i]).max((-2, -1), initial=0.0))
-
-
 def _cost(r, ok):
     """0.5 ||r_b||^2 (b,), inf where not ok."""
-    rr = np.where(ok[:, None, None], r, 0.0)
+    rr = r if ok.all() else np.where(ok[:, None, None], r, 0.0)
     return np.where(ok, 0.5 * np.einsum("bkm,bkm->b", rr, rr), np.inf)
+
+
+class _Points:
+    """The b points of :func:`arrow_least_squares` while they are solved: their iterates, residuals,
+    Jacobian blocks and normal equations, their damping and counters.
+
+    ``sel(act)`` is the index of the points ``act``: a slice (views, no copies) when every point
+    is in it, else the index array. ``accept`` stores a point's accepted step; with one point
+    the arrays are rebound rather than copied (a large lam makes them megabytes). A constant A
+    (``shared``) has one U = sum_k A_k^T A_k for every point and iterate, formed once.
+    """
+
+    def __init__(self, s, P, r, ok, A, B, okb, shared: bool, mu) -> None:
+        b, lam, m = r.shape
+        self.b, self.s, self.P, self.r, self.F = b, s, P, r, _cost(r, ok)
+        self.shared = shared
+        every = b == 1 and ok.all() and okb.all()  # one defined point: its arrays as given (accept rebinds)
+        if every:
+            self.B, self.A = B, A
+        else:
+            self.B = np.zeros((b, lam, m, 6))
+            self.B[ok] = B
+            if shared:
+                self.A = A
+            else:
+                self.A = np.zeros((b, lam, m, s.shape[1]))
+                self.A[ok] = A
+        r0 = r if every else np.where(ok[:, None, None], r, 0.0)
+        self.U, self.Wt, self.V, self.gs, self.gp = normal_equations(self.A, self.B, r0)
+        if shared:  # a constant A: one U for every point, never written
+            self.U = np.broadcast_to(self.U, (b,) + self.U.shape)
+        self.Ds = np.einsum("...ii->...i", self.U).copy()
+        self.Dp = np.einsum("...kii->...ki", self.V).copy()
+        self.mu = np.full(b, mu)
+        self.nfev, self.njev, self.iterations = np.ones(b, int), np.zeros(b, int), np.zeros(b, int)
+        self.status = np.where(ok, LIMIT, INVALID_START)
+        self.why = np.zeros(b, int)
+        bad = np.flatnonzero(ok)[~okb]
+        self.status[bad], self.why[bad] = INVALID_START, _NO_JACOBIAN
+        self.active = self.status == LIMIT
+        self.njev[self.active] = 1
+        self.gnorm = np.full(b, np.nan)
+
+    def sel(self, act):
+        return slice(None) if act.size == self.b else act
+
+    def gradient_norm(self, i) -> np.ndarray:
+        return np.maximum(np.abs(self.gs[i]).max(-1, initial=0.0), np.abs(self.gp[i]).max((-2, -1), initial=0.0))
+
+    def accept(self, i: int, s, P, r, F, A, B) -> None:
+        """Point i moves to (s, P), where its residual is r (lam, m), its cost F and its blocks A, B."""
+        # a shared A is constant: so are U and its part of Marquardt's diagonal
+        U, Wt, V, gs, gp = normal_equations(self.A if self.shared else A, B, r, self.U[i] if self.shared else None)
+        if self.b == 1:
+            self.s, self.P, self.r, self.B = s[None], P[None], r[None], B[None]
+            if not self.shared:
+                self.A, self.U = A[None], U[None]
+            self.Wt, self.V, self.gs, self.gp = Wt[None], V[None], gs[None], gp[None]
+        else:
+            self.s[i], self.P[i], self.r[i], self.B[i] = s, P, r, B
+            if not self.shared:
+                self.A[i], self.U[i] = A, U
+            self.Wt[i], self.V[i], self.gs[i], self.gp[i] = Wt, V, gs, gp
+        self.F[i] = F
+        if not self.shared:
+            self.Ds[i] = np.maximum(self.Ds[i], np.einsum("...ii->...i", self.U[i]))
+        self.Dp[i] = np.maximum(self.Dp[i], np.einsum("...kii->...ki", self.V[i]))
+        self.njev[i] += 1
 
 
 def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
@@ -284,7 +326,8 @@ def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float
         P (b', lam, 6)) of the problems ``idx``; ``ok`` where the model is defined.
     blocks : callable
         ``blocks(state, mask) -> (A, B, ok)``: the Jacobian blocks at the points of ``state``
-        selected by ``mask``: A (lam, m, ns) shared by every point or (b'', lam, m, ns),
+        selected by ``mask``: A (lam, m, ns) when it is one constant block, the same at every
+        point and iterate (then sum_k A_k^T A_k is formed once), or (b'', lam, m, ns);
         B (b'', lam, m, 6), ok (b'',) where they are defined.
     s : (b, ns), P : (b, lam, 6)
         The starting points.
@@ -302,142 +345,131 @@ def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float
     """
     s, P = np.array(s, dtype=float), np.array(P, dtype=float)
     b = s.shape[0]
-    r, ok, state = model(s, P, np.arange(b))
-    nfev, njev, iters = np.ones(b, int), np.zeros(b, int), np.zeros(b, int)
-    status = np.where(ok, LIMIT, INVALID_START)
-    why = np.zeros(b, int)
-    F = _cost(r, ok)
-    m, ns = r.shape[-1], s.shape[1]
-    B_all = np.zeros(P.shape[:2] + (m, 6))
-    A_all = np.zeros(P.shape[:2] + (m, ns))
-    okb = np.zeros(0, bool)
-    shared = False
-    if ok.any():
-        A, B, okb = blocks(state, ok)
-        B_all[ok] = B
-        shared = A.ndim == 3
-        if shared:
-            A_all = A
-        else:
-            A_all[ok] = A
-    bad = np.flatnonzero(ok)[~okb]
-    status[bad], why[bad] = INVALID_START, _NO_JACOBIAN
-    active = status == LIMIT
-    njev[active] = 1
-    ne = _Normal(A_all, B_all, np.where(np.isfinite(r), r, 0.0), shared)
-    mu = np.full(b, mu_min if mu0 is None else mu0)
-    gnorm = np.full(b, np.nan)
-    bar = _bar(progress, desc, "it")
-    it = 0
-    while active.any():
-        act = np.flatnonzero(active)
-        bar.set_postfix_str(f"cost {F[act].min():.3e}", refresh=False)
-        if max_iter is not None and it >= max_iter:
-            why[act] = _ITER
-            break
-        gnorm[act] = ne.gnorm(act)
-        g_stop, z_stop = gnorm[act] < gtol, F[act] == 0.0
-        n_stop = (nfev[act] >= max_nfev) if max_nfev is not None else np.zeros(act.size, bool)
-        status[act[g_stop]] = GTOL
-        status[act[~g_stop & z_stop]] = RESIDUAL_ZERO
-        why[act[~g_stop & ~z_stop & n_stop]] = _NFEV
-        active[act[g_stop | z_stop | n_stop]] = False
-        act = act[~(g_stop | z_stop | n_stop)]
-        if act.size == 0:
-            break
-        it += 1
-        iters[act] += 1
-        bar.update(1)
-        _iteration(model, blocks, act, s, P, r, F, A_all, B_all, shared, ne, mu, nfev, njev, status, why, active,
-                   ftol=ftol, xtol=xtol, max_nfev=max_nfev, mu_min=mu_min, armijo=armijo,
-                   max_backtracks=max_backtracks)
-    bar.set_postfix_str(f"cost {F.min():.3e}")
-    bar.close()
-    return ArrowResult(s=s, P=P, r=r, A=A_all, B=B_all, cost=F, status=status, nfev=nfev, njev=njev,
-                       iterations=iters, gnorm=gnorm, why=why, max_nfev=max_nfev, max_iter=max_iter)
+    with np.errstate(all="ignore"):
+        r, ok, state = model(s, P, np.arange(b))
+        m = r.shape[-1]
+        A, B, okb = blocks(state, ok) if ok.any() else (np.zeros((0,) + P.shape[1:2] + (m, s.shape[1])),
+                                                         np.zeros((0,) + P.shape[1:2] + (m, 6)), np.zeros(0, bool))
+        pts = _Points(s, P, r, ok, A, B, okb, A.ndim == 3, mu_min if mu0 is None else mu0)
+        bar = progress_bar(progress, desc, "it")
+        it = 0
+        while pts.active.any():
+            act = np.flatnonzero(pts.active)
+            if progress:
+                bar.set_postfix_str(f"cost {pts.F[act].min():.3e}", refresh=False)
+            if max_iter is not None and it >= max_iter:
+                pts.why[act] = _ITER
+                break
+            act = _converged(pts, act, gtol, max_nfev)
+            if act.size == 0:
+                break
+            it += 1
+            pts.iterations[act] += 1
+            bar.update(1)
+            _iteration(model, blocks, pts, act, ftol=ftol, xtol=xtol, max_nfev=max_nfev, mu_min=mu_min, armijo=armijo,
+                       max_backtracks=max_backtracks)
+        bar.set_postfix_str(f"cost {pts.F.min():.3e}")
+        bar.close()
+    return ArrowResult(s=pts.s, P=pts.P, r=pts.r, A=pts.A, B=pts.B, cost=pts.F, status=pts.status, nfev=pts.nfev,
+                       njev=pts.njev, iterations=pts.iterations, gnorm=pts.gnorm, why=pts.why, max_nfev=max_nfev,
+                       max_iter=max_iter)
 
 
-def _line_search(model, blocks, act, s, P, F, dsh, dph, slope, searching, nfev, max_nfev, armijo, max_backtracks):
+def _converged(pts: _Points, act, gtol, max_nfev) -> np.ndarray:
+    """The tests before a step (gtol, a zero residual, the evaluation budget); the points left."""
+    i = pts.sel(act)
+    gnorm = pts.gradient_norm(i)
+    pts.gnorm[i] = gnorm
+    g_stop, z_stop = gnorm < gtol, pts.F[i] == 0.0
+    n_stop = (pts.nfev[i] >= max_nfev) if max_nfev is not None else np.zeros(act.size, bool)
+    stop = g_stop | z_stop | n_stop
+    if not stop.any():
+        return act
+    pts.status[act[g_stop]] = GTOL
+    pts.status[act[~g_stop & z_stop]] = RESIDUAL_ZERO
+    pts.why[act[~g_stop & ~z_stop & n_stop]] = _NFEV
+    pts.active[act[stop]] = False
+    return act[~stop]
+
+
+def _line_search(model, blocks, pts: _Points, act, dsh, dph, slope, searching, max_nfev, armijo, max_backtracks):
     """Armijo backtracking by halving for the points ``act[searching]``: (accepted (a,), t (a,),
     and the accepted trials' r, A, B, F)."""
     a = act.size
     t = np.ones(a)
     accepted = np.zeros(a, dtype=bool)
     new_r, new_B, new_A, F_new = [None] * a, [None] * a, [None] * a, np.full(a, np.inf)
+    j = np.flatnonzero(searching)  # the points still searching, as indices into act
     for _ in range(max_backtracks + 1):
-        j = np.flatnonzero(searching)
         if j.size == 0:
             break
-        with np.errstate(all="ignore"):
-            rt, okt, st_t = model(s[act[j]] + t[j, None] * dsh[j], P[act[j]] + t[j, None, None] * dph[j], act[j])
-            Ft = _cost(rt, okt)
-        nfev[act[j]] += 1
-        armijo_ok = okt & (Ft <= F[act[j]] + armijo * t[j] * slope[j])
+        whole = j.size == a  # every point of act: views instead of copies
+        pj = act if whole else act[j]
+        ij = pts.sel(pj)
+        tj, dsj, dpj, slj = (t, dsh, dph, slope) if whole else (t[j], dsh[j], dph[j], slope[j])
+        rt, okt, st_t = model(pts.s[ij] + tj[:, None] * dsj, pts.P[ij] + tj[:, None, None] * dpj, pj)
+        Ft = _cost(rt, okt)
+        pts.nfev[ij] += 1
+        armijo_ok = okt & (Ft <= pts.F[ij] + armijo * tj * slj)
         good = np.zeros(j.size, bool)
         if armijo_ok.any():
             At, Bt, okb = blocks(st_t, armijo_ok)
-            good[np.flatnonzero(armijo_ok)[okb]] = True
-            for q, g in enumerate(np.flatnonzero(armijo_ok)):
+            for q, g in enumerate(np.flatnonzero(armijo_ok).tolist()):
                 if okb[q]:
-                    new_r[j[g]], new_B[j[g]], F_new[j[g]] = rt[g], Bt[q], Ft[g]
-                    new_A[j[g]] = At if At.ndim == 3 else At[q]
-        accepted[j[good]] = True
-        searching[j[good]] = False
-        rest = j[~good]
-        if max_nfev is not None:
-            out = nfev[act[rest]] >= max_nfev
-            searching[rest[out]] = False
-            rest = rest[~out]
-        t[rest] *= 0.5
+                    good[g], k = True, j[g]
+                    new_r[k], new_B[k], F_new[k] = rt[g], Bt[q], Ft[g]
+                    new_A[k] = At if At.ndim == 3 else At[q]
+            accepted[j[good]] = True
+            j = j[~good]
+        if max_nfev is not None and j.size:
+            j = j[pts.nfev[act[j]] < max_nfev]  # out of evaluations: stops searching
+        t[j] *= 0.5
     return accepted, t, new_r, new_A, new_B, F_new
 
 
-def _iteration(model, blocks, act, s, P, r, F, A_all, B_all, shared, ne, mu, nfev, njev, status, why, active, *,
-               ftol, xtol, max_nfev, mu_min, armijo, max_backtracks) -> None:
+def _iteration(model, blocks, pts: _Points, act, *, ftol, xtol, max_nfev, mu_min, armijo, max_backtracks) -> None:
     """One step of every point of ``act``, in place: the damped Gauss-Newton step by the Schur
     complement, the line search along it, then the damping and the termination tests."""
-    dsh, dph = schur_step(ne.U[act], ne.Wt[act], ne.V[act], ne.gs[act], ne.gp[act], mu[act], ne.Ds[act],
-                          ne.Dp[act])
-    slope = np.einsum("bi,bi->b", ne.gs[act], dsh) + np.einsum("bki,bki->b", ne.gp[act], dph)  # g^T dX < 0
+    i = pts.sel(act)
+    gs, gp = pts.gs[i], pts.gp[i]
+    dsh, dph = schur_step(pts.U[i], pts.Wt[i], pts.V[i], gs, gp, pts.mu[i], pts.Ds[i], pts.Dp[i])
+    slope = np.einsum("bi,bi->b", gs, dsh) + np.einsum("bki,bki->b", gp, dph)  # g^T dX < 0
     step_norm = np.sqrt(np.einsum("bi,bi->b", dsh, dsh) + np.einsum("bki,bki->b", dph, dph))
-    x_norm = np.sqrt(np.einsum("bi,bi->b", s[act], s[act]) + np.einsum("bki,bki->b", P[act], P[act]))
+    s_, P_ = pts.s[i], pts.P[i]
+    x_norm = np.sqrt(np.einsum("bi,bi->b", s_, s_) + np.einsum("bki,bki->b", P_, P_))
     tiny = step_norm < xtol * (xtol + x_norm)
     descent = np.isfinite(slope) & (slope < 0)
     stop = ~descent & tiny  # no descent left at the scale of x: converged
-    status[act[stop]], why[act[stop]] = XTOL, _NO_DESCENT
-    active[act[stop]] = False
-    accepted, t, new_r, new_A, new_B, F_new = _line_search(model, blocks, act, s, P, F, dsh, dph, slope,
-                                                           descent.copy(), nfev, max_nfev, armijo, max_backtracks)
+    if stop.any():
+        pts.status[act[stop]], pts.why[act[stop]] = XTOL, _NO_DESCENT
+        pts.active[act[stop]] = False
+    accepted, t, new_r, new_A, new_B, F_new = _line_search(model, blocks, pts, act, dsh, dph, slope, descent,
+                                                           max_nfev, armijo, max_backtracks)
     fail = ~accepted & ~stop
-    status[act[fail & tiny]], why[act[fail & tiny]] = XTOL, _NO_DECREASE
-    active[act[fail & tiny]] = False
-    more = fail & ~tiny
-    mu[act[more]] = np.maximum(10.0 * mu[act[more]], 1e-6)
-    stalled = more & (mu[act] > 1e12)
-    status[act[stalled]] = STALLED
-    active[act[stalled]] = False
+    if fail.any():
+        done = act[fail & tiny]
+        pts.status[done], pts.why[done], pts.active[done] = XTOL, _NO_DECREASE, False
+        more = fail & ~tiny
+        pts.mu[act[more]] = np.maximum(10.0 * pts.mu[act[more]], 1e-6)
+        stalled = act[more & (pts.mu[act] > 1e12)]
+        pts.status[stalled], pts.active[stalled] = STALLED, False
     for q in np.flatnonzero(accepted):
-        i = act[q]
-        F_old = F[i]
-        s[i], P[i] = s[i] + t[q] * dsh[q], P[i] + t[q] * dph[q]
-        r[i], F[i], B_all[i] = new_r[q], F_new[q], new_B[q]
-        if not shared:
-            A_all[i] = new_A[q]
-        njev[i] += 1
-        ne.update(i, A_all if shared else A_all[i], B_all[i], r[i])
+        k = act[q]
+        F_old = pts.F[k]
+        pts.accept(k, pts.s[k] + t[q] * dsh[q], pts.P[k] + t[q] * dph[q], new_r[q], F_new[q], new_A[q], new_B[q])
         if t[q] == 1.0:
-            mu[i] = max(mu[i] / 10.0, mu_min)
-            if F_old - F[i] < ftol * F_old:
-                status[i], active[i] = FTOL, False
+            pts.mu[k] = max(pts.mu[k] / 10.0, mu_min)
+            if F_old - pts.F[k] < ftol * F_old:
+                pts.status[k], pts.active[k] = FTOL, False
                 continue
         if tiny[q]:
-            status[i], why[i], active[i] = XTOL, _STEP, False
+            pts.status[k], pts.why[k], pts.active[k] = XTOL, _STEP, False
 
 
 def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
                         max_nfev: int | None = None, mu_min: float = 1e-10, armijo: float = 1e-4,
                         max_backtracks: int = 12, progress: bool = False,
-                        desc: str = "least squares") -> SolverRecord:
+                        desc: str = "least squares", constant_A: bool = False) -> SolverRecord:
     """:func:`arrow_least_squares` for one point, with the callables of one point.
 
     Parameters
@@ -451,6 +483,8 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
         The starting point.
     max_nfev : residual evaluations allowed (default 100 (ns + 6 lam), scipy's default).
     ftol, xtol, gtol, mu_min, armijo, max_backtracks, progress, desc : as for :func:`arrow_least_squares`.
+    constant_A : ``blocks`` returns the same A everywhere (the shared block -I of the paper's
+        sensors, or no shared unknowns): its part of the normal equations is formed once.
 
     Returns
     -------
@@ -474,7 +508,7 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
         if AB is None:
             m = state[2].shape[-1]
             return np.zeros((1, P.shape[0], m, s.size)), np.zeros((1, P.shape[0], m, 6)), np.array([False])
-        return AB[0][None], AB[1][None], np.array([True])
+        return (AB[0] if constant_A else AB[0][None]), AB[1][None], np.array([True])
 
     res = arrow_least_squares(model, model_blocks, s[None], P[None], ftol=ftol, xtol=xtol, gtol=gtol,
                               max_nfev=max_nfev, mu_min=mu_min, armijo=armijo, max_backtracks=max_backtracks,
@@ -484,7 +518,8 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
     fun = res.r[0] if np.isfinite(res.cost[0]) else None
     return SolverRecord(x=x, fun=fun, jac=None, cost=float(res.cost[0]), nfev=int(res.nfev[0]),
                         njev=int(res.njev[0]), iterations=int(res.iterations[0]), status=int(res.status[0]),
-                        message=res.message(0), blocks=(res.A[0], res.B[0]) if ok else None)
+                        message=res.message(0),
+                        blocks=(res.A if res.A.ndim == 3 else res.A[0], res.B[0]) if ok else None)
 
 
 def solve_schur(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12, xtol: float = 1e-12,
@@ -496,7 +531,7 @@ def solve_schur(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
     s0, P0 = problem.split_x(x0)
     rec = schur_least_squares(problem.residual_state, lambda point: strategy(problem, point), s0, P0,
                               ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev, progress=progress,
-                              desc="calibration, Eq. (21)")
+                              desc="calibration, Eq. (21)", constant_A=problem.A is not None)
     if rec.blocks is not None:
         rec.jac = problem.assemble(*rec.blocks)
     return rec
@@ -524,7 +559,7 @@ def solve_scipy(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
     else:
         raise ValueError(f"unknown jacobian {jacobian!r}")
     fun = problem.residual
-    bar = _bar(progress, "calibration, Eq. (21), scipy", "eval")
+    bar = progress_bar(progress, "calibration, Eq. (21), scipy", "eval")
     if progress:
         def fun(x):
             r = problem.residual(x)

@@ -99,7 +99,7 @@ def start_pose(problem, s, poses, fallback=None, *, ftol: float = 1e-12, xtol: f
     out = None
     for start in starts:
         out = schur_least_squares(residual, blocks, np.zeros(0), start[None], ftol=ftol, xtol=xtol, gtol=gtol,
-                                  max_nfev=200)
+                                  max_nfev=200, constant_A=True)
         if out.status > 0:
             break
     res = math.sqrt(2.0 * out.cost) if math.isfinite(out.cost) else math.nan

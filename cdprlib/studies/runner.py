@@ -101,7 +101,6 @@ import contextlib
 import dataclasses
 import json
 import os
-import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -119,6 +118,7 @@ from .execution import (
     run_on_dask,
     task_seed,
 )
+from ..progress import progress_bar
 from .files import code_version
 from .store import (
     FORMAT,
@@ -305,10 +305,8 @@ def run_study(
         size = int(chunk) if chunk is not None else auto_chunk(len(todo), n_workers or 16)
         chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
 
-        from tqdm.auto import tqdm  # lazy, as pandas below: only a run needs it (~0.1 s to import)
-
-        bar = tqdm(total=len(task_list), initial=n_skipped, desc=desc or out_dir.name,
-                   unit="task", file=sys.stderr, disable=not progress, dynamic_ncols=True)
+        bar = progress_bar(progress, desc or out_dir.name, "task", total=len(task_list), initial=n_skipped,
+                           notebook=True)
         run = _Run(out_dir, run_entry["run"], records, chunks, bar)
         try:
             if not chunks:

@@ -12,7 +12,6 @@ the log returned (``k = log_row(e, first_equilibrium)``), ``i`` a cable.
 
 from __future__ import annotations
 
-import numpy as np
 
 from ...robot import Robot
 from ..logs import MeasurementLog, with_start_as_set
