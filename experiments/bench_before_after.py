@@ -50,11 +50,11 @@ print(json.dumps({"times": times, "nfev": int(res.nfev), "cost": float(res.cost)
 
 
 def commit_of(path: pathlib.Path) -> str:
-    """The checkout's commit (with "+changes" when its work tree differs from it), or "unknown"."""
+    """The checkout's commit (with "+changes" when its library code, cdprlib/, differs from it), or "unknown"."""
     try:
         head = subprocess.run(["git", "-C", str(path), "rev-parse", "--short=12", "HEAD"], capture_output=True,
                               text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(path), "status", "--porcelain", "--untracked-files=no"],
+        dirty = subprocess.run(["git", "-C", str(path), "status", "--porcelain", "--untracked-files=no", "--", "cdprlib"],
                                capture_output=True, text=True, check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
