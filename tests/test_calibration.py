@@ -521,6 +521,25 @@ def _dense_arrow(A, B):
     return J
 
 
+@pytest.mark.parametrize("jacobian", ["analytic", "fd-sparse", "fd"])
+def test_the_solve_uses_the_shared_block_of_its_last_point(robot, jacobian):
+    """The normal equations are formed once for a constant shared block (the analytic -I) only:
+    finite differences estimate A anew at every point, and the solve keeps the last one."""
+    from cdprlib.calibration.solver import solve_schur
+
+    acq, log, guess = paper_case(robot, 18)
+    problem = CalibrationProblem(robot, log)
+    rec = solve_schur(problem, problem.x_from_guess(guess), jacobian=jacobian)
+    assert rec.success, rec.message
+    s, P = problem.split_x(rec.x)
+    r, state = problem.residual_state(s, P)
+    A, B = STRATEGIES[jacobian](problem, EvaluatedPoint(s, P, r, state))
+    np.testing.assert_array_equal(rec.blocks[0], A)
+    np.testing.assert_array_equal(rec.blocks[1], B)
+    if jacobian == "analytic":
+        assert rec.blocks[0] is problem.A
+
+
 @given(st.integers(0, 2**32 - 1), st.integers(0, 6), st.integers(1, 5), st.floats(1e-10, 1e2))
 @settings(max_examples=40, deadline=None)
 def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):

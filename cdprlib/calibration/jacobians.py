@@ -31,7 +31,7 @@ import numpy as np
 from .state import PoseState
 
 __all__ = ["EvaluatedPoint", "STRATEGIES", "analytic_blocks", "fd_sparse_blocks", "fd_dense_blocks",
-           "fd_dense_jacobian"]
+           "fd_dense_jacobian", "constant_shared_block"]
 
 _EPS = np.finfo(float).eps
 
@@ -135,3 +135,10 @@ def fd_dense_blocks(problem, point: EvaluatedPoint):
 
 #: The strategies by the names of ``calibrate(jacobian=...)``.
 STRATEGIES = {"analytic": analytic_blocks, "fd": fd_dense_blocks, "fd-sparse": fd_sparse_blocks}
+
+
+def constant_shared_block(problem, jacobian: str) -> bool:
+    """Whether the strategy ``jacobian`` returns one constant shared block A at every point:
+    the analytic one when ``problem.A`` is set (the paper's sensors: A = -I). Finite
+    differences estimate A anew at each point (close to -I, not equal to it)."""
+    return jacobian == "analytic" and problem.A is not None

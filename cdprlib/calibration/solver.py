@@ -62,7 +62,7 @@ import scipy.sparse
 
 from ..progress import progress_bar
 from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
-from .jacobians import STRATEGIES, EvaluatedPoint
+from .jacobians import STRATEGIES, EvaluatedPoint, constant_shared_block
 
 __all__ = ["METHODS", "SolverRecord", "ArrowResult", "normal_equations", "schur_step", "arrow_least_squares",
            "schur_least_squares", "solve_schur", "solve_scipy", "SOLVERS"]
@@ -531,7 +531,8 @@ def solve_schur(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
     s0, P0 = problem.split_x(x0)
     rec = schur_least_squares(problem.residual_state, lambda point: strategy(problem, point), s0, P0,
                               ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev, progress=progress,
-                              desc="calibration, Eq. (21)", constant_A=problem.A is not None)
+                              desc="calibration, Eq. (21)",
+                              constant_A=constant_shared_block(problem, jacobian))
     if rec.blocks is not None:
         rec.jac = problem.assemble(*rec.blocks)
     return rec
