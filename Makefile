@@ -120,6 +120,10 @@ $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_b
 # on the paper robot and the 4-cable example (about 2-3 min)
 $(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.json,\
   $(ROBOT) $(EXAMPLE)))
+# SIMULATED: the consistency test and the outliers on clean logs at the noise they are tested
+# against, 200 seeds, both robots, every sensor set, unweighted and weighted fits (a few minutes)
+$(eval $(call result,consistency_calibration,consistency_calibration.csv consistency_calibration.meta.json,\
+  $(ROBOT) $(EXAMPLE)))
 # the equilibria of Sec. 5.1 that the book shows (a few seconds): all of them for T0, T0,pert and
 # T0,pert as printed (Table 1 corrected) and for T0 (Table 1 as printed), the stable one along a
 # scan of T0,pert's first component, and those for the Eq. (12) tensions at Table 2's start poses

@@ -204,6 +204,46 @@ def test_declared_noise_weights_the_fit_and_passes_the_chi_square(robot, case60)
     assert res2.success and res2.consistent is False
 
 
+def test_clean_logs_at_the_default_noise_are_consistent_without_declaring_it(robot, case60):
+    """The unweighted fit (no noise declared) of a log whose noise is exactly the default one:
+    consistent, no outlier, and the same chi-square as the fit weighted by that noise, to the
+    linearisation (the test is made on the noise-weighted fit: cdprlib.calibration.evidence.consistency)."""
+    acq, guess = case60
+    encoders = MeasurementModel(dl_std=DEFAULT_NOISE.dl_std, dsigma_std=DEFAULT_NOISE.dsigma_std)
+    for seed in (3, 4, 5):
+        log = noisy_log(acq, encoders, seed)
+        res = calibrate(robot, log, guess=guess)
+        assert res.success and res.consistent and res.outliers == [], (seed, res.p_value, res.outliers)
+        assert res.to_json()["consistency_tested"] == "noise-weighted fit"
+        weighted = calibrate(robot, log, guess=guess, noise=DEFAULT_NOISE)
+        assert weighted.to_json()["consistency_tested"] == "fit"
+        assert res.evidence.chi2 == pytest.approx(weighted.evidence.chi2, rel=2e-2)
+        assert res.evidence.dof == weighted.evidence.dof
+        # the answer reported is still the unweighted one
+        assert np.abs(res.p0 - weighted.p0).max() > 1e-6
+
+
+def test_noise_weighted_residuals_are_the_weighted_least_squares_residuals_of_a_linear_model():
+    """For a linear model the one Gauss-Newton step is exact: the residuals equal those of the
+    dense weighted least-squares fit of the same arrow-structured system."""
+    from cdprlib.calibration.evidence.consistency import noise_weighted_residuals
+    rng = np.random.default_rng(1)
+    lam, m, ns = 7, 8, 4
+    A, B = rng.normal(size=(lam, m, ns)), rng.normal(size=(lam, m, 6))
+    w = rng.uniform(0.1, 10.0, m)
+    J = np.zeros((lam * m, ns + 6 * lam))
+    for k in range(lam):
+        J[k * m:(k + 1) * m, :ns] = A[k]
+        J[k * m:(k + 1) * m, ns + 6 * k:ns + 6 * k + 6] = B[k]
+    y = rng.normal(size=lam * m)
+    x_u = np.linalg.lstsq(J, y, rcond=None)[0]  # the unweighted fit
+    r_u = (J @ x_u - y).reshape(lam, m)
+    Wd = np.tile(w, lam)
+    x_w = np.linalg.lstsq(Wd[:, None] * J, Wd * y, rcond=None)[0]
+    r_w = (J @ x_w - y).reshape(lam, m)
+    np.testing.assert_allclose(noise_weighted_residuals(r_u, A, B, w), r_w, rtol=1e-9, atol=1e-12)
+
+
 def test_coverage_of_the_predicted_uncertainty_under_declared_noise(robot, case60):
     """Under a moderate declared noise the reported standard deviation covers the error: about
     95 % of 200 errors within 2 sigma, per component."""

@@ -149,3 +149,29 @@ def test_problem_covariance_is_the_dense_sandwich(paper_robot):
         gen = problem_covariance(problem, A, B, problem.split_x(x)[0], acq.p0, sd)
         dense = dense_covariance(problem.assemble(A, B), np.tile(sd, problem.lam))[:problem.ns, :problem.ns]
         np.testing.assert_allclose(gen.cov_s, dense, rtol=1e-6, atol=1e-9 * np.abs(dense).max())
+
+def test_the_jackknife_keeps_the_noise_of_the_start_reading():
+    """With an accelerometer the start's own reading sets p0's tilt, and no set that the
+    jackknife leaves out carries its noise: the jackknife's spread of p0 keeps that part of
+    the covariance (on the 4-cable example, seeds 1 and 3 were 20 sigma off in the angles
+    when the jackknife, a tenth of the covariance there, was chosen without it), and the
+    errors stay within 3 p0_std."""
+    from cdprlib.acquisition import noisy_log
+    from cdprlib.kinematics import inverse_kinematics
+    from cdprlib.robot import load_robot
+    from cdprlib.statics import specific_force
+    from conftest import ROOT
+    robot = load_robot(ROOT / "data" / "robots" / "example_4cables.toml")
+    acq = simulate_acquisition(robot, [20.0] * 4, [35.0] * 4, 56)
+    g = initial_guess(robot, acq.to_log())
+    acc_true = specific_force(robot, inverse_kinematics(robot, acq.poses).R)
+    noise = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3, acc_std=1e-2)
+    for seed in (1, 3):
+        enc = noisy_log(acq, MeasurementModel(dl_std=1e-4, dsigma_std=1e-3), seed)
+        acc = acc_true + np.random.default_rng([7, seed]).normal(0.0, 1e-2, acc_true.shape)
+        log = MeasurementLog(T=enc.T, dl=enc.dl, dsigma=enc.dsigma, acc=acc)
+        res = calibrate(robot, log, guess=g, sensors=("length", "accelerometer"), noise=noise)
+        assert res.success, res.message
+        ev = res.evidence
+        assert np.all(ev.p0_std_jackknife[3:] >= 0.5 * ev.p0_std_covariance[3:]), ev.p0_std_jackknife
+        assert np.all(np.abs(res.p0 - acq.p0) <= 3 * res.p0_std), (seed, (res.p0 - acq.p0) / res.p0_std)

@@ -131,7 +131,7 @@ class CalibrationResult:
         """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}``
         and the evidence ``{"identifiable", "condition_number", "p0_std", "p0_bias", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
-        "p_value", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
+        "p_value", "consistency_tested", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
         :meth:`cdprlib.calibration.search.SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one),
         ``{"sensors", "estimate", "parameters", "parameters_std", "identifiability"}``
         (``identifiability``: the pre-check's report, or null); the answers are null when
@@ -159,6 +159,7 @@ class CalibrationResult:
             "residual_rms": None if self.residual_rms is None else {k: num(v) for k, v in self.residual_rms.items()},
             "outliers": [int(k) for k in self.outliers], "outlier_threshold": num(self.outlier_threshold),
             "consistent": None if self.consistent is None else bool(self.consistent), "p_value": num(self.p_value),
+            "consistency_tested": None if self.evidence is None else str(self.evidence.consistency_tested),
             "admissible": None if self.admissible is None else bool(self.admissible),
             "min_tension": None if self.evidence is None else num(self.min_tension),
             "guess": str(getattr(self.guess, "source", "eq29")),

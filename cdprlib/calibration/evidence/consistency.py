@@ -16,6 +16,18 @@ degree of freedom per set; measured: chi-square / dof averages 0.99 over 50 nois
 with lengths and accelerometer). Consistent when the p-value is at least
 :data:`CONSISTENCY_LEVEL`. Reported, not turned into a failure: a real robot has model
 error, and the user must see it.
+
+An unweighted fit (Eq. 21 as printed, the default without a declared noise) minimises a
+sum of squares in mixed units (m, rad, N m): it trades the rows of the noisier kind against
+the others, and its own residuals are not what a chi-square test of the noise expects
+(measured: a clean log at exactly the default noise failed the test with p = 0 and half
+of its sets as outliers). The test is then made on the residuals of the fit *weighted* by
+the noise it tests against (:func:`noise_weighted_residuals`: one Gauss-Newton step of
+the weighted problem from the unweighted solution, with its Jacobian blocks; exact for a
+model linear in the unknowns, and the two solutions differ by the size of the noise). The
+answer reported stays the unweighted one; the statistic, the per-set rows and the outliers
+are those of the weighted fit. The statistic is the weighted fit's minimum, which has the
+chi-square distribution whatever the fit that was reported.
 """
 
 from __future__ import annotations
@@ -26,10 +38,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.special
 
-from ...noise import row_std
+from ...noise import F3_WEIGHT, row_std
+from ..solver import normal_equations, schur_step
 
 __all__ = ["OUTLIER_THRESHOLD", "CONSISTENCY_LEVEL", "RMS_KEYS", "UNITS", "Consistency", "chi2_tail",
-           "consistency"]
+           "consistency", "noise_weighted_residuals"]
 
 #: A set (row k of the log) is an outlier when one of its measured residuals exceeds this
 #: many standard deviations of the declared noise.
@@ -62,6 +75,10 @@ class Consistency:
     outliers : list of int
         The sets k whose ``max_standardized`` exceeds :data:`OUTLIER_THRESHOLD`.
     chi2, dof, p_value, consistent : the chi-square test.
+    tested : str
+        Whose residuals were tested: ``"fit"`` (the fit's own, weighted by the problem) or
+        ``"noise-weighted fit"`` (an unweighted fit's, moved to the fit weighted by the noise:
+        :func:`noise_weighted_residuals`).
     note : str
         Empty when consistent, else the sentence that says how not.
     """
@@ -74,6 +91,7 @@ class Consistency:
     dof: int
     p_value: float
     consistent: bool
+    tested: str = "fit"
     note: str = ""
 
 
@@ -87,15 +105,50 @@ def _and(items):
     return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
-def consistency(problem, r, noise, declared: bool) -> Consistency:
+def noise_weighted_residuals(r, A, B, w):
+    """The residuals of Eq. (21) weighted by ``w``, to first order from a fit with other weights.
+
+    Parameters
+    ----------
+    r : (lam, m) the residuals of a fit, unweighted.
+    A : (lam, m, ns) or (m, ns) broadcastable, B : (lam, m, 6): its Jacobian blocks (22),
+        unweighted, at the same point.
+    w : (m,) the row weights of the weighted problem (1/std on the measured rows).
+
+    Returns
+    -------
+    (lam, m) r + A_k ds + B_k dp_k, unweighted, where (ds, dp) is the Gauss-Newton step of
+    the weighted problem from the fit (the normal equations by the Schur complement, without
+    damping); None when that step is not defined (a singular weighted system).
+    """
+    wr = w[:, None]
+    U, Wt, V, gs, gp = normal_equations(A * wr, B * wr, r * w)
+    ds, dp = schur_step(U, Wt, V, gs, gp, 0.0, np.einsum("ii->i", U), np.einsum("kii->ki", V))
+    if not (np.isfinite(ds).all() and np.isfinite(dp).all()):
+        return None
+    return r + A @ ds + np.einsum("kmi,ki->km", B, dp)
+
+
+def consistency(problem, r, noise, declared: bool, blocks=None) -> Consistency:
     """The residuals ``r`` (lam, m, unweighted) at the solution of ``problem`` against ``noise``
-    (a :class:`cdprlib.noise.MeasurementModel`; ``declared``: the user's, or the default)."""
+    (a :class:`cdprlib.noise.MeasurementModel`; ``declared``: the user's, or the default).
+
+    blocks : (A, B) the Jacobian blocks at the solution, weighted as the problem: with them an
+        unweighted problem is tested by its noise-weighted fit (module docstring).
+    """
     rs, lam, n = problem.row_slices, problem.lam, problem.n
     rms = {RMS_KEYS[kind]: (float(np.sqrt(np.mean(r[:, sl] ** 2))) if sl.stop > sl.start else 0.0)
            for kind, sl in rs.items()}
     meas = np.ones(problem.m, bool)
     meas[rs["equilibrium"]] = False
     sd_rows = row_std(rs, problem.m, noise, quantization=False)  # (m,), by kind of row
+    tested = "fit"
+    if blocks is not None and problem.w is None and (sd_rows[meas] > 0).all():
+        w = np.where(meas, 1.0 / np.where(meas, sd_rows, 1.0), F3_WEIGHT)
+        with np.errstate(all="ignore"):
+            moved = noise_weighted_residuals(r, blocks[0], blocks[1], w)
+        if moved is not None:
+            r, tested = moved, "noise-weighted fit"
     sd, rm = sd_rows[meas], r[:, meas]
     with np.errstate(divide="ignore", invalid="ignore"):
         z = np.where(sd > 0, rm / sd, np.where(rm == 0, 0.0, np.inf))
@@ -122,7 +175,8 @@ def consistency(problem, r, noise, declared: bool) -> Consistency:
                 f"{dof} degrees of freedom, p = {p_value:.1e}, RMS "
                 f"{_and([f'{rms[RMS_KEYS[kd]]:.2e} {UNITS[kd]}' for kd in kinds])}; "
                 f"largest at set k = {top['k']} ({top['measurement']}, {zmax.max():.3g} sigma)"
-                + ("" if declared else "; the fit is unweighted (Eq. 21 as printed): declare the noise to "
-                   "weight it and to test against it"))
+                + ("" if tested == "fit" else "; tested as the fit weighted by this noise, the answer given "
+                   "is the unweighted fit (Eq. 21 as printed)")
+                + ("" if declared else ": declare the noise to test against it"))
     return Consistency(residual_rms=rms, standardized=standardized, rows=rows, outliers=outliers, chi2=chi2,
-                       dof=dof, p_value=p_value, consistent=consistent, note=note)
+                       dof=dof, p_value=p_value, consistent=consistent, tested=tested, note=note)

@@ -160,6 +160,8 @@ class CovariancePrediction:
     M : (6, ns) the start-pose map of Eq. (15) (:func:`start_map`).
     weights : (m,) or None, the row weights of a set; row_std : (lam, m) weighted row noise.
     exact_limit : whether F3 was treated as exact (infinite weight).
+    cov_start : (6, 6) the part of cov_p0 from the noise of the start set's own readings,
+        G C0 G^T (zero without an accelerometer or load cells).
     """
 
     cov_s: np.ndarray
@@ -170,6 +172,7 @@ class CovariancePrediction:
     weights: np.ndarray | None
     row_std: np.ndarray
     exact_limit: bool
+    cov_start: np.ndarray | None = None
 
     @property
     def rms_position_error(self) -> float:
@@ -237,11 +240,12 @@ def problem_covariance(problem: CalibrationProblem, A, B, s, p0, row_sd, start_s
             if kind in problem.row_slices:
                 start_sd[problem.row_slices[kind]] = sd[problem.row_slices[kind]]
     G0 = G * np.asarray(start_sd, float)[None, :]
-    cov_p0 = M @ cov_s @ M.T + G0 @ G0.T
+    cov_start = G0 @ G0.T
+    cov_p0 = M @ cov_s @ M.T + cov_start
     cov_p0 = 0.5 * (cov_p0 + cov_p0.T)
     return CovariancePrediction(cov_s=cov_s, cov_p0=cov_p0, std_p0=np.sqrt(np.clip(np.diag(cov_p0), 0.0, None)),
                                 S=S, M=M, weights=None if problem.w is None else np.array(problem.w[0]),
-                                row_std=row_std_, exact_limit=exact_limit)
+                                row_std=row_std_, exact_limit=exact_limit, cov_start=0.5 * (cov_start + cov_start.T))
 
 
 def predict_covariance(robot, log: MeasurementLog, x, p0, model: MeasurementModel, weights=None, *,

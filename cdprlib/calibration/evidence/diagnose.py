@@ -13,7 +13,11 @@ question answered by a module of its own:
   the residuals show (:mod:`.noise_estimate`); compared with the jackknife, each set left
   out in turn (:mod:`.jackknife`): residuals of a real robot are systematic, and a
   covariance scaled from them can be far too small, so when the jackknife spread of the
-  position is larger, it is the one reported. sigma^0 or l^0 without their encoders are
+  position is larger, it is the one reported. The noise of the start's own readings (an
+  accelerometer, load cells) is in no set that the jackknife leaves out: its predicted part
+  of the covariance of p0 is added to the jackknife's in quadrature (without it the
+  jackknife understated the angles of p0 with an accelerometer about tenfold, measured on
+  the 4-cable example). sigma^0 or l^0 without their encoders are
   their values at p0, and their standard deviations follow through it;
 * how biased is it? Neither spread contains the bias of the nonlinear estimator, which
   grows like the noise variance and does not shrink with lam (every set has its own pose):
@@ -66,6 +70,9 @@ class Diagnostics:
         The noise used to standardize (declared, or :data:`cdprlib.noise.DEFAULT_NOISE`).
     noise_declared : bool
     chi2, dof, p_value, consistent : the chi-square test of the standardized measured rows.
+    consistency_tested : str
+        Whose residuals the test, the per-set rows and the outliers are of: ``"fit"``, or for
+        an unweighted fit ``"noise-weighted fit"`` (:mod:`.consistency`).
     p0_std : (6,) ndarray
         The root mean square error of p0 per component: the standard deviation of
         ``uncertainty_source`` (the covariance's or the jackknife's) and the predicted bias
@@ -120,6 +127,7 @@ class Diagnostics:
     shared_std: dict = field(default_factory=dict)
     p0_bias: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
     report: object = None
+    consistency_tested: str = "fit"
 
 
 def _weakest_sentence(problem, parts: dict) -> str:
@@ -185,7 +193,11 @@ def _uncertainty(problem, x, s, p0, A, B, r, noise, declared, identifiable) -> _
     p0_cov, notes = p0_std, []
     try:
         ds, dp0 = jackknife(A, B, r if problem.w is None else r * problem.w, M)
-        jk_p0, jk_s = jackknife_std(dp0), jackknife_std(ds)
+        jk_s = jackknife_std(ds)
+        # the noise of the start's own readings (accelerometer, load cells) moves p0 but is in
+        # no set that the jackknife leaves out: its predicted part is added in quadrature
+        start_var = np.diag(pred.cov_start) if pred is not None and pred.cov_start is not None else 0.0
+        jk_p0 = np.sqrt(jackknife_std(dp0) ** 2 + np.clip(start_var, 0.0, None))
     except (np.linalg.LinAlgError, ValueError):
         ds = dp0 = None
         jk_p0, jk_s = nan6, np.full(problem.ns, np.nan)
@@ -279,7 +291,7 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
                      f"largest, below {IDENTIFIABILITY_TOL:g}): {_weakest_sentence(problem, ident.weakest_parts)}")
     st = problem.evaluate(P, s)
     r = problem.residual_at(s, st, weighted=False)
-    cons = consistency(problem, r, noise, declared)
+    cons = consistency(problem, r, noise, declared, blocks=(A, B))
     if cons.note:
         notes.append(cons.note)
     if cons.outliers:
@@ -301,6 +313,6 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
         sigma0_std=np.asarray(std["sigma0"]), uncertainty_source=unc.source, p0_std_covariance=unc.p0_cov,
         p0_std_jackknife=unc.jk_p0, admissible=adm.admissible, min_tension=adm.min_tension,
         min_tension_at=adm.min_tension_at, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
-        report=report,
+        report=report, consistency_tested=cons.tested,
     )
 
