@@ -69,6 +69,8 @@ __all__ = [
     "paper_rows",
     "residual_noise_std",
     "measurement_weights",
+    "DECLARED_RANGE",
+    "check_declared",
 ]
 
 #: The one table of default values (module docstring).
@@ -81,6 +83,11 @@ DEFAULTS = {
     "swivel_bits": 16,
     "motor_bits": 20,
 }
+
+#: The range (SI units, rad) of a declared standard deviation that is not zero: a noise of
+#: 1e-12 or below (or of 1e3 and above) is no sensor's, and its weight 1/std would be
+#: 1e12 or more (or make the residuals vanish against the exact F3 rows).
+DECLARED_RANGE = (1e-12, 1e3)
 
 #: The weight of the exact F3 rows (Eq. 13), ``DEFAULTS["equilibrium_weight"]``.
 F3_WEIGHT = DEFAULTS["equilibrium_weight"]
@@ -173,6 +180,18 @@ class MeasurementModel:
 #: The noise assumed when none is declared: the four standard deviations of :data:`DEFAULTS`.
 DEFAULT_NOISE = MeasurementModel(dl_std=DEFAULTS["dl_std"], dsigma_std=DEFAULTS["dsigma_std"],
                                  acc_std=DEFAULTS["acc_std"], tension_std=DEFAULTS["tension_std"])
+
+
+def check_declared(model: MeasurementModel) -> MeasurementModel:
+    """``model`` as a declared noise of a calibration, or ValueError: each of its standard
+    deviations is 0 (not declared) or within :data:`DECLARED_RANGE`."""
+    lo, hi = DECLARED_RANGE
+    for name in KIND_NOISE.values():
+        v = float(getattr(model, name))
+        if v != 0 and not lo <= v <= hi:
+            raise ValueError(f"the declared {name} = {v:g} is outside {lo:g} .. {hi:g} (SI units, rad): no "
+                             "sensor has that noise; declare it in SI units")
+    return model
 
 
 def paper_rows(n: int) -> dict[str, slice]:

@@ -394,3 +394,84 @@ def test_calibrate_leaves_the_guess_to_the_library(capsys, tmp_path, monkeypatch
                          "46.6", "23.9", "32.6", "--starts", "50", "--json")
     assert code == 0 and calls[-1]["guess_T0"].tolist() == [46.6, 23.9, 32.6]
     assert "by continuation from guess T0 = [46.6, 23.9, 32.6] N" in err
+
+
+@pytest.fixture(scope="module")
+def noisy_log_file(tmp_path_factory):
+    """A simulated lambda = 12 log of the paper robot with encoder noise, as a file."""
+    from cdprlib import load_robot, simulate_acquisition
+    from cdprlib.io.logs import write_log
+    from cdprlib.noise import MeasurementModel
+    from conftest import T0, TM
+    robot = load_robot(PAPER_ROBOT)
+    acq = simulate_acquisition(robot, T0, TM, 12, model=MeasurementModel(dl_std=1e-4, dsigma_std=1e-3), seed=3)
+    path = tmp_path_factory.mktemp("noisy") / "log.csv"
+    write_log(acq.to_log(), path)
+    return path
+
+
+def test_calibrate_leaves_sets_out_and_says_which(capsys, noisy_log_file):
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(noisy_log_file),
+                         "--exclude", "7", "3", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["excluded"] == [7, 3] and doc["set_numbers"] == [1, 2, 4, 5, 6, 8, 9, 10, 11, 12]
+    assert len(doc["poses"]) == 10 and "left out" in err
+    full = json.loads(run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(noisy_log_file),
+                          "--json")[1])
+    assert full["excluded"] == [] and full["set_numbers"] is None and len(full["poses"]) == 12
+    # the fit without sets 3 and 7 has the other sets' poses
+    np.testing.assert_allclose(doc["poses"][0], full["poses"][0], atol=5e-3)
+    for bad in (["0"], ["13"], ["2", "2"]):
+        code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(noisy_log_file),
+                             "--exclude", *bad, "--json")
+        assert code == 2 and out == "" and "error:" in err, bad
+
+
+def test_calibrate_sigma_equilibrium_weights_the_equilibrium_rows(capsys, noisy_log_file):
+    base = ["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(noisy_log_file), "--json"]
+    noise = ["--sigma-length", "1e-4", "--sigma-swivel", "1e-3"]
+    default = json.loads(run(capsys, *base, *noise)[1])
+    same = json.loads(run(capsys, *base, *noise, "--sigma-equilibrium", "1e-3")[1])
+    assert same["p0"] == default["p0"]  # the stated default
+    loose = json.loads(run(capsys, *base, *noise, "--sigma-equilibrium", "10")[1])
+    assert loose["success"] and loose["p0"] != default["p0"]
+    assert loose["residual_rms"]["equilibrium"] > 10 * default["residual_rms"]["equilibrium"]
+    code, out, err = run(capsys, *base, "--sigma-equilibrium", "1e-3")  # no declared noise: refused
+    assert code == 2 and out == "" and "declare the noise" in err
+
+
+@pytest.mark.parametrize("value", ["1e300", "1e-300", "5e3"])
+def test_calibrate_refuses_a_declared_noise_no_sensor_has(capsys, noisy_log_file, value):
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(noisy_log_file),
+                         "--sigma-length", value, "--sigma-swivel", "1e-3", "--json")
+    assert code == 2 and out == "" and "outside 1e-12 .. 1000" in err, err
+
+
+def test_an_overflow_or_memory_error_is_exit_2_without_a_traceback(capsys, monkeypatch):
+    import cdprlib.cli.model as model
+    for exc in (OverflowError("math range error"), MemoryError()):
+        def boom(args, exc=exc):
+            raise exc
+        monkeypatch.setattr(model, "cmd_ik", boom)
+        monkeypatch.setattr("cdprlib.cli.parser.cmd_ik", boom)
+        code, out, err = run(capsys, "ik", "--robot", str(PAPER_ROBOT), "--pose", *P0)
+        assert code == 2 and out == "" and err.startswith("cdpr: error:") and "Traceback" not in err, err
+
+
+def test_a_search_that_finds_nothing_exits_1_with_json(capsys, noisy_log_file, monkeypatch):
+    """No start of the tension-free search converges: no answer (exit 1, JSON with success
+    false and the reason), not bad input (exit 2)."""
+    import importlib
+
+    from cdprlib.calibration import SearchError
+    cal = importlib.import_module("cdprlib.calibration.calibrate")  # the module (the package's name is the function)
+
+    def nothing(*args, **kwargs):
+        raise SearchError("guess='search': none of the 32 starts (seed 0) converged")
+    monkeypatch.setattr(cal, "search_guess", nothing)
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(noisy_log_file),
+                         "--guess", "search", "--json")
+    assert code == 1, err
+    doc = json.loads(out)
+    assert doc["success"] is False and "none of the 32 starts" in doc["message"] and doc["p0"] is None

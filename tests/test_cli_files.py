@@ -107,7 +107,7 @@ def test_simulate_writes_both_files_or_neither_when_interrupted(capsys, tmp_path
     monkeypatch.undo()
     code, _, err = run(capsys, "simulate", "--robot", inputs["robot"], *SIM, "--out", out, "--truth", truth)
     assert code == 0, err
-    assert out.read_text().startswith("k,") and truth.read_text().startswith("{")
+    assert out.read_text().startswith("# tension_unit: N\nk,") and truth.read_text().startswith("{")
 
 
 @pytest.mark.parametrize("command", ["import-robot", "import-log"])

@@ -162,7 +162,9 @@ def _text_ops(raw: bytes, ops) -> bytes:
 
 CELLS = ["", "nan", "NaN", "inf", "-inf", "1e999", "abc", "1e300", "-1e300", "99999999999999999999",
          "1" + "0" * 30, "-1", "0", "1.5", " 2 ", "0x10", "1e7", "13", "12", "-0", "40", "1e-300", "\"3\""]
-LOG_LINES = LOG_TEXT.splitlines()
+# the unit line stays first (a log in newtons, so that the guess of Eq. 29 runs); the
+# mutations act on the header and the rows after it
+UNIT_LINE, *LOG_LINES = LOG_TEXT.splitlines()
 N_COLS = len(LOG_LINES[0].split(","))
 
 
@@ -227,7 +229,7 @@ def mutate_log(mutations) -> bytes:
             rows = rows[:1] + [body[i - 1] for i in m[1] if i - 1 < len(body)]
         else:
             text_ops.append(m)
-    raw = ("\n".join(",".join(r) for r in rows) + "\n").encode("utf-8")
+    raw = (UNIT_LINE + "\n" + "\n".join(",".join(r) for r in rows) + "\n").encode("utf-8")
     return _text_ops(raw, text_ops)
 
 

@@ -39,7 +39,10 @@ def _log(lam=6, n=3, seed=0) -> MeasurementLog:
 
 
 def _lines(log=None):
-    return format_log(log if log is not None else _log()).splitlines()
+    """The log's lines without its unit line when it is N (the header is line 1: a file that
+    states no unit, read as before but refused by the guess of Eq. 29)."""
+    lines = format_log(log if log is not None else _log()).splitlines()
+    return lines[1:] if lines[0] == "# tension_unit: N" else lines
 
 
 def _text(lines):
@@ -173,7 +176,7 @@ def test_rejects_k_that_is_not_a_non_negative_integer(value):
 
 def test_rejects_n_that_differs_from_the_robot():
     text = format_log(_log(n=2))
-    _reject(text, n=3, match="n = 2 cables.*robot has 3", line=1)
+    _reject(text, n=3, match="n = 2 cables.*robot has 3", line=2)  # line 1 is the unit line
 
 
 @pytest.mark.parametrize("lam", [0, 1, 2])
@@ -336,7 +339,23 @@ def test_tension_unit_line_must_precede_the_header_and_be_a_unit():
     _reject(_text(["# tension_unit: 4 N"] + lines), match="unit name", line=1)
     _reject(_text(["# tension_unit: N", "# tension_unit: N"] + lines), match="repeated", line=2)
     plain = parse_log(_text(["# a comment", lines[0], "# another"] + lines[1:]), n=3)
-    assert plain.in_newtons and plain.lam == 6
+    assert plain.tension_unit == "unstated" and not plain.in_newtons and plain.lam == 6
+    stated = parse_log(_text(["# tension_unit: N"] + lines), n=3)
+    assert stated.in_newtons and np.array_equal(stated.T, plain.T)
+
+
+def test_a_log_that_states_no_unit_is_not_read_as_newtons(robot):
+    """A file without '# tension_unit:' does not say what its T columns are (a controller's
+    torques read as newtons gave Eq. 29 a minimum 347 mm off): the guess of Eq. (29) refuses
+    it and names the line that would state the unit; the writer always writes that line."""
+    from cdprlib.calibration import initial_guess
+    text = format_log(_log())
+    assert text.splitlines()[0] == "# tension_unit: N"
+    plain = parse_log(_text(_lines()), n=3)
+    assert plain.tension_unit == "unstated"
+    with pytest.raises(ValueError, match="does not state the unit.*'# tension_unit: N' before the header"):
+        initial_guess(robot, plain)
+    assert format_log(plain) == _text(_lines())  # round trip: still no unit line
 
 
 def test_eq29_guess_refuses_a_log_not_in_newtons(robot):

@@ -210,7 +210,7 @@ def test_sensor_without_its_columns_is_an_error(paper_robot, acq):
 def test_log_columns_optional(paper_robot, acq):
     log = sensor_log(acq, paper_robot, sensors=("swivel", "accelerometer"))
     text = format_log(log)
-    assert text.splitlines()[0] == "k,T_1,T_2,T_3,dsigma_1,dsigma_2,dsigma_3,acc_x,acc_y,acc_z"
+    assert text.splitlines()[1] == "k,T_1,T_2,T_3,dsigma_1,dsigma_2,dsigma_3,acc_x,acc_y,acc_z"
     back = parse_log(text)
     assert back.dl is None and back.sensors == ("swivel", "accelerometer")
     np.testing.assert_array_equal(back.acc, log.acc)

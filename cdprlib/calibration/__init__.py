@@ -44,7 +44,8 @@ from .jacobians import STRATEGIES, EvaluatedPoint, analytic_blocks, fd_dense_blo
 from .layout import Layout, check_estimate, check_sensors, equation_count, make_layout, pack_unknowns, truth_x
 from .problem import CalibrationProblem, check_log
 from .result import CalibrationResult
-from .search import SEARCH_STARTS, SearchSummary, choose_minimum, pose_guess, sample_start_poses, search_guess
+from .search import (SEARCH_STARTS, SearchError, SearchSummary, choose_minimum, pose_guess, sample_start_poses,
+                     search_guess)
 from .solver import METHODS, SOLVERS, SolverRecord, arrow_least_squares, schur_least_squares, solve_schur, solve_scipy
 from .sparse import BorderedPattern, blocks_from_jacobian
 from .start_pose import StartPose, start_pose
@@ -53,7 +54,8 @@ from .state import PoseState, pose_block_reference
 __all__ = [
     "JACOBIANS", "METHODS", "STRATEGIES", "SOLVERS", "LOSSES",
     "CalibrationGuess", "initial_guess",
-    "GUESSES", "EQ29_STARTS", "SEARCH_STARTS", "SearchSummary", "search_guess", "pose_guess", "sample_start_poses",
+    "GUESSES", "EQ29_STARTS", "SEARCH_STARTS", "SearchError", "SearchSummary", "search_guess", "pose_guess",
+    "sample_start_poses",
     "choose_minimum",
     "CalibrationProblem", "PoseState", "check_log", "pack_unknowns", "truth_x", "pose_block_reference",
     "Layout", "make_layout", "check_sensors", "check_estimate", "equation_count",

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from ..io.logs import read_log
-from ..noise import MeasurementModel, row_std, row_weights
+from ..noise import DECLARED_RANGE, F3_WEIGHT, MeasurementModel, check_declared, row_std, row_weights
 from .evidence import diagnose, precheck
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
@@ -160,11 +160,30 @@ def _reweighted(problem, rec, loss, f_scale, noise, method, jacobian, max_nfev, 
     return problem, rec
 
 
-def _problem(robot, log, split, weights, noise, sensors, estimate) -> CalibrationProblem:
-    """The problem of the chosen blocks, weighted by ``weights`` or, with a declared noise, by it."""
+def _f3_weight(noise, weights, equilibrium_std) -> float:
+    """The weight of the F3 rows for a declared ``noise`` (checked: :func:`cdprlib.noise.check_declared`):
+    1 / ``equilibrium_std``, or :data:`cdprlib.noise.F3_WEIGHT`; ValueError for an
+    ``equilibrium_std`` without a declared noise (or with ``weights``) or out of range."""
+    if noise is not None:
+        check_declared(noise)
+    if equilibrium_std is None:
+        return F3_WEIGHT
+    if noise is None or weights is not None:
+        raise ValueError("equilibrium_std weights the F3 rows of a fit weighted by a declared noise: declare the "
+                         "noise (and give no weights)")
+    lo, hi = DECLARED_RANGE
+    if isinstance(equilibrium_std, bool) or not isinstance(equilibrium_std, (int, float)) or not (
+            lo <= equilibrium_std <= hi):
+        raise ValueError(f"equilibrium_std must be a number within {lo:g} .. {hi:g} (N, N m), got {equilibrium_std!r}")
+    return 1.0 / float(equilibrium_std)
+
+
+def _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight=F3_WEIGHT) -> CalibrationProblem:
+    """The problem of the chosen blocks, weighted by ``weights`` or, with a declared noise, by it
+    (and ``f3_weight`` on the F3 rows)."""
     problem = CalibrationProblem(robot, log, split=split, sensors=sensors, estimate=estimate)
     if noise is not None and weights is None:
-        weights = row_weights(problem.row_slices, problem.m, noise)
+        weights = row_weights(problem.row_slices, problem.m, noise, f3_weight)
     return problem if weights is None else problem.with_weights(weights)
 
 
@@ -192,6 +211,7 @@ def calibrate(
     progress: bool = False,
     sensors=None,
     estimate=(),
+    equilibrium_std: float | None = None,
 ) -> CalibrationResult:
     """Calibrate the start pose from a measurement log (Secs. 3-4 of [IMC19]_).
 
@@ -236,7 +256,14 @@ def calibrate(
         ``dl_std`` m, ``dsigma_std`` rad, ``acc_std``, ``tension_std``): it sets the weights
         (unless ``weights`` is given), standardizes the residuals and gives the uncertainty
         (:mod:`cdprlib.calibration.evidence`). Without it the residuals are standardized by
-        :data:`cdprlib.noise.DEFAULT_NOISE` and the uncertainty comes from the residuals.
+        :data:`cdprlib.noise.DEFAULT_NOISE` and the uncertainty comes from the residuals. Each
+        declared standard deviation is 0 or within :data:`cdprlib.noise.DECLARED_RANGE`
+        (ValueError otherwise: :func:`cdprlib.noise.check_declared`).
+    equilibrium_std : with ``noise``, the tolerance of the exact equilibrium rows F3 (N for a
+        force row, N m for a moment row): their weight is 1 / equilibrium_std (default
+        1 / :data:`cdprlib.noise.F3_WEIGHT` = 1e-3, the reading of F3 as known to 1 mN m);
+        ValueError without a declared noise, where the fit of Eq. (21) as printed weights
+        every row by 1.
     loss, f_scale : a robust loss (:data:`LOSSES`: ``"soft_l1"``, ``"huber"``, ``"cauchy"``;
         default ``"linear"``, plain least squares) and its scale in standard deviations of
         the noise (declared, or the default one). Row i of the measured rows then costs
@@ -288,9 +315,10 @@ def calibrate(
     """
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
     _check_options(jacobian, method, loss, f_scale, tol)
+    f3_weight = _f3_weight(noise, weights, equilibrium_std)
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
-    problem = _problem(robot, log, split, weights, noise, sensors, estimate)
+    problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)
     tg = time.perf_counter()
     guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress)
     x0 = problem.x_from_guess(guess)

@@ -21,7 +21,7 @@ import numpy as np
 from ..acquisition import tension_schedule
 from ..continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from ..kinematics import inverse_kinematics
-from ..io.logs import MeasurementLog
+from ..io.logs import UNSTATED, MeasurementLog
 from .layout import pack_unknowns
 from .problem import check_log
 
@@ -89,6 +89,13 @@ def initial_guess(robot, log: MeasurementLog, guess_T0=None, start_pose=None, st
     continuation loses an equilibrium or meets an unstable one.
     """
     check_log(robot, log)
+    if log.tension_unit == UNSTATED:
+        raise ValueError(
+            f"{log.source or 'the log'}: it does not state the unit of its T columns: the guess of Eq. (29) needs "
+            "cable tensions in N, and a controller's torques read as newtons give a wrong minimum. If they are "
+            "tensions in newtons, add the line '# tension_unit: N' before the header line; otherwise calibrate "
+            "it from a search (guess='search', cdpr calibrate --guess search), which uses no tension, or from "
+            "an explicit start pose")
     if not log.in_newtons:
         raise ValueError(
             f"{log.source or 'the log'}: its T columns are in {log.tension_unit!r}, not newtons: the guess of "

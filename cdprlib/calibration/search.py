@@ -63,9 +63,15 @@ from .problem import CalibrationProblem, check_log
 from .solver import arrow_least_squares
 from .start_pose import start_pose as solve_start_pose
 
-__all__ = ["SEARCH_STARTS", "SAME_MINIMUM_TOL", "TENSION_RANGE", "STAGE1_SETS", "STAGE2_MINIMA", "SearchSummary",
+__all__ = ["SearchError",
+           "SEARCH_STARTS", "SAME_MINIMUM_TOL", "TENSION_RANGE", "STAGE1_SETS", "STAGE2_MINIMA", "SearchSummary",
            "SEARCH_MAX_ITER", "SEARCH_FTOL", "SEARCH_XTOL", "SEARCH_GTOL", "sample_start_poses", "solve_starts",
            "admissible_minimum", "choose_minimum", "search_guess", "pose_guess"]
+
+class SearchError(ValueError):
+    """The search found no answer to start from (no start converged): not bad input, but no
+    result (the command line's exit status 1)."""
+
 
 #: Default number of start poses of the search.
 SEARCH_STARTS = 32
@@ -364,7 +370,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
         s1[u], P1[u], cost1[u], status1[u] = solve_starts(sub_problem, s_start, np.repeat(p0s[u, None], ks.size, 1))
     conv = np.flatnonzero((status1 > 0) & np.isfinite(cost1))
     if conv.size == 0:
-        raise ValueError(f"guess='search': none of the {S} starts (seed {seed}) converged; try more starts or "
+        raise SearchError(f"guess='search': none of the {S} starts (seed {seed}) converged; try more starts or "
                          "another seed, or give a start pose")
     groups1 = _distinct(s1[conv], cost1[conv], n, tol)
 
@@ -385,7 +391,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
         s2, P2, cost2, status2 = solve_starts(problem, s1[rep], P_start)
     ok2 = np.flatnonzero((status2 > 0) & np.isfinite(cost2))
     if ok2.size == 0:
-        raise ValueError(f"guess='search': the {len(follow)} lowest minima of the first stage (of {S} starts, seed "
+        raise SearchError(f"guess='search': the {len(follow)} lowest minima of the first stage (of {S} starts, seed "
                          f"{seed}) did not converge with every set; try more starts or another seed")
     groups2 = _distinct(s2[ok2], cost2[ok2], n, tol)
     # which starts reached which full minimum: a start -> its stage-1 minimum -> its stage-2 solution

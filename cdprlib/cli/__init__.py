@@ -72,3 +72,10 @@ def main(argv=None) -> int:
     except (CLIError, RobotFileError, KinematicsError, ValueError, OSError) as exc:
         print(f"cdpr: error: {exc}", file=sys.stderr)
         return 2
+    except OverflowError as exc:
+        print(f"cdpr: error: a number of the input is too large to compute with ({exc})", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("cdpr: error: out of memory: the input is too large for this machine (a log is read whole; split it "
+              "or use fewer sets)", file=sys.stderr)
+        return 2

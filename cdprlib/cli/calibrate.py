@@ -19,21 +19,29 @@ __all__ = ["cmd_calibrate", "guess_sentence"]
 
 
 def _read(args, robot):
-    """The log of ``--log`` (its warnings printed as notices), with ``--start-as-set`` applied."""
+    """(the log of ``--log``, its warnings printed as notices, with ``--exclude`` and then
+    ``--start-as-set`` applied; the log's numbers of the sets that remain, or None)."""
     import warnings
 
     from ..io.logs import read_log, with_start_as_set
+    from ..io.sets import without_sets
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         log = read_log(args.log, robot=robot)
     for w in caught:
         print(f"cdpr: notice: {w.message}", file=sys.stderr)
+    kept = None
+    if args.exclude:
+        log, kept = without_sets(log, args.exclude)
+        print(f"cdpr calibrate: sets k = {', '.join(map(str, args.exclude))} left out; the {log.lam} that remain are "
+              "numbered k = 1..{0} in the output ('set_numbers' gives their numbers in the log)".format(log.lam),
+              file=sys.stderr)
     if args.start_as_set:
         log = with_start_as_set(log)
         print("cdpr calibrate: the start (k = 0) is also measurement set k = 1 of the fit; the log's sets "
               f"k = 1..{log.lam - 1} are k = 2..{log.lam} in the output", file=sys.stderr)
-    return log
+    return log, kept
 
 
 def _noise(args):
@@ -108,23 +116,34 @@ def _print_answer(res, robot, args, log) -> None:
 def cmd_calibrate(args) -> int:
     """Calibrate the start pose from a measurement log (Eqs. 21, 15, 29).
 
-    Exit status 0 on success; 1 when the solver did not converge (the JSON then has
-    success false, the reason in message, and null answers); 2 on bad input.
+    Exit status 0 on success; 1 when the solver did not converge or the tension-free search
+    found no start that converged (the JSON then has success false, the reason in message,
+    and null answers); 2 on bad input.
     """
-    from ..calibration import calibrate
+    from ..calibration import SearchError, calibrate
 
     robot = load_robot_arg(args)
-    log = _read(args, robot)
+    log, kept = _read(args, robot)
     guess_T0 = None if args.guess_T0 is None else floats(args.guess_T0, "--guess-T0", robot.n)
     start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}", file=sys.stderr)
     noise = _noise(args)
     if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
         raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
-    res = calibrate(robot, log, guess=args.guess, guess_T0=guess_T0, start_pose=start, starts=args.starts,
-                    seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss,
-                    f_scale=args.loss_scale, progress=sys.stderr.isatty() if args.progress is None else args.progress,
-                    sensors=args.sensors, estimate=args.estimate or ())
+    try:
+        res = calibrate(robot, log, guess=args.guess, guess_T0=guess_T0, start_pose=start, starts=args.starts,
+                        seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss,
+                        f_scale=args.loss_scale,
+                        progress=sys.stderr.isatty() if args.progress is None else args.progress,
+                        sensors=args.sensors, estimate=args.estimate or (), equilibrium_std=args.sigma_equilibrium)
+    except SearchError as exc:  # no answer, not bad input: exit 1, and the JSON says why
+        print(f"cdpr calibrate: NO ANSWER: {exc}", file=sys.stderr)
+        if args.json:
+            print_json({"success": False, "message": str(exc), "guess": "search", "p0": None, "sigma0": None,
+                        "l0": None, "excluded": list(args.exclude or [])})
+        else:
+            print(f"no answer: {exc}")
+        return 1
     if res.precheck is not None:
         _print_identifiability(res.precheck)
     print(f"cdpr calibrate: {guess_sentence(res, None if guess_T0 is None else guess_T0.tolist())}, "
@@ -135,7 +154,10 @@ def cmd_calibrate(args) -> int:
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)
     if args.json:
-        print_json(res.to_json())
+        doc = res.to_json()
+        doc["excluded"] = list(args.exclude or [])
+        doc["set_numbers"] = kept
+        print_json(doc)
     elif res.success:
         _print_answer(res, robot, args, log)
     else:

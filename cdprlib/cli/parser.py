@@ -37,6 +37,8 @@ LIBRARY_CHOICES = {
     "cdprlib.equilibria:static_equilibria(starts)": 400,
     "cdprlib.acquisition:simulate_acquisition(starts)": 400,
     "cdprlib.io.irma.constants:FIRST_EQUILIBRIUM": ("set", "start"),
+    "cdprlib.noise:F3_WEIGHT": 1e3,
+    "cdprlib.noise:DECLARED_RANGE": (1e-12, 1e3),
 }
 _C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items()}
 
@@ -221,7 +223,16 @@ def _add_calibrate(sub) -> None:
     ca.add_argument("--sigma-acc", type=float, metavar="M/S2",
                     help="declared noise (std) of each accelerometer component, m/s^2")
     ca.add_argument("--sigma-tension", type=float, metavar="N",
-                    help="declared noise (std) of each measured tension (sensor 'tension'), N")
+                    help="declared noise (std) of each measured tension (sensor 'tension'), N; every declared "
+                         f"noise is within {_C['DECLARED_RANGE'][0]:g} .. {_C['DECLARED_RANGE'][1]:g} (SI units)")
+    ca.add_argument("--sigma-equilibrium", type=float, metavar="N",
+                    help="with the declared noise: the tolerance of the equilibrium rows (Eq. 13; N for a force "
+                         "row, N m for a moment row), whose weight is its inverse (default "
+                         f"{1 / _C['F3_WEIGHT']:g}: the rows are exact to 1 mN m)")
+    ca.add_argument("--exclude", nargs="+", type=int, metavar="K",
+                    help="leave the sets k = K ... out of the fit (1..lambda; the start k = 0 cannot be); the "
+                         "JSON lists them ('excluded') and gives each remaining set's number in the log "
+                         "('set_numbers'), since the output numbers the sets that remain 1..lambda'")
     ca.add_argument("--sensors", metavar="LIST",
                     help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension (the "
                          "equilibrium condition always); default: what the log holds (swivel,length when both)")

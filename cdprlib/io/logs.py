@@ -2,8 +2,9 @@ r"""The measurement log: the CSV file that an acquisition (Sec. 4) writes and th
 
 Format
 ------
-UTF-8 text, comma-separated, one header line, then one line per measurement set::
+UTF-8 text, comma-separated, the unit line, one header line, then one line per set::
 
+    # tension_unit: N
     k,T_1,T_2,T_3,dl_1,dl_2,dl_3,dsigma_1,dsigma_2,dsigma_3
     0,40.0,40.0,40.0,0.0,0.0,0.0,0.0,0.0,0.0
     1,60.0,40.0,40.0,-0.0123,0.0045,0.0031,0.0210,-0.0102,0.0077
@@ -30,12 +31,13 @@ come all or none (``dl_1`` without ``dl_2`` is a missing column), and at least o
 the increment sensors must be there.
 
 Lines that start with ``#`` are comments. Before the header, a comment of the form
-``# tension_unit: <unit>`` records the unit of the T columns: ``N`` (newtons, the
-default when the line is absent) or another unit written by an importer of a real
-controller's log (e.g. ``permille_rated_torque``, a motor torque in per mille of its
-rated torque, signed as the controller logs it). Only tensions in newtons can build the
-guess of Eq. (29); a log in another unit is calibrated from a search or an explicit
-start pose. The other columns are always SI units.
+``# tension_unit: <unit>`` records the unit of the T columns: ``N`` (newtons) or another
+unit written by an importer of a real controller's log (e.g. ``permille_rated_torque``, a
+motor torque in per mille of its rated torque, signed as the controller logs it). A log
+without the line does not say (:data:`UNSTATED`). Only a log that states ``N`` builds the
+guess of Eq. (29) (torques read as newtons gave it a minimum 347 mm off); the others are
+calibrated from a search or a start pose. The writer always writes the line. The other
+columns are always SI units.
 
 Columns may come in any order. Any other column is ignored with a notice (a
 :class:`LogWarning`; the ``cdpr`` command prints it on stderr). Blank lines are skipped.
@@ -54,12 +56,7 @@ column, and in the ``cdpr`` command with exit status 2:
 * a missing or repeated k;
 * a log whose number of cables n differs from the robot's;
 * lam < 3 measurement sets: Eq. (20) has lam (6 + n) equations in 6 lam + 2 n unknowns,
-  and needs lam > 2 to be overdetermined (Sec. 3): underdetermined for lam = 1, square
-  (no redundancy at all) for lam = 2.
-
-References
-----------
-Idà, Merlet, Carricato, CableCon 2019 [IMC19]_, Secs. 3 and 4.
+  overdetermined only for lam > 2 (Sec. 3). References: [IMC19]_, Secs. 3 and 4.
 """
 
 from __future__ import annotations
@@ -82,6 +79,7 @@ __all__ = [
     "MeasurementLog",
     "MIN_LAMBDA",
     "NEWTON",
+    "UNSTATED",
     "log_columns",
     "ACC_COLUMNS",
     "LOG_SENSORS",
@@ -98,6 +96,8 @@ MIN_LAMBDA = 3
 
 #: The tension unit of a log whose T columns are cable tensions in newtons.
 NEWTON = "N"
+#: The tension unit of a log file without a ``# tension_unit:`` line: not known.
+UNSTATED = "unstated"
 
 _UNIT = re.compile(r"^[A-Za-z][A-Za-z0-9_./-]{0,63}$")
 _META = re.compile(r"^#\s*tension_unit\s*:\s*(.*?)\s*$")
@@ -191,8 +191,8 @@ class MeasurementLog:
     tension_unit : str
         The unit of ``T``: ``"N"`` (:data:`NEWTON`) for cable tensions, or another unit
         name (a letter, then letters, digits or ``_./-``) for logs whose T columns hold
-        something else (e.g. a controller's motor torques). Only a log in newtons can
-        build the guess of Eq. (29), and only there must T be > 0.
+        something else (e.g. a controller's motor torques), or :data:`UNSTATED`. Only a log
+        in newtons builds the guess of Eq. (29); T > 0 unless another unit is stated.
     acc : ndarray, shape (lam + 1, 3), or None
         Accelerometer readings at rest, m/s^2, platform frame (absolute, row 0 included);
         None without an accelerometer.
@@ -289,7 +289,7 @@ def _check_values(T, dl, dsigma, source, lines, unit=NEWTON, acc=None) -> None:
             k, i = (int(x) for x in np.argwhere(bad)[0])
             col = ACC_COLUMNS[i] if name == "acc" else f"{name}_{i + 1}"
             raise LogError(f"value is not finite: {float(a[k, i])!r}", source=source, line=line(k), k=k, column=col)
-    bad = ~(T > 0) if unit == NEWTON else np.zeros(T.shape, bool)
+    bad = ~(T > 0) if unit in (NEWTON, UNSTATED) else np.zeros(T.shape, bool)
     if bad.any():
         k, i = (int(x) for x in np.argwhere(bad)[0])
         raise LogError(f"tension must be > 0 N, got {float(T[k, i])!r}", source=source, line=line(k), k=k, column=f"T_{i + 1}")
@@ -383,8 +383,8 @@ def _csv_rows(text: str, source: str | None) -> list[tuple[int, list[str]]]:
 
 
 def _tension_unit(rows: list, source: str | None) -> tuple[str, list]:
-    """The ``# tension_unit:`` of the comment lines (N without one), and the other lines."""
-    unit, unit_line = NEWTON, None
+    """The ``# tension_unit:`` of the comment lines (:data:`UNSTATED` without one), and the other lines."""
+    unit, unit_line = UNSTATED, None
     body = []
     for ln, row in rows:
         first = row[0].lstrip()
@@ -545,9 +545,9 @@ def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
 
 
 def format_log(log: MeasurementLog) -> str:
-    """The CSV text of a log: the ``# tension_unit:`` line unless it is N, the header, then rows k = 0..lam, numbers in shortest round-trip form."""
+    """The CSV text of a log: its ``# tension_unit:`` line, the header, rows k = 0..lam (shortest round-trip numbers)."""
     out = io.StringIO()
-    if not log.in_newtons:
+    if log.tension_unit != UNSTATED:
         out.write(f"# tension_unit: {log.tension_unit}\n")
     out.write(",".join(log_columns(log.n, length=log.dl is not None, swivel=log.dsigma is not None,
                                    accelerometer=log.acc is not None)) + "\n")
