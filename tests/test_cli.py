@@ -475,3 +475,24 @@ def test_a_search_that_finds_nothing_exits_1_with_json(capsys, noisy_log_file, m
     assert code == 1, err
     doc = json.loads(out)
     assert doc["success"] is False and "none of the 32 starts" in doc["message"] and doc["p0"] is None
+
+
+def test_calibrate_says_when_accelerometer_data_or_its_noise_go_unused(capsys, tmp_path):
+    """A log with swivel, length and accelerometer columns: by default the accelerometer is
+    not in the fit, and --sigma-acc then weights nothing; both are said, not silently dropped."""
+    from cdprlib import load_robot, simulate_acquisition
+    from cdprlib.acquisition import sensor_log
+    from cdprlib.io.logs import write_log
+    from conftest import T0, TM
+    robot = load_robot(PAPER_ROBOT)
+    acq = simulate_acquisition(robot, T0, TM, 12)
+    path = tmp_path / "acc.csv"
+    write_log(sensor_log(acq, robot, sensors=("swivel", "length", "accelerometer")), path)
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path),
+                         "--sigma-length", "1e-4", "--sigma-swivel", "1e-3", "--sigma-acc", "0.01", "--json")
+    assert code == 0, err
+    assert "accelerometer columns (acc_x, acc_y, acc_z) are not used" in err
+    assert "--sensors swivel,length,accelerometer" in err and "--sigma-acc is not used" in err
+    code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path),
+                         "--sensors", "swivel,length,accelerometer", "--json")
+    assert code == 0 and "not used" not in err, err

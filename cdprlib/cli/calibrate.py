@@ -61,6 +61,24 @@ def _noise(args):
                             acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
 
 
+def _unused_inputs(args, log, res) -> list[str]:
+    """What the user gave that the calibration did not use: the log's accelerometer columns
+    (by default they are used only without swivel or length data) and --sigma-acc /
+    --sigma-tension for sensors not in the fit."""
+    used = set(res.sensors)
+    notes = []
+    if log.acc is not None and "accelerometer" not in used:
+        notes.append("the log's accelerometer columns (acc_x, acc_y, acc_z) are not used: with swivel and length "
+                     "data the default sensors are those two; add them with --sensors "
+                     + ",".join(list(res.sensors) + ["accelerometer"]))
+    for option, sensor, value in (("--sigma-acc", "accelerometer", args.sigma_acc),
+                                  ("--sigma-tension", "tension", args.sigma_tension)):
+        if value is not None and sensor not in used:
+            notes.append(f"{option} is not used: the fit has no {sensor} rows (--sensors "
+                         f"{','.join(res.sensors)})")
+    return notes
+
+
 def guess_sentence(res, guess_T0=None) -> str:
     """How the result's initial guess was made, from the result (``guess.source``, ``search``)."""
     source = str(getattr(res.guess, "source", "eq29"))
@@ -144,6 +162,8 @@ def cmd_calibrate(args) -> int:
         else:
             print(f"no answer: {exc}")
         return 1
+    for note in _unused_inputs(args, log, res):
+        print(f"cdpr calibrate: notice: {note}", file=sys.stderr)
     if res.precheck is not None:
         _print_identifiability(res.precheck)
     print(f"cdpr calibrate: {guess_sentence(res, None if guess_T0 is None else guess_T0.tolist())}, "
