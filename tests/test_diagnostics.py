@@ -125,7 +125,11 @@ def test_swapped_cables_and_a_flipped_sign_are_inconsistent(robot, case24, mangl
         bad = _with(log, None, -log.dsigma)
     res = calibrate(robot, bad, guess=guess, max_nfev=3000)
     if mangle == "swap":
-        assert res.success  # the solver converges to an answer that the evidence disowns
+        # the solver converges, to an answer that the evidence disowns: a cable would have to
+        # push there (no answer, exit 1), and the residuals are far from the noise
+        assert res.status > 0 and not res.success and res.admissible is False and "would have to push" in res.message
+        assert res.consistent is False and "not consistent" in res.message
+        return
     if res.success:
         assert res.consistent is False and "not consistent" in res.message
         assert max(r["max_standardized"] for r in res.evidence.rows) > 100
@@ -361,3 +365,45 @@ def test_diagnose_from_the_solver_blocks_equals_from_the_jacobian(robot, case24)
     assert from_blocks.condition_number == pytest.approx(from_jac.condition_number, rel=1e-6)
     np.testing.assert_allclose(from_blocks.p0_std, from_jac.p0_std, rtol=1e-9)
     np.testing.assert_allclose(res.p0_std, from_jac.p0_std, rtol=1e-9)  # calibrate passes the solver's blocks
+
+
+def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys, tmp_path, monkeypatch):
+    """A minimum where Eq. (12) needs a negative tension (a slack cable: -0.48 N on the 2025 run)
+    is not an answer: success false, exit 1, the message naming the set and the cable."""
+    import importlib
+    from cdprlib.calibration.evidence.admissibility import Admissibility
+    acq, guess = case24
+    diag_mod = importlib.import_module("cdprlib.calibration.evidence.diagnose")
+
+    def pushing(problem, s, p0, st):
+        return Admissibility(admissible=False, min_tension=-0.48, min_tension_at=(7, 2),
+                             note="not admissible: cable 2 would have to push at the pose of set k = 7 (tension "
+                                  "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
+    monkeypatch.setattr(diag_mod, "admissibility", pushing)
+    res = calibrate(robot, acq.to_log(), guess=guess)
+    assert not res.success and res.admissible is False
+    assert "cable 2 would have to push at the pose of set k = 7" in res.message
+    assert res.to_json()["p0"] is None
+    path = tmp_path / "log.csv"
+    write_log(acq.to_log(), path)
+    code = cli.main(["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path), "--json"])
+    out = capsys.readouterr()
+    assert code == 1 and json.loads(out.out)["success"] is False
+
+
+@pytest.mark.parametrize("unit", ["dl in cm", "dl in mm", "dsigma in degrees"])
+def test_increments_no_robot_could_make_are_refused_naming_the_unit(robot, case24, unit):
+    """A log in the wrong unit fails at once with the likely unit named (the solver spent tens
+    of seconds on such logs before failing)."""
+    acq, guess = case24
+    log = acq.to_log()
+    if unit == "dl in cm":
+        bad, what = _with(log, dl=100.0 * log.dl), "in cm or mm"
+    elif unit == "dl in mm":
+        bad, what = _with(log, dl=1000.0 * log.dl), "in cm or mm"
+    else:
+        bad, what = _with(log, dsigma=np.degrees(log.dsigma)), "in degrees"
+    with pytest.raises(ValueError, match=f"no robot makes that increment.*{what}"):
+        calibrate(robot, bad, guess=guess)
+    with pytest.raises(ValueError, match="no robot makes that increment"):
+        calibrate(robot, bad, guess="search")

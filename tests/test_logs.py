@@ -386,3 +386,16 @@ def test_without_start_set_inverts_with_start_as_set():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="does not repeat the start"):
         without_start_set(log)  # its row 1 is a measured set, not the start again
+
+
+def test_a_value_too_small_for_a_double_is_refused_not_read_as_zero():
+    lines = _lines()
+    _reject(_text(_set(lines, 3, "dl_1", "1e-400")), match="too small for a double", line=3, column="dl_1")
+    ok = parse_log(_text(_set(lines, 3, "dl_1", "0.0e-400")), n=3)  # a zero written so is a zero
+    assert ok.dl[1, 0] == 0.0
+
+
+def test_a_long_comment_line_does_not_refuse_the_log():
+    lines = _lines()
+    log = parse_log(_text(["# " + "x" * 200_000] + lines), n=3)
+    assert log.lam == 6

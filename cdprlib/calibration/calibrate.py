@@ -305,7 +305,9 @@ def calibrate(
     -------
     CalibrationResult. ``success`` is False (with the reason in ``message``) when the NLLS
     solver hit its evaluation limit or stalled, when Eq. (15) for the start pose did not
-    converge, or when the problem is not identifiable; such a result is not an answer.
+    converge, when the problem is not identifiable, or when the answer is not admissible (a
+    cable would have to push at p0 or at a solved pose: the message names the set and the
+    cable); such a result is not an answer.
 
     Raises
     ------

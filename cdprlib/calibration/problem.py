@@ -50,14 +50,51 @@ from .state import PoseState, evaluate, pose_rates
 __all__ = ["CalibrationProblem", "check_log"]
 
 
+#: An increment no robot could make: a length increment above this many times the robot's
+#: size (the largest distance between two pulleys plus the platform's and the pulleys' own
+#: size), or a swivel increment above pi (half a turn of a pulley between the start and a
+#: set). Such logs are in the wrong unit (cm, mm, degrees), and the solver would spend tens
+#: of seconds on them before failing.
+MAX_DL_PER_SIZE = 3.0
+MAX_DSIGMA = np.pi
+
+
+def robot_size(robot) -> float:
+    """A length scale of ``robot``, m: the largest distance between two pulley points d_i, plus
+    twice the largest attachment distance and pulley radius."""
+    d = np.asarray(robot.d, float)
+    span = float(np.max(np.linalg.norm(d[:, None] - d[None], axis=-1)))
+    return span + 2.0 * float(np.max(np.linalg.norm(robot.attachment, axis=-1))) + 2.0 * float(np.max(robot.radius))
+
+
+def _check_increments(robot, log) -> None:
+    """LogError for an increment no robot could make (:data:`MAX_DL_PER_SIZE`, :data:`MAX_DSIGMA`),
+    naming the set, the column and the likely unit."""
+    size = robot_size(robot)
+    for name, data, limit, unit in (("dl", log.dl, MAX_DL_PER_SIZE * size, "m: in cm or mm?"),
+                                    ("dsigma", log.dsigma, MAX_DSIGMA, "rad: in degrees?")):
+        if data is None:
+            continue
+        big = np.abs(np.asarray(data, float)) > limit
+        if big.any():
+            k, i = (int(v) for v in np.argwhere(big)[0])
+            what = (f"{MAX_DL_PER_SIZE:g} x the robot's size ({size:.3g} m)" if name == "dl"
+                    else "pi (half a turn of the pulley)")
+            raise LogError(f"{name}_{i + 1} = {float(data[k, i]):.6g} at k = {k} is more than {what}: no robot makes "
+                           f"that increment; {int(big.sum())} value(s) like it. The column must be in {unit}",
+                           source=log.source, k=k, column=f"{name}_{i + 1}")
+
+
 def check_log(robot, log) -> None:
-    """Raise TypeError / :class:`cdprlib.io.logs.LogError` unless ``log`` is a usable log for ``robot``."""
+    """Raise TypeError / :class:`cdprlib.io.logs.LogError` unless ``log`` is a usable log for ``robot``
+    (its cable count, its number of sets, increments a robot could make)."""
     if not isinstance(log, MeasurementLog):
         raise TypeError(f"log must be a MeasurementLog (see cdprlib.io.logs.read_log), got {type(log).__name__}")
     if log.n != robot.n:
         raise LogError(f"the log has n = {log.n} cables, the robot {robot.name!r} has {robot.n}", source=log.source)
     if log.lam < MIN_LAMBDA:  # MeasurementLog already enforces it; kept for clarity
         raise LogError(f"lam = {log.lam} < {MIN_LAMBDA}: Eq. (21) is underdetermined", source=log.source)
+    _check_increments(robot, log)
 
 
 def _readings(log: MeasurementLog, layout) -> tuple[dict, dict]:

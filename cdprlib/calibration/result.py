@@ -51,7 +51,7 @@ class CalibrationResult:
     status : the NLLS solver's code (:data:`cdprlib.lm.STATUS_MESSAGES`: > 0 converged,
         1 gtol, 2 ftol, 3 xtol, 5 zero residual; 0 evaluation limit; -1 stalled; -2 guess
         outside the model's domain).
-    success : bool, converged, the start pose found, identifiable and finite; message : str.
+    success : bool, converged, the start pose found, identifiable, admissible and finite; message : str.
     time_s : wall time of the NLLS solve (Eq. 21) and the start-pose solve (Eq. 15), s;
         timings : {"guess_s" (when calibrate built the guess), "nlls_s", "start_pose_s",
         "diagnostics_s"}.
@@ -206,8 +206,8 @@ def _outcome(rec, sp, diag, finite: bool) -> tuple[str, bool, np.ndarray, float]
         return (f"{rec.message}; but the start pose from sigma0, l0 (Eq. 15) did not converge: {sp.message}", False,
                 canonical_pose(sp.x), sp.residual_norm)
     message, success = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual_norm:.2e})", True
-    if diag is not None and not diag.identifiable:
-        success = False
+    if diag is not None and not (diag.identifiable and diag.admissible):
+        success = False  # not determined, or a cable would have to push: no answer
     if not finite:
         success, message = False, message + "; but the answer has non-finite numbers"
     if diag is not None and diag.notes:

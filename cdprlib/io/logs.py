@@ -103,6 +103,7 @@ _UNIT = re.compile(r"^[A-Za-z][A-Za-z0-9_./-]{0,63}$")
 _META = re.compile(r"^#\s*tension_unit\s*:\s*(.*?)\s*$")
 
 _NAME = re.compile(r"^(T|dl|dsigma)_([1-9][0-9]*)$")
+_COMMENT_CHARS = 4096
 
 #: The accelerometer columns of a log (m/s^2, platform frame).
 ACC_COLUMNS = ("acc_x", "acc_y", "acc_z")
@@ -372,8 +373,11 @@ def _csv_rows(text: str, source: str | None) -> list[tuple[int, list[str]]]:
         raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
     if text.startswith("\ufeff"):
         text = text[1:]
+    # long comment lines cut (they exceeded the csv module's field limit and refused the log)
+    lines = (ln[:_COMMENT_CHARS] + "\n" if len(ln) > _COMMENT_CHARS and ln.lstrip().startswith("#") else ln
+             for ln in io.StringIO(text, newline=""))
     try:
-        rows = list(csv.reader(io.StringIO(text, newline="")))
+        rows = list(csv.reader(lines))
     except csv.Error as exc:
         raise LogError(f"not CSV text ({exc})", source=source) from None
     # csv.reader gives one row per physical line (a blank line is an empty row), so the
@@ -487,6 +491,8 @@ def _value(text: str, source: str | None, line: int, k: int, column: str) -> flo
         raise LogError(f"not a number: {s!r}", source=source, line=line, k=k, column=column) from None
     if not math.isfinite(v):
         raise LogError(f"value is not finite: {s!r}", source=source, line=line, k=k, column=column)
+    if v == 0.0 and any(c in "123456789" for c in s.lower().partition("e")[0]):
+        raise LogError(f"{s!r} is too small for a double: it would read as 0", source=source, line=line, k=k, column=column)
     return v
 
 
@@ -560,13 +566,10 @@ def format_log(log: MeasurementLog) -> str:
 def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
     """The log with its start row repeated as the first measurement set, shape (lam + 2, n).
 
-    Row k = 0 stays the start; row k = 1 is the start again (zero increments, the start
-    tensions); the old rows k = 1..lam become k = 2..lam + 1. Calibrating this log puts
-    the start equilibrium's own measurements and its equilibrium condition into the fit
-    of Eq. (21), next to the lam measured sets, instead of using them only afterwards in
-    Eq. (15) for p0: the fitted pose of set k = 1 is then the start pose. (This is how the
-    IRMA lab's own homing code treats a run: its first logged equilibrium is a measured
-    set of the fit, with lengths and angles relative to the controller's zero.)
+    Row k = 1 is the start again (zero increments, the start tensions); the old rows k =
+    1..lam become k = 2..lam + 1. The start's own measurements and equilibrium then enter the
+    fit of Eq. (21), not only Eq. (15): the fitted pose of set k = 1 is the start pose (how
+    the IRMA lab's homing code treats a run's first logged equilibrium).
     """
     def rep(a):
         return None if a is None else np.concatenate([a[:1], a], axis=0)
@@ -575,12 +578,8 @@ def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
 
 
 def without_start_set(log: MeasurementLog) -> MeasurementLog:
-    """The inverse of :func:`with_start_as_set`: ``log`` without its row k = 1, shape (lam, n).
-
-    Row 1 must repeat row 0 (the start measured again: zero increments, the start's tensions
-    and accelerometer reading), exactly; ValueError otherwise, naming the columns that differ.
-    ``with_start_as_set`` of the result is ``log`` again.
-    """
+    """The inverse of :func:`with_start_as_set`: ``log`` without its row k = 1, shape (lam, n). Row 1 must
+    repeat row 0 exactly (else ValueError naming the columns that differ)."""
     arrays = {"T": log.T, "dl": log.dl, "dsigma": log.dsigma, "acc": log.acc}
     differ = [name for name, a in arrays.items() if a is not None and not np.array_equal(a[1], a[0])]
     if log.lam < 1 or differ:

@@ -41,6 +41,6 @@ def admissibility(problem, s, p0, st) -> Admissibility:
     if not admissible:
         where = "at p0" if k == 0 else f"at the pose of set k = {k}"
         note = (f"not admissible: cable {i + 1} would have to push {where} (tension {min_tension:.3g} N "
-                "by Eq. (12))")
+                "by Eq. (12)): a slack cable, or the wrong minimum; no answer")
     return Admissibility(admissible=admissible, min_tension=min_tension, min_tension_at=(int(k), int(i) + 1),
                          note=note)
