@@ -496,3 +496,32 @@ def test_calibrate_says_when_accelerometer_data_or_its_noise_go_unused(capsys, t
     code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path),
                          "--sensors", "swivel,length,accelerometer", "--json")
     assert code == 0 and "not used" not in err, err
+
+
+def test_the_exit_status_is_the_contract_of_the_checks(capsys, tmp_path):
+    """0: every check passed; 3: an answer whose residuals the noise does not explain (one winch
+    1.5 % short, one swivel sign flipped: they exited 0, 10 mm and 745 mm off); 1: no answer;
+    checks_failed names the checks in the JSON whatever the status."""
+    from cdprlib import load_robot, simulate_acquisition
+    from cdprlib.io.logs import MeasurementLog, write_log
+    from cdprlib.noise import MeasurementModel
+    from conftest import T0, TM
+    robot = load_robot(PAPER_ROBOT)
+    acq = simulate_acquisition(robot, T0, TM, 60, model=MeasurementModel(dl_std=1e-4, dsigma_std=1e-3), seed=5)
+    log = acq.to_log()
+    cases = {"clean": (log.dl, log.dsigma, 0, []),
+             "winch short": (log.dl * np.array([1, 0.985, 1]), log.dsigma, 3, ["inconsistent"]),
+             "swivel flipped": (log.dl, log.dsigma * np.array([1, -1, 1]), 3, ["inconsistent"]),
+             "dead encoder": (log.dl * np.array([1, 0, 1]), log.dsigma, 1, None)}
+    for name, (dl, ds, expect, failed) in cases.items():
+        path = tmp_path / f"{name.replace(' ', '_')}.csv"
+        write_log(MeasurementLog(T=log.T, dl=dl, dsigma=ds), path)
+        code, out, err = run(capsys, "calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path), "--json")
+        doc = json.loads(out)
+        assert code == expect, (name, code, doc["checks_failed"], err)
+        if failed is not None:
+            assert doc["checks_failed"] == failed, name
+        else:
+            assert doc["success"] is False and doc["checks_failed"] and doc["p0"] is None, name
+        if code == 3:
+            assert doc["success"] is True and doc["p0"] is not None and "NOT CONSISTENT" in err, name

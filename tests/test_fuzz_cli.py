@@ -6,7 +6,8 @@ truncated files, shuffled, duplicated and dropped rows, columns, a byte order ma
 bytes) and the command's arguments, and runs one ``cdpr`` command in this process
 (``cdprlib.cli.main(argv)`` with stdout and stderr captured). Whatever the input:
 
-* the exit status is 0, 1 or 2 (argparse's own exits included), never an exception;
+* the exit status is 0, 1, 2 or 3 (argparse's own exits included), never an exception; for
+  calibrate, 0 exactly when checks_failed is empty and 3 exactly when it is ["inconsistent"];
 * standard output is empty or one JSON document, read by a parser that refuses NaN and
   Infinity; with exit status 0 it is that document, and its numbers answer the question
   (a calibrated p0, a forward-problem residual within the threshold);
@@ -255,15 +256,18 @@ def check(argv, json_expected=True):
     code, out, err = run_cli(argv)
     event(f"exit status {code}")  # pytest --hypothesis-show-statistics shows the mix
     where = f"cdpr {' '.join(argv)}\n--- stdout:\n{out[:2000]}\n--- stderr:\n{err[-2000:]}"
-    assert code in (0, 1, 2), where
+    assert code in (0, 1, 2, 3), where
     assert "Traceback" not in err and "np.float64" not in err, where
     doc = None
     if out:
         assert json_expected, where
         doc = json.loads(out, parse_constant=refuse_constant)  # one whole document, no NaN/Infinity
         assert isinstance(doc, dict), where
-    if code == 0 and json_expected:
+    if code in (0, 3) and json_expected:
         assert doc is not None, where
+    if doc is not None and "checks_failed" in doc:  # calibrate: the exit status is the contract
+        failed = doc["checks_failed"]
+        assert (code == 0) == (failed == []) and (code == 3) == (failed == ["inconsistent"]), where
     if code == 2:
         assert out == "" and "error:" in err.strip().splitlines()[-1], where
     return code, doc, where
@@ -346,8 +350,8 @@ def test_fuzz_calibrate(files, robot_m, log_m, method, guess_t0, choice):
         argv += ["--guess-T0", "42", "39", "41"]
     code, doc, where = check(argv)
     if doc is not None:
-        assert doc["success"] is (code == 0), where
-    if code == 0:
+        assert doc["success"] is (code in (0, 3)), where  # 3: an answer the noise does not explain
+    if code in (0, 3):
         assert len(doc["p0"]) == 6 and -math.pi < doc["p0"][5] <= math.pi, where
         assert len(doc["poses"]) >= 3, where
         assert set(doc["parameters"]) == set(doc["parameters_std"]) == set(doc["estimate"]), where

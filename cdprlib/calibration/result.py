@@ -127,8 +127,26 @@ class CalibrationResult:
     precheck: object = None
     evidence: Diagnostics | None = None
 
+    @property
+    def checks_failed(self) -> list[str]:
+        """The checks the answer failed, as short codes (empty for an answer that passed every
+        one): ``not_converged`` (the solve of Eq. 21 or of Eq. 15 did not converge, or the
+        answer is not finite), ``not_identifiable``, ``inadmissible`` (a cable would have to
+        push), ``inconsistent`` (the residuals are not consistent with the noise: the model
+        does not explain the data). Without the evidence only ``not_converged`` is checked."""
+        failed = []
+        if not self.success and (self.identifiable is not False and self.admissible is not False):
+            failed.append("not_converged")
+        if self.identifiable is False:
+            failed.append("not_identifiable")
+        if self.admissible is False:
+            failed.append("inadmissible")
+        if self.consistent is False:
+            failed.append("inconsistent")
+        return failed
+
     def to_json(self) -> dict:
-        """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message"}``
+        """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message", "checks_failed"}``
         and the evidence ``{"identifiable", "condition_number", "p0_std", "p0_bias", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
         "p_value", "consistency_tested", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
@@ -151,7 +169,7 @@ class CalibrationResult:
             "sigma0": arr(self.sigma0, ok), "l0": arr(self.l0, ok), "p0": arr(self.p0, ok),
             "poses": np.asarray(self.poses).tolist() if ok else None,
             "cost": num(self.cost), "nfev": int(self.nfev), "njev": int(self.njev), "time_s": float(self.time_s),
-            "success": ok, "message": str(self.message),
+            "success": ok, "message": str(self.message), "checks_failed": self.checks_failed,
             "identifiable": None if self.identifiable is None else bool(self.identifiable),
             "condition_number": None if self.evidence is None else num(self.condition_number),
             "p0_std": arr(self.p0_std, ok), "p0_bias": arr(self.p0_bias, ok), "l0_std": arr(self.l0_std, ok),

@@ -50,10 +50,12 @@ def main(argv=None) -> int:
     -------
     int
         0 on success; 1 when a subcommand found no answer (``fgs``: no solution;
-        ``calibrate``: not converged or not identifiable; ``derive``: a form not
-        verified); 2 on bad input (the error is printed on stderr as one line
-        ``cdpr: error: ...``, without a traceback). Bad usage exits through argparse
-        (``SystemExit`` with status 2), ``--help`` with status 0.
+        ``calibrate``: not converged, not identifiable or not admissible; ``derive``: a
+        form not verified); 2 on bad input (the error is printed on stderr as one line
+        ``cdpr: error: ...``, without a traceback); 3 from ``calibrate`` for an answer whose
+        residuals are not consistent with the noise (:func:`cdprlib.cli.calibrate.cmd_calibrate`).
+        Bad usage exits through argparse (``SystemExit`` with status 2), ``--help`` with
+        status 0.
     """
     args = build_parser().parse_args(positional_negatives(sys.argv[1:] if argv is None else list(argv)))
     import numpy as np  # only now: `cdpr --help` and bad usage exit above without numpy

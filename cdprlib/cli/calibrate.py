@@ -134,9 +134,18 @@ def _print_answer(res, robot, args, log) -> None:
 def cmd_calibrate(args) -> int:
     """Calibrate the start pose from a measurement log (Eqs. 21, 15, 29).
 
-    Exit status 0 on success; 1 when the solver did not converge or the tension-free search
-    found no start that converged (the JSON then has success false, the reason in message,
-    and null answers); 2 on bad input.
+    Exit status (the contract: JSON ``checks_failed`` says which checks failed):
+
+    * 0: an answer that passed every check: converged, identifiable, admissible and
+      consistent with the noise (declared, or the default);
+    * 1: no answer (not converged, not identifiable, a cable would have to push, or no start
+      of the tension-free search converged; the JSON then has success false, the reason in
+      message, and null answers);
+    * 2: bad input;
+    * 3: an answer, but its residuals are not consistent with the noise: the model does not
+      explain the data (model error, or a corrupted log). The JSON carries it with its
+      uncertainty (then the jackknife's or the residuals', not the declared noise's alone).
+    
     """
     from ..calibration import SearchError, calibrate
 
@@ -157,8 +166,8 @@ def cmd_calibrate(args) -> int:
     except SearchError as exc:  # no answer, not bad input: exit 1, and the JSON says why
         print(f"cdpr calibrate: NO ANSWER: {exc}", file=sys.stderr)
         if args.json:
-            print_json({"success": False, "message": str(exc), "guess": "search", "p0": None, "sigma0": None,
-                        "l0": None, "excluded": list(args.exclude or [])})
+            print_json({"success": False, "message": str(exc), "checks_failed": ["search_failed"], "guess": "search",
+                        "p0": None, "sigma0": None, "l0": None, "excluded": list(args.exclude or [])})
         else:
             print(f"no answer: {exc}")
         return 1
@@ -169,7 +178,10 @@ def cmd_calibrate(args) -> int:
     print(f"cdpr calibrate: {guess_sentence(res, None if guess_T0 is None else guess_T0.tolist())}, "
           f"{res.timings.get('guess_s', 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, {args.jacobian} "
           "Jacobian)", file=sys.stderr)
-    verdict = "converged" if res.success else ("NOT IDENTIFIABLE" if res.identifiable is False else "NOT CONVERGED")
+    verdict = ("converged" if res.success and res.consistent is not False else
+               "converged, NOT CONSISTENT WITH THE NOISE" if res.success else
+               "NOT IDENTIFIABLE" if res.identifiable is False else
+               "NOT ADMISSIBLE" if res.admissible is False else "NOT CONVERGED")
     print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)
@@ -182,4 +194,6 @@ def cmd_calibrate(args) -> int:
         _print_answer(res, robot, args, log)
     else:
         print(f"{verdict.lower()}: {res.message}")
-    return 0 if res.success else 1
+    if not res.success:
+        return 1
+    return 3 if res.consistent is False else 0

@@ -169,9 +169,13 @@ def _add_simulate(sub) -> None:
 
 
 _CALIBRATE_DESCRIPTION = (
-    "Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 converged and "
-    "identifiable; 1 not converged or not identifiable (the JSON then has success false, the reason in message, "
-    "and null answers); 2 bad input. The JSON carries the evidence: identifiable, condition_number, p0_std, "
+    "Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 an answer that passed "
+    "every check (converged, identifiable, admissible, consistent with the declared or the default noise); 1 no "
+    "answer: not converged, not identifiable, a cable would have to push, or the search found no start (the "
+    "JSON then has success false, the reason in message, and null answers); 2 bad input; 3 an answer whose "
+    "residuals are not consistent with the noise: the model does not explain the data (model error, or a "
+    "corrupted log). checks_failed lists the failed checks (not_converged, not_identifiable, inadmissible, "
+    "inconsistent, search_failed). The JSON carries the evidence: identifiable, condition_number, p0_std, "
     "l0_std, sigma0_std, residual_rms, outliers, consistent, admissible, min_tension; guess (eq29, pose, search) "
     "and, for a tension-free guess, search (starts, converged, reached_best, tolerance, minima, best_cost, "
     "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed). time_s "
