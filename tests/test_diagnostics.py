@@ -407,3 +407,15 @@ def test_increments_no_robot_could_make_are_refused_naming_the_unit(robot, case2
         calibrate(robot, bad, guess=guess)
     with pytest.raises(ValueError, match="no robot makes that increment"):
         calibrate(robot, bad, guess="search")
+
+
+@pytest.mark.parametrize("loss", ["soft_l1", "huber", "cauchy"])
+def test_robust_losses_converge_on_the_real_run(loss):
+    """The GRAB homing run (systematic residuals): the reweighting settles (it stopped after 30
+    rounds, exit 1, for every loss); the answer is robust-cost stationary."""
+    from conftest import ROOT
+    robot = cdprlib.load_robot(ROOT / "data" / "real" / "grab33_2019" / "grab33.toml")
+    log = cdprlib.io.logs.read_log(ROOT / "data" / "real" / "grab33_2019" / "grab33_log.csv")
+    res = calibrate(robot, log, guess="search", loss=loss)
+    assert res.success, res.message
+    assert "reweighted" in res.message and "did not settle" not in res.message

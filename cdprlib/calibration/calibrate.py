@@ -47,8 +47,10 @@ JACOBIANS = tuple(STRATEGIES)
 LOSSES = ("linear", "soft_l1", "huber", "cauchy")
 
 #: Rounds of reweighting allowed for a robust loss, and the change of the row weights
-#: below which the reweighting has converged.
-IRLS_MAX_ROUNDS, IRLS_TOL = 30, 1e-6
+#: below which the reweighting has converged (it has also converged when a round lowers the
+#: robust cost by less than ftol times itself). On the real GRAB run the weights settle
+#: linearly: soft_l1, huber and cauchy need 80, 50 and 38 rounds there (30 were not enough).
+IRLS_MAX_ROUNDS, IRLS_TOL = 200, 1e-6
 
 _EPS = np.finfo(float).eps
 
@@ -123,24 +125,42 @@ def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progr
                         start_pose=start_pose)
 
 
+def _robust_cost(loss, r, c, base) -> float:
+    """0.5 sum of c^2 rho((r / c)^2) over the measured rows (r unweighted, (lam, m)), plus the
+    plain weighted square of the rows never down-weighted (c infinite: the F3 rows)."""
+    finite = np.isfinite(c)
+    cs = np.where(finite, c, 1.0)
+    return float(0.5 * np.sum(np.where(finite, cs ** 2 * _rho(loss, (r / cs) ** 2), (r * base) ** 2)))
+
+
 def _reweighted(problem, rec, loss, f_scale, noise, method, jacobian, max_nfev, tol):
-    """Iteratively reweighted least squares for a robust loss (see :func:`calibrate`), from a plain solution."""
+    """Iteratively reweighted least squares for a robust loss (see :func:`calibrate`), from a plain solution.
+
+    Each round solves Eq. (21) with the row weights sqrt(rho'(z)) of the previous solution: a
+    majorize-minimize step, so the robust cost never rises. It has converged when the weights
+    change by less than :data:`IRLS_TOL`, or when a round lowers the robust cost by less
+    than ``ftol`` times itself (the answer then moves by less than the solver's own
+    tolerance; on real logs with systematic residuals the weights settle only linearly, or
+    trade places between rows of equal cost). It stops after :data:`IRLS_MAX_ROUNDS` rounds.
+    """
     lam = problem.lam
     sd = row_std(problem.row_slices, problem.m, noise, quantization=False)  # each kind of row's noise
     c = np.where(sd > 0, f_scale * sd, np.inf)[None, :] * np.ones((lam, 1))  # F3 rows: never down-weighted
     base = np.ones((lam, problem.m)) if problem.w is None else problem.w
     omega = np.ones((lam, problem.m))
     nfev, njev = rec.nfev, rec.njev
+    cost_prev = math.inf
     for _ in range(IRLS_MAX_ROUNDS):
         s, P = problem.split_x(rec.x)
         st = problem.evaluate(P, s)
         r = problem.residual_at(s, st, weighted=False) if st is not None else None
         if r is None:
             break
+        cost = _robust_cost(loss, r, c, base)
         new = _rho1(loss, (r / c) ** 2)
-        if np.abs(new - omega).max() < IRLS_TOL:
+        if np.abs(new - omega).max() < IRLS_TOL or cost_prev - cost <= tol["ftol"] * cost:
             break
-        omega = new
+        omega, cost_prev = new, cost
         problem = problem.with_weights(base * np.sqrt(omega))
         rec = SOLVERS[method](problem, rec.x, jacobian=jacobian, max_nfev=max_nfev, **tol)
         nfev, njev = nfev + rec.nfev, njev + rec.njev
@@ -152,9 +172,7 @@ def _reweighted(problem, rec, loss, f_scale, noise, method, jacobian, max_nfev, 
     st = problem.evaluate(P, s)
     r = problem.residual_at(s, st, weighted=False) if st is not None else None
     if r is not None:
-        finite = np.isfinite(c)
-        cs = np.where(finite, c, 1.0)
-        rec.cost = float(0.5 * np.sum(np.where(finite, cs ** 2 * _rho(loss, (r / cs) ** 2), (r * base) ** 2)))
+        rec.cost = _robust_cost(loss, r, c, base)
     rec.nfev, rec.njev = nfev, njev
     rec.message = f"{rec.message} ({loss} loss, f_scale {f_scale:g} sigma, reweighted)"
     return problem, rec
