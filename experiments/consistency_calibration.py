@@ -46,6 +46,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
+from _cases import ROBOTS, SENSOR_SETS  # noqa: E402
 from _provenance import RESULTS, Provenance  # noqa: E402
 
 import cdprlib  # noqa: E402
@@ -59,19 +60,6 @@ from cdprlib.statics import specific_force  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 
 NAME = "consistency_calibration"
-ROBOTS = {
-    "cablecon2019": (ROOT / "data" / "robots" / "cablecon2019.toml", [40.0] * 3, [80.0] * 3, 60),
-    "example_4cables": (ROOT / "data" / "robots" / "example_4cables.toml", [20.0] * 4, [35.0] * 4, 56),
-}
-#: label -> sensors (the sets of experiments/sensors_study.py)
-SENSOR_SETS = {
-    "swivel+length (paper)": ("swivel", "length"),
-    "length only": ("length",),
-    "swivel only": ("swivel",),
-    "length+accelerometer": ("length", "accelerometer"),
-    "swivel+accelerometer": ("swivel", "accelerometer"),
-    "all (swivel+length+accelerometer)": ("swivel", "length", "accelerometer"),
-}
 #: the noise of the logs: the default one, without the load cells (no tension error)
 NOISE = MeasurementModel(dl_std=DEFAULT_NOISE.dl_std, dsigma_std=DEFAULT_NOISE.dsigma_std,
                          acc_std=DEFAULT_NOISE.acc_std)

@@ -40,6 +40,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
+from _cases import ROBOTS  # noqa: E402
 from _provenance import RESULTS, Provenance  # noqa: E402
 
 import cdprlib  # noqa: E402
@@ -47,10 +48,7 @@ from cdprlib.calibration import SEARCH_STARTS, calibrate  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 
 NAME = "search_recovery"
-CASES = {
-    "cablecon2019": (ROOT / "data" / "robots" / "cablecon2019.toml", [40.0] * 3, [80.0] * 3, 60),
-    "example_4cables": (ROOT / "data" / "robots" / "example_4cables.toml", [20.0] * 4, [35.0] * 4, 56),
-}
+CASES = ROBOTS
 #: The calibrated p0 recovers the truth when within this (max over the coordinates, m and rad).
 RECOVERY_TOL = 1e-8
 

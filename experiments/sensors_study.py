@@ -71,6 +71,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
+from _cases import SENSOR_SETS  # noqa: E402
 from cdprlib.noise import MeasurementModel  # noqa: E402
 from cdprlib.acquisition import simulate_acquisition  # noqa: E402
 from cdprlib.calibration import CalibrationProblem, calibrate, initial_guess  # noqa: E402
@@ -105,15 +106,6 @@ LAM_PROTOTYPE = 60
 #: The SIMULATED prototype's systematic errors: swivel-axis tilt (deg) and winch scale error (fraction).
 TILT_DEG, SCALE_ERROR = 1.0, 0.01
 
-#: label -> sensors
-SENSOR_SETS = {
-    "swivel+length (paper)": ("swivel", "length"),
-    "length only": ("length",),
-    "swivel only": ("swivel",),
-    "length+accelerometer": ("length", "accelerometer"),
-    "swivel+accelerometer": ("swivel", "accelerometer"),
-    "all (swivel+length+accelerometer)": ("swivel", "length", "accelerometer"),
-}
 #: label -> estimated groups
 GROUP_SETS = {
     "none": (),
