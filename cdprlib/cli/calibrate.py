@@ -35,8 +35,7 @@ def _read(args, robot):
     if args.exclude:
         log, kept = without_sets(log, args.exclude)
         print(f"cdpr calibrate: sets k = {', '.join(map(str, args.exclude))} left out; the {log.lam} that remain are "
-              "numbered k = 1..{0} in the output ('set_numbers' gives their numbers in the log)".format(log.lam),
-              file=sys.stderr)
+              f"numbered k = 1..{log.lam} in the output ('set_numbers' gives their numbers in the log)", file=sys.stderr)
     if args.start_as_set:
         log = with_start_as_set(log)
         print("cdpr calibrate: the start (k = 0) is also measurement set k = 1 of the fit; the log's sets "
@@ -145,7 +144,6 @@ def cmd_calibrate(args) -> int:
     * 3: an answer, but its residuals are not consistent with the noise: the model does not
       explain the data (model error, or a corrupted log). The JSON carries it with its
       uncertainty (then the jackknife's or the residuals', not the declared noise's alone).
-    
     """
     from ..calibration import SearchError, calibrate
 
