@@ -26,9 +26,10 @@ def without_sets(log: MeasurementLog, sets) -> tuple[MeasurementLog, list[int]]:
     if bad:
         raise ValueError(f"{log.source or 'the log'}: cannot leave out set(s) k = {', '.join(map(str, bad))}: the "
                          f"measured sets are k = 1..{log.lam} (k = 0 is the start)")
-    if len(set(ks)) != len(ks):
+    drop = set(ks)
+    if len(drop) != len(ks):
         raise ValueError(f"sets to leave out are repeated: {ks}")
-    keep = [k for k in range(1, log.lam + 1) if k not in set(ks)]
+    keep = [k for k in range(1, log.lam + 1) if k not in drop]
     if not keep:
         raise ValueError(f"{log.source or 'the log'}: leaving out every measured set leaves nothing to fit")
     rows = [0] + keep
