@@ -22,8 +22,9 @@ import time
 import numpy as np
 
 from ..io.logs import read_log
+from ..io.sets import repeated_sets, without_sets
 from ..noise import DECLARED_RANGE, F3_WEIGHT, MeasurementModel, check_declared, row_std, row_weights
-from .evidence import diagnose, precheck
+from .evidence import diagnose, plausible_limits, precheck
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
 from .problem import CalibrationProblem
@@ -230,6 +231,7 @@ def calibrate(
     sensors=None,
     estimate=(),
     equilibrium_std: float | None = None,
+    plausible: dict | None = None,
 ) -> CalibrationResult:
     """Calibrate the start pose from a measurement log (Secs. 3-4 of [IMC19]_).
 
@@ -311,6 +313,16 @@ def calibrate(
     estimate : parameter groups estimated with the start pose (``"winch-scale"``,
         ``"swivel-axis"``; :data:`cdprlib.calibration.blocks.PARAMETER_GROUPS`); the refused
         ones (:data:`~cdprlib.calibration.blocks.REFUSED_GROUPS`) raise ValueError with the reason.
+    plausible : {group: limit}, the plausible range of an estimated group (default
+        :data:`cdprlib.calibration.evidence.PLAUSIBLE`: winch factors within 0.05 of 1, swivel
+        axes tilted at most 5 degrees, 0.0873 rad), in the group's ``PLAUSIBLE_UNIT``. An
+        estimate outside it is named in ``result.implausible`` (check ``implausible_parameter``):
+        the group has absorbed something else the model misses.
+
+    A set that repeats another one exactly, in every column (:func:`cdprlib.io.sets.repeated_sets`:
+    a copied row, no new measurement), is left out of the fit and named in
+    ``result.repeated_sets`` (check ``repeated_sets``); ``result.set_numbers`` then gives the
+    log's k of each fitted set, so that the copies do not shrink the uncertainty.
 
     With sensors or groups other than the paper's, the choice is checked before solving
     (:func:`cdprlib.calibration.evidence.precheck`: the count of equations and unknowns, then
@@ -336,9 +348,25 @@ def calibrate(
     tol = dict(ftol=ftol, xtol=xtol, gtol=gtol)
     _check_options(jacobian, method, loss, f_scale, tol)
     f3_weight = _f3_weight(noise, weights, equilibrium_std)
+    plausible_limits(plausible)  # checked before any work
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
-    problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)
+    problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)  # checks the log
+    repeats, set_numbers = repeated_sets(log), None
+    if repeats:
+        logged = log
+        log, set_numbers = without_sets(log, [k for g in repeats for k in g[1:]])
+        rows = np.array([0] + set_numbers)
+        if weights is not None and np.ndim(weights) == 2 and np.shape(weights)[0] == logged.lam:
+            weights = np.asarray(weights)[rows[1:] - 1]  # the fitted sets' rows
+        if guess_T0 is not None and guess in (None, "eq29"):  # the schedule of Sec. 4 is the whole log's
+            guess = initial_guess(robot, logged, guess_T0=guess_T0, start_pose=start_pose,
+                                  starts=EQ29_STARTS if starts is None else starts, seed=seed, progress=progress)
+            guess_T0 = None
+        if isinstance(guess, CalibrationGuess) and guess.poses.shape[0] == logged.lam + 1:
+            guess = CalibrationGuess(T=guess.T[rows], poses=guess.poses[rows], sigma0=guess.sigma0, l0=guess.l0,
+                                     margin=guess.margin[rows], source=guess.source)
+        problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)
     tg = time.perf_counter()
     guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress)
     x0 = problem.x_from_guess(guess)
@@ -358,4 +386,5 @@ def calibrate(
         diag = diagnose(problem, rec.x, rec.jac, sp.x, noise, blocks=rec.blocks)
     t3 = time.perf_counter()
     timings = {"guess_s": t0 - tg, "nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}
-    return make_result(problem, rec, sp, guess, method, jacobian, timings, diag, search, pre=pre)
+    return make_result(problem, rec, sp, guess, method, jacobian, timings, diag, search, pre=pre, plausible=plausible,
+                       repeats=repeats, set_numbers=set_numbers)

@@ -20,7 +20,7 @@ import scipy.sparse
 from ..fgs import wrap_angle
 from ..kinematics import inverse_kinematics
 from ..rotation import canonical_angles
-from .evidence import Diagnostics
+from .evidence import Diagnostics, implausible_parameters, plausible_limits
 from .guess import CalibrationGuess
 from .search import SearchSummary
 
@@ -75,6 +75,12 @@ class CalibrationResult:
     precheck : the identifiability report at the guess
         (:class:`~cdprlib.calibration.evidence.IdentifiabilityReport`), made when the sensors
         or the estimated groups differ from the paper's; else None.
+    implausible : one sentence per estimated group with an element outside its plausible range
+        (:mod:`cdprlib.calibration.evidence.plausibility`); empty when all are plausible.
+    repeated_sets : the groups of measurement sets that repeated one another exactly in the
+        log (:func:`cdprlib.io.sets.repeated_sets`, the log's k): only the first of each group
+        was fitted, so that a copied set does not count as a new measurement.
+    set_numbers : the log's k of each fitted set 1..lam (None when every set was fitted).
     evidence : everything :func:`~cdprlib.calibration.evidence.diagnose` found
         (:class:`~cdprlib.calibration.evidence.Diagnostics`, with the report at the solution),
         or None when it was not asked for or there is no answer.
@@ -125,6 +131,9 @@ class CalibrationResult:
     admissible: bool | None = None
     min_tension: float = math.nan
     precheck: object = None
+    implausible: list = field(default_factory=list)
+    repeated_sets: list = field(default_factory=list)
+    set_numbers: list | None = None
     evidence: Diagnostics | None = None
 
     @property
@@ -133,7 +142,10 @@ class CalibrationResult:
         one): ``not_converged`` (the solve of Eq. 21 or of Eq. 15 did not converge, or the
         answer is not finite), ``not_identifiable``, ``inadmissible`` (a cable would have to
         push), ``inconsistent`` (the residuals are not consistent with the noise: the model
-        does not explain the data). Without the evidence only ``not_converged`` is checked."""
+        does not explain the data), ``implausible_parameter`` (an estimated group outside its
+        plausible range: ``implausible``), ``repeated_sets`` (the log repeats sets exactly:
+        ``repeated_sets``). Without the evidence only ``not_converged`` and ``repeated_sets``
+        are checked."""
         failed = []
         if not self.success and (self.identifiable is not False and self.admissible is not False):
             failed.append("not_converged")
@@ -143,6 +155,10 @@ class CalibrationResult:
             failed.append("inadmissible")
         if self.consistent is False:
             failed.append("inconsistent")
+        if self.implausible:
+            failed.append("implausible_parameter")
+        if self.repeated_sets:
+            failed.append("repeated_sets")
         return failed
 
     def to_json(self) -> dict:
@@ -152,7 +168,8 @@ class CalibrationResult:
         "p_value", "consistency_tested", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
         :meth:`cdprlib.calibration.search.SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one),
         ``{"sensors", "estimate", "parameters", "parameters_std", "identifiability"}``
-        (``identifiability``: the pre-check's report, or null); the answers are null when
+        (``identifiability``: the pre-check's report, or null), ``{"implausible", "repeated_sets",
+        "set_numbers"}``; the answers are null when
         ``success`` is False, and every non-finite number is null (the document is strict JSON)."""
         ok = bool(self.success)
 
@@ -186,6 +203,9 @@ class CalibrationResult:
             "parameters": {k: arr(v, ok) for k, v in self.parameters.items()},
             "parameters_std": {k: arr(v, ok) for k, v in self.parameters_std.items()},
             "identifiability": None if self.precheck is None else self.precheck.to_json(),
+            "implausible": [str(t) for t in self.implausible],
+            "repeated_sets": [[int(k) for k in g] for g in self.repeated_sets],
+            "set_numbers": None if self.set_numbers is None else [int(k) for k in self.set_numbers],
         }
 
 
@@ -199,6 +219,18 @@ def canonical_pose(p: np.ndarray) -> np.ndarray:
                                      and -np.pi < chi <= np.pi):
         p[3:] = canonical_angles(p[3:])
     return p
+
+
+def repeats_sentence(repeats) -> str:
+    """The repeated sets of a log (groups of k), for the result's message."""
+    shown = 4
+    groups = "; ".join(f"k = {', '.join(map(str, g[1:]))} repeat{'s' if len(g) == 2 else ''} k = {g[0]}"
+                       for g in repeats[:shown])
+    if len(repeats) > shown:
+        groups += f"; and {len(repeats) - shown} more groups"
+    copies = sum(len(g) - 1 for g in repeats)
+    return (f"the log repeats sets exactly, in every column: {copies} copies ({groups}); only the first of each "
+            "was fitted, a copy being no new measurement")
 
 
 def search_sentence(sm: SearchSummary) -> str:
@@ -246,16 +278,26 @@ def _start_values(problem, s, p0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: dict, diag: Diagnostics | None = None,
-                search: SearchSummary | None = None, pre=None) -> CalibrationResult:
+                search: SearchSummary | None = None, pre=None, plausible=None, repeats=(),
+                set_numbers=None) -> CalibrationResult:
     """The :class:`CalibrationResult` of a solver record (:class:`~cdprlib.calibration.solver.SolverRecord`),
-    its start pose, its evidence and the pre-check's report ``pre``."""
+    its start pose, its evidence, the pre-check's report ``pre``, the plausible ranges in force
+    (:func:`~cdprlib.calibration.evidence.plausible_limits`; None: the defaults), and the repeated
+    sets of the log left out of the fit (``repeats``, ``set_numbers``: see :class:`CalibrationResult`)."""
     s, P = problem.split_x(rec.x)
     finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
     message, success, p0, p0_res = _outcome(rec, sp, diag, finite)
+    sh = problem.layout.shared(s)
+    parameters = {g: np.array(sh[g]) for g in problem.estimate}
+    implausible = implausible_parameters(parameters, plausible_limits(plausible)) if success else []
+    notes = list(implausible)
+    if repeats:
+        notes.append(repeats_sentence(repeats))
+    if notes:
+        message = message + "; " + "; ".join(notes)
     if search is not None:
         message = message + "; " + search_sentence(search)
     sigma0, l0 = _start_values(problem, s, p0)
-    sh = problem.layout.shared(s)
     ev = {}
     if diag is not None:
         ev = dict(identifiable=bool(diag.identifiable), condition_number=float(diag.condition_number),
@@ -270,11 +312,13 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
     params_std = {g: np.array(diag.shared_std[g]) if diag is not None and g in diag.shared_std
                   else np.full(sh[g].size, np.nan) for g in problem.estimate}
     return CalibrationResult(
-        sigma0=sigma0, l0=l0, p0=p0, poses=np.array(P), parameters={g: np.array(sh[g]) for g in problem.estimate},
+        sigma0=sigma0, l0=l0, p0=p0, poses=np.array(P), parameters=parameters,
         x=np.array(rec.x), fun=np.array(rec.fun if rec.fun is not None else np.full((problem.lam, problem.m), np.nan)),
         jac=rec.jac, cost=float(rec.cost), nfev=int(rec.nfev), njev=int(rec.njev), iterations=int(rec.iterations),
         status=int(rec.status), success=bool(success), message=message,
         time_s=timings["nlls_s"] + timings["start_pose_s"], method=method, jacobian=jacobian, guess=guess,
         p0_residual=p0_res, timings=timings, search=search, sensors=problem.sensors, estimate=problem.estimate,
-        parameters_std=params_std, precheck=pre, evidence=diag, **ev,
+        parameters_std=params_std, precheck=pre, implausible=implausible,
+        repeated_sets=[tuple(int(k) for k in g) for g in repeats],
+        set_numbers=None if set_numbers is None else [int(k) for k in set_numbers], evidence=diag, **ev,
     )

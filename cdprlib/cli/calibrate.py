@@ -60,6 +60,28 @@ def _noise(args):
                             acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
 
 
+def _plausible(args):
+    """{group: limit} of ``--plausible GROUP=LIMIT`` (a ``deg`` suffix for degrees), or None;
+    CLIError for a malformed one (the library checks the group and the value)."""
+    if not args.plausible:
+        return None
+    limits = {}
+    for text in args.plausible:
+        name, eq, value = text.partition("=")
+        value = value.strip()
+        scale = 1.0
+        if value.endswith("deg"):
+            value, scale = value[:-3], math.pi / 180.0
+        try:
+            limits[name.strip()] = float(value) * scale
+        except ValueError:
+            raise CLIError(f"--plausible takes GROUP=LIMIT (e.g. winch-scale=0.05, swivel-axis=5deg), got {text!r}") \
+                from None
+        if not eq:
+            raise CLIError(f"--plausible takes GROUP=LIMIT (e.g. winch-scale=0.05, swivel-axis=5deg), got {text!r}")
+    return limits
+
+
 def _unused_inputs(args, log, res) -> list[str]:
     """What the user gave that the calibration did not use: the log's accelerometer columns
     (by default they are used only without swivel or length data) and --sigma-acc /
@@ -141,9 +163,13 @@ def cmd_calibrate(args) -> int:
       of the tension-free search converged; the JSON then has success false, the reason in
       message, and null answers);
     * 2: bad input;
-    * 3: an answer, but its residuals are not consistent with the noise: the model does not
-      explain the data (model error, or a corrupted log). The JSON carries it with its
-      uncertainty (then the jackknife's or the residuals', not the declared noise's alone).
+    * 3: an answer that a check of the data warns about (``checks_failed``): its residuals
+      are not consistent with the noise (``inconsistent``: the model does not explain the
+      data, from a model error or a corrupted log; the uncertainty is then the jackknife's or
+      the residuals', not the declared noise's alone), an estimated parameter group is
+      outside its plausible range (``implausible_parameter``: it has absorbed something
+      else), or the log repeats sets exactly (``repeated_sets``: the copies were left out of
+      the fit). The JSON carries the answer with its uncertainty.
     """
     from ..calibration import SearchError, calibrate
 
@@ -160,7 +186,8 @@ def cmd_calibrate(args) -> int:
                         seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss,
                         f_scale=args.loss_scale,
                         progress=sys.stderr.isatty() if args.progress is None else args.progress,
-                        sensors=args.sensors, estimate=args.estimate or (), equilibrium_std=args.sigma_equilibrium)
+                        sensors=args.sensors, estimate=args.estimate or (), equilibrium_std=args.sigma_equilibrium,
+                        plausible=_plausible(args))
     except SearchError as exc:  # no answer, not bad input: exit 1, and the JSON says why
         print(f"cdpr calibrate: NO ANSWER: {exc}", file=sys.stderr)
         if args.json:
@@ -176,8 +203,11 @@ def cmd_calibrate(args) -> int:
     print(f"cdpr calibrate: {guess_sentence(res, None if guess_T0 is None else guess_T0.tolist())}, "
           f"{res.timings.get('guess_s', 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, {args.jacobian} "
           "Jacobian)", file=sys.stderr)
-    verdict = ("converged" if res.success and res.consistent is not False else
-               "converged, NOT CONSISTENT WITH THE NOISE" if res.success else
+    words = {"inconsistent": "NOT CONSISTENT WITH THE NOISE", "implausible_parameter": "AN IMPLAUSIBLE PARAMETER",
+             "repeated_sets": "REPEATED SETS LEFT OUT"}
+    warned = [words.get(c, c.upper()) for c in res.checks_failed] if res.success else []
+    verdict = ("converged" if res.success and not warned else
+               "converged, BUT " + ", ".join(warned) if res.success else
                "NOT IDENTIFIABLE" if res.identifiable is False else
                "NOT ADMISSIBLE" if res.admissible is False else "NOT CONVERGED")
     print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
@@ -186,7 +216,9 @@ def cmd_calibrate(args) -> int:
     if args.json:
         doc = res.to_json()
         doc["excluded"] = list(args.exclude or [])
-        doc["set_numbers"] = kept
+        if kept is not None:  # the fitted sets' numbers in the log before --exclude
+            fitted = doc["set_numbers"] or range(1, len(kept) + 1)
+            doc["set_numbers"] = [kept[k - 1] for k in fitted]
         print_json(doc)
     elif res.success:
         _print_answer(res, robot, args, log)
@@ -194,4 +226,4 @@ def cmd_calibrate(args) -> int:
         print(f"{verdict.lower()}: {res.message}")
     if not res.success:
         return 1
-    return 3 if res.consistent is False else 0
+    return 3 if res.checks_failed else 0

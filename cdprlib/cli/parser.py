@@ -39,6 +39,7 @@ LIBRARY_CHOICES = {
     "cdprlib.io.irma.constants:FIRST_EQUILIBRIUM": ("set", "start"),
     "cdprlib.noise:F3_WEIGHT": 1e3,
     "cdprlib.noise:DECLARED_RANGE": (1e-12, 1e3),
+    "cdprlib.calibration.evidence.plausibility:PLAUSIBLE": {"winch-scale": 0.05, "swivel-axis": 0.08726646259971647},
 }
 _C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items()}
 
@@ -170,12 +171,15 @@ def _add_simulate(sub) -> None:
 
 _CALIBRATE_DESCRIPTION = (
     "Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 an answer that passed "
-    "every check (converged, identifiable, admissible, consistent with the declared or the default noise); 1 no "
+    "every check (converged, identifiable, admissible, consistent with the declared or the default noise, every "
+    "estimated parameter plausible, no repeated set); 1 no "
     "answer: not converged, not identifiable, a cable would have to push, or the search found no start (the "
-    "JSON then has success false, the reason in message, and null answers); 2 bad input; 3 an answer whose "
-    "residuals are not consistent with the noise: the model does not explain the data (model error, or a "
-    "corrupted log). checks_failed lists the failed checks (not_converged, not_identifiable, inadmissible, "
-    "inconsistent, search_failed). The JSON carries the evidence: identifiable, condition_number, p0_std, "
+    "JSON then has success false, the reason in message, and null answers); 2 bad input; 3 an answer that a "
+    "check of the data warns about: residuals not consistent with the noise (the model does not explain the "
+    "data: model error, or a corrupted log), an estimated parameter outside its plausible range (it has "
+    "absorbed something else), or sets that repeat others exactly (copies, left out of the fit). checks_failed "
+    "lists the failed checks (not_converged, not_identifiable, inadmissible, inconsistent, "
+    "implausible_parameter, repeated_sets, search_failed). The JSON carries the evidence: identifiable, condition_number, p0_std, "
     "l0_std, sigma0_std, residual_rms, outliers, consistent, admissible, min_tension; guess (eq29, pose, search) "
     "and, for a tension-free guess, search (starts, converged, reached_best, tolerance, minima, best_cost, "
     "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed). time_s "
@@ -243,6 +247,12 @@ def _add_calibrate(sub) -> None:
     ca.add_argument("--estimate", metavar="LIST",
                     help="parameter groups estimated with the start pose, comma-separated: winch-scale (one factor "
                          "per winch), swivel-axis (two tilt angles per pulley); checked for identifiability first")
+    plausible = _C["PLAUSIBLE"]
+    ca.add_argument("--plausible", action="append", metavar="GROUP=LIMIT",
+                    help="the plausible range of an estimated group, which an estimate must not leave "
+                         f"(check implausible_parameter): winch-scale=F, |factor - 1| <= F (default "
+                         f"{plausible['winch-scale']:g}); swivel-axis=A, each swivel axis tilted at most A rad, or "
+                         f"A deg written 5deg (default {plausible['swivel-axis']:.4g} rad, 5 deg); repeatable")
     ca.add_argument("--loss", choices=_C["LOSSES"], default="linear",
                     help="robust loss, as scipy names them (default linear: least squares)")
     ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",

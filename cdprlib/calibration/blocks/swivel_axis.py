@@ -21,14 +21,15 @@ References: [IMC19]_, Eqs. (3), (23)-(28).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from ...rotation import cross
 from ..state import Rates, tension_rates
 
-__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "size", "nominal", "check", "pattern", "columns",
-           "tilt_rotations", "tilted_frames", "tilted_robot", "rates"]
+__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "PLAUSIBLE", "PLAUSIBLE_UNIT", "size", "nominal", "check", "pattern",
+           "columns", "deviation", "describe", "tilt_rotations", "tilted_frames", "tilted_robot", "rates"]
 
 #: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "swivel-axis"
@@ -37,6 +38,12 @@ DESCRIPTION = ("two tilt angles (alpha_i about i_i, beta_i about j_i, rad) of ea
                "swivel axis k_i, about D_i (nominal 0)")
 #: The group changes the robot's geometry: the kinematics depends on it.
 KINEMATIC = True
+#: The default plausible range of a pulley's tilt: the angle between its true and nominal
+#: swivel axes at most 5 degrees (in rad). A pulley mounted further off its drawing would be
+#: seen; a larger estimated tilt has absorbed something else (a model error, a wrong file).
+PLAUSIBLE = math.radians(5.0)
+#: The unit of :data:`PLAUSIBLE` and of :func:`deviation`.
+PLAUSIBLE_UNIT = "rad"
 
 
 def size(n: int) -> int:
@@ -68,6 +75,21 @@ def pattern(kind: str, n: int) -> np.ndarray | None:
 def columns(inp, kind: str) -> None:
     """None: the group's columns all come through the kinematics (:func:`rates`)."""
     return None
+
+
+def deviation(values) -> np.ndarray:
+    """(n,) each pulley's tilt: the angle between its tilted and nominal swivel axes k_i, rad.
+
+    With R_i = exp(alpha_i [i_i]x) exp(beta_i [j_i]x), k_i . R_i k_i = cos(alpha_i) cos(beta_i),
+    whatever the frame.
+    """
+    ab = np.asarray(values, float).reshape(-1, 2)
+    return np.arccos(np.clip(np.cos(ab[:, 0]) * np.cos(ab[:, 1]), -1.0, 1.0))
+
+
+def describe(values, i: int) -> str:
+    """Pulley i (0-based) of the group in words, for a message."""
+    return f"pulley {i + 1} swivel axis tilted {math.degrees(float(deviation(values)[i])):.2f} deg"
 
 
 def _rodrigues(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "size", "nominal", "check", "pattern", "columns"]
+__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "PLAUSIBLE", "PLAUSIBLE_UNIT", "size", "nominal", "check", "pattern",
+           "columns", "deviation", "describe"]
 
 #: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "winch-scale"
@@ -19,6 +20,12 @@ NAME = "winch-scale"
 DESCRIPTION = "one factor per winch: true length increment = factor x logged increment (nominal 1)"
 #: The group does not change the robot's geometry.
 KINEMATIC = False
+#: The default plausible range of a factor: |c_i - 1| <= PLAUSIBLE. A winch's transmission
+#: ratio or drum radius is known far better than 5 % from its drawings; a factor further off
+#: has absorbed something else (a model error, a wrong robot file).
+PLAUSIBLE = 0.05
+#: The unit of :data:`PLAUSIBLE` and of :func:`deviation`.
+PLAUSIBLE_UNIT = "relative"
 
 
 def size(n: int) -> int:
@@ -51,3 +58,14 @@ def columns(inp, kind: str) -> np.ndarray | None:
     i = np.arange(dl.shape[-1])
     A[:, i, i] = -dl
     return A
+
+
+def deviation(values) -> np.ndarray:
+    """(n,) how far each factor is from nominal: |c_i - 1| (in :data:`PLAUSIBLE_UNIT`)."""
+    return np.abs(np.asarray(values, float) - 1.0)
+
+
+def describe(values, i: int) -> str:
+    """Element i (0-based) of the group in words, for a message."""
+    c = float(np.asarray(values, float)[i])
+    return f"winch {i + 1} factor {c:.4g} ({(c - 1.0) * 100:+.1f} %)"

@@ -13,6 +13,8 @@
 * :mod:`.consistency` - are the residuals consistent with the noise, which sets are outliers?
   (:func:`consistency`);
 * :mod:`.admissibility` - is it physical? (:func:`admissibility`);
+* :mod:`.plausibility` - is each estimated parameter within its stated range?
+  (:func:`implausible_parameters`);
 * :mod:`.diagnose` - all of them for a solution (:func:`diagnose`, :class:`Diagnostics`).
 """
 
@@ -27,6 +29,7 @@ from .identifiability import (IDENTIFIABILITY_TOL, Identifiability, Identifiabil
                               jacobian_spectrum, precheck, weakest_parts)
 from .jackknife import jackknife, jackknife_std
 from .noise_estimate import noise_from_residuals, residual_noise, residual_variance_coefficients
+from .plausibility import PLAUSIBLE, implausible_parameters, plausible_limits
 
 __all__ = [
     "Admissibility", "admissibility", "second_order_bias",
@@ -36,4 +39,5 @@ __all__ = [
     "IDENTIFIABILITY_TOL", "Identifiability", "IdentifiabilityError", "IdentifiabilityReport", "JacobianSpectrum",
     "conditioning", "identifiability", "identifiability_report", "jacobian_spectrum", "precheck", "weakest_parts",
     "jackknife", "jackknife_std", "noise_from_residuals", "residual_noise", "residual_variance_coefficients",
+    "PLAUSIBLE", "implausible_parameters", "plausible_limits",
 ]

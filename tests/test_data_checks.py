@@ -1,0 +1,173 @@
+"""Checks of the data that name a likely cause: copied sets, and estimated parameters no robot has.
+
+* A copied set (the same equilibrium logged twice, or a stretch of the log written again)
+  is found, reported (``repeated_sets``) and left out of the fit, so that it does not
+  shrink the uncertainty; a set that only returns to an earlier set-point is no copy.
+* Each parameter group has a plausible range; an estimate outside it is
+  ``implausible_parameter`` (exit status 3), and the range can be changed.
+"""
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cdprlib.acquisition import simulate_acquisition
+from cdprlib.calibration import calibrate
+from cdprlib.calibration.blocks import swivel_axis, winch_scale
+from cdprlib.calibration.blocks.swivel_axis import tilted_frames
+from cdprlib.calibration.evidence import PLAUSIBLE, implausible_parameters, plausible_limits
+from cdprlib.cli import main
+from cdprlib.io.logs import MeasurementLog, write_log
+from cdprlib.io.sets import repeated_sets
+from cdprlib.noise import MeasurementModel
+from conftest import PAPER_ROBOT, T0, TM
+
+NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
+
+
+@pytest.fixture(scope="module")
+def noisy(paper_robot):
+    """The Sec. 5.1 acquisition at lam = 60 with the default noise (0.1 mm, 1 mrad)."""
+    return simulate_acquisition(paper_robot, T0, TM, 60, model=NOISE, seed=3)
+
+
+def _rows(log, rows):
+    def take(a):
+        return None if a is None else np.asarray(a)[rows]
+    return MeasurementLog(T=take(log.T), dl=take(log.dl), dsigma=take(log.dsigma), acc=take(log.acc),
+                          tension_unit=log.tension_unit)
+
+
+# ------------------------------------------------------------------ copied sets
+
+def test_each_set_logged_twenty_times_is_found(noisy):
+    log = noisy.to_log()
+    copied = _rows(log, [0] + [k for k in range(1, 61) for _ in range(20)])
+    groups = repeated_sets(copied)
+    assert len(groups) == 60
+    assert groups[0] == tuple(range(1, 21)) and groups[-1] == tuple(range(1181, 1201))
+
+
+def test_a_log_written_twice_is_found(noisy):
+    log = noisy.to_log()
+    twice = _rows(log, [0] + list(range(1, 61)) * 2)
+    groups = repeated_sets(twice)
+    assert groups == [(k, k + 60) for k in range(1, 61)]
+
+
+def test_returns_to_a_set_point_are_no_copies(paper_robot, noisy):
+    """The schedule of Sec. 4 returns to every set-point on the way down; with quantized
+    encoders and no other noise the readings there are the same counts: not copies."""
+    quantized = simulate_acquisition(paper_robot, T0, TM, 60,
+                                     model=MeasurementModel(quantize=True, drum_radius=0.03), seed=3).to_log()
+    cols = np.hstack([quantized.T, quantized.dl, quantized.dsigma])[1:]
+    assert len({row.tobytes() for row in cols}) < 60  # the same readings do come back ...
+    assert repeated_sets(quantized) == []  # ... and are no copies
+    assert repeated_sets(noisy.to_log()) == []
+    assert repeated_sets(simulate_acquisition(paper_robot, T0, TM, 60).to_log()) == []
+
+
+def test_copies_do_not_shrink_the_uncertainty(paper_robot, noisy):
+    log = noisy.to_log()
+    plain = calibrate(paper_robot, log, noise=NOISE)
+    assert plain.success and plain.checks_failed == [] and plain.repeated_sets == []
+    copied = _rows(log, [0] + [k for k in range(1, 61) for _ in range(20)])
+    res = calibrate(paper_robot, copied, noise=NOISE)
+    assert res.success and "repeated_sets" in res.checks_failed
+    np.testing.assert_allclose(res.p0_std, plain.p0_std, rtol=1e-9)  # not 1/sqrt(20) of it
+    np.testing.assert_allclose(res.p0, plain.p0, rtol=0, atol=1e-10)
+    assert res.set_numbers == [1 + 20 * j for j in range(60)] and len(res.poses) == 60
+    assert "copies" in res.message
+    doc = res.to_json()
+    assert doc["repeated_sets"][0] == list(range(1, 21)) and "repeated_sets" in doc["checks_failed"]
+
+
+def test_copies_with_a_rebuilt_schedule(paper_robot, noisy):
+    """With guess_T0 the schedule of Sec. 4 is rebuilt for the whole log, then the copies are left out."""
+    log = noisy.to_log()
+    twice = _rows(log, [0] + [k for k in range(1, 61) for _ in range(2)])
+    res = calibrate(paper_robot, twice, guess_T0=[46.6, 23.9, 32.6], noise=NOISE)
+    assert res.success and res.checks_failed == ["repeated_sets"], res.message
+    np.testing.assert_allclose(res.p0, calibrate(paper_robot, log, guess_T0=[46.6, 23.9, 32.6], noise=NOISE).p0,
+                               rtol=0, atol=1e-9)
+
+
+def test_cli_copied_sets_exit_3_with_their_numbers(paper_robot, noisy, tmp_path, capsys):
+    log = noisy.to_log()
+    path = tmp_path / "copied.csv"
+    write_log(_rows(log, [0] + [k for k in range(1, 61) for _ in range(3)]), path)
+    args = ["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path), "--json", "--sigma-length", "1e-4",
+            "--sigma-swivel", "1e-3"]
+    assert main(args) == 3
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    assert doc["checks_failed"] == ["repeated_sets"] and doc["p0"] is not None
+    assert doc["set_numbers"] == [1 + 3 * j for j in range(60)]
+    assert "REPEATED SETS" in out.err
+    # with --exclude, set_numbers are the log's own numbers
+    assert main(args + ["--exclude", "1", "2"]) == 3
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["set_numbers"][:2] == [3, 4] and doc["set_numbers"][2] == 7
+
+
+# ------------------------------------------------------------------ plausible parameters
+
+def test_swivel_tilt_is_the_angle_between_the_axes(paper_robot):
+    rng = np.random.default_rng(0)
+    tilts = rng.uniform(-0.3, 0.3, 6)
+    k_true = tilted_frames(paper_robot.frames, tilts)[:, 2]
+    k_nom = np.asarray(paper_robot.frames)[:, 2]
+    angle = np.arccos(np.clip(np.sum(k_true * k_nom, axis=1), -1, 1))
+    np.testing.assert_allclose(swivel_axis.deviation(tilts), angle, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(winch_scale.deviation([0.9, 1.0, 1.07]), [0.1, 0.0, 0.07], atol=1e-15)
+
+
+def test_plausible_limits_checked():
+    assert plausible_limits() == PLAUSIBLE == {"winch-scale": 0.05, "swivel-axis": math.radians(5)}
+    assert plausible_limits({"winch-scale": 0.2})["winch-scale"] == 0.2
+    for bad in ({"winch": 0.1}, {"winch-scale": 0.0}, {"winch-scale": math.nan}, {"swivel-axis": True}):
+        with pytest.raises(ValueError, match="plausible"):
+            plausible_limits(bad)
+    notes = implausible_parameters({"winch-scale": np.array([1.0, 0.83, np.nan])}, plausible_limits())
+    assert len(notes) == 1 and "winch 2 factor 0.83 (-17.0 %)" in notes[0] and "winch 3" in notes[0]
+    assert "absorbed something else" in notes[0]
+
+
+def test_a_winch_factor_no_robot_has_is_implausible(paper_robot, tmp_path, capsys):
+    """dl_1 logged 15 % short: the factor is found (it is in the data), and named implausible."""
+    acq = simulate_acquisition(paper_robot, T0, TM, 60)
+    dl = np.array(acq.dl)
+    dl[:, 0] *= 0.85
+    log = MeasurementLog(T=acq.T, dl=dl, dsigma=acq.dsigma)
+    res = calibrate(paper_robot, log, estimate=["winch-scale"])
+    assert res.success and res.checks_failed == ["implausible_parameter"], res.message
+    assert "winch 1 factor 1.176" in res.implausible[0] and res.to_json()["implausible"] == res.implausible
+    assert calibrate(paper_robot, log, estimate=["winch-scale"], plausible={"winch-scale": 0.2}).checks_failed == []
+    path = tmp_path / "short.csv"
+    write_log(log, path)
+    args = ["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path), "--estimate", "winch-scale", "--json"]
+    assert main(args) == 3
+    out = capsys.readouterr()
+    assert json.loads(out.out)["checks_failed"] == ["implausible_parameter"] and "IMPLAUSIBLE" in out.err
+    assert main(args + ["--plausible", "winch-scale=0.2"]) == 0
+    capsys.readouterr()
+    for bad in ("winch-scale", "winch-scale=x", "axis=1", "winch-scale=-1"):
+        assert main(args + ["--plausible", bad]) == 2
+        assert "plausible" in capsys.readouterr().err
+
+
+def test_a_swivel_tilt_beyond_the_range_is_implausible(paper_robot):
+    """Swivel axes tilted by 4 degrees per angle (5.7 degrees between the axes): recovered, and
+    implausible by default; plausible with --plausible swivel-axis=10deg."""
+    tilts = np.radians(4.0) * np.array([1, 1, -1, 1, 1, -1], float)
+    robot = dataclasses.replace(paper_robot, frames=tilted_frames(paper_robot.frames, tilts))
+    log = simulate_acquisition(robot, T0, TM, 60).to_log()
+    res = calibrate(paper_robot, log, estimate=["swivel-axis"])
+    assert res.success and res.checks_failed == ["implausible_parameter"], res.message
+    np.testing.assert_allclose(res.parameters["swivel-axis"], tilts, atol=1e-6)
+    assert "pulley 1 swivel axis tilted 5.65 deg" in res.implausible[0]
+    ok = calibrate(paper_robot, log, estimate=["swivel-axis"], plausible={"swivel-axis": math.radians(10)})
+    assert ok.checks_failed == []
