@@ -320,7 +320,7 @@ def test_simulate_truth_with_a_non_finite_value_is_not_written(tmp_path, capsys,
 HELP_PROBE = """
 import contextlib, io, sys
 from cdprlib.cli import main
-names = [None, "ik", "static", "fgs", "derive", "simulate", "calibrate", "import-robot", "import-log"]
+names = [None, "ik", "static", "fgs", "derive", "simulate", "calibrate", "check-log", "import-robot", "import-log"]
 for name in names:
     with contextlib.redirect_stdout(io.StringIO()) as out:
         try:
@@ -338,7 +338,7 @@ def test_help_imports_neither_numpy_nor_the_library():
     """`cdpr --help` and `cdpr SUBCOMMAND --help` in a fresh process: no numpy, scipy, sympy, no numerics."""
     proc = subprocess.run([sys.executable, "-c", HELP_PROBE], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == ["9", "[]"], proc.stdout  # the command and its 8 subcommands
+    assert proc.stdout.split() == ["10", "[]"], proc.stdout  # the command and its 9 subcommands
 
 
 def test_the_command_runs_as_a_module():

@@ -171,3 +171,90 @@ def test_a_swivel_tilt_beyond_the_range_is_implausible(paper_robot):
     assert "pulley 1 swivel axis tilted 5.65 deg" in res.implausible[0]
     ok = calibrate(paper_robot, log, estimate=["swivel-axis"], plausible={"swivel-axis": math.radians(10)})
     assert ok.checks_failed == []
+
+
+# ------------------------------------------------------------------ failing fast
+
+def test_a_crawling_solve_stops_early(paper_robot, noisy, tmp_path, capsys):
+    """Two cables' dl columns swapped: the solve crawled for 3,000 steps (15 s) to its evaluation
+    limit; it stalls once SLOW_STEPS steps lowered the cost by less than SLOW_FTOL of itself."""
+    from cdprlib.calibration.solver import SLOW_STEPS
+
+    log = noisy.to_log()
+    dl = np.array(log.dl)
+    dl[:, [0, 1]] = dl[:, [1, 0]]
+    res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=dl, dsigma=log.dsigma), diagnostics=False)
+    assert not res.success and res.checks_failed == ["not_converged"]
+    assert res.njev < 300 and f"over its last {SLOW_STEPS} steps" in res.message
+    clean = calibrate(paper_robot, log)
+    assert clean.success and clean.njev < 20
+
+
+def test_a_loss_scale_that_makes_every_row_an_outlier_is_refused(paper_robot, noisy, tmp_path, capsys):
+    from cdprlib.calibration.calibrate import LOSS_SCALE_MIN
+
+    with pytest.raises(ValueError, match="f_scale"):
+        calibrate(paper_robot, noisy.to_log(), loss="cauchy", f_scale=LOSS_SCALE_MIN / 2)
+    path = tmp_path / "log.csv"
+    write_log(noisy.to_log(), path)
+    assert main(["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(path), "--loss", "cauchy",
+                 "--loss-scale", "1e-6"]) == 2
+    assert "--loss-scale must be a finite number >= 0.1" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ the wiring check
+
+def _swapped(log, i, j):
+    def swap(a):
+        a = np.array(a)
+        a[:, [i, j]] = a[:, [j, i]]
+        return a
+    return MeasurementLog(T=swap(log.T), dl=swap(log.dl), dsigma=swap(log.dsigma), tension_unit=log.tension_unit)
+
+
+def test_relabelled_moves_a_cable_s_columns_together(noisy):
+    from cdprlib.calibration.wiring import labellings, relabelled
+
+    log = noisy.to_log()
+    moved = relabelled(log, (1, 2, 0), flip_swivel=(False, True, False))
+    np.testing.assert_array_equal(moved.dl[:, [1, 2, 0]], log.dl)  # log cable j is robot cable perm[j]
+    np.testing.assert_array_equal(moved.T[:, [1, 2, 0]], log.T)
+    np.testing.assert_array_equal(moved.dsigma[:, 1], -log.dsigma[:, 0])  # robot cable 2 = log cable 1, flipped
+    assert len(list(labellings(3))) == 5 + 6 and len(list(labellings(4, swivel=False))) == 23 + 4
+    with pytest.raises(ValueError, match="permutation"):
+        relabelled(log, (0, 0, 1))
+
+
+def test_the_wiring_check_names_a_swap_and_a_flipped_encoder(paper_robot, noisy, tmp_path, capsys):
+    from cdprlib.calibration.wiring import wiring_check
+
+    log = noisy.to_log()
+    clean = wiring_check(paper_robot, log)
+    assert clean.checks_failed == [] and clean.as_logged.success
+    assert min(o.cost for o in clean.others) > 100 * clean.as_logged.cost
+    swapped = wiring_check(paper_robot, _swapped(log, 0, 1))
+    assert swapped.checks_failed == ["wiring"]
+    assert swapped.better[0].label == "log cables 1..n are robot cables 2 1 3"
+    assert swapped.better[0].cost < 1e-3 * swapped.as_logged.cost
+    ds = np.array(log.dsigma)
+    ds[:, 2] *= -1
+    flipped = wiring_check(paper_robot, MeasurementLog(T=log.T, dl=log.dl, dsigma=ds))
+    assert "wiring" in flipped.checks_failed and flipped.better[0].label == "swivel encoder 3 sign flipped"
+    path = tmp_path / "swapped.csv"
+    write_log(_swapped(log, 0, 1), path)
+    assert main(["check-log", "--robot", str(PAPER_ROBOT), "--log", str(path), "--json"]) == 3
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    assert doc["better"][0] == "log cables 1..n are robot cables 2 1 3" and "wiring" in doc["checks_failed"]
+    assert "WIRING" in out.err
+
+
+def test_a_labelling_within_the_factor_is_ambiguous(paper_robot):
+    """With the factor raised above the cost of a relabelling, the check calls the order ambiguous."""
+    from cdprlib.calibration.wiring import wiring_check
+
+    acq = simulate_acquisition(paper_robot, T0, TM, 60, model=NOISE, seed=5)
+    check = wiring_check(paper_robot, acq.to_log(), factor=1e6)
+    assert check.better == [] and "ambiguous_cable_order" in check.checks_failed
+    with pytest.raises(ValueError, match="factor"):
+        wiring_check(paper_robot, acq.to_log(), factor=1.0)

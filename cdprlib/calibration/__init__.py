@@ -29,7 +29,9 @@ One module per concept:
 * :mod:`cdprlib.calibration.evidence` - identifiability, uncertainty, bias, consistency,
   admissibility, and :func:`~cdprlib.calibration.evidence.diagnose` composing them;
 * :mod:`cdprlib.calibration.result` - :class:`~cdprlib.calibration.result.CalibrationResult`;
-* :mod:`cdprlib.calibration.calibrate` - :func:`~cdprlib.calibration.calibrate.calibrate`.
+* :mod:`cdprlib.calibration.calibrate` - :func:`~cdprlib.calibration.calibrate.calibrate`;
+* :mod:`cdprlib.calibration.wiring` - the wiring check: the log refitted with its cables
+  relabelled and its encoder signs flipped (``cdpr check-log``).
 
 The measurement-log format is described in :mod:`cdprlib.io.logs`; ``cdpr simulate --truth``
 writes the truth of a simulated log as ``{"p0": [6], "sigma0": [n], "l0": [n], "poses":

@@ -33,7 +33,8 @@ from .search import SEARCH_STARTS, pose_guess, search_guess
 from .solver import METHODS, SOLVERS
 from .start_pose import start_pose as solve_start_pose  # `start_pose` is an argument of calibrate
 
-__all__ = ["JACOBIANS", "LOSSES", "GUESSES", "EQ29_STARTS", "IRLS_MAX_ROUNDS", "IRLS_TOL", "calibrate"]
+__all__ = ["JACOBIANS", "LOSSES", "LOSS_SCALE_MIN", "GUESSES", "EQ29_STARTS", "IRLS_MAX_ROUNDS", "IRLS_TOL",
+           "calibrate"]
 
 #: The guesses by the names of ``calibrate(guess=...)`` (or a :class:`CalibrationGuess`).
 GUESSES = ("eq29", "search", "pose")
@@ -52,6 +53,11 @@ LOSSES = ("linear", "soft_l1", "huber", "cauchy")
 #: robust cost by less than ftol times itself). On the real GRAB run the weights settle
 #: linearly: soft_l1, huber and cauchy need 80, 50 and 38 rounds there (30 were not enough).
 IRLS_MAX_ROUNDS, IRLS_TOL = 200, 1e-6
+
+#: The smallest scale of a robust loss, in standard deviations of the noise: below it every
+#: residual of a clean log is an outlier, the reweighting weights every row down to nothing
+#: (f_scale = 1e-6 ran 200 rounds, 20 s, to an unidentifiable answer).
+LOSS_SCALE_MIN = 0.1
 
 _EPS = np.finfo(float).eps
 
@@ -89,8 +95,9 @@ def _check_options(jacobian, method, loss, f_scale, tolerances) -> None:
             raise ValueError(f"{name} must be a finite number >= machine epsilon, got {v!r}")
     if loss not in LOSSES:
         raise ValueError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
-    if not (isinstance(f_scale, (int, float)) and math.isfinite(f_scale) and f_scale > 0):
-        raise ValueError(f"f_scale must be a finite number > 0, got {f_scale!r}")
+    if not (isinstance(f_scale, (int, float)) and math.isfinite(f_scale) and f_scale >= LOSS_SCALE_MIN):
+        raise ValueError(f"f_scale (the robust loss's scale, in standard deviations of the noise) must be a finite "
+                         f"number >= {LOSS_SCALE_MIN:g}: below it every residual is an outlier; got {f_scale!r}")
 
 
 def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress):
@@ -286,7 +293,7 @@ def calibrate(
         every row by 1.
     loss, f_scale : a robust loss (:data:`LOSSES`: ``"soft_l1"``, ``"huber"``, ``"cauchy"``;
         default ``"linear"``, plain least squares) and its scale in standard deviations of
-        the noise (declared, or the default one). Row i of the measured rows then costs
+        the noise (declared, or the default one), at least :data:`LOSS_SCALE_MIN`. Row i of the measured rows then costs
         c_i^2 rho((r_i / c_i)^2), c_i = f_scale x (the noise std of its kind); the static rows
         F3 are model equations and keep the plain square. Both solvers minimise it by
         iteratively reweighted least squares: each round solves Eq. (21) with the row

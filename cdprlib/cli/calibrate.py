@@ -1,4 +1,4 @@
-"""``cdpr calibrate``: the start pose from a measurement log (Eqs. 21, 15, 29).
+"""``cdpr calibrate``: the start pose from a measurement log (Eqs. 21, 15, 29); ``cdpr check-log``: its wiring check.
 
 The subcommand reads the log, turns the options into the arguments of
 :func:`cdprlib.calibration.calibrate` and prints its result; every choice of the method
@@ -15,7 +15,7 @@ import sys
 
 from .common import CLIError, floats, load_robot_arg, print_json
 
-__all__ = ["cmd_calibrate", "guess_sentence"]
+__all__ = ["cmd_calibrate", "cmd_check_log", "guess_sentence"]
 
 
 def _read(args, robot):
@@ -172,6 +172,7 @@ def cmd_calibrate(args) -> int:
       the fit). The JSON carries the answer with its uncertainty.
     """
     from ..calibration import SearchError, calibrate
+    from ..calibration.calibrate import LOSS_SCALE_MIN
 
     robot = load_robot_arg(args)
     log, kept = _read(args, robot)
@@ -179,8 +180,9 @@ def cmd_calibrate(args) -> int:
     start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}", file=sys.stderr)
     noise = _noise(args)
-    if not (math.isfinite(args.loss_scale) and args.loss_scale > 0):
-        raise CLIError(f"--loss-scale must be a finite number > 0, got {args.loss_scale}")
+    if not (math.isfinite(args.loss_scale) and args.loss_scale >= LOSS_SCALE_MIN):
+        raise CLIError(f"--loss-scale must be a finite number >= {LOSS_SCALE_MIN:g} (standard deviations of the noise; "
+                       f"below it every residual is an outlier), got {args.loss_scale}")
     try:
         res = calibrate(robot, log, guess=args.guess, guess_T0=guess_T0, start_pose=start, starts=args.starts,
                         seed=args.seed, jacobian=args.jacobian, method=args.method, noise=noise, loss=args.loss,
@@ -227,3 +229,42 @@ def cmd_calibrate(args) -> int:
     if not res.success:
         return 1
     return 3 if res.checks_failed else 0
+
+
+def cmd_check_log(args) -> int:
+    """Does the log's labelling of the cables fit best? (:mod:`cdprlib.calibration.wiring`)
+
+    Exit status: 0 the log's own labelling fits clearly best; 3 another labelling fits
+    better (the likely wiring is named) or comes within ``--factor`` of its cost
+    (``ambiguous_cable_order``: the data barely tell them apart); 1 the log's own labelling
+    has no answer and none fits better; 2 bad input.
+    """
+    from ..calibration.wiring import wiring_check
+
+    robot = load_robot_arg(args)
+    log, _ = _read(args, robot)
+    start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
+    print(f"cdpr check-log: {args.log}: n = {log.n}, lambda = {log.lam}: refitting every labelling of the cables",
+          file=sys.stderr)
+    check = wiring_check(robot, log, factor=args.factor, guess=args.guess, start_pose=start, seed=args.seed,
+                         noise=_noise(args), progress=sys.stderr.isatty() if args.progress is None else args.progress)
+    own = check.as_logged
+    if args.json:
+        print_json(check.to_json())
+    else:
+        print(f"{'labelling':34s} {'cost':>11s} {'/ logged':>9s} {'p0 shift':>18s}  converged")
+        for lab in [own] + check.others:
+            ratio = lab.cost / own.cost if own.success and own.cost > 0 else float("nan")
+            shift = (f"{lab.shift_m * 1e3:8.1f} mm {math.degrees(lab.shift_rad):5.1f} deg"
+                     if math.isfinite(lab.shift_m) else "")
+            print(f"{lab.label:34s} {lab.cost:11.4g} {ratio:9.3g} {shift:>18s}  {lab.success}")
+    for lab in check.better:
+        print(f"cdpr check-log: WIRING: '{lab.label}' fits better than the log as labelled (cost {lab.cost:.4g} "
+              f"against {own.cost:.4g})", file=sys.stderr)
+    if check.ambiguous:
+        print(f"cdpr check-log: AMBIGUOUS CABLE ORDER: {', '.join(repr(o.label) for o in check.ambiguous)} within "
+              f"a factor {check.factor:g} of the log's cost: the data barely tell the labellings apart",
+              file=sys.stderr)
+    if check.better or check.ambiguous:
+        return 3
+    return 0 if own.success else 1

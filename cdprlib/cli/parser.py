@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from .calibrate import cmd_calibrate
+from .calibrate import cmd_calibrate, cmd_check_log
 from .common import FGS_MAX_RESIDUAL, FGS_TOL, MAX_LAMBDA, MAX_STARTS
 from .derive import cmd_derive
 from .imports import cmd_import_log, cmd_import_robot
@@ -33,6 +33,8 @@ LIBRARY_CHOICES = {
     "cdprlib.calibration.solver:METHODS": ("schur", "scipy"),
     "cdprlib.calibration.calibrate:LOSSES": ("linear", "soft_l1", "huber", "cauchy"),
     "cdprlib.calibration.calibrate:EQ29_STARTS": 400,
+    "cdprlib.calibration.calibrate:LOSS_SCALE_MIN": 0.1,
+    "cdprlib.calibration.wiring:AMBIGUITY_FACTOR": 2.0,
     "cdprlib.calibration.search:SEARCH_STARTS": 32,
     "cdprlib.equilibria:static_equilibria(starts)": 400,
     "cdprlib.acquisition:simulate_acquisition(starts)": 400,
@@ -256,12 +258,37 @@ def _add_calibrate(sub) -> None:
     ca.add_argument("--loss", choices=_C["LOSSES"], default="linear",
                     help="robust loss, as scipy names them (default linear: least squares)")
     ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",
-                    help="the robust loss's scale, in standard deviations of the (declared or default) noise")
+                    help="the robust loss's scale, in standard deviations of the (declared or default) noise, "
+                         f">= {_C['LOSS_SCALE_MIN']:g} (default 3)")
     ca.add_argument("--json", action="store_true", help="print JSON on stdout")
     ca.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="progress bars on stderr of the guess's continuation over the set-points and of the "
                          "solver's iterations (default: when stderr is a terminal)")
     ca.set_defaults(func=cmd_calibrate)
+
+    ck = sub.add_parser(
+        "check-log", help="the wiring check: refit a log with its cables relabelled and its encoder signs flipped",
+        description="Refit a measurement log with its cables permuted (each cable's T, dl and dsigma columns "
+                    "together) and with each swivel and winch encoder's sign flipped, one at a time "
+                    "(cdprlib.calibration.wiring; n! - 1 + 2n calibrations, a few seconds for 3 cables). Exit "
+                    "status: 0 the log's own labelling fits clearly best; 3 another labelling fits better (the "
+                    "likely wiring) or comes within --factor of its cost (ambiguous cable order); 1 no answer for "
+                    "the log's own labelling and none fits better; 2 bad input.")
+    ck.add_argument("--robot", required=True, help="robot file (TOML)")
+    ck.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
+    ck.add_argument("--guess", choices=_C["GUESSES"], default=None, help="the initial guess of each calibration "
+                    "(as calibrate's)")
+    ck.add_argument("--start-pose", nargs=6, type=float, metavar=_POSE, help="as calibrate's")
+    ck.add_argument("--seed", type=_SEED, default=0, help="as calibrate's")
+    ck.add_argument("--sigma-length", type=float, metavar="M", help="declared noise, as calibrate's")
+    ck.add_argument("--sigma-swivel", type=float, metavar="RAD", help="declared noise, as calibrate's")
+    ck.add_argument("--factor", type=float, default=_C["AMBIGUITY_FACTOR"],
+                    help="another labelling whose cost is below this factor times the log's is ambiguous "
+                         f"(default {_C['AMBIGUITY_FACTOR']:g})")
+    ck.add_argument("--json", action="store_true", help="print JSON on stdout")
+    ck.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="a progress bar over the refits on stderr (default: when stderr is a terminal)")
+    ck.set_defaults(func=cmd_check_log, exclude=None, start_as_set=False, sigma_acc=None, sigma_tension=None)
 
 
 def _add_imports(sub) -> None:
