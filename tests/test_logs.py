@@ -399,3 +399,82 @@ def test_a_long_comment_line_does_not_refuse_the_log():
     lines = _lines()
     log = parse_log(_text(["# " + "x" * 200_000] + lines), n=3)
     assert log.lam == 6
+
+
+# ------------------------------------------------------------------ flags (cdprlib.io.logflags)
+FLAGS = ((3, "unsettled", "cable=2 drive=4 speed=8.41 mm/s (142747 counts/s)"),
+         (0, "slack", "cable=1 drive=0 torque=4 permille_rated_torque: pushes"),
+         (3, "slack", "cable=3 drive=6 torque=-2 permille_rated_torque: near zero, a, b"))
+
+
+def _flagged(flags=FLAGS, lam=6):
+    log = _log(lam=lam)
+    return MeasurementLog(T=log.T, dl=log.dl, dsigma=log.dsigma, flags=flags)
+
+
+def test_a_log_without_flag_lines_has_none_and_writes_none():
+    log = parse_log(_text(_lines()), n=3)
+    assert log.flags == () and _log().flags == ()
+    assert "unsettled" not in format_log(_log()) and "slack" not in format_log(_log())
+
+
+def test_flags_are_written_as_comment_lines_and_read_back():
+    log = _flagged()
+    text = format_log(log)
+    lines = text.splitlines()
+    assert lines[0] == "# tension_unit: N"
+    assert lines[1:4] == ["# unsettled: k=3 cable=2 drive=4 speed=8.41 mm/s (142747 counts/s)",
+                          "# slack: k=0 cable=1 drive=0 torque=4 permille_rated_torque: pushes",
+                          "# slack: k=3 cable=3 drive=6 torque=-2 permille_rated_torque: near zero, a, b"]
+    assert lines[4].startswith("k,T_1")
+    back = parse_log(text, n=3)
+    assert back.flags == FLAGS  # in order, text with its commas
+    for attr in ("T", "dl", "dsigma"):
+        np.testing.assert_array_equal(getattr(back, attr), getattr(log, attr))
+    assert format_log(back) == text
+
+
+def test_flags_round_trip_through_a_file(tmp_path):
+    write_log(_flagged(), tmp_path / "f.csv")
+    assert read_log(tmp_path / "f.csv", n=3).flags == FLAGS
+
+
+def test_flag_lines_anywhere_and_other_comments_ignored():
+    lines = _lines()
+    text = _text(["# a remark: k=3 is not a flag", lines[0], "#slack:k=2", "#  unsettled :  k = 5   moving  ",
+                  lines[1], "# slack", "# Slack: k=1 not this kind", "# slack: k=12x no k"] + lines[2:])
+    log = parse_log(text, n=3)
+    assert log.flags == ((2, "slack", ""), (5, "unsettled", "moving"))
+    for attr in ("T", "dl", "dsigma"):  # the rows as without any comment
+        np.testing.assert_array_equal(getattr(log, attr), getattr(parse_log(_text(lines), n=3), attr))
+
+
+@pytest.mark.parametrize("k", ["7", "99", "1" + "0" * 30])
+def test_a_flag_of_a_row_the_log_has_not_is_refused_at_its_line(k):
+    lines = _lines()
+    _reject(_text([lines[0], f"# slack: k={k} cable=1"] + lines[1:]), match=r"slack flag k = .*not a row of the log "
+            r"\(k = 0\.\.6\)", line=2)
+
+
+@pytest.mark.parametrize("flag, match", [
+    ((7, "slack", ""), "not a row"), ((-1, "slack", ""), "not a row"), ((True, "slack", ""), "not a row"),
+    ((1, "loose", ""), "flag kind 'loose'"), ((1, "slack", 'say "x"'), "double quote"),
+    ((1, "slack", "two\nlines"), "one line"), ((1, "slack", " padded"), "spaces at its ends"),
+    ((1, "slack", "x" * 401), "at most 400"), ((1, "slack"), "a tuple"), ("slack", "a tuple")])
+def test_bad_flags_are_refused(flag, match):
+    with pytest.raises(LogError, match=match):
+        _flagged(flags=(flag,))
+
+
+def test_flags_follow_their_rows():
+    from cdprlib.io.logs import with_start_as_set, without_start_set
+    from cdprlib.io.sets import without_sets
+
+    log = _flagged(flags=((0, "slack", "start"), (2, "unsettled", "two"), (5, "slack", "five")))
+    aug = with_start_as_set(log)  # the start is rows 0 and 1: its flag marks both
+    assert aug.flags == ((0, "slack", "start"), (1, "slack", "start"), (3, "unsettled", "two"), (6, "slack", "five"))
+    assert without_start_set(aug).flags == log.flags
+    less, keep = without_sets(log, [2, 4])
+    assert keep == [1, 3, 5, 6] and less.flags == ((0, "slack", "start"), (3, "slack", "five"))
+    assert MeasurementLog(T=log.T, dl=log.dl, dsigma=log.dsigma, flags=[[1, "slack", "a list"]]).flags == (
+        (1, "slack", "a list"),)

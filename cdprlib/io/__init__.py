@@ -3,6 +3,8 @@
 * :mod:`cdprlib.io.logs` - the measurement log, the CSV file an acquisition (Sec. 4 of
   [IMC19]_) writes and the calibration reads (:class:`~cdprlib.io.logs.MeasurementLog`,
   :func:`~cdprlib.io.logs.read_log`, :func:`~cdprlib.io.logs.write_log`);
+* :mod:`cdprlib.io.logflags` - a log's flags, the comment lines that mark a set as
+  unsettled or a cable as slack; :mod:`cdprlib.io.logerrors` - the log's error and warning;
 * :mod:`cdprlib.io.sets` - choosing a log's sets (:func:`~cdprlib.io.sets.without_sets`:
   leaving some out);
 * :mod:`cdprlib.io.irma` - the IRMA lab's robot configuration (JSON) and controller log,

@@ -39,6 +39,15 @@ guess of Eq. (29) (torques read as newtons gave it a minimum 347 mm off); the ot
 calibrated from a search or a start pose. The writer always writes the line. The other
 columns are always SI units.
 
+A comment ``# unsettled: k=<k> <text>`` or ``# slack: k=<k> <text>`` is a *flag* of the set
+k (:mod:`cdprlib.io.logflags`): an importer's finding that a drive was still moving when
+set k was recorded, or that a cable's tension or torque pushed or was near zero, e.g.
+``# unsettled: k=7 cable=2 drive=4 speed=8.41 mm/s (142747 counts/s)``. The flags are
+read into :attr:`MeasurementLog.flags` as ``(k, kind, text)``, in the order of the file
+(anywhere in it), and the writer writes them after the unit line; a flag's k must be a row
+of the log (0..lam). They only inform: every set is used all the same. Every other
+comment line is ignored.
+
 Columns may come in any order. Any other column is ignored with a notice (a
 :class:`LogWarning`; the ``cdpr`` command prints it on stderr). Blank lines are skipped.
 Numbers are anything Python's ``float`` reads (``1e-3``, ``-0.5``); the writer uses the
@@ -72,23 +81,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .files import atomic_write_text
+from .logerrors import LogError, LogWarning
+from .logflags import flag_problem, format_flag, parse_flag, renumber_flags
 
 __all__ = [
-    "LogError",
-    "LogWarning",
-    "MeasurementLog",
-    "MIN_LAMBDA",
-    "NEWTON",
-    "UNSTATED",
-    "log_columns",
-    "ACC_COLUMNS",
-    "LOG_SENSORS",
-    "parse_log",
-    "read_log",
-    "format_log",
-    "write_log",
-    "with_start_as_set",
-    "without_start_set",
+    "LogError", "LogWarning", "MeasurementLog", "MIN_LAMBDA", "NEWTON", "UNSTATED", "log_columns", "ACC_COLUMNS",
+    "LOG_SENSORS", "parse_log", "read_log", "format_log", "write_log", "with_start_as_set", "without_start_set",
 ]
 
 #: The smallest number of measurement sets for which Eq. (21) is overdetermined (lam > 2).
@@ -111,55 +109,6 @@ ACC_COLUMNS = ("acc_x", "acc_y", "acc_z")
 #: The sensors a log can hold, by the names of ``calibrate(sensors=...)``: ``"swivel"``
 #: (dsigma_i), ``"length"`` (dl_i), ``"accelerometer"`` (acc_x, acc_y, acc_z).
 LOG_SENSORS = ("swivel", "length", "accelerometer")
-
-
-class LogError(ValueError):
-    """An invalid measurement log.
-
-    The message reads ``"<source>: line <L> (k = <k>): column '<c>': <reason>"`` with the
-    parts that do not apply left out. The parts are attributes too.
-
-    Attributes
-    ----------
-    reason : str
-        What is wrong, without the location.
-    source : str or None
-        The file (or the name given for messages).
-    line : int or None
-        1-based line of the file (the header is line 1).
-    k : int or None
-        The set index of the row, when known.
-    column : str or None
-        The column name.
-    """
-
-    def __init__(self, reason: str, *, source=None, line=None, k=None, column=None) -> None:
-        self.reason, self.source, self.line, self.k, self.column = reason, source, line, k, column
-        parts = []
-        if source is not None:
-            parts.append(str(source))
-        where = []
-        if line is not None:
-            where.append(f"line {line}")
-        if k is not None:
-            where.append(f"(k = {k})" if line is not None else f"row k = {k}")
-        if where:
-            parts.append(" ".join(where))
-        if column is not None:
-            parts.append(f"column '{column}'")
-        parts.append(reason)
-        super().__init__(": ".join(parts))
-
-    def __reduce__(self):
-        return (_rebuild, (type(self), self.reason, self.source, self.line, self.k, self.column))
-
-
-def _rebuild(cls, reason, source, line, k, column):
-    return cls(reason, source=source, line=line, k=k, column=column)
-
-
-class LogWarning(UserWarning):
-    """A notice about a log that is still valid (e.g. an ignored column)."""
 
 
 def log_columns(n: int, length: bool = True, swivel: bool = True, accelerometer: bool = False) -> list[str]:
@@ -197,6 +146,9 @@ class MeasurementLog:
     acc : ndarray, shape (lam + 1, 3), or None
         Accelerometer readings at rest, m/s^2, platform frame (absolute, row 0 included);
         None without an accelerometer.
+    flags : tuple of (int, str, str)
+        The flags of the sets, ``(k, kind, text)`` (:mod:`cdprlib.io.logflags`): an
+        importer's ``"unsettled"`` or ``"slack"`` findings, k in 0..lam; empty by default.
     """
 
     T: np.ndarray
@@ -205,6 +157,7 @@ class MeasurementLog:
     source: str | None = None
     tension_unit: str = NEWTON
     acc: np.ndarray | None = None
+    flags: tuple = ()
 
     def __post_init__(self) -> None:
         src = None if self.source is None else os.fspath(self.source)
@@ -240,6 +193,11 @@ class MeasurementLog:
             if a is not None:
                 a.setflags(write=False)
             object.__setattr__(self, name, a)
+        flags = tuple(tuple(f) if isinstance(f, (tuple, list)) else f for f in self.flags)
+        for f in flags:
+            if (problem := flag_problem(f, T.shape[0] - 1)) is not None:
+                raise LogError(problem, source=src)
+        object.__setattr__(self, "flags", flags)
 
     @property
     def n(self) -> int:
@@ -340,7 +298,7 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
         For each ignored column.
     """
     rows = _csv_rows(text, source)
-    unit, body = _tension_unit(rows, source)
+    unit, flags, body = _comments(rows, source)
     if not body:
         raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
     hline, header = body[0]
@@ -364,7 +322,11 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     if head.accelerometer:
         acc = data[:, j:j + 3]
     _check_values(T, dl, dsigma, source, lines, unit=unit, acc=acc)
-    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit, acc=acc)
+    for ln, f in flags:
+        if (problem := flag_problem(f, T.shape[0] - 1)) is not None:
+            raise LogError(problem, source=source, line=ln)
+    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit, acc=acc,
+                          flags=tuple(f for _, f in flags))
 
 
 def _csv_rows(text: str, source: str | None) -> list[tuple[int, list[str]]]:
@@ -386,16 +348,20 @@ def _csv_rows(text: str, source: str | None) -> list[tuple[int, list[str]]]:
     return [(ln, row) for ln, row in numbered if row and any(c.strip() for c in row)]
 
 
-def _tension_unit(rows: list, source: str | None) -> tuple[str, list]:
-    """The ``# tension_unit:`` of the comment lines (:data:`UNSTATED` without one), and the other lines."""
+def _comments(rows: list, source: str | None) -> tuple[str, list, list]:
+    """The ``# tension_unit:`` of the comment lines (:data:`UNSTATED` without one), the flags
+    with their lines, ``[(line, (k, kind, text))]``, and the other lines."""
     unit, unit_line = UNSTATED, None
-    body = []
+    body, flags = [], []
     for ln, row in rows:
         first = row[0].lstrip()
         if not first.startswith("#"):
             body.append((ln, row))
             continue
-        m = _META.match(",".join(row).strip())
+        comment = ",".join(row).strip()
+        if (flag := parse_flag(comment)) is not None:
+            flags.append((ln, flag))
+        m = _META.match(comment)
         if m is not None:
             if body:
                 raise LogError("'# tension_unit:' must come before the header line", source=source, line=ln)
@@ -405,7 +371,7 @@ def _tension_unit(rows: list, source: str | None) -> tuple[str, list]:
             if not _UNIT.match(unit):
                 raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', got {unit!r}",
                                source=source, line=ln)
-    return unit, body
+    return unit, flags, body
 
 
 @dataclass(frozen=True)
@@ -551,10 +517,12 @@ def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
 
 
 def format_log(log: MeasurementLog) -> str:
-    """The CSV text of a log: its ``# tension_unit:`` line, the header, rows k = 0..lam (shortest round-trip numbers)."""
+    """The CSV text of a log: its ``# tension_unit:`` line, its flags, the header, rows k = 0..lam
+    (shortest round-trip numbers)."""
     out = io.StringIO()
     if log.tension_unit != UNSTATED:
         out.write(f"# tension_unit: {log.tension_unit}\n")
+    out.writelines(format_flag(f) + "\n" for f in log.flags)
     out.write(",".join(log_columns(log.n, length=log.dl is not None, swivel=log.dsigma is not None,
                                    accelerometer=log.acc is not None)) + "\n")
     data = np.concatenate([a for a in (log.T, log.dl, log.dsigma, log.acc) if a is not None], axis=1)
@@ -569,17 +537,19 @@ def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
     Row k = 1 is the start again (zero increments, the start tensions); the old rows k =
     1..lam become k = 2..lam + 1. The start's own measurements and equilibrium then enter the
     fit of Eq. (21), not only Eq. (15): the fitted pose of set k = 1 is the start pose (how
-    the IRMA lab's homing code treats a run's first logged equilibrium).
+    the IRMA lab's homing code treats a run's first logged equilibrium). A flag of the start
+    marks both rows 0 and 1, the others move with their rows.
     """
     def rep(a):
         return None if a is None else np.concatenate([a[:1], a], axis=0)
     return MeasurementLog(T=rep(log.T), dl=rep(log.dl), dsigma=rep(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit, acc=rep(log.acc))
+                          tension_unit=log.tension_unit, acc=rep(log.acc),
+                          flags=renumber_flags(log.flags, [0] + list(range(log.lam + 1))))
 
 
 def without_start_set(log: MeasurementLog) -> MeasurementLog:
     """The inverse of :func:`with_start_as_set`: ``log`` without its row k = 1, shape (lam, n). Row 1 must
-    repeat row 0 exactly (else ValueError naming the columns that differ)."""
+    repeat row 0 exactly (else ValueError naming the columns that differ); its flags go with it."""
     arrays = {"T": log.T, "dl": log.dl, "dsigma": log.dsigma, "acc": log.acc}
     differ = [name for name, a in arrays.items() if a is not None and not np.array_equal(a[1], a[0])]
     if log.lam < 1 or differ:
@@ -589,7 +559,8 @@ def without_start_set(log: MeasurementLog) -> MeasurementLog:
     def drop(a):
         return None if a is None else np.delete(a, 1, axis=0)
     return MeasurementLog(T=drop(log.T), dl=drop(log.dl), dsigma=drop(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit, acc=drop(log.acc))
+                          tension_unit=log.tension_unit, acc=drop(log.acc),
+                          flags=renumber_flags(log.flags, [0] + list(range(2, log.lam + 1))))
 
 
 def write_log(log: MeasurementLog, path) -> None:

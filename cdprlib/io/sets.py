@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .logflags import renumber_flags
 from .logs import MeasurementLog
 
 __all__ = ["without_sets"]
@@ -18,7 +19,8 @@ def without_sets(log: MeasurementLog, sets) -> tuple[MeasurementLog, list[int]]:
     stays), and the numbers in ``log`` of the sets that remain, in order.
 
     The remaining sets are numbered 1..lam' in the returned log (a log's k is its row);
-    the list maps them back. ValueError for a k out of 1..lam, a repeated k, or when no set
+    the list maps them back. The flags of the sets left out go with them, the others are
+    renumbered with their sets. ValueError for a k out of 1..lam, a repeated k, or when no set
     would remain.
     """
     ks = [int(k) for k in sets]
@@ -37,4 +39,5 @@ def without_sets(log: MeasurementLog, sets) -> tuple[MeasurementLog, list[int]]:
     def take(a):
         return None if a is None else np.asarray(a)[rows]
     return MeasurementLog(T=take(log.T), dl=take(log.dl), dsigma=take(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit, acc=take(log.acc)), keep
+                          tension_unit=log.tension_unit, acc=take(log.acc),
+                          flags=renumber_flags(log.flags, rows)), keep
