@@ -457,3 +457,94 @@ def test_error_pickles():
     back = pickle.loads(pickle.dumps(e))
     assert str(back) == str(e) == "f: line 3: field 7 (motor torque): bad"
     assert FRAME_TOLERANCE == 1e-6
+
+
+# ==================================================================== the later layout of the lab's files
+# The lab's later configuration files (its cable_robot controller, 2019-2021) keep the same keys with
+# three changes: rotation_parametrization under platform (one version) or at the top level, the gravity
+# axis named gravity_axis, and the pulley ratio in rad per count (2 pi 2^-18), not turns per count. The
+# later file of this very robot holds the 2019 grav_ax under the name gravity_axis, and the controller
+# takes gravity as -9.80665 gravity_axis: the same axis, opposite to gravity. The fixtures here are
+# written by hand in that layout (or made from the 2019 file by those renames); none is copied.
+C = 2 * math.pi / 2 ** 18  # rad per pulley count: the later layout's pulley ratio (2.39684e-05)
+
+
+def later_layout(cfg: dict, *, rotation_under_platform: bool = True) -> dict:
+    """The 2019 configuration in the later layout: TAIT_BRYAN (under platform), gravity_axis, pulley ratios in rad."""
+    cfg = json.loads(json.dumps(cfg))
+    rp = cfg.pop("rotation_parametrization")
+    cfg = {"controlled_vars_mask": [1, 1, 1, 0, 0, 0], **cfg}
+    if rotation_under_platform:
+        cfg["platform"]["rotation_parametrization"] = "TAIT_BRYAN"
+    else:
+        cfg["rotation_parametrization"] = "TAIT_BRYAN" if rp == "TAYT_BRYAN" else rp
+    cfg["platform"]["gravity_axis"] = cfg["platform"].pop("grav_ax")
+    for act in cfg["actuator"]:
+        act["pulley"]["transmission_ratio"] = act["pulley"]["transmission_ratio"] * 2 * math.pi
+    return cfg
+
+
+# -------------------------------------------------------------------- 2. gravity_axis
+def _write_cfg(tmp_path, cfg, name="cfg.json"):
+    path = tmp_path / name
+    path.write_text(json.dumps(cfg, indent=2))
+    return path
+
+
+def test_gravity_axis_is_the_axis_grav_ax_was(tmp_path, imported):
+    """gravity_axis (the later name) is read as grav_ax: the axis opposite to gravity, the same robot bit for bit."""
+    robot19, _ = imported
+    cfg = _config()
+    cfg["platform"]["gravity_axis"] = cfg["platform"].pop("grav_ax")
+    robot, report = read_irma_robot(_write_cfg(tmp_path, cfg))
+    np.testing.assert_array_equal(robot.gravity_vector, robot19.gravity_vector)
+    assert robot.gravity_vector[2] < 0 and report.gravity_key == "platform.gravity_axis"
+    assert "-9.80665 gravity_axis/|gravity_axis| (platform.gravity_axis)" in "\n".join(report.lines())
+    assert report.warnings == () and not any("gravity_axis" in key for key, _ in report.unmapped)
+    assert report.to_dict()["gravity_key"] == "platform.gravity_axis"
+    assert read_irma_robot(CONFIG)[1].gravity_key == "platform.grav_ax"
+
+
+def test_the_later_layout_makes_the_2019_robot(tmp_path, imported):
+    robot19, report19 = imported
+    for under in (True, False):
+        robot, report = read_irma_robot(_write_cfg(tmp_path, later_layout(_config(), rotation_under_platform=under)))
+        for attr in ("d", "radius", "attachment", "frames", "center_of_mass", "gravity_vector"):
+            np.testing.assert_array_equal(getattr(robot, attr), getattr(robot19, attr))
+        assert report.rotation_key == ("platform.rotation_parametrization" if under else "rotation_parametrization")
+        assert report.pulley_ratio_unit == ("rad per count",) * 3 and report19.pulley_ratio_unit == ("turn per count",) * 3
+        keys = dict(report.unmapped)
+        assert "not part of the robot model" in keys["controlled_vars_mask"]
+        assert keys["actuator[0].pulley.transmission_ratio"].startswith("2.39684e-05 rad per pulley count")
+        assert report.to_dict()["pulley_ratio_turn_per_count"] == pytest.approx(list(report19.pulley_ratio), rel=1e-15)
+
+
+def test_gravity_in_both_keys_must_agree(tmp_path, capsys):
+    cfg = _config()
+    cfg["platform"]["gravity_axis"] = cfg["platform"]["grav_ax"]
+    _, report = read_irma_robot(_write_cfg(tmp_path, cfg))  # the same: read
+    assert report.gravity_key == "platform.grav_ax"
+    cfg["platform"]["gravity_axis"] = [[0.0], [0.0], [1.0]]
+    path = _write_cfg(tmp_path, cfg, "two.json")
+    with pytest.raises(IrmaFormatError, match=r"disagrees with platform.grav_ax \(line [0-9]+\) by 0.984 deg") as exc:
+        read_irma_robot(path)
+    assert exc.value.field == "platform.gravity_axis"
+    assert '"gravity_axis"' in path.read_text().splitlines()[exc.value.line - 1]
+    assert main(["import-robot", "--format", "irma-json", str(path), "--out", str(tmp_path / "r.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cdpr: error: ") and "platform.gravity_axis" in err and err.count("\n") == 1
+
+
+def test_gravity_axis_missing_not_unit_or_pointing_down(tmp_path):
+    cfg = _config()
+    del cfg["platform"]["grav_ax"]
+    with pytest.raises(IrmaFormatError, match="missing: the unit vector opposite to gravity") as exc:
+        read_irma_robot(_write_cfg(tmp_path, cfg))
+    assert exc.value.field == "platform.gravity_axis"
+    cfg["platform"]["gravity_axis"] = [[0.0], [0.0], [2.0]]
+    robot, report = read_irma_robot(_write_cfg(tmp_path, cfg))
+    assert robot.gravity_vector.tolist() == [0.0, 0.0, -G0]
+    assert any("has norm 2, not 1" in w for w in report.warnings)
+    cfg["platform"]["gravity_axis"] = [[0.0], [0.0], [-1.0]]  # gravity's own direction given: gravity would point up
+    robot, report = read_irma_robot(_write_cfg(tmp_path, cfg))
+    assert robot.gravity_vector[2] == G0 and any("points down the base frame's z" in w for w in report.warnings)

@@ -2,10 +2,13 @@
 
 A configuration whose ``rotation_parametrization`` is not a top-level key (a later layout
 of the lab's files keeps it under ``platform``) once made ``cdpr import-robot`` and
-``import-log --config`` loop for ever while looking for the line of the missing key: the
-commands are run here in a subprocess with a timeout, so that such a loop fails the test
-instead of hanging it. The property tests feed random JSON texts (random nesting, keys
-with dots and brackets, missing keys) to the position finder and to ``read_irma_robot``.
+``import-log --config`` loop for ever while looking for the line of the missing key; then
+it was refused; now it is read. The commands are run here in a subprocess with a timeout,
+so that such a loop fails the test instead of hanging it. The property tests feed random
+JSON texts (random nesting, keys with dots and brackets, missing keys, keys of either
+layout in odd places, numbers too long for Python) to the position finder, to
+``load_json`` and to ``read_irma_robot``: each ends, quickly, with a robot or an
+:class:`~cdprlib.io.irma.IrmaFormatError` that names the file.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import json
+import math
 import pathlib
 import re
 import signal
@@ -20,12 +24,14 @@ import subprocess
 import sys
 import threading
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cdprlib.io.irma import IrmaFormatError, read_irma_robot
-from cdprlib.io.irma.jsontext import JsonText, key_path, value_lines
+from cdprlib.io.irma.jsontext import JsonText, key_path, load_json, value_lines
+from cdprlib.robot import load_robot
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 REAL = ROOT / "data" / "real" / "grab33_2019"
@@ -74,29 +80,75 @@ def _cdpr(*argv):
         pytest.fail(f"cdpr {argv[0]} did not finish in {HANG_GUARD} s: it loops")
 
 
-# ------------------------------------------------------------------ the loop, fixed
+# ------------------------------------------------------------------ the loop, fixed; the later layout read
 @pytest.mark.parametrize("command", ["import-robot", "import-log"])
 def test_rotation_parametrization_not_at_the_top_level(command, tmp_path):
-    """A clean error naming the file and the key (no line: the key is missing at the top level)."""
+    """The later layout (under ``platform``) is read, by the commands as in the library: the same robot and log."""
     path = _later_layout(tmp_path)
     out = tmp_path / "out"
     if command == "import-robot":
         done = _cdpr("import-robot", "--format", "irma-json", path, "--out", out)
     else:
         done = _cdpr("import-log", "--format", "irma-log", LOG, "--robot", ROBOT_TOML, "--config", path, "--out", out)
-    assert done.returncode == 2 and done.stdout == "", done.stderr
-    err = done.stderr
-    assert err.startswith("cdpr: error: ") and err.count("\n") == 1 and "Traceback" not in err
-    assert f"{path}: field 'rotation_parametrization': missing" in err
-    assert not out.exists()
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    if command == "import-robot":
+        assert "(platform.rotation_parametrization)" in done.stdout
+        robot, committed = load_robot(out), load_robot(ROBOT_TOML)
+        for attr in ("d", "radius", "attachment", "frames", "center_of_mass", "gravity_vector"):
+            np.testing.assert_array_equal(getattr(robot, attr), getattr(committed, attr))
+    else:
+        assert out.read_bytes() == (REAL / "grab33_log.csv").read_bytes()
 
 
 def test_rotation_parametrization_missing_in_process(tmp_path):
-    path = _later_layout(tmp_path)
-    with no_hang(), pytest.raises(IrmaFormatError, match="missing") as exc:
+    cfg = json.loads(CONFIG.read_text())
+    del cfg["rotation_parametrization"]
+    path = tmp_path / "none.json"
+    path.write_text(json.dumps(cfg, indent=2))
+    with no_hang(), pytest.raises(IrmaFormatError, match="missing, at the top level and under 'platform'") as exc:
         read_irma_robot(path)
     e = exc.value
     assert (e.source, e.field, e.line) == (str(path), "rotation_parametrization", None)
+
+
+@pytest.mark.parametrize("top, under", [("TAYT_BRYAN", "RPY"), ("EULER_ZYZ", "TAIT_BRYAN"), ("RPY", ["RPY"])])
+def test_rotation_parametrization_in_both_places_must_agree(top, under, tmp_path, capsys):
+    cfg = json.loads(CONFIG.read_text())
+    cfg["rotation_parametrization"], cfg["platform"]["rotation_parametrization"] = top, under
+    path = tmp_path / "both.json"
+    path.write_text(json.dumps(cfg, indent=2))
+    with pytest.raises(IrmaFormatError, match=r"disagrees with the top-level rotation_parametrization, string "
+                       rf"'{top}' \(line 2\): the file must give one angle convention") as exc:
+        read_irma_robot(path)
+    e = exc.value
+    assert e.field == "platform.rotation_parametrization"
+    assert '"rotation_parametrization"' in path.read_text().splitlines()[e.line - 1] and e.line > 2
+    from cdprlib.cli import main
+    assert main(["import-robot", "--format", "irma-json", str(path), "--out", str(tmp_path / "r.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"cdpr: error: {path}: line {e.line}: field 'platform.rotation_parametrization'")
+    assert "Traceback" not in err and not (tmp_path / "r.toml").exists()
+
+
+@pytest.mark.parametrize("top, under", [("TAYT_BRYAN", "TAIT_BRYAN"), ("TAIT_BRYAN", "TAIT_BRYAN")])
+def test_rotation_parametrization_in_both_places_agreeing_is_read(top, under, tmp_path):
+    cfg = json.loads(CONFIG.read_text())
+    cfg["rotation_parametrization"], cfg["platform"]["rotation_parametrization"] = top, under
+    path = tmp_path / "both.json"
+    path.write_text(json.dumps(cfg))
+    robot, report = read_irma_robot(path)
+    assert robot.n == 3 and report.rotation_key == "rotation_parametrization and platform.rotation_parametrization"
+    assert not any("rotation_parametrization" in key for key, _ in report.unmapped)
+
+
+def test_rotation_parametrization_under_platform_must_be_tait_bryan(tmp_path):
+    path = _later_layout(tmp_path)
+    cfg = json.loads(path.read_text())
+    cfg["platform"]["rotation_parametrization"] = "QUATERNION"
+    path.write_text(json.dumps(cfg, indent=2))
+    with pytest.raises(IrmaFormatError, match="must be TAYT_BRYAN.*got string 'QUATERNION'") as exc:
+        read_irma_robot(path)
+    assert exc.value.field == "platform.rotation_parametrization" and exc.value.line is not None
 
 
 # ------------------------------------------------------------------ key paths and lines, examples
@@ -281,3 +333,94 @@ def test_read_irma_robot_ends_and_names_the_right_line(cfg, spaces, tmp_path_fac
         key = _parse_field(e.field)
         assert key_path(key) == e.field
         assert e.line == _expected_line(lines, key), (e, key)
+
+
+# ------------------------------------------------------------------ random documents: a robot or a message, quickly
+#: Seconds one document may take: reading one takes milliseconds; the guard turns a loop
+#: (or a scan that grows with the nesting) into a failure.
+QUICK = 10
+#: The keys of both layouts, to put anywhere.
+LAYOUT_KEYS = st.sampled_from(["rotation_parametrization", "actuator", "platform", "active", "pulley", "winch",
+                               "pos_OD_glob", "radius", "vers_i", "vers_j", "vers_k", "transmission_ratio",
+                               "pos_PA_loc", "l0", "mass", "pos_PG_loc", "grav_ax", "gravity_axis",
+                               "inertia_mat_G_loc", "ext_force_loc", "ext_torque_loc", "controlled_vars_mask"])
+#: A string the text writer puts in place of a number json.loads cannot convert (more
+#: digits than Python's int limit): the sentinel's JSON text is replaced by it.
+TOO_LONG = "__too_long_integer__"
+TOO_LONG_TEXT = "-" + "9" * 5000
+DOC_SCALARS = st.one_of(SCALARS, st.sampled_from(["TAYT_BRYAN", "TAIT_BRYAN", "RPY", TOO_LONG, 1e308, -0.0, 5e-324]))
+DOC_VALUES = st.recursive(DOC_SCALARS, lambda inner: st.one_of(
+    st.lists(inner, max_size=4), st.dictionaries(st.one_of(LAYOUT_KEYS, KEYS), inner, max_size=5)), max_leaves=30)
+
+
+def _later(cfg: dict) -> dict:
+    """A configuration of the 2019 layout in the later one: the angles and gravity under
+    platform by their later names, the pulley ratio in rad per count."""
+    cfg = copy.deepcopy(cfg)
+    cfg["platform"]["rotation_parametrization"] = "TAIT_BRYAN"
+    del cfg["rotation_parametrization"]
+    cfg["platform"]["gravity_axis"] = cfg["platform"].pop("grav_ax")
+    for act in cfg["actuator"]:
+        act["pulley"]["transmission_ratio"] *= 2 * math.pi
+    return cfg
+
+
+@st.composite
+def random_documents(draw):
+    """Random nesting of both layouts' keys, or the real configuration in either layout after
+    random edits: keys removed, values replaced (by any value, a number too long for
+    Python among them), keys added, a value moved into another object."""
+    if draw(st.integers(0, 3)) == 0:
+        return draw(DOC_VALUES)
+    cfg = json.loads(CONFIG.read_text())
+    if draw(st.booleans()):
+        cfg = _later(cfg)
+    for _ in range(draw(st.integers(0, 4))):
+        path = draw(st.sampled_from(sorted((p for p in _paths(cfg) if p), key=repr)))
+        parent = _at(cfg, path[:-1])
+        edit = draw(st.sampled_from(["remove", "replace", "add", "move"]))
+        if edit == "remove":
+            del parent[path[-1]]
+        elif edit == "replace":
+            parent[path[-1]] = draw(DOC_VALUES)
+        elif edit == "add" and isinstance(parent, dict):
+            parent[draw(LAYOUT_KEYS)] = draw(DOC_VALUES)
+        elif edit == "move" and isinstance(parent, dict):
+            value = parent.pop(path[-1])
+            objects = sorted((p for p in _paths(cfg) if isinstance(_at(cfg, p), dict)), key=repr)
+            _at(cfg, draw(st.sampled_from(objects)))[path[-1]] = value
+    return cfg
+
+
+def test_an_integer_too_long_for_python_is_a_value_too_large(tmp_path):
+    """json.loads refuses it with a bare ValueError (no file, no key): it is read as inf and refused at its key."""
+    cfg = json.loads(CONFIG.read_text())
+    cfg["platform"]["mass"] = TOO_LONG
+    path = tmp_path / "long.json"
+    path.write_text(json.dumps(cfg, indent=2).replace(json.dumps(TOO_LONG), TOO_LONG_TEXT))
+    with pytest.raises(ValueError):
+        json.loads(path.read_text())
+    assert load_json(path).data["platform"]["mass"] == -math.inf
+    with pytest.raises(IrmaFormatError, match="must be finite, got -inf") as exc:
+        read_irma_robot(path)
+    assert exc.value.field == "platform.mass" and '"mass"' in path.read_text().splitlines()[exc.value.line - 1]
+
+
+@settings(max_examples=250, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(doc=random_documents(), spaces=SPACES)
+def test_random_documents_end_with_a_robot_or_a_message(doc, spaces, tmp_path_factory):
+    """load_json and read_irma_robot on a random document end within QUICK seconds with a
+    robot or an IrmaFormatError naming the file, with a reason: no other exception, no hang."""
+    text, _ = write_json(doc, spaces)
+    path = tmp_path_factory.mktemp("doc") / "c.json"
+    path.write_text(text.replace(json.dumps(TOO_LONG), TOO_LONG_TEXT), encoding="utf-8")
+    for read in (load_json, read_irma_robot):
+        try:
+            with no_hang(QUICK):
+                result = read(path)
+        except IrmaFormatError as e:
+            assert e.source == str(path) and e.reason and str(e).startswith(f"{path}: ")
+            continue
+        if read is read_irma_robot:
+            robot, report = result
+            assert robot.n == len(report.drive_ids) >= 1

@@ -258,8 +258,9 @@ def _add_imports(sub) -> None:
     ir = sub.add_parser(
         "import-robot", help="convert another program's robot description into a robot file (TOML)",
         description="Convert another program's robot description into a robot file (TOML). --format irma-json: "
-                    "the IRMA lab's JSON configuration (active actuators in their order, pulley frames made "
-                    "orthonormal, gravity from grav_ax); prints what was found and every key not used "
+                    "the IRMA lab's JSON configuration, 2019 or later layout (active actuators in their order, pulley "
+                    "frames made orthonormal, gravity from grav_ax or gravity_axis, rotation_parametrization at the "
+                    "top level or under platform); prints what was found and every key not used "
                     "(cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and key named).")
     ir.add_argument("--format", required=True, choices=("irma-json",), help="the input's format")
     ir.add_argument("config", metavar="CONFIG.json", help="the robot description to convert")

@@ -13,8 +13,8 @@ The configuration (JSON)
 ``{"rotation_parametrization": "TAYT_BRYAN", "actuator": [...], "platform": {...}}``.
 Vectors are MATLAB column vectors ``[[x], [y], [z]]`` (a flat ``[x, y, z]`` is accepted
 too). Only actuators with ``"active": true`` are cables of the robot; cable ``i`` is the
-``i``-th active actuator in the order of the ``actuator`` list, and its *drive id* (the
-id the controller log uses) is its index in that list. Per actuator:
+``i``-th active actuator in the order of the ``actuator`` list, and in the 2019 files its
+*drive id* (the id the controller log uses) is its index in that list. Per actuator:
 
 =============================  ==========================================================
 ``pulley.pos_OD_glob``         ``D_i``, base frame, m (the robot's ``d[i]``)
@@ -25,22 +25,28 @@ id the controller log uses) is its index in that list. Per actuator:
 ``winch.transmission_ratio``   m of cable per motor-encoder count: not part of the robot,
                                kept in the report for the log check
 ``pulley.transmission_ratio``  the pulley encoder's resolution: not part of the robot,
-                               kept in the report. The lab's controller converts counts to
-                               an angle as ``2 pi * ratio`` rad per count (the stored value
-                               is turns per count, 2^-18 for an 18-bit encoder); see
-                               :func:`read_irma_log`
+                               kept in the report. Turns per count in the 2019 files
+                               (2^-18 for an 18-bit encoder; the controller converts
+                               counts to an angle as ``2 pi * ratio`` rad), rad per count
+                               in the later ones (``2 pi 2^-18``); the log's own
+                               conversion tells which (:mod:`cdprlib.io.irma.checks`)
 ``winch.l0``                   not used (the calibration estimates the start lengths)
 =============================  ==========================================================
 
-The platform: ``mass`` (kg), ``pos_PG_loc`` (``P p'_G``, platform frame, m) and
-``grav_ax``, the unit vector *opposite* to gravity in the base frame, so that the gravity
-vector is ``-G0 grav_ax / |grav_ax|`` with the standard gravity :data:`G0`. Not used, and
-listed in the report: ``inertia_mat_G_loc`` (the model is static), ``ext_force_loc`` and
-``ext_torque_loc`` (the model has no external load; nonzero values are a warning).
-``rotation_parametrization`` must be ``TAYT_BRYAN`` (the lab's spelling; ``TAIT_BRYAN``
+The platform: ``mass`` (kg), ``pos_PG_loc`` (``P p'_G``, platform frame, m) and the
+unit vector *opposite* to gravity in the base frame, ``grav_ax`` (the 2019 files) or
+``gravity_axis`` (the later ones), so that the gravity vector is ``-G0 axis / |axis|``
+with the standard gravity :data:`G0`; the two names are the same axis (the lab's
+controller takes gravity as ``-9.80665 gravity_axis``, and the lab's later file of the
+2019 robot holds its ``grav_ax`` under the new name). Not used, and listed in the report:
+``inertia_mat_G_loc`` (the model is static), ``ext_force_loc`` and ``ext_torque_loc``
+(the model has no external load; nonzero values are a warning), and at the top level
+``controlled_vars_mask``. ``rotation_parametrization``, at the top level (2019) or under
+``platform`` (a later layout), must be ``TAYT_BRYAN`` (the lab's spelling; ``TAIT_BRYAN``
 is accepted), i.e. ``R = Rx(phi) Ry(theta) Rz(chi)``, the convention of
 :mod:`cdprlib.rotation`; any other is refused, because the lab's poses (e.g. a start pose
-it identified) would then mean other angles.
+it identified) would then mean other angles. A file may give a key of the two layouts
+both ways when the two agree; when they disagree it is refused, naming both.
 
 **Pulley frames.** The stored vectors are orthonormal only to about 1e-3, and the
 :class:`~cdprlib.robot.Robot` requires 1e-6 (:data:`cdprlib.robot.FRAME_TOLERANCE`). So
@@ -96,8 +102,8 @@ Errors
 Bad input raises :class:`IrmaFormatError` (a ``ValueError``) naming the file, the line
 and the field: a file that is not such a configuration or log (a robot TOML, the
 project's CSV log), a non-numeric or non-finite value, a wrong field count, a
-configuration without an active actuator, a drive missing or repeated at a timestamp, an
-unknown drive id. The ``cdpr`` command prints it in one line and exits with status 2.
+configuration without an active actuator, two keys of a configuration that disagree, a
+drive missing or repeated at a timestamp, an unknown drive id. The ``cdpr`` command prints it in one line and exits with status 2.
 A configuration's key is named by its path (``actuator[4].pulley.radius``) and the line
 where its value starts, or, for a missing key, where the object that lacks it starts (no
 line for a key missing at the top level).

@@ -20,6 +20,8 @@ from .errors import IrmaFormatError
 __all__ = [
     "NearDuplicate",
     "RatioCheck",
+    "PULLEY_UNITS",
+    "stored_pulley_unit",
     "slope",
     "geometry_warnings",
     "speed_check",
@@ -33,6 +35,8 @@ __all__ = [
 _TORQUE_STEP = 10.0
 #: A log/config conversion that differs by more than this (relative) is a warning.
 _RATIO_WARN = 1e-3
+#: The units a stored pulley ratio may be in, and the factor that makes it rad per count.
+PULLEY_UNITS = (("turn per count", 2 * math.pi), ("rad per count", 1.0))
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,17 @@ class RatioCheck:
     at_k: int
     fit_residual: float | None
     stored_factor: float | None
+
+
+def stored_pulley_unit(ratio: float) -> str | None:
+    """The unit of a stored pulley ratio by its value: ``"turn per count"`` when ``1 / ratio``
+    is a whole number of counts (>= 2), ``"rad per count"`` when ``2 pi / ratio`` is (to
+    1e-9 relative), else None (the log must tell)."""
+    for unit, factor in PULLEY_UNITS:
+        per_turn = 2 * math.pi / (ratio * factor)
+        if per_turn >= 2 and abs(per_turn - round(per_turn)) <= 1e-9 * per_turn:
+            return unit
+    return None
 
 
 def slope(dc: np.ndarray, dq: np.ndarray) -> float | None:

@@ -17,6 +17,7 @@ import bisect
 import json
 import math
 import re
+import sys
 from numbers import Real
 from typing import Any, NoReturn
 
@@ -27,7 +28,17 @@ from .errors import IrmaFormatError, read_text
 __all__ = ["key_path", "value_lines", "describe", "JsonText", "load_json"]
 
 _WS = re.compile(r"[ \t\n\r]*")
-_DECODER = json.JSONDecoder()
+
+
+def _parse_int(digits: str) -> int | float:
+    """A JSON integer: an int, or a float (inf) when it has more digits than Python converts
+    to an int (``sys.get_int_max_str_digits()``, 4300 by default), which json.loads would
+    refuse with a bare ValueError: such a number is then a value too large, at its key."""
+    limit = sys.get_int_max_str_digits() if hasattr(sys, "get_int_max_str_digits") else 0
+    return int(digits) if not limit or len(digits.lstrip("-")) <= limit else float(digits)
+
+
+_DECODER = json.JSONDecoder(parse_int=_parse_int)
 _CLOSE = {"{": "}", "[": "]"}
 
 
@@ -152,7 +163,7 @@ class JsonText:
     source : str
         The file (for messages).
     data : object
-        The parsed value (``json.loads`` of ``text``).
+        The parsed value (``json.loads`` of ``text``; see :func:`load_json`).
     """
 
     def __init__(self, text: str, source: str, data: Any) -> None:
@@ -221,6 +232,10 @@ def load_json(path) -> JsonText:
     Returns
     -------
     JsonText
+        Its ``data`` as ``json.loads`` parses the text, except that an integer of more
+        digits than Python converts to an int (4300 by default; ``json.loads`` raises a
+        bare ValueError) is read as the float it would be, inf: too large, an error at
+        its own key when the reader looks at it.
 
     Raises
     ------
@@ -231,7 +246,7 @@ def load_json(path) -> JsonText:
     if text.startswith("\ufeff"):
         text = text[1:]
     try:
-        data = json.loads(text)
+        data = _DECODER.decode(text)
     except json.JSONDecodeError as exc:
         raise IrmaFormatError(f"not JSON (column {exc.colno}: {exc.msg}): is this an IRMA configuration?",
                               source=source, line=exc.lineno) from None

@@ -8,6 +8,7 @@ their :meth:`~IrmaLogReport.to_dict`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -39,8 +40,8 @@ class IrmaRobotReport:
     winch_ratio : tuple of float
         ``winch.transmission_ratio`` of each cable as stored: m of cable per motor count.
     pulley_ratio : tuple of float
-        ``pulley.transmission_ratio`` of each cable as stored (turns per pulley count, as
-        the controller uses it).
+        ``pulley.transmission_ratio`` of each cable as stored: turns per pulley count in
+        the 2019 layout, rad per count in the later one (see ``pulley_ratio_unit``).
     raw_frames : ndarray, shape (n, 3, 3)
         The stored pulley frames, rows ``vers_i, vers_j, vers_k``, base frame.
     orthonormalised : bool
@@ -61,6 +62,17 @@ class IrmaRobotReport:
         (key path, why it is not used), for every key of the file that is not in the robot.
     warnings : tuple of str
         What the robot leaves out that may matter (e.g. a nonzero external force).
+    gravity_key : str
+        The key gravity was read from: ``platform.grav_ax`` (the 2019 layout) or
+        ``platform.gravity_axis`` (the later one); both are the axis opposite to gravity.
+    rotation_key : str
+        Where ``rotation_parametrization`` was found: at the top level (the 2019 layout),
+        under ``platform`` (the later one), or both (they agree).
+    pulley_ratio_unit : tuple of str
+        Per cable, the unit of the stored pulley ratio by its value
+        (:func:`~cdprlib.io.irma.checks.stored_pulley_unit`): ``"turn per count"``, ``"rad
+        per count"`` or ``"unknown"``; the log's slope decides in
+        :func:`~cdprlib.io.irma.read_irma_log`.
     """
 
     source: str
@@ -76,6 +88,9 @@ class IrmaRobotReport:
     gravity_tilt_deg: float
     unmapped: tuple
     warnings: tuple
+    gravity_key: str = "platform.grav_ax"
+    rotation_key: str = "rotation_parametrization"
+    pulley_ratio_unit: tuple = ()
 
     def lines(self) -> list[str]:
         """The report as human-readable lines."""
@@ -89,10 +104,17 @@ class IrmaRobotReport:
                        f"(actuator {drive}, {axis})")
         else:
             out.append(f"  pulley frames: the stored ones (orthonormal to {errors})")
-        out.append(f"  gravity: -{G0:g} grav_ax/|grav_ax|, {self.gravity_tilt_deg:.4f} deg from -z of the base frame")
+        g = self.gravity_key.rsplit(".", 1)[-1]
+        out.append(f"  gravity: -{G0:g} {g}/|{g}| ({self.gravity_key}), {self.gravity_tilt_deg:.4f} deg from -z of "
+                   "the base frame")
+        out.append(f"  angles: Tait-Bryan, R = Rx(phi) Ry(theta) Rz(chi) ({self.rotation_key})")
+        units = sorted(set(self.pulley_ratio_unit))
+        unit = (units[0].replace(" per count", "/count") + " by the value" if len(units) == 1 and units != ["unknown"]
+                else "per count, turns or rad")
         out.append("  transmission ratios (kept for the log check): winch "
                    + ", ".join(f"{_g(r)}" for r in self.winch_ratio) + " m/count; pulley "
-                   + ", ".join(f"{_g(r)}" for r in self.pulley_ratio) + " turn/count")
+                   + ", ".join(f"{_g(r)}" for r in self.pulley_ratio) + f" {unit} (import-log --config tells the "
+                   "unit from the log)")
         out.append(f"  not used ({len(self.unmapped)} key(s)):")
         out += [f"    {key}: {why}" for key, why in self.unmapped]
         out += [f"  warning: {w}" for w in self.warnings]
@@ -104,7 +126,12 @@ class IrmaRobotReport:
             "source": self.source,
             "drive_ids": list(self.drive_ids),
             "winch_ratio_m_per_count": list(self.winch_ratio),
-            "pulley_ratio_turn_per_count": list(self.pulley_ratio),
+            "pulley_ratio_per_count": list(self.pulley_ratio),
+            "pulley_ratio_unit": list(self.pulley_ratio_unit),
+            "pulley_ratio_turn_per_count": [r if u == "turn per count" else r / (2 * math.pi) if u == "rad per count"
+                                            else None for r, u in zip(self.pulley_ratio, self.pulley_ratio_unit)],
+            "gravity_key": self.gravity_key,
+            "rotation_key": self.rotation_key,
             "raw_frames": self.raw_frames.tolist(),
             "orthonormalised": self.orthonormalised,
             "frame_errors": list(self.frame_errors),
