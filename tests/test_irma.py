@@ -467,6 +467,7 @@ def test_error_pickles():
 # takes gravity as -9.80665 gravity_axis: the same axis, opposite to gravity. The fixtures here are
 # written by hand in that layout (or made from the 2019 file by those renames); none is copied.
 C = 2 * math.pi / 2 ** 18  # rad per pulley count: the later layout's pulley ratio (2.39684e-05)
+W = 5.99e-08  # m per motor count, the fixture's winch ratio
 
 
 def later_layout(cfg: dict, *, rotation_under_platform: bool = True) -> dict:
@@ -482,6 +483,60 @@ def later_layout(cfg: dict, *, rotation_under_platform: bool = True) -> dict:
     for act in cfg["actuator"]:
         act["pulley"]["transmission_ratio"] = act["pulley"]["transmission_ratio"] * 2 * math.pi
     return cfg
+
+
+def _col(*v):
+    return [[float(x)] for x in v]
+
+
+def four_cable_config() -> dict:
+    """A 4-cable robot written by hand in the later layout: 6 actuator slots, 1, 2, 4 and 5 active,
+    pulleys at the corners of a 2 m square 2 m up, their frames turned to the centre."""
+    h = 0.7071067811865475
+    corners = [((-1, -1), (h, h), (-h, h)), ((1, -1), (-h, h), (-h, -h)), ((1, 1), (-h, -h), (h, -h)),
+               ((-1, 1), (h, -h), (h, h))]
+    active = []
+    for (x, y), (ix, iy), (jx, jy) in corners:
+        active.append({"active": True,
+                       "pulley": {"transmission_ratio": C, "radius": 0.025, "pos_OD_glob": _col(x, y, 2.0),
+                                  "vers_i": _col(ix, iy, 0), "vers_j": _col(jx, jy, 0), "vers_k": _col(0, 0, 1)},
+                       "winch": {"transmission_ratio": W, "l0": 1, "pos_PA_loc": _col(0.1 * x, 0.1 * y, 0.0)}})
+    slots = [{"active": False}, active[0], active[1], {"active": False}, active[2], active[3]]
+    return {"controlled_vars_mask": [1, 1, 1, 0, 0, 0], "actuator": slots,
+            "platform": {"rotation_parametrization": "TAIT_BRYAN", "mass": 5.0, "pos_PG_loc": _col(0, 0, -0.05),
+                         "gravity_axis": _col(0, 0, 1), "inertia_mat_G_loc": [[0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.2]],
+                         "ext_force_loc": _col(0, 0, 0), "ext_torque_loc": _col(0, 0, 0)}}
+
+
+#: The fixture log's motor count and pulley count increments (equilibrium e, drive 0..3).
+_DC = [[0, 0, 0, 0], [-2e5, 1e5, 5e4, 3e4], [-2.1e5, 3e5, 6e4, -1e4], [-1e5, 2.5e5, -4e4, 2e4], [5e4, -1e5, 2e5, 1e5]]
+_DA = [[0, 0, 0, 0], [120, -80, 40, 10], [150, -20, 60, -30], [90, -60, -10, 50], [-40, 30, 110, 70]]
+
+
+def four_cable_log(ids=(0, 1, 2, 3)) -> str:
+    """The fixture's controller log: 5 equilibria of 4 drives (ids ``ids``), lengths and angles the
+    counts times W and C; drive 1 still moving at e = 3, drive 2 pushing at e = 2, drive 3 near zero at e = 4."""
+    out = []
+    for e in range(5):
+        for d in range(4):
+            speed = 142747 if (e, d) == (3, 1) else 37 * (d + 1)
+            torque = 4 if (e, d) == (2, 2) else -3 if (e, d) == (4, 3) else -150 - 10 * d - 5 * e
+            dc, da = _DC[e][d], _DA[e][d]
+            out.append(f"3,{10.0 * (e + 1):.3f},{ids[d]},10,{int(1000000 + dc)},{speed},{torque},{dc * W:.9g},"
+                       f"{int(5000 + da)},1,{da * C:.9g}")
+    return "\n".join(out) + "\n"
+
+
+@pytest.fixture()
+def four_cables(tmp_path):
+    """(config path, robot path, log path) of the hand-written 4-cable fixture."""
+    cfg = tmp_path / "four.json"
+    cfg.write_text(json.dumps(four_cable_config(), indent=2))
+    robot, _ = read_irma_robot(cfg)
+    save_robot(robot, tmp_path / "four.toml")
+    log = tmp_path / "four.log"
+    log.write_text(four_cable_log())
+    return cfg, tmp_path / "four.toml", log
 
 
 # -------------------------------------------------------------------- 2. gravity_axis
@@ -548,3 +603,267 @@ def test_gravity_axis_missing_not_unit_or_pointing_down(tmp_path):
     cfg["platform"]["gravity_axis"] = [[0.0], [0.0], [-1.0]]  # gravity's own direction given: gravity would point up
     robot, report = read_irma_robot(_write_cfg(tmp_path, cfg))
     assert robot.gravity_vector[2] == G0 and any("points down the base frame's z" in w for w in report.warnings)
+
+
+# -------------------------------------------------------------------- 3. drive ids that are not actuator indices
+def _renumbered_log(tmp_path, mapping, name="renumbered.log"):
+    lines = []
+    for line in LOG.read_text().splitlines():
+        f = line.split(",")
+        f[2] = str(mapping[int(f[2])])
+        lines.append(",".join(f))
+    return _write(tmp_path, lines, name)
+
+
+def test_log_drive_ids_matched_to_the_active_actuators_in_order(tmp_path, capsys):
+    """Drives 0, 1, 2 of a log are the active actuators 0, 4, 6: the same log, the match reported."""
+    path = _renumbered_log(tmp_path, {0: 0, 4: 1, 6: 2})
+    out = tmp_path / "l.csv"
+    code, stdout, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML,
+                            "--config", CONFIG, "--out", out)
+    assert code == 0 and out.read_bytes() == LOG_CSV.read_bytes()
+    match = "drive 0 -> actuator 0, drive 1 -> actuator 4, drive 2 -> actuator 6"
+    assert match in err and match in stdout and "not the indices of the configuration's active actuators" in stdout
+    log, report = read_irma_log(path, load_robot(ROBOT_TOML), config=CONFIG)
+    assert report.drive_ids == (0, 1, 2) and report.actuators == (0, 4, 6) and match in report.drive_match
+    assert report.to_dict()["actuators"] == [0, 4, 6] and match in report.to_dict()["drive_match"]
+    assert [rc.actuator for rc in report.ratio_checks] == [0, 0, 4, 4, 6, 6]
+    assert not any("matched" in w for w in report.warnings)
+    # --drives with --config: the drives given, matched to the actuators in cable order
+    code, stdout, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML,
+                            "--config", CONFIG, "--drives", "0", "1", "2", "--out", tmp_path / "d.csv", "--json")
+    d = json.loads(stdout)
+    assert code == 0 and (tmp_path / "d.csv").read_bytes() == LOG_CSV.read_bytes()
+    assert d["actuators"] == [0, 4, 6] and "the drives given" in d["drive_match"] and match in err
+
+
+def test_the_2019_drive_ids_are_no_match(imported_log, imported):
+    _, report = imported_log
+    assert report.drive_match is None and report.actuators == (0, 4, 6)
+    assert "matched" not in "\n".join(report.lines())
+    _, r2 = read_irma_log(LOG, imported[0], drives=[6, 0, 4], config=CONFIG)  # the ids themselves, reordered
+    assert r2.drive_match is None and r2.actuators == (6, 0, 4)
+
+
+def test_ids_neither_indices_nor_places_are_matched_with_a_warning(tmp_path, imported):
+    path = _renumbered_log(tmp_path, {0: 4, 4: 5, 6: 6})  # drive 4 is actuator 0's now
+    _, report = read_irma_log(path, imported[0], config=CONFIG)
+    assert report.actuators == (0, 4, 6) and report.drive_ids == (4, 5, 6)
+    assert any("the drive ids 4, 5, 6 are neither the indices of the configuration's active actuators (0, 4, 6) nor "
+               "their places 0..2 among them" in w for w in report.warnings)
+    _, by_place = read_irma_log(_renumbered_log(tmp_path, {0: 0, 4: 1, 6: 2}), imported[0], config=CONFIG)
+    assert not any("neither" in w for w in by_place.warnings)
+
+
+def test_drives_neither_the_actuators_nor_as_many_are_refused(tmp_path, imported, capsys):
+    cfg = _config()
+    cfg["actuator"][1]["active"] = True
+    cfg["actuator"][1]["pulley"]["pos_OD_glob"] = [[0.0], [0.0], [0.8]]
+    four = _write_cfg(tmp_path, cfg, "four.json")
+    path = _renumbered_log(tmp_path, {0: 0, 4: 1, 6: 2})
+    with pytest.raises(IrmaFormatError, match=r"the drives 0, 1, 2 \(the drives given\) are not the configuration's "
+                       r"active actuators \(0, 1, 4, 6\) and not as many"):
+        read_irma_log(path, imported[0], config=four, drives=[0, 1, 2])
+    code, out, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML, "--config", four,
+                         "--drives", "0", "1", "2", "--out", tmp_path / "x.csv")
+    assert code == 2 and "Traceback" not in err and str(four) in err and err.count("\n") == 1
+
+
+def test_four_cables_drive_3_is_the_fourth_active_actuator(four_cables):
+    cfg, robot_toml, log = four_cables
+    robot = load_robot(robot_toml)
+    _, rr = read_irma_robot(cfg)
+    assert rr.drive_ids == (1, 2, 4, 5) and robot.n == 4
+    out, report = read_irma_log(log, robot, config=cfg)
+    assert report.drive_ids == (0, 1, 2, 3) and report.actuators == (1, 2, 4, 5)
+    assert "drive 3 -> actuator 5" in report.drive_match
+    assert not any("neither" in w for w in report.warnings)  # 0..3: the places of the active actuators
+    np.testing.assert_allclose(out.dl[2:, 3], [_DC[e][3] * W for e in range(1, 5)], rtol=1e-8)
+
+
+# -------------------------------------------------------------------- 4. the units of the transmission ratios
+def test_a_pulley_ratio_in_rad_per_count_is_no_mismatch(four_cables):
+    """The later layout stores rad per count: the log's own slope says so, no false 'pulley angle -84 %' warning."""
+    cfg, robot_toml, log = four_cables
+    _, report = read_irma_log(log, load_robot(robot_toml), config=cfg)
+    pulley = [rc for rc in report.ratio_checks if rc.quantity == "pulley angle"]
+    assert len(pulley) == 4 and all(rc.stored_unit == "rad per count" and rc.unit_from == "the log" for rc in pulley)
+    assert all(rc.config_ratio == C and abs(rc.relative_difference) < 1e-6 for rc in pulley)
+    assert not any("pulley angle" in w for w in report.warnings)
+    assert not any("cable length" in w for w in report.warnings)
+    assert "pulley rad/count, as the log's slopes show" in "\n".join(report.lines())
+
+
+def test_the_2019_pulley_ratio_is_turns_per_count(imported_log):
+    _, report = imported_log
+    pulley = [rc for rc in report.ratio_checks if rc.quantity == "pulley angle"]
+    assert all(rc.stored_unit == "turn per count" and rc.unit_from == "the log" for rc in pulley)
+    assert all(rc.stored_unit == "m per count" for rc in report.ratio_checks if rc.quantity == "cable length")
+    assert "pulley 2 pi x turn/count, as the log's slopes show" in "\n".join(report.lines())
+
+
+def test_a_pulley_ratio_in_rad_in_the_2019_layout_gives_no_false_warning(tmp_path, imported):
+    """Only the pulley ratio changed to rad per count: it used to give a 'pulley angle -84 %' warning per drive."""
+    cfg = _config()
+    for act in cfg["actuator"]:
+        act["pulley"]["transmission_ratio"] *= 2 * math.pi
+    _, report = read_irma_log(LOG, imported[0], config=_write_cfg(tmp_path, cfg))
+    assert not any("pulley angle" in w or "-84" in w for w in report.warnings)
+    pulley = [rc for rc in report.ratio_checks if rc.quantity == "pulley angle"]
+    assert all(abs(rc.relative_difference) < 1e-5 and rc.max_mismatch < 1e-6 for rc in pulley)
+
+
+def test_the_2019_log_against_the_later_configuration(tmp_path, imported_log, capsys):
+    """The same run checked against the robot's configuration in the later layout: the same findings."""
+    later = _write_cfg(tmp_path, later_layout(_config()), "later.json")
+    _, r19 = imported_log
+    _, report = read_irma_log(LOG, load_robot(ROBOT_TOML), config=later)
+    for a, b in zip(report.ratio_checks, r19.ratio_checks):
+        assert a.config_ratio == pytest.approx(b.config_ratio, rel=1e-15)
+        assert a.max_mismatch == pytest.approx(b.max_mismatch, rel=1e-6, abs=1e-12)
+    assert [w for w in report.warnings if "pulley" in w] == []
+    assert sum("cable length" in w for w in report.warnings) == 3  # the real 0.9 .. 1.6 % winch differences
+    code, out, err = run(capsys, "import-log", "--format", "irma-log", LOG, "--robot", ROBOT_TOML, "--config", later,
+                         "--out", tmp_path / "l.csv")
+    assert code == 0 and (tmp_path / "l.csv").read_bytes() == LOG_CSV.read_bytes()
+
+
+def test_a_winch_ratio_in_mm_per_count_is_read_so(tmp_path, imported):
+    cfg = _config()
+    for act in cfg["actuator"]:
+        act["winch"]["transmission_ratio"] *= 1e3
+    _, report = read_irma_log(LOG, imported[0], config=_write_cfg(tmp_path, cfg))
+    winch = [rc for rc in report.ratio_checks if rc.quantity == "cable length"]
+    assert all(rc.stored_unit == "mm per count" for rc in winch)
+    assert [round(100 * rc.relative_difference, 2) for rc in winch] == [1.58, 1.52, 0.9]  # the real differences only
+
+
+def test_without_a_slope_the_pulley_unit_comes_from_the_value(tmp_path, four_cables):
+    from cdprlib.io.irma.checks import stored_pulley_unit
+
+    assert stored_pulley_unit(2 ** -18) == "turn per count" and stored_pulley_unit(C) == "rad per count"
+    assert stored_pulley_unit(2.396844981071314e-05) == "rad per count" and stored_pulley_unit(1e-5) == "turn per count"
+    assert stored_pulley_unit(1.234e-5) is None and stored_pulley_unit(0.75) is None  # no whole count a turn
+    cfg, robot_toml, _ = four_cables
+    lines = [",".join(f[:8] + ["5000"] + f[9:10] + ["0"]) for f in (ln.split(",") for ln in four_cable_log().splitlines())]
+    path = _write(tmp_path, lines, "still.log")  # the pulleys never turn
+    _, report = read_irma_log(path, load_robot(robot_toml), config=cfg)
+    pulley = [rc for rc in report.ratio_checks if rc.quantity == "pulley angle"]
+    assert all(rc.log_ratio is None and rc.stored_unit == "rad per count" and rc.unit_from == "the value"
+               for rc in pulley)
+    assert "(stored in rad per count: by the value)" in "\n".join(report.lines())
+
+
+# -------------------------------------------------------------------- 6. unsettled sets and slack cables
+def test_unsettled_and_slack_readings_in_physical_units(four_cables):
+    cfg, robot_toml, log_path = four_cables
+    log, report = read_irma_log(log_path, load_robot(robot_toml), config=cfg)
+    (u,) = report.unsettled
+    assert (u.k, u.equilibrium, u.cable, u.drive_id, u.speed) == (4, 3, 2, 1, 142747)
+    assert u.cable_speed == pytest.approx(142747 * W * 1e3, rel=1e-6)  # 8.55 mm/s
+    pushing, loose = report.slack
+    assert (pushing.k, pushing.cable, pushing.drive_id, pushing.torque, pushing.pushing) == (3, 3, 2, 4.0, True)
+    assert (loose.k, loose.cable, loose.drive_id, loose.torque, loose.pushing) == (5, 4, 3, -3.0, False)
+    text = "\n".join(report.lines())
+    assert "k = 4 (logged equilibrium e = 3): cable 2 (drive 1, line 14): cable speed 8.55 mm/s, 142747 counts/s" in text
+    assert "k = 3 (logged equilibrium e = 2): cable 3 (drive 2, line 11): torque 4, pushes" in text
+    assert "k = 5 (logged equilibrium e = 4): cable 4 (drive 3, line 20): torque -3, near zero" in text
+    assert any("1 unsettled reading(s)" in w and "k = 4 cable 2 (drive 1) 8.55 mm/s" in w for w in report.warnings)
+    assert any("2 slack cable reading(s)" in w for w in report.warnings)
+    assert not any(re.search(r"moved at [0-9.]+ counts/s", w) for w in report.warnings)
+    d = report.to_dict()
+    assert d["unsettled"][0]["cable_speed"] == u.cable_speed and len(d["slack"]) == 2
+    json.dumps(d, allow_nan=False)
+    assert log.flags == ((3, "slack", "cable=3 drive=2 torque=4 permille_rated_torque: pushes"),
+                         (4, "unsettled", "cable=2 drive=1 speed=8.55 mm/s (142747 counts/s)"),
+                         (5, "slack", "cable=4 drive=3 torque=-3 permille_rated_torque: near zero (pulls less "
+                          "than 10)"))
+
+
+def test_import_log_writes_the_flags_into_the_log(four_cables, tmp_path, capsys):
+    cfg, robot_toml, log_path = four_cables
+    out = tmp_path / "four.csv"
+    code, stdout, err = run(capsys, "import-log", "--format", "irma-log", log_path, "--robot", robot_toml,
+                            "--config", cfg, "--out", out)
+    assert code == 0
+    lines = out.read_text().splitlines()
+    assert lines[:4] == ["# tension_unit: permille_rated_torque",
+                         "# slack: k=3 cable=3 drive=2 torque=4 permille_rated_torque: pushes",
+                         "# unsettled: k=4 cable=2 drive=1 speed=8.55 mm/s (142747 counts/s)",
+                         "# slack: k=5 cable=4 drive=3 torque=-3 permille_rated_torque: near zero (pulls less than 10)"]
+    back = read_log(out, robot=load_robot(robot_toml))
+    assert [f[:2] for f in back.flags] == [(3, "slack"), (4, "unsettled"), (5, "slack")]
+    assert "cdpr import-log: unsettled: k=4 cable=2 drive=1 speed=8.55 mm/s (142747 counts/s)" in err
+    assert "cdpr import-log: slack: k=3 cable=3 drive=2" in err and "drive 3 -> actuator 5" in err
+    start = tmp_path / "start.csv"  # the start reading: rows k = e
+    assert run(capsys, "import-log", "--format", "irma-log", log_path, "--robot", robot_toml, "--config", cfg,
+               "--out", start, "--first-equilibrium", "start")[0] == 0
+    assert [f[:2] for f in read_log(start, n=4).flags] == [(2, "slack"), (3, "unsettled"), (4, "slack")]
+
+
+def test_a_slack_first_equilibrium_marks_both_start_rows(tmp_path, four_cables):
+    cfg, robot_toml, _ = four_cables
+    path = _write(tmp_path, _mutate(four_cable_log().splitlines(), 1, 7, "2"), "slack0.log")
+    log, report = read_irma_log(path, load_robot(robot_toml), config=cfg)
+    assert report.slack[0].k == 1 and report.slack[0].equilibrium == 0  # named as the set, like every check
+    assert [f[:2] for f in log.flags if f[1] == "slack"][:2] == [(0, "slack"), (1, "slack")]
+
+
+def test_every_torque_positive_is_a_warning(tmp_path, four_cables):
+    cfg, robot_toml, _ = four_cables
+    lines = [",".join(f[:6] + [str(abs(int(f[6])) + 20)] + f[7:])
+             for f in (ln.split(",") for ln in four_cable_log().splitlines())]
+    _, report = read_irma_log(_write(tmp_path, lines, "pos.log"), load_robot(robot_toml), config=cfg)
+    assert len(report.slack) == 20 and any("every motor torque is positive" in w for w in report.warnings)
+
+
+def test_a_2019_log_with_a_moving_drive_and_a_pushing_cable(tmp_path, capsys):
+    """The real run with line 10 (drive 0, logged equilibrium 3) moving at 142747 counts/s and line 14
+    (drive 4, logged equilibrium 4) pushing: both reported by k and cable, in mm/s, and flagged in the log."""
+    lines = _mutate(_mutate(_log_lines(), 10, 6, "142747"), 14, 7, "4")
+    path = _write(tmp_path, lines, "moving.log")
+    out = tmp_path / "moving.csv"
+    code, stdout, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML,
+                            "--config", CONFIG, "--out", out)
+    assert code == 0
+    assert "cdpr import-log: unsettled: k=4 cable=1 drive=0 speed=8.56 mm/s (142747 counts/s)" in err
+    assert "cdpr import-log: slack: k=5 cable=2 drive=4 torque=4 permille_rated_torque: pushes" in err
+    assert "k = 4 (logged equilibrium e = 3): cable 1 (drive 0, line 10): cable speed 8.56 mm/s" in stdout
+    assert "k = 5 (logged equilibrium e = 4): cable 2 (drive 4, line 14): torque 4, pushes" in stdout
+    assert "moved at 142747 counts/s" not in stdout
+    text = out.read_text()
+    assert text.splitlines()[1:3] == ["# unsettled: k=4 cable=1 drive=0 speed=8.56 mm/s (142747 counts/s)",
+                                      "# slack: k=5 cable=2 drive=4 torque=4 permille_rated_torque: pushes"]
+    back = read_log(out, robot=load_robot(ROBOT_TOML))
+    assert [f[:2] for f in back.flags] == [(4, "unsettled"), (5, "slack")]
+    committed = read_log(LOG_CSV)
+    np.testing.assert_array_equal(back.dl, committed.dl)  # only T_2 at k = 5 differs
+    assert np.sum(back.T != committed.T) == 1 and back.T[5, 1] == 4
+
+
+def test_the_2019_run_has_no_flag(imported_log):
+    log, report = imported_log
+    assert report.unsettled == () and report.slack == () and log.flags == ()
+    assert report.max_cable_speed == pytest.approx(1143 * 5.9936e-05, rel=1e-4)  # 0.0685 mm/s
+    assert "cable speed 0.0685 mm/s" in "\n".join(report.lines())
+
+
+# -------------------------------------------------------------------- 7. too few equilibria, counted right
+@pytest.mark.parametrize("m, reading, lam, need", [
+    (2, "set", 2, "at least 3 logged equilibria (4 with first equilibrium: start)"),
+    (2, "start", 1, "at least 4 logged equilibria (3 with first equilibrium: set)"),
+    (3, "start", 2, "at least 4 logged equilibria"), (1, "set", 1, "at least 3"), (1, "start", 0, "at least 4")])
+def test_too_few_equilibria_says_how_many_sets_they_make(m, reading, lam, need, tmp_path, capsys, imported):
+    from cdprlib.io.logs import LogError
+
+    path = _write(tmp_path, _log_lines()[:3 * m], "short.log")
+    with pytest.raises(LogError) as exc:
+        read_irma_log(path, imported[0], config=CONFIG, first_equilibrium=reading)
+    msg = str(exc.value)
+    sets = "no measurement set" if lam == 0 else f"lam = {lam} measurement set{'s' if lam > 1 else ''} after the start"
+    assert msg.startswith(f"{path}: {m} logged equilibri{'a' if m > 1 else 'um'}, ") and sets in msg
+    assert "under the minimum of 3" in msg and need in msg
+    code, out, err = run(capsys, "import-log", "--format", "irma-log", path, "--robot", ROBOT_TOML,
+                         "--first-equilibrium", reading, "--out", tmp_path / "x.csv")
+    assert code == 2 and out == "" and err.count("\n") == 1 and sets in err and "Traceback" not in err
+    assert not (tmp_path / "x.csv").exists()

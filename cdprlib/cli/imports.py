@@ -1,5 +1,9 @@
 """``cdpr import-robot``, ``cdpr import-log``: other programs' files converted (:mod:`cdprlib.io.irma`).
 
+``import-log`` says on stderr, besides its one line of what it wrote, how the drive ids
+were matched to the configuration's actuators when not by index, and every unsettled and
+slack reading (which the log also keeps as flag lines, :mod:`cdprlib.io.logflags`).
+
 The output (``--out``) is checked before anything is read: it may be none of the inputs
 (the positional file, ``--robot``, ``--config``); it is written atomically
 (:func:`cdprlib.robot.save_robot`, :func:`cdprlib.io.logs.write_log`). numpy and the
@@ -49,5 +53,14 @@ def cmd_import_log(args) -> int:
     write_log(log, args.out)  # atomic
     print(f"cdpr import-log: n = {log.n}, lambda = {log.lam} (first equilibrium: {report.first_equilibrium}), "
           f"T in {log.tension_unit}; measurement log written to {args.out}", file=sys.stderr)
+    if report.drive_match is not None:
+        print(f"cdpr import-log: {report.drive_match}", file=sys.stderr)
+    for u in report.unsettled:
+        print(f"cdpr import-log: unsettled: k={u.k} {u.text()}", file=sys.stderr)
+    for c in report.slack:
+        print(f"cdpr import-log: slack: k={c.k} {c.text()}", file=sys.stderr)
+    if log.flags:
+        print(f"cdpr import-log: {len(log.flags)} flag line(s) written to the log ('# unsettled:', '# slack:')",
+              file=sys.stderr)
     _print_report(report, args, args.out)
     return 0

@@ -277,15 +277,18 @@ def _add_imports(sub) -> None:
                     "set (rows 1..m, row 0 the start = row 1, as the lab's homing code fits them; "
                     "--first-equilibrium start: the first is the start only, rows 1..m-1 the sets). Prints the "
                     "checks (drives, speeds, modes, near-duplicate equilibria, and with --config the "
-                    "transmission ratios; cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and field "
-                    "named).")
+                    "transmission ratios; cdprlib.io.irma); every unsettled reading (a drive still moving, in mm/s) "
+                    "and slack cable (a torque that pushes or is near zero) is also said on stderr and written to "
+                    "the log as a flag line ('# unsettled: k=...', '# slack: k=...'). Exit status 0, or 2 on bad "
+                    "input (file, line and field named).")
     il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
     il.add_argument("log", metavar="LOG", help="the controller log to convert")
     il.add_argument("--robot", required=True, metavar="ROBOT.toml", help="robot file (TOML): its number of cables")
     il.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
     il.add_argument("--config", metavar="CONFIG.json",
-                    help="the robot's IRMA configuration: the drive ids of the cables (its active actuators) and "
-                         "the transmission ratios to check the log against")
+                    help="the robot's IRMA configuration: the drive ids of the cables (its active actuators; "
+                         "log drive ids that are not their indices are matched to them in order, and the match is "
+                         "said) and the transmission ratios to check the log against")
     il.add_argument("--drives", nargs="+", type=int_in("drives", 0, what="a non-negative integer"), metavar="ID",
                     help="the drive id of each cable, in cable order (default: from --config, else the log's ids "
                          "in ascending order)")

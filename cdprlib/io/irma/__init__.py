@@ -88,14 +88,25 @@ logged equilibrium ``e`` (``e = 0..m-1`` in time order): lam = m. With
 logged equilibrium is the start only: row ``k = e``, lam = m - 1, and the calibration gets
 the start pose from Eq. (15) after fitting the others.
 
+**Drives and actuators.** Given the configuration, the log's drive ids are the indices of
+its active actuators (the 2019 files), or else, when there are as many, they are matched
+in ascending order to the active actuators in the order of the ``actuator`` list (drive
+ids 0..n-1: each active actuator's place among them); the report says how
+(``drive_match``), and ``cdpr import-log`` says it on stderr.
+
 The report states its checks: each equilibrium has each drive exactly once (else an
-error), the drives are static (largest ``|speed|``), the operating modes and states, the
-near-duplicate equilibria (consecutive equilibria that friction kept in place), the
-conversion counts -> length and counts -> angle that the controller used, and, given the
-configuration, that conversion against the configuration's transmission ratios. Where it
-names an equilibrium by ``k`` that is the row of the log it returns (for the first
-logged equilibrium under ``"set"``: row 1, the set); a near-duplicate also carries the
-logged equilibrium's own number ``e``.
+error), the drives are static (largest ``|speed|``; every reading above the limit is an
+*unsettled* set, with the cable's speed in mm/s), no cable is slack (every torque that
+pushes, ``>= 0``, or pulls less than :data:`SLACK_TORQUE`), the operating modes and
+states, the near-duplicate equilibria (consecutive equilibria that friction kept in
+place), the conversion counts -> length and counts -> angle that the controller used,
+and, given the configuration, that conversion against the configuration's transmission
+ratios (each read in the unit the log shows). Where it names an equilibrium by ``k``
+that is the row of the log it returns (for the first logged equilibrium under ``"set"``:
+row 1, the set); a near-duplicate, an unsettled set and a slack cable also carry the
+logged equilibrium's own number ``e``. The unsettled and slack readings are also the
+log's ``flags`` (:class:`~cdprlib.io.logs.MeasurementLog`), which its file keeps as
+comment lines (:mod:`cdprlib.io.logflags`).
 
 Errors
 ------
@@ -103,7 +114,9 @@ Bad input raises :class:`IrmaFormatError` (a ``ValueError``) naming the file, th
 and the field: a file that is not such a configuration or log (a robot TOML, the
 project's CSV log), a non-numeric or non-finite value, a wrong field count, a
 configuration without an active actuator, two keys of a configuration that disagree, a
-drive missing or repeated at a timestamp, an unknown drive id. The ``cdpr`` command prints it in one line and exits with status 2.
+drive missing or repeated at a timestamp, an unknown drive id. Too few logged equilibria
+for 3 measurement sets is a :class:`~cdprlib.io.logs.LogError` that counts them in the
+reading asked for. The ``cdpr`` command prints it in one line and exits with status 2.
 A configuration's key is named by its path (``actuator[4].pulley.radius``) and the line
 where its value starts, or, for a missing key, where the object that lacks it starts (no
 line for a key missing at the top level).
@@ -122,8 +135,9 @@ One per job; the names above are exported here.
   by timestamp into equilibria;
 * :mod:`cdprlib.io.irma.conversion` - the counts and values made increments, the
   reading of the first equilibrium, the measurement log (:func:`read_irma_log`);
-* :mod:`cdprlib.io.irma.checks` - the checks of a log: static drives, modes,
-  near-duplicate equilibria, the conversion against the transmission ratios;
+* :mod:`cdprlib.io.irma.checks` - the checks of a log: static drives (unsettled sets),
+  slack cables, modes, near-duplicate equilibria, the conversion against the transmission
+  ratios and the units of those;
 * :mod:`cdprlib.io.irma.reports` - the two reports, as text and as a dict;
 * :mod:`cdprlib.io.irma.constants` - the formats' constants, and the row of a logged
   equilibrium in each reading;
@@ -131,9 +145,9 @@ One per job; the names above are exported here.
   into text.
 """
 
-from .checks import NearDuplicate, RatioCheck
+from .checks import NearDuplicate, RatioCheck, SlackCable, UnsettledSet
 from .config import read_irma_robot
-from .constants import FIRST_EQUILIBRIUM, G0, LOG_FIELDS, MAX_STATIC_SPEED, TENSION_UNIT
+from .constants import FIRST_EQUILIBRIUM, G0, LOG_FIELDS, MAX_STATIC_SPEED, SLACK_TORQUE, TENSION_UNIT
 from .conversion import read_irma_log
 from .errors import IrmaFormatError
 from .frames import orthonormal_frame
@@ -143,6 +157,7 @@ __all__ = [
     "G0",
     "LOG_FIELDS",
     "MAX_STATIC_SPEED",
+    "SLACK_TORQUE",
     "TENSION_UNIT",
     "FIRST_EQUILIBRIUM",
     "IrmaFormatError",
@@ -150,6 +165,8 @@ __all__ = [
     "IrmaLogReport",
     "NearDuplicate",
     "RatioCheck",
+    "UnsettledSet",
+    "SlackCable",
     "read_irma_robot",
     "read_irma_log",
     "orthonormal_frame",

@@ -12,6 +12,7 @@ __all__ = [
     "TENSION_UNIT",
     "FIRST_EQUILIBRIUM",
     "MAX_STATIC_SPEED",
+    "SLACK_TORQUE",
     "ACTUATOR_STATUS",
     "TORQUE_CONTROL",
     "log_row",
@@ -38,6 +39,12 @@ FIRST_EQUILIBRIUM = ("set", "start")
 #: The largest ``|motor speed|`` of a static drive, counts/s (at about 6e-8 m per count, 0.3 mm/s
 #: of cable): above it, :func:`~cdprlib.io.irma.read_irma_log` reports the drive as not static.
 MAX_STATIC_SPEED = 5000.0
+
+#: The smallest pull of a taut cable, per mille of the motor's rated torque: a logged torque
+#: that pushes (``>= 0``; in the lab's log a negative torque pulls) or pulls less than this
+#: is reported by :func:`~cdprlib.io.irma.read_irma_log` as a slack cable. The 2019 run's
+#: torques pull by 76 to 442.
+SLACK_TORQUE = 10.0
 
 #: The message type (field 1) of an actuator-status line: the only lines of a log.
 ACTUATOR_STATUS = 3

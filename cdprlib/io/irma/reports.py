@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from .constants import G0, TENSION_UNIT, TORQUE_CONTROL, log_row
+from .checks import PULLEY_UNITS
+from .constants import G0, SLACK_TORQUE, TENSION_UNIT, TORQUE_CONTROL, log_row
 
 __all__ = ["IrmaRobotReport", "IrmaLogReport"]
 
@@ -190,6 +191,21 @@ class IrmaLogReport:
         The reading used (:data:`~cdprlib.io.irma.FIRST_EQUILIBRIUM`): ``"set"``, every logged equilibrium is
         a measured set (rows 1..m; row 0 the start, = row 1), or ``"start"``, the first
         logged equilibrium is the start only (rows 1..m-1 are the sets).
+    actuators : tuple of int or None
+        Given a configuration, the active actuator (index in its ``actuator`` list) of
+        each cable; None without one.
+    drive_match : str or None
+        How the drive ids were matched to the configuration's active actuators when they
+        are not their indices (in order; :func:`~cdprlib.io.irma.read_irma_log`), else None.
+    unsettled : tuple of UnsettledSet
+        Every reading of a drive faster than ``speed_limit``.
+    slack : tuple of SlackCable
+        Every torque that pushes or pulls less than ``slack_torque``.
+    slack_torque : float
+        That threshold, per mille of the rated torque.
+    max_cable_speed : float or None
+        ``max_speed`` as a cable speed, mm/s (times the winch ratio, as for
+        the ``cable_speed`` of :class:`~cdprlib.io.irma.checks.UnsettledSet`).
     """
 
     source: str
@@ -209,6 +225,12 @@ class IrmaLogReport:
     ratio_checks: tuple | None
     warnings: tuple
     first_equilibrium: str = "set"
+    actuators: tuple | None = None
+    drive_match: str | None = None
+    unsettled: tuple = ()
+    slack: tuple = ()
+    slack_torque: float = SLACK_TORQUE
+    max_cable_speed: float | None = None
 
     @property
     def lam(self) -> int:
@@ -241,14 +263,21 @@ class IrmaLogReport:
             "  cables 1.." + str(n) + " = drives " + ", ".join(map(str, self.drive_ids))
             + f" (from {self.drive_ids_from}); every equilibrium has every drive exactly once"
             + ("" if self.in_time_order else "; the lines were not in time order (sorted)"),
+        ]
+        if self.drive_match is not None:
+            out.append(f"  {self.drive_match}")
+        out += [
             f"  T = motor torque as logged, {TENSION_UNIT} (negative pulls; not newtons); "
             "dl, dsigma relative to the first logged equilibrium (k = 0)",
-            f"  speeds: largest |speed| {_g(self.max_speed)} counts/s (k = {k}, drive {drive}, line {line}); "
+            f"  speeds: largest |speed| {_g(self.max_speed)} counts/s ("
+            + ("" if self.max_cable_speed is None else f"cable speed {self.max_cable_speed:.3g} mm/s; ")
+            + f"k = {k}, drive {drive}, line {line}); "
             + ("all below" if self.max_speed <= self.speed_limit else "ABOVE") + f" {_g(self.speed_limit)} counts/s",
-            "  operating modes: " + ", ".join(map(str, self.modes))
-            + (" (torque control)" if self.modes == (TORQUE_CONTROL,) else "")
-            + "; states: " + ", ".join(map(str, self.states)),
         ]
+        out += self._flag_lines()
+        out.append("  operating modes: " + ", ".join(map(str, self.modes))
+                   + (" (torque control)" if self.modes == (TORQUE_CONTROL,) else "")
+                   + "; states: " + ", ".join(map(str, self.states)))
         tl, ta = self.duplicate_tolerance
         out.append(f"  near-duplicate equilibria (|dl| <= {_g(tl)} m and |dsigma| <= {_g(ta)} rad from the logged "
                    f"one before): {len(self.near_duplicates)} of {len(self.timestamps) - 1}"
@@ -263,7 +292,7 @@ class IrmaLogReport:
         if self.ratio_checks is None:
             out.append("  transmission ratios: no configuration given, not checked")
         else:
-            out.append("  against the configuration's transmission ratios (winch m/count; pulley 2 pi x turn/count):")
+            out.append(f"  against the configuration's transmission ratios ({self._units()}):")
             for quantity, unit in (("cable length", "m"), ("pulley angle", "rad")):
                 worst = max((rc for rc in self.ratio_checks if rc.quantity == quantity), key=lambda rc: rc.max_mismatch)
                 out.append(f"    largest {quantity} mismatch: {worst.max_mismatch:.3e} {unit} "
@@ -273,11 +302,41 @@ class IrmaLogReport:
                 rel = "" if rc.relative_difference is None else f" ({100 * rc.relative_difference:+.3g} %)"
                 fac = "" if rc.stored_factor is None or rc.quantity != "pulley angle" else \
                     f", log/stored = {rc.stored_factor:.6g}"
-                out.append(f"    drive {rc.drive_id} {rc.quantity}: config {_g(rc.config_ratio)}, log "
+                act = "" if rc.actuator in (None, rc.drive_id) else f" (actuator {rc.actuator})"
+                unit = "" if rc.unit_from in ("", "the log") else f" (stored in {rc.stored_unit}: by {rc.unit_from})"
+                out.append(f"    drive {rc.drive_id}{act} {rc.quantity}: config {_g(rc.config_ratio)}{unit}, log "
                            f"{_opt(rc.log_ratio)}{rel}{fac}; largest mismatch {rc.max_mismatch:.3e} "
                            f"({100 * rc.relative_mismatch:.3g} % of the increment, k = {rc.at_k}); "
                            f"log's own rounding {_opt(rc.fit_residual, '.1e')}")
         out += [f"  warning: {w}" for w in self.warnings]
+        return out
+
+    def _units(self) -> str:
+        """The units the configuration's ratios were read in, for the heading of the ratio checks."""
+        def unit(quantity):
+            found = sorted({rc.stored_unit for rc in self.ratio_checks if rc.quantity == quantity})
+            return found[0] if len(found) == 1 else " or ".join(found) + " (per drive)"
+        pulley = unit("pulley angle")
+        scaled = {u: f"2 pi x {u.replace(' per count', '/count')}" if f != 1.0 else u.replace(" per count", "/count")
+                  for u, f in PULLEY_UNITS}
+        how = ("as the log's slopes show" if all(rc.unit_from == "the log" for rc in self.ratio_checks)
+               else "by the log's slopes, or the stored value where the counts never moved")
+        return f"winch {unit('cable length').replace(' per count', '/count')}; pulley {scaled.get(pulley, pulley)}, {how}"
+
+    def _flag_lines(self) -> list[str]:
+        """The unsettled and slack readings, one line each."""
+        out = [f"  unsettled readings (|motor speed| above {_g(self.speed_limit)} counts/s): "
+               + (str(len(self.unsettled)) if self.unsettled else "none")]
+        for u in self.unsettled:
+            speed = "" if u.cable_speed is None else f"cable speed {u.cable_speed:.3g} mm/s, "
+            out.append(f"    k = {u.k} (logged equilibrium e = {u.equilibrium}): cable {u.cable} (drive {u.drive_id}, "
+                       f"line {u.line}): {speed}{_g(u.speed)} counts/s")
+        out.append(f"  slack cable readings (a torque that pushes, >= 0, or pulls less than {_g(self.slack_torque)} "
+                   "per mille): "
+                   + (str(len(self.slack)) if self.slack else "none"))
+        for c in self.slack:
+            out.append(f"    k = {c.k} (logged equilibrium e = {c.equilibrium}): cable {c.cable} (drive {c.drive_id}, "
+                       f"line {c.line}): torque {c.torque:g}, " + ("pushes" if c.pushing else "near zero"))
         return out
 
     def to_dict(self) -> dict[str, Any]:
@@ -296,6 +355,7 @@ class IrmaLogReport:
             "in_time_order": self.in_time_order,
             "max_speed": self.max_speed,
             "max_speed_at": {"k": k, "drive_id": drive, "line": line},
+            "max_cable_speed_mm_s": self.max_cable_speed,
             "speed_limit": self.speed_limit,
             "modes": list(self.modes),
             "states": list(self.states),
@@ -304,5 +364,10 @@ class IrmaLogReport:
             "controller_ratio": [{"drive_id": d, "winch_m_per_count": w, "pulley_rad_per_count": p}
                                  for d, (w, p) in zip(self.drive_ids, self.controller_ratio)],
             "ratio_checks": None if self.ratio_checks is None else [asdict(rc) for rc in self.ratio_checks],
+            "actuators": None if self.actuators is None else list(self.actuators),
+            "drive_match": self.drive_match,
+            "unsettled": [asdict(u) for u in self.unsettled],
+            "slack": [asdict(c) for c in self.slack],
+            "slack_torque": self.slack_torque,
             "warnings": list(self.warnings),
         }
