@@ -3,9 +3,9 @@
 An importer of a real controller's log (:func:`cdprlib.io.irma.read_irma_log`) marks the
 sets that the model may not describe: ``unsettled``, a drive still moving when the set
 was recorded (the model is static), and ``slack``, a cable whose tension or motor torque
-pushes or is near zero (the model's cables pull). A flag is kept with the log, as the
-tuple ``(k, kind, text)`` of :attr:`cdprlib.io.logs.MeasurementLog.flags`, and in its
-file as a comment line (see :mod:`cdprlib.io.logs`)::
+pushes or is near zero (the model's cables pull). A flag is kept with the log, as a
+tuple ``(k, kind, text)`` of the ``flags`` of a :class:`~cdprlib.io.logs.MeasurementLog`,
+and in its file as a comment line (see :mod:`cdprlib.io.logs`)::
 
     # unsettled: k=7 cable=2 drive=4 speed=8.41 mm/s (142747 counts/s)
     # slack: k=12 cable=3 drive=6 torque=4 permille_rated_torque: pushes

@@ -43,7 +43,7 @@ A comment ``# unsettled: k=<k> <text>`` or ``# slack: k=<k> <text>`` is a *flag*
 k (:mod:`cdprlib.io.logflags`): an importer's finding that a drive was still moving when
 set k was recorded, or that a cable's tension or torque pushed or was near zero, e.g.
 ``# unsettled: k=7 cable=2 drive=4 speed=8.41 mm/s (142747 counts/s)``. The flags are
-read into :attr:`MeasurementLog.flags` as ``(k, kind, text)``, in the order of the file
+read into ``MeasurementLog.flags`` as ``(k, kind, text)``, in the order of the file
 (anywhere in it), and the writer writes them after the unit line; a flag's k must be a row
 of the log (0..lam). They only inform: every set is used all the same. Every other
 comment line is ignored.
