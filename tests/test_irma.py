@@ -596,6 +596,9 @@ def test_gravity_axis_missing_not_unit_or_pointing_down(tmp_path):
     with pytest.raises(IrmaFormatError, match="missing: the unit vector opposite to gravity") as exc:
         read_irma_robot(_write_cfg(tmp_path, cfg))
     assert exc.value.field == "platform.gravity_axis"
+    cfg["platform"]["gravity_axis"] = [[1e308], [1e308], [0.0]]
+    with pytest.raises(IrmaFormatError, match="too large: its norm overflows"):
+        read_irma_robot(_write_cfg(tmp_path, cfg))
     cfg["platform"]["gravity_axis"] = [[0.0], [0.0], [2.0]]
     robot, report = read_irma_robot(_write_cfg(tmp_path, cfg))
     assert robot.gravity_vector.tolist() == [0.0, 0.0, -G0]

@@ -274,9 +274,12 @@ def _gravity(js: JsonText, platform: dict, warns: list) -> tuple[np.ndarray, str
     ups = {}
     for key in keys:
         v = js.vector(platform[key], ("platform", key))
-        norm = float(np.linalg.norm(v))
-        if not math.isfinite(norm) or not norm > 0:
+        with np.errstate(over="ignore"):  # an overflow is refused below
+            norm = float(np.linalg.norm(v))
+        if not norm > 0:
             js.fail("must be a nonzero vector (the direction opposite to gravity)", ("platform", key))
+        if not math.isfinite(norm):
+            js.fail("is too large: its norm overflows (expected a unit vector)", ("platform", key))
         if abs(norm - 1.0) > 1e-6:
             warns.append(f"platform.{key} = {v.tolist()} has norm {norm:.6g}, not 1 (the lab's parser wants a unit "
                          "vector): its direction is used")
