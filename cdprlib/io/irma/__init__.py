@@ -13,8 +13,8 @@ The configuration (JSON)
 ``{"rotation_parametrization": "TAYT_BRYAN", "actuator": [...], "platform": {...}}``.
 Vectors are MATLAB column vectors ``[[x], [y], [z]]`` (a flat ``[x, y, z]`` is accepted
 too). Only actuators with ``"active": true`` are cables of the robot; cable ``i`` is the
-``i``-th active actuator in the order of the ``actuator`` list, and its *drive id* (the
-id the controller log uses) is its index in that list. Per actuator:
+``i``-th active actuator in the order of the ``actuator`` list, and in the 2019 files its
+*drive id* (the id the controller log uses) is its index in that list. Per actuator:
 
 =============================  ==========================================================
 ``pulley.pos_OD_glob``         ``D_i``, base frame, m (the robot's ``d[i]``)
@@ -25,22 +25,28 @@ id the controller log uses) is its index in that list. Per actuator:
 ``winch.transmission_ratio``   m of cable per motor-encoder count: not part of the robot,
                                kept in the report for the log check
 ``pulley.transmission_ratio``  the pulley encoder's resolution: not part of the robot,
-                               kept in the report. The lab's controller converts counts to
-                               an angle as ``2 pi * ratio`` rad per count (the stored value
-                               is turns per count, 2^-18 for an 18-bit encoder); see
-                               :func:`read_irma_log`
+                               kept in the report. Turns per count in the 2019 files
+                               (2^-18 for an 18-bit encoder; the controller converts
+                               counts to an angle as ``2 pi * ratio`` rad), rad per count
+                               in the later ones (``2 pi 2^-18``); the log's own
+                               conversion tells which (:mod:`cdprlib.io.irma.checks`)
 ``winch.l0``                   not used (the calibration estimates the start lengths)
 =============================  ==========================================================
 
-The platform: ``mass`` (kg), ``pos_PG_loc`` (``P p'_G``, platform frame, m) and
-``grav_ax``, the unit vector *opposite* to gravity in the base frame, so that the gravity
-vector is ``-G0 grav_ax / |grav_ax|`` with the standard gravity :data:`G0`. Not used, and
-listed in the report: ``inertia_mat_G_loc`` (the model is static), ``ext_force_loc`` and
-``ext_torque_loc`` (the model has no external load; nonzero values are a warning).
-``rotation_parametrization`` must be ``TAYT_BRYAN`` (the lab's spelling; ``TAIT_BRYAN``
+The platform: ``mass`` (kg), ``pos_PG_loc`` (``P p'_G``, platform frame, m) and the
+unit vector *opposite* to gravity in the base frame, ``grav_ax`` (the 2019 files) or
+``gravity_axis`` (the later ones), so that the gravity vector is ``-G0 axis / |axis|``
+with the standard gravity :data:`G0`; the two names are the same axis (the lab's
+controller takes gravity as ``-9.80665 gravity_axis``, and the lab's later file of the
+2019 robot holds its ``grav_ax`` under the new name). Not used, and listed in the report:
+``inertia_mat_G_loc`` (the model is static), ``ext_force_loc`` and ``ext_torque_loc``
+(the model has no external load; nonzero values are a warning), and at the top level
+``controlled_vars_mask``. ``rotation_parametrization``, at the top level (2019) or under
+``platform`` (a later layout), must be ``TAYT_BRYAN`` (the lab's spelling; ``TAIT_BRYAN``
 is accepted), i.e. ``R = Rx(phi) Ry(theta) Rz(chi)``, the convention of
 :mod:`cdprlib.rotation`; any other is refused, because the lab's poses (e.g. a start pose
-it identified) would then mean other angles.
+it identified) would then mean other angles. A file may give a key of the two layouts
+both ways when the two agree; when they disagree it is refused, naming both.
 
 **Pulley frames.** The stored vectors are orthonormal only to about 1e-3, and the
 :class:`~cdprlib.robot.Robot` requires 1e-6 (:data:`cdprlib.robot.FRAME_TOLERANCE`). So
@@ -82,22 +88,35 @@ logged equilibrium ``e`` (``e = 0..m-1`` in time order): lam = m. With
 logged equilibrium is the start only: row ``k = e``, lam = m - 1, and the calibration gets
 the start pose from Eq. (15) after fitting the others.
 
+**Drives and actuators.** Given the configuration, the log's drive ids are the indices of
+its active actuators (the 2019 files), or else, when there are as many, they are matched
+in ascending order to the active actuators in the order of the ``actuator`` list (drive
+ids 0..n-1: each active actuator's place among them); the report says how
+(``drive_match``), and ``cdpr import-log`` says it on stderr.
+
 The report states its checks: each equilibrium has each drive exactly once (else an
-error), the drives are static (largest ``|speed|``), the operating modes and states, the
-near-duplicate equilibria (consecutive equilibria that friction kept in place), the
-conversion counts -> length and counts -> angle that the controller used, and, given the
-configuration, that conversion against the configuration's transmission ratios. Where it
-names an equilibrium by ``k`` that is the row of the log it returns (for the first
-logged equilibrium under ``"set"``: row 1, the set); a near-duplicate also carries the
-logged equilibrium's own number ``e``.
+error), the drives are static (largest ``|speed|``; every reading above the limit is an
+*unsettled* set, with the cable's speed in mm/s), no cable is slack (every torque that
+pushes, ``>= 0``, or pulls less than :data:`SLACK_TORQUE`), the operating modes and
+states, the near-duplicate equilibria (consecutive equilibria that friction kept in
+place), the conversion counts -> length and counts -> angle that the controller used,
+and, given the configuration, that conversion against the configuration's transmission
+ratios (each read in the unit the log shows). Where it names an equilibrium by ``k``
+that is the row of the log it returns (for the first logged equilibrium under ``"set"``:
+row 1, the set); a near-duplicate, an unsettled set and a slack cable also carry the
+logged equilibrium's own number ``e``. The unsettled and slack readings are also the
+log's ``flags`` (:class:`~cdprlib.io.logs.MeasurementLog`), which its file keeps as
+comment lines (:mod:`cdprlib.io.logflags`).
 
 Errors
 ------
 Bad input raises :class:`IrmaFormatError` (a ``ValueError``) naming the file, the line
 and the field: a file that is not such a configuration or log (a robot TOML, the
 project's CSV log), a non-numeric or non-finite value, a wrong field count, a
-configuration without an active actuator, a drive missing or repeated at a timestamp, an
-unknown drive id. The ``cdpr`` command prints it in one line and exits with status 2.
+configuration without an active actuator, two keys of a configuration that disagree, a
+drive missing or repeated at a timestamp, an unknown drive id. Too few logged equilibria
+for 3 measurement sets is a :class:`~cdprlib.io.logs.LogError` that counts them in the
+reading asked for. The ``cdpr`` command prints it in one line and exits with status 2.
 A configuration's key is named by its path (``actuator[4].pulley.radius``) and the line
 where its value starts, or, for a missing key, where the object that lacks it starts (no
 line for a key missing at the top level).
@@ -116,8 +135,9 @@ One per job; the names above are exported here.
   by timestamp into equilibria;
 * :mod:`cdprlib.io.irma.conversion` - the counts and values made increments, the
   reading of the first equilibrium, the measurement log (:func:`read_irma_log`);
-* :mod:`cdprlib.io.irma.checks` - the checks of a log: static drives, modes,
-  near-duplicate equilibria, the conversion against the transmission ratios;
+* :mod:`cdprlib.io.irma.checks` - the checks of a log: static drives (unsettled sets),
+  slack cables, modes, near-duplicate equilibria, the conversion against the transmission
+  ratios and the units of those;
 * :mod:`cdprlib.io.irma.reports` - the two reports, as text and as a dict;
 * :mod:`cdprlib.io.irma.constants` - the formats' constants, and the row of a logged
   equilibrium in each reading;
@@ -125,9 +145,9 @@ One per job; the names above are exported here.
   into text.
 """
 
-from .checks import NearDuplicate, RatioCheck
+from .checks import NearDuplicate, RatioCheck, SlackCable, UnsettledSet
 from .config import read_irma_robot
-from .constants import FIRST_EQUILIBRIUM, G0, LOG_FIELDS, MAX_STATIC_SPEED, TENSION_UNIT
+from .constants import FIRST_EQUILIBRIUM, G0, LOG_FIELDS, MAX_STATIC_SPEED, SLACK_TORQUE, TENSION_UNIT
 from .conversion import read_irma_log
 from .errors import IrmaFormatError
 from .frames import orthonormal_frame
@@ -137,6 +157,7 @@ __all__ = [
     "G0",
     "LOG_FIELDS",
     "MAX_STATIC_SPEED",
+    "SLACK_TORQUE",
     "TENSION_UNIT",
     "FIRST_EQUILIBRIUM",
     "IrmaFormatError",
@@ -144,6 +165,8 @@ __all__ = [
     "IrmaLogReport",
     "NearDuplicate",
     "RatioCheck",
+    "UnsettledSet",
+    "SlackCable",
     "read_irma_robot",
     "read_irma_log",
     "orthonormal_frame",
