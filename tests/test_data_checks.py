@@ -258,3 +258,16 @@ def test_a_labelling_within_the_factor_is_ambiguous(paper_robot):
     assert check.better == [] and "ambiguous_cable_order" in check.checks_failed
     with pytest.raises(ValueError, match="factor"):
         wiring_check(paper_robot, acq.to_log(), factor=1.0)
+
+
+def test_calibrate_names_flagged_sets_among_the_worst_residuals(paper_robot, noisy):
+    """A set flagged by the importer (a drive still moving) whose swivel reading is off by 50 mrad
+    is named in the message; a flag on a quiet set is not."""
+    log = noisy.to_log()
+    ds = np.array(log.dsigma)
+    ds[17, 1] += 0.05
+    flags = ((17, "unsettled", "k=17 cable=2 speed=8.4 mm/s"), (40, "slack", "k=40 cable=1 torque=-3 permille"))
+    res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=log.dl, dsigma=ds, flags=flags), noise=NOISE)
+    assert 17 in res.outliers
+    assert "k = 17 (unsettled: k=17 cable=2 speed=8.4 mm/s)" in res.message
+    assert "k = 40" not in res.message

@@ -394,4 +394,4 @@ def calibrate(
     t3 = time.perf_counter()
     timings = {"guess_s": t0 - tg, "nlls_s": t1 - t0, "start_pose_s": t2 - t1, "diagnostics_s": t3 - t2}
     return make_result(problem, rec, sp, guess, method, jacobian, timings, diag, search, pre=pre, plausible=plausible,
-                       repeats=repeats, set_numbers=set_numbers)
+                       repeats=repeats, set_numbers=set_numbers, flags=log.flags)

@@ -233,6 +233,24 @@ def repeats_sentence(repeats) -> str:
             "was fitted, a copy being no new measurement")
 
 
+#: The sets with the largest standardized residual that a flag of the log is named for (and every outlier).
+WORST_SETS = 3
+
+
+def flagged_sentence(flags, diag: Diagnostics | None) -> str:
+    """The sets the log's importer flagged (``MeasurementLog.flags``: unsettled, slack) that are
+    among the worst residuals (an outlier, or one of the :data:`WORST_SETS` largest), for the
+    result's message; empty when none is."""
+    if diag is None or not flags:
+        return ""
+    ranked = sorted(diag.rows, key=lambda row: -row["max_standardized"])
+    worst = set(diag.outliers) | {row["k"] for row in ranked[:WORST_SETS]}
+    named = [f"k = {k} ({kind}: {text})" for k, kind, text in flags if k in worst]
+    if not named:
+        return ""
+    return "the log flags sets among the worst residuals: " + "; ".join(named)
+
+
 def search_sentence(sm: SearchSummary) -> str:
     """What the search found, for the result's message."""
     text = (f"guess by a search over {sm.starts} start pose(s) (seed {sm.seed}): {sm.reached_best} reached this "
@@ -279,11 +297,12 @@ def _start_values(problem, s, p0) -> tuple[np.ndarray, np.ndarray]:
 
 def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: dict, diag: Diagnostics | None = None,
                 search: SearchSummary | None = None, pre=None, plausible=None, repeats=(),
-                set_numbers=None) -> CalibrationResult:
+                set_numbers=None, flags=()) -> CalibrationResult:
     """The :class:`CalibrationResult` of a solver record (:class:`~cdprlib.calibration.solver.SolverRecord`),
     its start pose, its evidence, the pre-check's report ``pre``, the plausible ranges in force
     (:func:`~cdprlib.calibration.evidence.plausible_limits`; None: the defaults), and the repeated
-    sets of the log left out of the fit (``repeats``, ``set_numbers``: see :class:`CalibrationResult`)."""
+    sets of the log left out of the fit (``repeats``, ``set_numbers``: see :class:`CalibrationResult`),
+    and the flags of the fitted log (named when among the worst residuals: :func:`flagged_sentence`)."""
     s, P = problem.split_x(rec.x)
     finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
     message, success, p0, p0_res = _outcome(rec, sp, diag, finite)
@@ -291,6 +310,9 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
     parameters = {g: np.array(sh[g]) for g in problem.estimate}
     implausible = implausible_parameters(parameters, plausible_limits(plausible)) if success else []
     notes = list(implausible)
+    flagged = flagged_sentence(flags, diag) if success else ""
+    if flagged:
+        notes.append(flagged)
     if repeats:
         notes.append(repeats_sentence(repeats))
     if notes:
