@@ -288,7 +288,7 @@ def _gravity(js: JsonText, platform: dict, warns: list) -> tuple[np.ndarray, str
     if len(keys) == 2 and float(np.abs(unit["grav_ax"] - unit["gravity_axis"]).max()) > 1e-12:
         cos = float(np.clip(unit["grav_ax"] @ unit["gravity_axis"], -1.0, 1.0))
         line = js.line(("platform", "grav_ax"))
-        js.fail(f"disagrees with platform.grav_ax" + ("" if line is None else f" (line {line})")
+        js.fail("disagrees with platform.grav_ax" + ("" if line is None else f" (line {line})")
                 + f" by {math.degrees(math.acos(cos)):.3g} deg: the file must give one gravity",
                 ("platform", "gravity_axis"))
     key = keys[0]
