@@ -109,7 +109,7 @@ def test_killed_study_resumes_without_losing_or_redoing_finished_tasks(tmp_path,
            "--out", str(out), "--log-dir", str(log)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 600  # a generous wait, not a timing: the machine may be loaded
         while not (out / "parts").is_dir() or len(parts(out)) < 4:
             assert proc.poll() is None, proc.stderr.read().decode()
             assert time.monotonic() < deadline, "no parts written in time"

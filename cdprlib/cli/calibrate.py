@@ -252,15 +252,17 @@ def cmd_check_log(args) -> int:
     if args.json:
         print_json(check.to_json())
     else:
-        print(f"{'labelling':34s} {'cost':>11s} {'/ logged':>9s} {'p0 shift':>18s}  converged")
+        print(f"{'labelling':42s} {'cost':>11s} {'/ logged':>9s} {'p0 shift':>18s}  converged")
         for lab in [own] + check.others:
             ratio = lab.cost / own.cost if own.success and own.cost > 0 else float("nan")
             shift = (f"{lab.shift_m * 1e3:8.1f} mm {math.degrees(lab.shift_rad):5.1f} deg"
                      if math.isfinite(lab.shift_m) else "")
-            print(f"{lab.label:34s} {lab.cost:11.4g} {ratio:9.3g} {shift:>18s}  {lab.success}")
-    for lab in check.better:
+            print(f"{lab.label:42s} {lab.cost:11.4g} {ratio:9.3g} {shift:>18s}  {lab.success}")
+    if check.better:
+        lab, more = check.better[0], len(check.better) - 1
         print(f"cdpr check-log: WIRING: '{lab.label}' fits better than the log as labelled (cost {lab.cost:.4g} "
-              f"against {own.cost:.4g})", file=sys.stderr)
+              f"against {own.cost:.4g})" + (f"; {more} other labelling(s) fit better too" if more else ""),
+              file=sys.stderr)
     if check.ambiguous:
         print(f"cdpr check-log: AMBIGUOUS CABLE ORDER: {', '.join(repr(o.label) for o in check.ambiguous)} within "
               f"a factor {check.factor:g} of the log's cost: the data barely tell the labellings apart",
