@@ -175,21 +175,6 @@ def test_a_swivel_tilt_beyond_the_range_is_implausible(paper_robot):
 
 # ------------------------------------------------------------------ failing fast
 
-def test_a_crawling_solve_stops_early(paper_robot, noisy, tmp_path, capsys):
-    """Two cables' dl columns swapped: the solve crawled for 3,000 steps (15 s) to its evaluation
-    limit; it stalls once SLOW_STEPS steps lowered the cost by less than SLOW_FTOL of itself."""
-    from cdprlib.calibration.solver import SLOW_STEPS
-
-    log = noisy.to_log()
-    dl = np.array(log.dl)
-    dl[:, [0, 1]] = dl[:, [1, 0]]
-    res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=dl, dsigma=log.dsigma), diagnostics=False)
-    assert not res.success and res.checks_failed == ["not_converged"]
-    assert res.njev < 300 and f"over its last {SLOW_STEPS} steps" in res.message
-    clean = calibrate(paper_robot, log)
-    assert clean.success and clean.njev < 20
-
-
 def test_a_loss_scale_that_makes_every_row_an_outlier_is_refused(paper_robot, noisy, tmp_path, capsys):
     from cdprlib.calibration.calibrate import LOSS_SCALE_MIN
 

@@ -24,9 +24,7 @@ Why these choices: measured on the paper's case, trust-region-style damping (Nie
 rule) needs ~26 Jacobians, because the damping throttles the weakest direction of J^T J
 (its smallest eigenvalue is ~1e-5 of the largest, scaled); near-Gauss-Newton steps with a
 line search need ~8. mu grows tenfold only when the line search fails, and shrinks back
-after full steps. A point whose cost fell by less than :data:`SLOW_FTOL` of itself over its
-last :data:`SLOW_STEPS` steps has stalled: it would crawl to its evaluation limit (logs with
-two cables' dl swapped, or a length sign flipped, crawled for 3,000-5,000 steps, 15-60 s).
+after full steps.
 
 :func:`solve_scipy` (``method="scipy"``) is :func:`scipy.optimize.least_squares`
 (``method="trf"``), the reference the fast path is tested against: the analytic Jacobian
@@ -66,7 +64,7 @@ from ..progress import progress_bar
 from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
 from .jacobians import STRATEGIES, EvaluatedPoint, constant_shared_block
 
-__all__ = ["METHODS", "SLOW_STEPS", "SLOW_FTOL", "SolverRecord", "ArrowResult", "normal_equations", "schur_step", "arrow_least_squares",
+__all__ = ["METHODS", "SolverRecord", "ArrowResult", "normal_equations", "schur_step", "arrow_least_squares",
            "schur_least_squares", "solve_schur", "solve_scipy", "SOLVERS"]
 
 #: The solvers by the names of ``calibrate(method=...)``.
@@ -186,11 +184,7 @@ def schur_step(U, Wt, V, gs, gp, mu, Ds, Dp):
 
 
 # Why a point stopped, for its message (the status says how it ended).
-_NO_DESCENT, _NO_DECREASE, _STEP, _NFEV, _ITER, _NO_JACOBIAN, _SLOW = 1, 2, 3, 4, 5, 6, 7
-
-#: A point has stalled when its cost fell by less than SLOW_FTOL of itself over its last
-#: SLOW_STEPS steps (a solve from a fair guess converges in 5-30).
-SLOW_STEPS, SLOW_FTOL = 50, 1e-6
+_NO_DESCENT, _NO_DECREASE, _STEP, _NFEV, _ITER, _NO_JACOBIAN = 1, 2, 3, 4, 5, 6
 
 
 @dataclass
@@ -235,9 +229,6 @@ class ArrowResult:
         if st == XTOL:
             return "`xtol` termination condition is satisfied" + {
                 _NO_DESCENT: " (no descent left)", _NO_DECREASE: " (no smaller cost nearby)"}.get(why, "")
-        if st == STALLED and why == _SLOW:
-            return (f"the iteration stalled: over its last {SLOW_STEPS} steps the cost fell by less than "
-                    f"{SLOW_FTOL:g} of itself")
         if st == STALLED:
             return "the iteration stalled: no step lowers the cost, even heavily damped"
         if st == INVALID_START:
@@ -287,7 +278,6 @@ class _Points:
         self.Dp = np.einsum("...kii->...ki", self.V).copy()
         self.mu = np.full(b, mu)
         self.nfev, self.njev, self.iterations = np.ones(b, int), np.zeros(b, int), np.zeros(b, int)
-        self.history = np.full((b, SLOW_STEPS), np.inf)  # the cost after each of the last SLOW_STEPS steps
         self.status = np.where(ok, LIMIT, INVALID_START)
         self.why = np.zeros(b, int)
         bad = np.flatnonzero(ok)[~okb]
@@ -474,11 +464,6 @@ def _iteration(model, blocks, pts: _Points, act, *, ftol, xtol, max_nfev, mu_min
                 continue
         if tiny[q]:
             pts.status[k], pts.why[k], pts.active[k] = XTOL, _STEP, False
-    live = act[pts.active[act]]  # the progress over the last SLOW_STEPS steps
-    slot = pts.iterations[live] % SLOW_STEPS
-    old, pts.history[live, slot] = pts.history[live, slot], pts.F[live]
-    slow = live[(pts.iterations[live] > SLOW_STEPS) & (old - pts.F[live] < SLOW_FTOL * pts.F[live])]
-    pts.status[slow], pts.why[slow], pts.active[slow] = STALLED, _SLOW, False
 
 
 def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
