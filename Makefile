@@ -124,6 +124,9 @@ $(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.js
 # against, 200 seeds, both robots, every sensor set, unweighted and weighted fits (a few minutes)
 $(eval $(call result,consistency_calibration,consistency_calibration.csv consistency_calibration.meta.json,\
   $(ROBOT) $(EXAMPLE)))
+# SIMULATED: a labelled corpus of clean and corrupted logs, and the exit status of each
+# (experiments/trust_corpus.py; the book's section "When to trust an answer").
+$(eval $(call result,trust_corpus,trust_corpus.csv trust_corpus.meta.json,$(ROBOT) $(EXAMPLE) $(ROBOT_PRINTED)))
 # the equilibria of Sec. 5.1 that the book shows (a few seconds): all of them for T0, T0,pert and
 # T0,pert as printed (Table 1 corrected) and for T0 (Table 1 as printed), the stable one along a
 # scan of T0,pert's first component, and those for the Eq. (12) tensions at Table 2's start poses

@@ -175,6 +175,21 @@ def test_a_swivel_tilt_beyond_the_range_is_implausible(paper_robot):
 
 # ------------------------------------------------------------------ failing fast
 
+def test_a_crawling_solve_stops_at_the_iteration_limit(paper_robot, noisy):
+    """Two cables' dl columns swapped: the solve crawled for 3,000 steps (15 s) to its evaluation
+    limit; it stops at MAX_ITERATIONS steps, no answer. A clean log needs a handful."""
+    from cdprlib.calibration.solver import MAX_ITERATIONS
+
+    log = noisy.to_log()
+    dl = np.array(log.dl)
+    dl[:, [0, 1]] = dl[:, [1, 0]]
+    res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=dl, dsigma=log.dsigma), diagnostics=False)
+    assert not res.success and res.checks_failed == ["not_converged"]
+    assert res.iterations == MAX_ITERATIONS and f"iteration limit ({MAX_ITERATIONS})" in res.message
+    clean = calibrate(paper_robot, log)
+    assert clean.success and clean.iterations < 30
+
+
 def test_a_loss_scale_that_makes_every_row_an_outlier_is_refused(paper_robot, noisy, tmp_path, capsys):
     from cdprlib.calibration.calibrate import LOSS_SCALE_MIN
 
@@ -256,3 +271,29 @@ def test_calibrate_names_flagged_sets_among_the_worst_residuals(paper_robot, noi
     assert 17 in res.outliers
     assert "k = 17 (unsettled: k=17 cable=2 speed=8.4 mm/s)" in res.message
     assert "k = 40" not in res.message
+
+
+# ------------------------------------------------------------------ the labelled corpus (a fast subset)
+
+def test_a_corpus_subset_meets_the_targets(tmp_path):
+    """experiments/trust_corpus.py on one seed of a few kinds: no exit 0 that is wrong, the
+    clean logs exit 0, and each corruption exits non-zero."""
+    import pandas as pd
+
+    from conftest import ROOT
+
+    sys_path = str(ROOT / "experiments")
+    import sys
+
+    sys.path.insert(0, sys_path)
+    try:
+        import trust_corpus
+    finally:
+        sys.path.remove(sys_path)
+    assert trust_corpus.main(["--seeds", "1", "--kinds", "clean,swap_cables,copied,dsigma_deg,winch_short",
+                              "--out", str(tmp_path), "--no-progress"]) == 0
+    df = pd.read_csv(tmp_path / "trust_corpus.csv")
+    meta = json.loads((tmp_path / "trust_corpus.meta.json").read_text())
+    assert len(df) == 2 * 5 * 2 and meta["exit0_wrong"] == 0 and meta["clean_exit0_rate"] == 1.0
+    assert (df[df.kind != "clean"].exit != 0).all()
+    assert set(df[df.kind == "copied"].checks_failed) == {"repeated_sets"}

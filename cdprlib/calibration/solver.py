@@ -64,7 +64,7 @@ from ..progress import progress_bar
 from ..lm import FTOL, GTOL, INVALID_START, LIMIT, RESIDUAL_ZERO, STALLED, XTOL
 from .jacobians import STRATEGIES, EvaluatedPoint, constant_shared_block
 
-__all__ = ["METHODS", "SolverRecord", "ArrowResult", "normal_equations", "schur_step", "arrow_least_squares",
+__all__ = ["METHODS", "MAX_ITERATIONS", "SolverRecord", "ArrowResult", "normal_equations", "schur_step", "arrow_least_squares",
            "schur_least_squares", "solve_schur", "solve_scipy", "SOLVERS"]
 
 #: The solvers by the names of ``calibrate(method=...)``.
@@ -185,6 +185,12 @@ def schur_step(U, Wt, V, gs, gp, mu, Ds, Dp):
 
 # Why a point stopped, for its message (the status says how it ended).
 _NO_DESCENT, _NO_DECREASE, _STEP, _NFEV, _ITER, _NO_JACOBIAN = 1, 2, 3, 4, 5, 6
+
+#: Steps allowed to the calibration's solve of Eq. (21) (:func:`solve_schur`). From the guess
+#: of Eq. (29) or of the search a clean log converges in 5-30; a corrupted one (two cables'
+#: columns swapped, an encoder's sign flipped) crawled for 3,000-5,000 steps, 15-60 s, to the
+#: evaluation limit, and gives no answer either way.
+MAX_ITERATIONS = 200
 
 
 @dataclass
@@ -469,7 +475,8 @@ def _iteration(model, blocks, pts: _Points, act, *, ftol, xtol, max_nfev, mu_min
 def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
                         max_nfev: int | None = None, mu_min: float = 1e-10, armijo: float = 1e-4,
                         max_backtracks: int = 12, progress: bool = False,
-                        desc: str = "least squares", constant_A: bool = False) -> SolverRecord:
+                        desc: str = "least squares", constant_A: bool = False,
+                        max_iter: int | None = None) -> SolverRecord:
     """:func:`arrow_least_squares` for one point, with the callables of one point.
 
     Parameters
@@ -482,7 +489,8 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
     s : (ns,), P : (lam, 6)
         The starting point.
     max_nfev : residual evaluations allowed (default 100 (ns + 6 lam), scipy's default).
-    ftol, xtol, gtol, mu_min, armijo, max_backtracks, progress, desc : as for :func:`arrow_least_squares`.
+    ftol, xtol, gtol, mu_min, armijo, max_backtracks, progress, desc, max_iter : as for
+        :func:`arrow_least_squares`.
     constant_A : ``blocks`` returns the same A everywhere (the shared block -I of the paper's
         sensors, or no shared unknowns): its part of the normal equations is formed once.
 
@@ -511,8 +519,8 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
         return (AB[0] if constant_A else AB[0][None]), AB[1][None], np.array([True])
 
     res = arrow_least_squares(model, model_blocks, s[None], P[None], ftol=ftol, xtol=xtol, gtol=gtol,
-                              max_nfev=max_nfev, mu_min=mu_min, armijo=armijo, max_backtracks=max_backtracks,
-                              progress=progress, desc=desc)
+                              max_nfev=max_nfev, max_iter=max_iter, mu_min=mu_min, armijo=armijo,
+                              max_backtracks=max_backtracks, progress=progress, desc=desc)
     x = np.concatenate([res.s[0], res.P[0].ravel()])
     ok = res.status[0] != INVALID_START
     fun = res.r[0] if np.isfinite(res.cost[0]) else None
@@ -526,12 +534,13 @@ def solve_schur(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
                 gtol: float = 1e-12, max_nfev: int | None = None, progress: bool = False) -> SolverRecord:
     """Solve Eq. (21) of ``problem`` (a :class:`~cdprlib.calibration.problem.CalibrationProblem`)
     from x0 (ns + 6 lam,) by :func:`schur_least_squares` with the Jacobian strategy ``jacobian``
-    (:data:`cdprlib.calibration.jacobians.STRATEGIES`); ``progress``: a bar of the iterations on stderr."""
+    (:data:`cdprlib.calibration.jacobians.STRATEGIES`), at most :data:`MAX_ITERATIONS` steps;
+    ``progress``: a bar of the iterations on stderr."""
     strategy = STRATEGIES[jacobian]
     s0, P0 = problem.split_x(x0)
     rec = schur_least_squares(problem.residual_state, lambda point: strategy(problem, point), s0, P0,
                               ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev, progress=progress,
-                              desc="calibration, Eq. (21)",
+                              desc="calibration, Eq. (21)", max_iter=MAX_ITERATIONS,
                               constant_A=constant_shared_block(problem, jacobian))
     if rec.blocks is not None:
         rec.jac = problem.assemble(*rec.blocks)
