@@ -478,3 +478,30 @@ def test_flags_follow_their_rows():
     assert keep == [1, 3, 5, 6] and less.flags == ((0, "slack", "start"), (3, "slack", "five"))
     assert MeasurementLog(T=log.T, dl=log.dl, dsigma=log.dsigma, flags=[[1, "slack", "a list"]]).flags == (
         (1, "slack", "a list"),)
+
+
+def test_a_large_log_is_read_within_three_times_its_size(tmp_path):
+    """A log is read in two passes over its text, never as rows of strings: the peak of the
+    allocations stays within 3 times the file (it was 12 times: a 242 MB log took 3 GB)."""
+    import tracemalloc
+
+    from cdprlib.io.logs import read_log
+
+    rng = np.random.default_rng(0)
+    lam = 20_000
+    T = 40 + 40 * rng.random((lam + 1, 3))
+    inc = rng.normal(0, 0.05, (lam + 1, 6))
+    inc[0] = 0.0
+    lines = ["# tension_unit: N", "k,T_1,T_2,T_3,dl_1,dl_2,dl_3,dsigma_1,dsigma_2,dsigma_3"]
+    lines += [",".join([str(k)] + [repr(float(x)) for x in np.concatenate([T[k], inc[k]])]) for k in range(lam + 1)]
+    path = tmp_path / "large.csv"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    size = path.stat().st_size
+    tracemalloc.start()
+    try:
+        log = read_log(path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert log.lam == lam and np.array_equal(log.dl[1:], inc[1:, :3])
+    assert peak < 3 * size, f"peak {peak / size:.1f} x the file"

@@ -238,7 +238,7 @@ def _check_values(T, dl, dsigma, source, lines, unit=NEWTON, acc=None) -> None:
     n = T.shape[1]
 
     def line(k):
-        return None if lines is None else lines[k]
+        return None if lines is None else int(lines[k])
 
     for name, a in (("T", T), ("dl", dl), ("dsigma", dsigma), ("acc", acc)):
         if a is None:
@@ -297,21 +297,19 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     LogWarning
         For each ignored column.
     """
-    rows = _csv_rows(text, source)
-    unit, flags, body = _comments(rows, source)
-    if not body:
+    unit, flags, first, n_rows = _comments(_csv_rows(text, source), source)  # pass 1: all but the data
+    if first is None:
         raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
-    hline, header = body[0]
+    hline, header = first
     head = _header(header, hline, source, n)
     if head.ignored:
         warnings.warn(
             f"{source or 'log'}: ignoring column(s) {', '.join(repr(x) for x in head.ignored)} "
             "(only k, T_i, dl_i, dsigma_i, acc_x, acc_y, acc_z are read)",
             LogWarning, stacklevel=2)
-    by_k = _data_rows(body[1:], head, source)
-    if not by_k:
+    if n_rows == 0:
         raise LogError("no data rows after the header", source=source, line=hline)
-    lines, data = _in_k_order(by_k, len(head.wanted) - 1, source)
+    lines, data = _data_rows(_csv_rows(text, source), hline, n_rows, head, source)  # pass 2: the data
     n_log = head.n_log
     T, j = data[:, :n_log], n_log
     dl = dsigma = acc = None
@@ -329,41 +327,56 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
                           flags=tuple(f for _, f in flags))
 
 
-def _csv_rows(text: str, source: str | None) -> list[tuple[int, list[str]]]:
-    """(line number, fields) of every non-blank line of the CSV text (a leading BOM dropped)."""
+#: One line of a text, with its line end (\n, \r or \r\n), or the last line without one.
+_LINE = re.compile(r"[^\r\n]*(?:\r\n|\r|\n)|[^\r\n]+\Z")
+
+
+def _csv_rows(text: str, source: str | None):
+    """(line number, fields) of every non-blank line of the CSV text (a leading BOM dropped), one
+    at a time: a log is read in two passes over its text, and never held as rows of strings
+    (a list of them took 12 times the file in memory)."""
     if "\x00" in text:
         raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
     if text.startswith("\ufeff"):
         text = text[1:]
     # long comment lines cut (they exceeded the csv module's field limit and refused the log)
+    # lines as io.StringIO(text, newline="") gives them, without its copy of the text (4 bytes a
+    # character: 4 times the file)
     lines = (ln[:_COMMENT_CHARS] + "\n" if len(ln) > _COMMENT_CHARS and ln.lstrip().startswith("#") else ln
-             for ln in io.StringIO(text, newline=""))
-    try:
-        rows = list(csv.reader(lines))
-    except csv.Error as exc:
-        raise LogError(f"not CSV text ({exc})", source=source) from None
+             for ln in (m.group() for m in _LINE.finditer(text)))
     # csv.reader gives one row per physical line (a blank line is an empty row), so the
     # row index is the line number; a log never has quoted multi-line fields.
-    numbered = [(i + 1, row) for i, row in enumerate(rows)]
-    return [(ln, row) for ln, row in numbered if row and any(c.strip() for c in row)]
+    reader = enumerate(csv.reader(lines), start=1)
+    while True:
+        try:
+            ln, row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise LogError(f"not CSV text ({exc})", source=source) from None
+        if row and any(c.strip() for c in row):
+            yield ln, row
 
 
-def _comments(rows: list, source: str | None) -> tuple[str, list, list]:
+def _comments(rows, source: str | None) -> tuple[str, list, tuple | None, int]:
     """The ``# tension_unit:`` of the comment lines (:data:`UNSTATED` without one), the flags
-    with their lines, ``[(line, (k, kind, text))]``, and the other lines."""
+    with their lines, ``[(line, (k, kind, text))]``, the header ``(line, fields)`` (None
+    without one) and the number of data lines after it."""
     unit, unit_line = UNSTATED, None
-    body, flags = [], []
+    flags, header, n_data = [], None, 0
     for ln, row in rows:
-        first = row[0].lstrip()
-        if not first.startswith("#"):
-            body.append((ln, row))
+        if not row[0].lstrip().startswith("#"):
+            if header is None:
+                header = (ln, row)
+            else:
+                n_data += 1
             continue
         comment = ",".join(row).strip()
         if (flag := parse_flag(comment)) is not None:
             flags.append((ln, flag))
         m = _META.match(comment)
         if m is not None:
-            if body:
+            if header is not None:
                 raise LogError("'# tension_unit:' must come before the header line", source=source, line=ln)
             if unit_line is not None:
                 raise LogError(f"'# tension_unit:' is repeated (first on line {unit_line})", source=source, line=ln)
@@ -371,7 +384,7 @@ def _comments(rows: list, source: str | None) -> tuple[str, list, list]:
             if not _UNIT.match(unit):
                 raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', got {unit!r}",
                                source=source, line=ln)
-    return unit, flags, body
+    return unit, flags, header, n_data
 
 
 @dataclass(frozen=True)
@@ -425,11 +438,18 @@ def _header(header: list[str], hline: int, source: str | None, n: int | None) ->
                    ignored=[x for x in names if x not in wanted])
 
 
-def _data_rows(rows: list, head: _Header, source: str | None) -> dict[int, tuple[int, list[float]]]:
-    """``{k: (line, the values of head.wanted[1:])}`` of the data lines; each k once."""
-    n_rows = len(rows)
-    by_k: dict[int, tuple[int, list[float]]] = {}
+def _data_rows(rows, hline: int, n_rows: int, head: _Header, source: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """(the file line of each row, the (lam + 1, len(head.wanted) - 1) values) of the ``n_rows``
+    data lines after the header line ``hline``, in k order: each k once, k = 0..lam without
+    gaps. Each line's values go straight into their row (k < n_rows, or the log cannot hold
+    every k up to it)."""
+    data = np.empty((n_rows, len(head.wanted) - 1))
+    first_line = np.zeros(n_rows, dtype=np.int64)  # 0: no row of that k yet
+    beyond: dict[int, int] = {}  # k >= n_rows: some smaller k is missing (said after every line is read)
+    cols = [head.col[name] for name in head.wanted[1:]]
     for ln, row in rows:
+        if ln <= hline or row[0].lstrip().startswith("#"):
+            continue
         if len(row) != head.width:
             raise LogError(f"expected {head.width} fields like the header, got {len(row)}", source=source, line=ln)
         ks = row[head.col["k"]].strip()
@@ -440,10 +460,24 @@ def _data_rows(rows: list, head: _Header, source: str | None) -> dict[int, tuple
             raise LogError(f"k = {shown} is out of range: the log has {n_rows} data rows, so k is in "
                            f"0..{n_rows - 1}", source=source, line=ln, column="k")
         k = int(ks)
-        if k in by_k:
-            raise LogError(f"k = {k} is repeated (first on line {by_k[k][0]})", source=source, line=ln, k=k, column="k")
-        by_k[k] = (ln, [_value(row[head.col[name]], source, ln, k, name) for name in head.wanted[1:]])
-    return by_k
+        first = beyond.get(k) if k >= n_rows else int(first_line[k])
+        if first:
+            raise LogError(f"k = {k} is repeated (first on line {first})", source=source, line=ln, k=k, column="k")
+        values = [_value(row[j], source, ln, k, name) for j, name in zip(cols, head.wanted[1:])]
+        if k >= n_rows:
+            beyond[k] = ln
+        else:
+            first_line[k], data[k] = ln, values
+    if beyond:  # the k are distinct: a gap iff some k > n_rows - 1
+        kmax = max(beyond)
+        n_missing = kmax + 1 - n_rows
+        k = int(np.flatnonzero(first_line == 0)[0])
+        what = " (the start row)" if k == 0 else ""
+        raise LogError(
+            f"k = {k}{what} is missing: rows must be k = 0..lam without gaps, here lam = {kmax}"
+            + (f" and {n_missing} k are missing" if n_missing > 1 else ""),
+            source=source, column="k")
+    return first_line, data
 
 
 def _value(text: str, source: str | None, line: int, k: int, column: str) -> float:
@@ -460,23 +494,6 @@ def _value(text: str, source: str | None, line: int, k: int, column: str) -> flo
     if v == 0.0 and any(c in "123456789" for c in s.lower().partition("e")[0]):
         raise LogError(f"{s!r} is too small for a double: it would read as 0", source=source, line=line, k=k, column=column)
     return v
-
-
-def _in_k_order(by_k: dict, width: int, source: str | None) -> tuple[list[int], np.ndarray]:
-    """The file line of each row and the (lam + 1, width) values, in k order; k = 0..lam without gaps."""
-    kmax = max(by_k)
-    n_missing = kmax + 1 - len(by_k)  # the k are distinct: a gap iff kmax > rows - 1
-    if n_missing:
-        k = next(j for j in range(len(by_k)) if j not in by_k)  # bounded by the rows, not by kmax
-        what = " (the start row)" if k == 0 else ""
-        raise LogError(
-            f"k = {k}{what} is missing: rows must be k = 0..lam without gaps, here lam = {kmax}"
-            + (f" and {n_missing} k are missing" if n_missing > 1 else ""),
-            source=source, column="k")
-    order = sorted(by_k)
-    lines = [by_k[k][0] for k in order]
-    data = np.array([by_k[k][1] for k in order], dtype=float).reshape(len(order), width)
-    return lines, data
 
 
 def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
@@ -513,6 +530,7 @@ def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise LogError(f"not CSV text (not UTF-8: byte {exc.start} is {raw[exc.start]:#04x})", source=source) from None
+    del raw  # the text alone is parsed: the bytes would double the memory of a large log
     return parse_log(text, source=source, n=n)
 
 
