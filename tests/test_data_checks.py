@@ -297,3 +297,26 @@ def test_a_corpus_subset_meets_the_targets(tmp_path):
     assert len(df) == 2 * 5 * 2 and meta["exit0_wrong"] == 0 and meta["clean_exit0_rate"] == 1.0
     assert (df[df.kind != "clean"].exit != 0).all()
     assert set(df[df.kind == "copied"].checks_failed) == {"repeated_sets"}
+
+
+# ------------------------------------------------------------------ robust losses: the uncertainty against refits
+
+def test_robust_p0_std_matches_the_spread_of_refits(paper_robot):
+    """SIMULATED: 24 logs at the default noise, each with two swivel readings off by 20 mrad
+    (20 sigma), fitted with the Cauchy loss: the reported p0_std (the covariance of the
+    reweighted fit, the down-weighted rows with their weights) matches the spread of the
+    refits' errors within a factor 1.6 on each position coordinate."""
+    rng = np.random.default_rng(1)
+    errors, stds = [], []
+    for seed in range(24):
+        acq = simulate_acquisition(paper_robot, T0, TM, 60, model=NOISE, seed=seed)
+        log = acq.to_log()
+        ds = np.array(log.dsigma)
+        ds[rng.choice(np.arange(1, 61), 2, replace=False), rng.integers(0, 3, 2)] += 0.02
+        res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=log.dl, dsigma=ds), noise=NOISE, loss="cauchy")
+        assert res.success, res.message
+        errors.append(res.p0[:3] - acq.p0[:3])
+        stds.append(res.p0_std[:3])
+    rmse = np.sqrt(np.mean(np.square(errors), axis=0))
+    ratio = rmse / np.median(stds, axis=0)
+    assert ((ratio > 1 / 1.6) & (ratio < 1.6)).all(), ratio
