@@ -187,10 +187,11 @@ def schur_step(U, Wt, V, gs, gp, mu, Ds, Dp):
 _NO_DESCENT, _NO_DECREASE, _STEP, _NFEV, _ITER, _NO_JACOBIAN = 1, 2, 3, 4, 5, 6
 
 #: Steps allowed to the calibration's solve of Eq. (21) (:func:`solve_schur`). From the guess
-#: of Eq. (29) or of the search a clean log converges in 5-30; a corrupted one (two cables'
-#: columns swapped, an encoder's sign flipped) crawled for 3,000-5,000 steps, 15-60 s, to the
-#: evaluation limit, and gives no answer either way.
-MAX_ITERATIONS = 200
+#: of Eq. (29) or of the search a clean log converges in 5-30 (the slowest seen: 212 of an
+#: unweighted swivel + accelerometer fit of the 4-cable example, 1 of 200 seeds); a corrupted
+#: one (two cables' columns swapped, an encoder's sign flipped) crawled for 3,000-5,000
+#: steps, 15-60 s, to the evaluation limit, and gives no answer either way.
+MAX_ITERATIONS = 400
 
 
 @dataclass
