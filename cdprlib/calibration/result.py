@@ -302,7 +302,7 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
     its start pose, its evidence, the pre-check's report ``pre``, the plausible ranges in force
     (:func:`~cdprlib.calibration.evidence.plausible_limits`; None: the defaults), and the repeated
     sets of the log left out of the fit (``repeats``, ``set_numbers``: see :class:`CalibrationResult`),
-    and the flags of the fitted log (named when among the worst residuals: :func:`flagged_sentence`)."""
+    and the flags of the fitted log (named when among the worst residuals: ``flagged_sentence``)."""
     s, P = problem.split_x(rec.x)
     finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
     message, success, p0, p0_res = _outcome(rec, sp, diag, finite)
