@@ -20,7 +20,7 @@ NAME = "winch-scale"
 DESCRIPTION = "one factor per winch: true length increment = factor x logged increment (nominal 1)"
 #: The group does not change the robot's geometry.
 KINEMATIC = False
-#: The default plausible range of a factor: |c_i - 1| <= PLAUSIBLE. A winch's transmission
+#: The default plausible range of a factor: ``|c_i - 1| <= PLAUSIBLE``. A winch's transmission
 #: ratio or drum radius is known far better than 5 % from its drawings; a factor further off
 #: has absorbed something else (a model error, a wrong robot file).
 PLAUSIBLE = 0.05
@@ -61,7 +61,7 @@ def columns(inp, kind: str) -> np.ndarray | None:
 
 
 def deviation(values) -> np.ndarray:
-    """(n,) how far each factor is from nominal: |c_i - 1| (in :data:`PLAUSIBLE_UNIT`)."""
+    """(n,) how far each factor is from nominal: ``|c_i - 1|`` (in :data:`PLAUSIBLE_UNIT`)."""
     return np.abs(np.asarray(values, float) - 1.0)
 
 
