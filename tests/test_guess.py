@@ -271,21 +271,19 @@ def test_choose_minimum_prefers_the_lowest_admissible():
 
 
 def test_a_lower_inadmissible_minimum_is_skipped_and_said(robot, ideal60, monkeypatch):
-    """The lowest minimum (the truth) declared not admissible: the search takes the next one and says so."""
-    from cdprlib.calibration import search as searchmod
-
-    real = searchmod.admissible_minimum
+    """The lowest minimum (the truth) declared not admissible, every other one admissible: the
+    search takes the next one and says so."""
+    from cdprlib.calibration import multistart
 
     def rigged(problem, p0, poses):
-        if np.abs(np.asarray(poses) - ideal60.poses[1:]).max() < 1e-6:
-            return False
-        return real(problem, p0, poses)
+        return bool(np.abs(np.asarray(poses)[:, :3] - ideal60.poses[1:, :3]).max() > 1e-6)  # the truth: not
 
-    monkeypatch.setattr(searchmod, "admissible_minimum", rigged)
+    monkeypatch.setattr(multistart, "admissible_minimum", rigged)
     log = _permille(ideal60.to_log())
     guess, sm = search_guess(robot, log, seed=0)  # seed 0 finds a second minimum (tested below)
     assert sm.minima >= 2 and sm.skipped_inadmissible == 1
-    assert sm.best_cost > 1e-6 and sm.next_best_cost < 1e-18  # the next best is the skipped truth
+    assert sm.best_cost > 1e-6 and sm.admissible  # the skipped truth has cost ~0
+    assert sm.next_best_cost is None or sm.next_best_cost >= sm.best_cost  # the next best is admissible
     assert np.abs(guess.poses[1:] - ideal60.poses[1:]).max() > 1e-3
     res = calibrate(robot, log, guess="search", seed=0, max_nfev=200)  # (a local minimum: no need to polish it)
     assert res.search.skipped_inadmissible == 1 and "1 lower minimum skipped: not admissible" in res.message

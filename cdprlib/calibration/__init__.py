@@ -25,6 +25,7 @@ One module per concept:
   batched over starts, and scipy's least_squares;
 * :mod:`cdprlib.calibration.guess` - the initial guess of Eq. (29);
 * :mod:`cdprlib.calibration.search` - the guess that needs no tension (``guess="search"``);
+* :mod:`cdprlib.calibration.multistart` - its start poses, batched solves and pool of minima;
 * :mod:`cdprlib.calibration.start_pose` - p0 by Eq. (15);
 * :mod:`cdprlib.calibration.evidence` - identifiability, uncertainty, bias, consistency,
   admissibility, and :func:`~cdprlib.calibration.evidence.diagnose` composing them;
@@ -46,8 +47,8 @@ from .jacobians import STRATEGIES, EvaluatedPoint, analytic_blocks, fd_dense_blo
 from .layout import Layout, check_estimate, check_sensors, equation_count, make_layout, pack_unknowns, truth_x
 from .problem import CalibrationProblem, check_log
 from .result import CalibrationResult
-from .search import (SEARCH_STARTS, SearchError, SearchSummary, choose_minimum, pose_guess, sample_start_poses,
-                     search_guess)
+from .multistart import choose_minimum, sample_start_poses
+from .search import SEARCH_STARTS, SearchError, SearchSummary, pose_guess, search_guess
 from .solver import METHODS, SOLVERS, SolverRecord, arrow_least_squares, schur_least_squares, solve_schur, solve_scipy
 from .sparse import BorderedPattern, blocks_from_jacobian
 from .start_pose import StartPose, start_pose

@@ -100,7 +100,7 @@ def _check_options(jacobian, method, loss, f_scale, tolerances) -> None:
                          f"number >= {LOSS_SCALE_MIN:g}: below it every residual is an outlier; got {f_scale!r}")
 
 
-def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress):
+def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress, noise):
     """(CalibrationGuess, SearchSummary or None) for calibrate's ``guess`` (see there)."""
     if isinstance(guess, CalibrationGuess):
         if guess.poses.shape != (log.lam + 1, 6):
@@ -128,9 +128,9 @@ def _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progr
     if guess == "pose":
         if start_pose is None:
             raise ValueError("guess='pose' needs the start pose (start_pose=, --start-pose)")
-        return pose_guess(robot, log, start_pose, problem=problem)
+        return pose_guess(robot, log, start_pose, problem=problem, noise=noise)
     return search_guess(robot, log, starts=SEARCH_STARTS if starts is None else starts, seed=seed, problem=problem,
-                        start_pose=start_pose)
+                        start_pose=start_pose, noise=noise)
 
 
 def _robust_cost(loss, r, c, base) -> float:
@@ -254,9 +254,10 @@ def calibrate(
           ambiguous. It needs the T columns in newtons: ValueError for a log that is not
           (``log.tension_unit``).
         * ``"search"``: the tension-free search (:func:`cdprlib.calibration.search.search_guess`):
-          ``starts`` seeded start poses (and ``start_pose`` as one more, if given), each
-          solved, the lowest admissible minimum taken; ``result.search`` says what it found.
-          The T columns are not read (any unit).
+          rounds of ``starts`` seeded start poses (and ``start_pose`` as one more, if given),
+          each solved, the lowest admissible minimum taken; ``result.search`` says what it
+          found, and whether that minimum is ambiguous (then ``success`` is False and
+          ``checks_failed`` holds ``ambiguous_minimum``). The T columns are not read (any unit).
         * ``"pose"``: the same from ``start_pose`` alone (required), the tension-free guess of
           one start (:func:`cdprlib.calibration.search.pose_guess`).
         * None (default): ``"eq29"``, except for a log not in newtons with a ``start_pose``:
@@ -307,7 +308,7 @@ def calibrate(
     ftol, xtol, gtol, max_nfev : termination, as in scipy's least_squares (the tolerances
         are tighter than scipy's defaults so that ideal data reach a numerical zero).
     starts, seed : with Eq. (29), the multi-start of its start equilibrium (default
-        :data:`EQ29_STARTS`); with ``"search"``, the number of start poses (default
+        :data:`EQ29_STARTS`); with ``"search"``, the start poses of a round (default
         :data:`~cdprlib.calibration.search.SEARCH_STARTS`) and their seed.
     progress : progress bars on stderr (tqdm) of the guess's continuation over the set-points
         and of the solver's iterations; off by default (the library is quiet).
@@ -342,9 +343,10 @@ def calibrate(
     -------
     CalibrationResult. ``success`` is False (with the reason in ``message``) when the NLLS
     solver hit its evaluation limit or stalled, when Eq. (15) for the start pose did not
-    converge, when the problem is not identifiable, or when the answer is not admissible (a
+    converge, when the problem is not identifiable, when the answer is not admissible (a
     cable would have to push at p0 or at a solved pose: the message names the set and the
-    cable); such a result is not an answer.
+    cable), or when the tension-free search's minimum is ambiguous
+    (:mod:`cdprlib.calibration.search`); such a result is not an answer.
 
     Raises
     ------
@@ -375,7 +377,7 @@ def calibrate(
                                      margin=guess.margin[rows], source=guess.source)
         problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)
     tg = time.perf_counter()
-    guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress)
+    guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress, noise)
     x0 = problem.x_from_guess(guess)
     pre = None if problem.layout.paper else precheck(problem, x0, noise)
     t0 = time.perf_counter()
