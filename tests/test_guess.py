@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.stats
 from hypothesis import HealthCheck, given, settings
 
 import cdprlib
@@ -24,6 +25,8 @@ from cdprlib.calibration import (
     sample_start_poses,
     search_guess,
 )
+from cdprlib.calibration.multistart import MIN_REACHED
+from cdprlib.calibration.search import summarize as summary_of
 from cdprlib.equilibria import static_equilibria, stability
 from cdprlib.io.logs import write_log
 
@@ -308,6 +311,75 @@ def test_search_summary_is_strict_json(robot, ideal60):
     assert json.loads(json.dumps(one.to_json(), allow_nan=False))["search"]["next_best_cost"] is None
 
 
+# ------------------------------------------------------------------ an ambiguous minimum
+
+def _few_starts(monkeypatch):
+    """calibrate's search made to draw one round of 2 starts (too few to trust its minimum)."""
+    import importlib
+
+    calmod = importlib.import_module("cdprlib.calibration.calibrate")  # the module (the package exports the function)
+    real = calmod.search_guess
+
+    def few(robot, log, **kw):
+        kw["starts"] = 2
+        return real(robot, log, rounds=1, **kw)
+
+    monkeypatch.setattr(calmod, "search_guess", few)
+
+
+def test_a_minimum_reached_by_few_starts_is_ambiguous(robot, ideal60):
+    log = _permille(ideal60.to_log())
+    _, sm = search_guess(robot, log, starts=2, rounds=1)
+    assert sm.starts == 2 and sm.rounds == 1 and sm.reached_best <= 2 < MIN_REACHED
+    assert sm.ambiguous and sm.ambiguity == "few starts"
+    _, clean = search_guess(robot, log)  # the default rounds: settled, clean
+    assert not clean.ambiguous and clean.ambiguity == "" and clean.reached_best >= MIN_REACHED
+    assert clean.p_value >= 1e-3 and clean.dof == robot.n * (ideal60.lam - 2)
+    # one given start alone is the pose guess: it says nothing about other minima, and is not ambiguous
+    _, one = search_guess(robot, log, starts=0, start_pose=ideal60.p0)
+    assert one.starts == 1 and not one.ambiguous
+
+
+def test_an_ambiguous_minimum_is_not_an_answer(robot, ideal60, monkeypatch):
+    _few_starts(monkeypatch)
+    res = calibrate(robot, _permille(ideal60.to_log()), guess="search")
+    assert np.abs(res.p0 - ideal60.p0).max() < 1e-8  # the truth, but not found often enough to trust
+    assert res.converged and not res.success
+    assert res.checks_failed == ["ambiguous_minimum"]
+    assert "AMBIGUOUS MINIMUM" in res.message and "try more starts" in res.message
+    doc = json.loads(json.dumps(res.to_json(), allow_nan=False))
+    assert doc["success"] is False and doc["p0"] is None and doc["checks_failed"] == ["ambiguous_minimum"]
+    assert doc["search"]["ambiguous"] is True and doc["search"]["ambiguity"] == "few starts"
+
+
+def test_a_close_minimum_that_is_another_answer_is_ambiguous(robot, ideal60):
+    """Two stage-2 minima put in a pool by hand: the truth, and another answer (separated from
+    it beyond the threshold) whose chi-square is made close to the truth's, then far from it."""
+    from cdprlib.calibration import multistart
+
+    log = ideal60.to_log()
+    pool = multistart.MinimaPool(robot, log, None, None, 1e-4)
+    truth = np.r_[ideal60.sigma0, ideal60.l0]
+    other = truth + np.r_[np.zeros(robot.n), np.full(robot.n, 0.05)]  # 5 cm longer cables: another answer
+    pool.s2, pool.P2 = np.vstack([truth, other]), np.stack([ideal60.poses[1:]] * 2)
+    pool.cost2, pool.status2 = np.array([0.0, 1e-3]), np.array([1, 1])
+    minima = [{"i": 0, "cost": 0.0, "count": 10}, {"i": 1, "cost": 1e-3, "count": 10}]
+    q = multistart.ambiguity_threshold(2 * robot.n)
+    assert q == pytest.approx(scipy.stats.chi2.ppf(0.99, 2 * robot.n), rel=1e-9)
+    assert pool.separation(0, 1) > q  # a different answer
+    for chi2_other, close in ((0.5 * q, True), (2.0 * q, False)):
+        pool.describe(1)["chi2"] = chi2_other
+        pool.describe(1)["admissible"] = True
+        chosen, skipped, rival = pool.choose(minima)
+        assert (chosen, skipped, rival) == (0, 0, 1)
+        sm = summary_of(pool, minima, chosen, skipped, rival, unfollowed=0, rounds=1, seed=0, few_applies=True)
+        assert sm.ambiguous is close and sm.ambiguity == ("close minimum" if close else "")
+        assert sm.chi2_gap == pytest.approx(chi2_other, rel=1e-6) and sm.separation > q
+    # a nearby minimum within the noise is the same answer: not a rival, and its starts count
+    pool.s2[1] = truth + 1e-9
+    assert pool.separation(0, 1) < q and pool.choose(minima)[2] is None and pool.reached(minima, 0) == 20
+
+
 # ------------------------------------------------------------------ the CLI
 
 @pytest.fixture(scope="module")
@@ -346,3 +418,14 @@ def test_cli_start_pose_on_a_log_not_in_newtons(permille_log_file, ideal60, caps
     doc = json.loads(out)
     assert doc["guess"] == "pose" and doc["search"]["starts"] == 1
     assert math.isclose(doc["p0"][0], ideal60.p0[0], abs_tol=1e-8)
+
+
+def test_cli_an_ambiguous_minimum_exits_1(permille_log_file, monkeypatch, capsys):
+    _few_starts(monkeypatch)
+    status = cli.main(["calibrate", "--robot", str(PAPER_ROBOT), "--log", str(permille_log_file), "--guess", "search",
+                       "--json"])
+    out, err = capsys.readouterr()
+    assert status == 1, err
+    doc = json.loads(out)
+    assert doc["success"] is False and doc["checks_failed"] == ["ambiguous_minimum"] and doc["p0"] is None
+    assert "AMBIGUOUS MINIMUM" in err

@@ -22,6 +22,7 @@ from ..kinematics import inverse_kinematics
 from ..rotation import canonical_angles
 from .evidence import Diagnostics, implausible_parameters, plausible_limits
 from .guess import CalibrationGuess
+from .multistart import MIN_REACHED
 from .search import SearchSummary
 
 __all__ = ["CalibrationResult", "make_result"]
@@ -51,7 +52,9 @@ class CalibrationResult:
     status : the NLLS solver's code (:data:`cdprlib.lm.STATUS_MESSAGES`: > 0 converged,
         1 gtol, 2 ftol, 3 xtol, 5 zero residual; 0 evaluation limit; -1 stalled; -2 guess
         outside the model's domain).
-    success : bool, converged, the start pose found, identifiable, admissible and finite; message : str.
+    success : bool, converged, the start pose found, identifiable, admissible and finite, and
+        (with a tension-free guess) its minimum not ambiguous; message : str.
+    converged : the solves of Eq. (21) and of Eq. (15) converged to a finite answer.
     time_s : wall time of the NLLS solve (Eq. 21) and the start-pose solve (Eq. 15), s;
         timings : {"guess_s" (when calibrate built the guess), "nlls_s", "start_pose_s",
         "diagnostics_s"}.
@@ -135,6 +138,7 @@ class CalibrationResult:
     repeated_sets: list = field(default_factory=list)
     set_numbers: list | None = None
     evidence: Diagnostics | None = None
+    converged: bool | None = None
 
     @property
     def checks_failed(self) -> list[str]:
@@ -144,10 +148,12 @@ class CalibrationResult:
         push), ``inconsistent`` (the residuals are not consistent with the noise: the model
         does not explain the data), ``implausible_parameter`` (an estimated group outside its
         plausible range: ``implausible``), ``repeated_sets`` (the log repeats sets exactly:
-        ``repeated_sets``). Without the evidence only ``not_converged`` and ``repeated_sets``
-        are checked."""
+        ``repeated_sets``), ``ambiguous_minimum`` (the tension-free search's minimum is not
+        clearly the lowest: :mod:`cdprlib.calibration.search`). Without the evidence only
+        ``not_converged``, ``repeated_sets`` and ``ambiguous_minimum`` are checked."""
         failed = []
-        if not self.success and (self.identifiable is not False and self.admissible is not False):
+        if self.converged is False or (self.converged is None and not self.success and self.identifiable is not False
+                                       and self.admissible is not False):
             failed.append("not_converged")
         if self.identifiable is False:
             failed.append("not_identifiable")
@@ -159,6 +165,8 @@ class CalibrationResult:
             failed.append("implausible_parameter")
         if self.repeated_sets:
             failed.append("repeated_sets")
+        if self.search is not None and self.search.ambiguous:
+            failed.append("ambiguous_minimum")
         return failed
 
     def to_json(self) -> dict:
@@ -263,6 +271,13 @@ def search_sentence(sm: SearchSummary) -> str:
         text += f"; {sm.skipped_inadmissible} lower {what} skipped: not admissible (a cable would push)"
     if not sm.admissible:
         text += "; no admissible minimum was found: this one is the lowest"
+    if "few starts" in sm.ambiguity:
+        text += (f"; AMBIGUOUS MINIMUM: only {sm.reached_best} start(s) reached it in {sm.rounds} round(s) (fewer than "
+                 f"{MIN_REACHED}): a lower minimum may have been missed; try more starts or another seed")
+    if "close minimum" in sm.ambiguity:
+        text += (f"; AMBIGUOUS MINIMUM: another minimum fits as well (chi-square {sm.chi2_gap:.3g} above this one's, "
+                 f"below {sm.threshold:.3g}) and is a different answer (Mahalanobis {sm.separation:.3g} >= "
+                 f"{sm.threshold:.3g}): the data cannot tell them apart")
     return text
 
 
@@ -306,6 +321,7 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
     s, P = problem.split_x(rec.x)
     finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
     message, success, p0, p0_res = _outcome(rec, sp, diag, finite)
+    converged = bool(rec.success and sp is not None and sp.success and finite)
     sh = problem.layout.shared(s)
     parameters = {g: np.array(sh[g]) for g in problem.estimate}
     implausible = implausible_parameters(parameters, plausible_limits(plausible)) if success else []
@@ -319,6 +335,7 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
         message = message + "; " + "; ".join(notes)
     if search is not None:
         message = message + "; " + search_sentence(search)
+        success = success and not search.ambiguous  # not clearly the lowest minimum: no answer
     sigma0, l0 = _start_values(problem, s, p0)
     ev = {}
     if diag is not None:
@@ -342,5 +359,5 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
         p0_residual=p0_res, timings=timings, search=search, sensors=problem.sensors, estimate=problem.estimate,
         parameters_std=params_std, precheck=pre, implausible=implausible,
         repeated_sets=[tuple(int(k) for k in g) for g in repeats],
-        set_numbers=None if set_numbers is None else [int(k) for k in set_numbers], evidence=diag, **ev,
+        set_numbers=None if set_numbers is None else [int(k) for k in set_numbers], evidence=diag, converged=converged, **ev,
     )

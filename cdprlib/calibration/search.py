@@ -73,8 +73,8 @@ from .guess import CalibrationGuess
 from .multistart import MIN_REACHED, MinimaPool, ambiguity_threshold, sample_start_poses
 from .problem import check_log
 
-__all__ = ["SearchError", "SEARCH_STARTS", "SEARCH_ROUNDS", "SAME_MINIMUM_TOL", "SearchSummary", "search_guess",
-           "pose_guess"]
+__all__ = ["SearchError", "SEARCH_STARTS", "SEARCH_ROUNDS", "SAME_MINIMUM_TOL", "SearchSummary", "summarize",
+           "search_guess", "pose_guess"]
 
 
 class SearchError(ValueError):
@@ -184,9 +184,17 @@ def _start_poses(robot, starts: int, seed: int, start_pose, r: int) -> np.ndarra
     return p0s
 
 
-def _summary(pool: MinimaPool, minima, chosen: int, skipped: int, nxt, *, unfollowed: int, rounds: int, seed: int,
-             few_applies: bool) -> SearchSummary:
-    """The :class:`SearchSummary` of the minima after the last round (module docstring)."""
+def summarize(pool: MinimaPool, minima, chosen: int, skipped: int, rival, *, unfollowed: int, rounds: int, seed: int,
+              few_applies: bool) -> SearchSummary:
+    """The :class:`SearchSummary` of a pool's full minima after the last round (module docstring).
+
+    ``minima``, ``chosen``, ``skipped`` and ``rival`` are those of
+    :meth:`~cdprlib.calibration.multistart.MinimaPool.full_minima` and
+    :meth:`~cdprlib.calibration.multistart.MinimaPool.choose`; ``unfollowed`` the stage-1
+    minima not solved with every set; ``few_applies``: whether "few starts" can make the
+    minimum ambiguous (not for one given start alone).
+    """
+    nxt = rival
     best = minima[chosen]
     chi2 = pool.describe(best["i"])["chi2"]
     dof, p = pool.test(chi2)
@@ -276,7 +284,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
     if not minima:
         raise SearchError(f"guess='search': the lowest minima of the first stage (of {pool.starts} starts, seed "
                           f"{seed}) did not converge with every set; try more starts or another seed")
-    summary = _summary(pool, minima, chosen, skipped, nxt, unfollowed=unfollowed, rounds=r + 1, seed=seed,
+    summary = summarize(pool, minima, chosen, skipped, nxt, unfollowed=unfollowed, rounds=r + 1, seed=seed,
                        few_applies=starts > 0)
     i = minima[chosen]["i"]
     guess = CalibrationGuess(T=np.array(log.T), poses=np.vstack([pool.describe(i)["p0"][None], pool.P2[i]]),

@@ -159,8 +159,11 @@ def cmd_calibrate(args) -> int:
 
     * 0: an answer that passed every check: converged, identifiable, admissible and
       consistent with the noise (declared, or the default);
-    * 1: no answer (not converged, not identifiable, a cable would have to push, or no start
-      of the tension-free search converged; the JSON then has success false, the reason in
+    * 1: no answer (not converged, not identifiable, a cable would have to push, no start of
+      the tension-free search converged, or the minimum it chose is ambiguous: reached by
+      fewer than :data:`cdprlib.calibration.multistart.MIN_REACHED` starts, or another
+      minimum as good a fit within the noise is a different answer,
+      :mod:`cdprlib.calibration.search`; the JSON then has success false, the reason in
       message, and null answers);
     * 2: bad input;
     * 3: an answer that a check of the data warns about (``checks_failed``): its residuals
@@ -211,7 +214,8 @@ def cmd_calibrate(args) -> int:
     verdict = ("converged" if res.success and not warned else
                "converged, BUT " + ", ".join(warned) if res.success else
                "NOT IDENTIFIABLE" if res.identifiable is False else
-               "NOT ADMISSIBLE" if res.admissible is False else "NOT CONVERGED")
+               "NOT ADMISSIBLE" if res.admissible is False else
+               "AMBIGUOUS MINIMUM" if "ambiguous_minimum" in res.checks_failed and res.converged else "NOT CONVERGED")
     print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)

@@ -36,6 +36,7 @@ LIBRARY_CHOICES = {
     "cdprlib.calibration.calibrate:LOSS_SCALE_MIN": 0.1,
     "cdprlib.calibration.wiring:AMBIGUITY_FACTOR": 2.0,
     "cdprlib.calibration.search:SEARCH_STARTS": 32,
+    "cdprlib.calibration.search:SEARCH_ROUNDS": 8,
     "cdprlib.equilibria:static_equilibria(starts)": 400,
     "cdprlib.acquisition:simulate_acquisition(starts)": 400,
     "cdprlib.io.irma.constants:FIRST_EQUILIBRIUM": ("set", "start"),
@@ -174,17 +175,19 @@ def _add_simulate(sub) -> None:
 _CALIBRATE_DESCRIPTION = (
     "Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 an answer that passed "
     "every check (converged, identifiable, admissible, consistent with the declared or the default noise, every "
-    "estimated parameter plausible, no repeated set); 1 no "
-    "answer: not converged, not identifiable, a cable would have to push, or the search found no start (the "
-    "JSON then has success false, the reason in message, and null answers); 2 bad input; 3 an answer that a "
-    "check of the data warns about: residuals not consistent with the noise (the model does not explain the "
+    "estimated parameter plausible, no repeated set, the search's minimum unambiguous); 1 no "
+    "answer: not converged, not identifiable, a cable would have to push, the search found no start, or the "
+    "minimum it chose is ambiguous (reached by too few starts, or another minimum that fits as well is a different "
+    "answer) (the JSON then has success false, the reason in message, and null answers); 2 bad input; 3 an answer "
+    "that a check of the data warns about: residuals not consistent with the noise (the model does not explain the "
     "data: model error, or a corrupted log), an estimated parameter outside its plausible range (it has "
     "absorbed something else), or sets that repeat others exactly (copies, left out of the fit). checks_failed "
     "lists the failed checks (not_converged, not_identifiable, inadmissible, inconsistent, "
-    "implausible_parameter, repeated_sets, search_failed). The JSON carries the evidence: identifiable, condition_number, p0_std, "
+    "implausible_parameter, repeated_sets, search_failed, ambiguous_minimum). The JSON carries the evidence: identifiable, condition_number, p0_std, "
     "l0_std, sigma0_std, residual_rms, outliers, consistent, admissible, min_tension; guess (eq29, pose, search) "
     "and, for a tension-free guess, search (starts, converged, reached_best, tolerance, minima, best_cost, "
-    "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed). time_s "
+    "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed, rounds, "
+    "chi2, dof, p_value, chi2_gap, separation, threshold, ambiguous, ambiguity). time_s "
     "is the solve alone (the guess is not timed).")
 
 
@@ -205,7 +208,8 @@ def _add_calibrate_guess(ca) -> None:
                          "in newtons): the start of the tension-free guess; with search: one more start")
     ca.add_argument("--starts", type=_STARTS, default=None,
                     help=f"eq29: multi-start size for the guess's start equilibrium (default {_C['EQ29_STARTS']}); "
-                         f"search: the number of start poses (default {_C['SEARCH_STARTS']}); 0..{MAX_STARTS}")
+                         f"search: the start poses of a round (default {_C['SEARCH_STARTS']}; more rounds, up to "
+                         f"{_C['SEARCH_ROUNDS']}, while the minimum found is not settled); 0..{MAX_STARTS}")
     ca.add_argument("--start-as-set", action="store_true",
                     help="put the start equilibrium into the fit of Eq. (21) as a measured set too (its increments "
                          "are zero), instead of using it only in Eq. (15) for p0; the log's sets k = 1..lam are then "
