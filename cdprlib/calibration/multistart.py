@@ -436,33 +436,43 @@ class MinimaPool:
 
     def march(self, s, P1) -> np.ndarray:
         """The start poses (b, lam, 6) of stage 2 from the stage-1 poses P1 (b, STAGE1_SETS, 6)
-        at the stage-1 shared unknowns s (b, 2n). The sets between two stage-1 sets are solved
-        one after the other (:func:`solve_set_poses`), each from its solved neighbour,
-        forwards from the stage-1 set before the gap and backwards from the one after it:
-        consecutive sets are one tension step apart, their poses close. Of the two solutions
-        of a set the one of lower cost is kept (from one side a solve can land on another
-        solution of the set's equations). Each step solves every gap of every point at once,
-        each set its own problem."""
+        at the stage-1 shared unknowns s (b, 2n).
+
+        The sets between the stage-1 sets are solved (:func:`solve_set_poses`) outwards from
+        the solved ones, a step at a time: each set next to a solved one from up to three
+        poses, its solved neighbours' (consecutive sets are one tension step apart) and the
+        pose of the stage-1 set whose increments are nearest to its own (a set-point the
+        acquisition comes back to has the same pose, and the same increments), keeping the
+        solution of lowest cost. (From a neighbour alone, a set at the top of a ramp of
+        large steps landed on another solution of its equations.) Each step solves every
+        candidate of every point at once, each set its own problem."""
         b, lam = s.shape[0], self.lam
         w = search_weights(self.robot)
-        P = np.full((2, b, lam, 6), np.nan)  # the forward and the backward march
-        P[:, :, self.ks - 1] = P1
-        cost = np.full((2, b, lam), np.inf)
-        done = np.zeros((2, lam), bool)
-        done[:, self.ks - 1] = True
+        P = np.full((b, lam, 6), np.nan)
+        P[:, self.ks - 1] = P1
+        done = np.zeros(lam, bool)
+        done[self.ks - 1] = True
+        read = np.concatenate([v for v in self.plain.readings.values()], axis=1)  # (lam, 2n): increments
+        nearest = (self.ks - 1)[np.argmin(np.abs(read[:, None] - read[None, self.ks - 1]).max(-1), axis=1)]
         while not done.all():
-            fwd = np.flatnonzero(~done[0] & np.r_[False, done[0, :-1]])  # next to a solved set before it
-            bwd = np.flatnonzero(~done[1] & np.r_[done[1, 1:], False])  # ... after it
-            todo, src, way = np.r_[fwd, bwd], np.r_[fwd - 1, bwd + 1], np.r_[np.zeros(fwd.size, int),
-                                                                              np.ones(bwd.size, int)]
-            K = todo.size
-            readings = {kind: np.tile(v[todo], (b, 1)) for kind, v in self.plain.readings.items()}
-            new, c = solve_set_poses(self.plain, np.repeat(s, K, axis=0), P[way, :, src].swapaxes(0, 1).reshape(b * K, 6),
-                                     readings, w)
-            P[way, :, todo] = new.reshape(b, K, 6).swapaxes(0, 1)
-            cost[way, :, todo] = c.reshape(b, K).T
-            done[way, todo] = True
-        return np.where((cost[1] < cost[0])[..., None], P[1], P[0])
+            todo = np.flatnonzero(~done & (np.r_[False, done[:-1]] | np.r_[done[1:], False]))
+            sets, src = [], []
+            for k in todo:
+                for j in dict.fromkeys(j for j in (k - 1, k + 1, nearest[k]) if 0 <= j < lam and done[j]):
+                    sets.append(k)
+                    src.append(j)
+            sets, src = np.array(sets), np.array(src)
+            C = sets.size
+            readings = {kind: np.tile(v[sets], (b, 1)) for kind, v in self.plain.readings.items()}
+            new, cost = solve_set_poses(self.plain, np.repeat(s, C, axis=0), P[:, src].reshape(b * C, 6),
+                                        readings, w)
+            new, cost = new.reshape(b, C, 6), cost.reshape(b, C)
+            for k in todo:  # the candidate of lowest cost of each set
+                c = np.flatnonzero(sets == k)
+                best = c[np.argmin(cost[:, c], axis=1)]
+                P[:, k] = new[np.arange(b), best]
+            done[todo] = True
+        return P
 
     def full_minima(self, groups) -> tuple[list, int]:
         """The distinct minima of the full problem, lowest first: dicts with the stage-2
