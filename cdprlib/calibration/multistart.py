@@ -25,13 +25,13 @@ A start pose p0 gives sigma^0 and l^0 by the inverse kinematics at p0, and every
 starts at p0. Eq. (21) is solved from there first on :data:`STAGE1_SETS` measurement sets
 spread evenly over the log (stage 1: a small problem, identifiable already, whose solution
 is close to the full one), then on every set (stage 2). Stage 2 starts from the stage-1
-poses: the sets between two stage-1 sets are solved one after the other at the stage-1
-sigma^0, l^0, each from its solved neighbour (:meth:`MinimaPool.march`; consecutive sets are
-one tension step apart), before the joint solve. (Each pose started at the stage-1 pose of
-the nearest set, 0.1-0.3 m from it on a 5-cable robot, the joint solve left the minimum of
-the stage-1 solution for a point 1 mm away where it stopped; solving Eq. (15) for each p_k
-from p0 instead, with the sigma^0 + Delta sigma*_k and l^0 + Delta l*_k of the start, was
-tried: on the 4-cable example it lands on other solutions of Eq. (15).)
+poses: the sets between two stage-1 sets are solved at the stage-1 sigma^0, l^0, outwards
+from the solved ones, each from its solved neighbours and from the stage-1 set of nearest
+increments (:meth:`MinimaPool.march`), before the joint solve. (Each pose started at the
+stage-1 pose of the nearest set, 0.1-0.3 m from it on a 5-cable robot, the joint solve left
+the minimum of the stage-1 solution for a point 1 mm away where it stopped; solving Eq. (15)
+for each p_k from p0 instead, with the sigma^0 + Delta sigma*_k and l^0 + Delta l*_k of the
+start, was tried: on the 4-cable example it lands on other solutions of Eq. (15).)
 
 The two stages weight the rows differently (the minimum of ideal data is the same for any
 weights; only the way there changes). Stage 1 weights the swivel rows (rad) and the length
@@ -398,14 +398,18 @@ class MinimaPool:
             self.stage1, self.s1[again], self.P1[again])
         return True
 
-    def settled(self, minima, chosen: int) -> bool:
+    def settled(self, minima, chosen: int, before=None) -> bool:
         """Whether the search may stop at the chosen minimum (an index into ``minima``, those of
         :meth:`full_minima`): admissible, reached by :data:`MIN_REACHED` starts or more
-        (:meth:`reached`), consistent with the noise."""
+        (:meth:`reached`), and consistent with the noise or the same minimum as ``before``
+        (the shared unknowns (2n,) of the one chosen after the previous round, or None): a
+        round of new starts found nothing lower (residuals that the noise does not explain,
+        as model error leaves them on a real robot, would otherwise draw every round)."""
         best = minima[chosen]
         d = self.describe(best["i"])
+        same = before is not None and bool(self._same(self.s2[best["i"]][None], np.asarray(before)[None])[0, 0])
         return bool(d["admissible"] and self.reached(minima, chosen) >= MIN_REACHED
-                    and self.test(d["chi2"])[1] >= CONSISTENCY_LEVEL)
+                    and (self.test(d["chi2"])[1] >= CONSISTENCY_LEVEL or same))
 
     def converged1(self) -> np.ndarray:
         """The indices of the starts whose stage 1 converged."""

@@ -24,7 +24,9 @@ again. The search stops when the chosen minimum is admissible, was reached by at
 (:meth:`~cdprlib.calibration.multistart.MinimaPool.reached`) and its residuals are
 consistent with the noise (the p-value of its chi-square on n (lam - 2) degrees of freedom
 at least :data:`cdprlib.calibration.evidence.CONSISTENCY_LEVEL`: a minimum whose residuals
-the noise does not explain may hide a lower one). Round r > 0 draws its start poses with the
+the noise does not explain may hide a lower one), or it is the minimum chosen after the
+previous round as well (a round of new starts found nothing lower: the residuals of a real
+robot, with its model error, are never consistent). Round r > 0 draws its start poses with the
 seed (seed, r). The chosen solution is the guess that :func:`cdprlib.calibration.calibrate`
 then solves as usual (the method, Jacobian, weights and loss asked for); what the search
 found is its :class:`SearchSummary`. Deterministic for a given seed.
@@ -97,17 +99,19 @@ class SearchSummary:
 
     Attributes
     ----------
-    starts : start poses tried, over every round (those :func:`sample_start_poses` drew, plus
-        ``start_pose`` if one was given).
-    converged : starts whose solve of Eq. (21) converged (stage 1).
-    reached_best : converged starts that reached the chosen minimum (within ``tolerance``).
+    starts : start poses tried, over every round (those
+        :func:`~cdprlib.calibration.multistart.sample_start_poses` drew, plus ``start_pose``
+        if one was given).
+    converged : starts whose stage 1 converged.
+    reached_best : converged starts that reached the chosen minimum, or a minimum that is the
+        same answer within the noise (:meth:`~cdprlib.calibration.multistart.MinimaPool.reached`).
     tolerance : :data:`SAME_MINIMUM_TOL` (rad for sigma^0, m for l^0).
     minima : distinct minima found: those of the full problem (stage 2), plus the stage-1
         minima that were not solved with every set.
-    best_cost : the chosen minimum's cost 0.5 ||G||^2, G weighted by the noise
-        (:func:`noise_weights`): half its chi-square.
-    next_best_cost : the cost of the next best admissible distinct minimum (the lowest other
-        one that is admissible), or None if there is none.
+    best_cost : the chosen minimum's cost 0.5 ||G||^2, G weighted as the problem the
+        calibration solves (unweighted unless a noise or weights are given).
+    next_best_cost : the cost of the next best different answer (the lowest other admissible
+        minimum separated from the chosen one by ``threshold`` or more), or None if there is none.
     next_best_p0_distance : the distance between its start pose (Eq. 15) and the chosen one:
         positions, m (None if there is none).
     next_best_p0_angle : the same for the orientations, rad (geodesic angle).
@@ -116,11 +120,15 @@ class SearchSummary:
     admissible : the chosen minimum is admissible (False only when none is).
     seed : the seed of the start poses.
     rounds : rounds of starts drawn (module docstring).
-    chi2, dof, p_value : the chosen minimum's chi-square (2 ``best_cost``), its degrees of
+    chi2, dof, p_value : the chosen minimum's chi-square against the noise
+        (:meth:`~cdprlib.calibration.multistart.MinimaPool.fit_statistics`), its degrees of
         freedom n (lam - 2) and its tail probability.
-    chi2_gap : the chi-square difference to the next best admissible minimum over
+    chi2_gap : the next best's chi-square less the chosen one's, over the variance factor
         max(1, chi2 / dof), or None if there is none.
-    threshold : :func:`ambiguity_threshold` of 2n: a ``chi2_gap`` below it is close.
+    separation : the next best's squared Mahalanobis distance from the chosen one, over the
+        same factor (:meth:`~cdprlib.calibration.multistart.MinimaPool.separation`), or None.
+    threshold : :func:`~cdprlib.calibration.multistart.ambiguity_threshold` of 2n: a
+        ``chi2_gap`` below it is close, a ``separation`` at or above it another answer.
     ambiguous : the chosen minimum is ambiguous (module docstring); ambiguity : why
         (``"few starts"``, ``"close minimum"``, both joined by ``" and "``, or ``""``).
     """
@@ -264,7 +272,7 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
     pool = MinimaPool(robot, log, split, noise, tol, weights=None if problem is None else problem.w)
     n_rounds = 1 if starts == 0 else int(rounds)
     minima: list = []
-    done = False
+    done, before = False, None
     for r in range(n_rounds):
         pool.run_stage1(_start_poses(robot, starts, seed, start_pose, r))
         for more in (False, True):  # the round's starts, then those still converging continued
@@ -273,11 +281,12 @@ def search_guess(robot, log: MeasurementLog, starts: int = SEARCH_STARTS, seed: 
             minima, unfollowed = pool.full_minima(pool.follow())
             if minima:
                 chosen, skipped, nxt = pool.choose(minima)
-                done = pool.settled(minima, chosen)
+                done = pool.settled(minima, chosen, before)
             if done:
                 break
         if done:
             break
+        before = pool.s2[minima[chosen]["i"]].copy() if minima else None
     if not pool.converged1().size:
         raise SearchError(f"guess='search': none of the {pool.starts} starts (seed {seed}) converged; try more "
                           "starts or another seed, or give a start pose")
