@@ -120,6 +120,9 @@ $(eval $(call result,convergence_basin_study,convergence_basin.csv convergence_b
 # on the paper robot and the 4-cable example (about 2-3 min)
 $(eval $(call result,search_recovery,search_recovery.csv search_recovery.meta.json,\
   $(ROBOT) $(EXAMPLE)))
+# SIMULATED: the tension-free search on 320 random robots (hypothesis; n = 2..5, pulleys on
+# polygons and rectangles, every kind of swivel axis), ideal and noisy logs (about 25 min)
+$(eval $(call result,search_random_robots,search_random_robots.csv search_random_robots.meta.json,))
 # SIMULATED: the consistency test and the outliers on clean logs at the noise they are tested
 # against, 200 seeds, both robots, every sensor set, unweighted and weighted fits (a few minutes)
 $(eval $(call result,consistency_calibration,consistency_calibration.csv consistency_calibration.meta.json,\
