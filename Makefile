@@ -14,7 +14,9 @@
 #                 bench-symbolic` experiments/bench_symbolic.py (the full check of
 #                 Eqs. 23-28, median of 3 fresh processes; prints, writes nothing), `make
 #                 bench-startup` experiments/bench_startup.py --write (the `cdpr`
-#                 command's startup as whole processes, see below)
+#                 command's startup as whole processes, see below), `make bench-search`
+#                 experiments/bench_search_random.py (the tension-free search on random
+#                 robots at lambda = 60; a few minutes)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -47,7 +49,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -307,6 +309,9 @@ bench-symbolic: venv
 
 bench-startup: venv
 	$(VPY) experiments/bench_startup.py --write
+
+bench-search: venv
+	$(VPY) experiments/bench_search_random.py
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)

@@ -42,7 +42,6 @@ guess could recover it).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -53,7 +52,6 @@ from hypothesis import strategies as st
 import cdprlib
 from cdprlib.calibration import CalibrationGuess, calibrate
 from cdprlib.continuation import AcquisitionError
-from cdprlib.kinematics import inverse_kinematics
 from cdprlib.robot import Robot
 from cdprlib.rotation import rotation_matrix
 
