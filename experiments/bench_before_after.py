@@ -43,7 +43,7 @@ for _ in range(2):
 times = []
 for _ in range(repeat):
     res = cdprlib.calibrate(robot, log, guess=guess, diagnostics=False)
-    assert res.success, res.message
+    assert res.answered, res.message
     times.append(res.time_s)
 print(json.dumps({"times": times, "nfev": int(res.nfev), "cost": float(res.cost)}))
 """

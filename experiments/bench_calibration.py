@@ -271,7 +271,7 @@ def main(argv=None) -> int:
                     "lam": lam, "method": method, "jacobian": jacobian,
                     "median_s": float(np.median(times)), "min_s": float(np.min(times)), "max_s": float(np.max(times)),
                     "repeats": rep, "nfev": res.nfev, "njev": res.njev, "cost": res.cost,
-                    "p0_error": float(np.abs(res.p0 - acq.p0).max()), "success": bool(res.success),
+                    "p0_error": float(np.abs(res.p0 - acq.p0).max()), "success": bool(res.answered),
                     "unknowns": 6 * lam + 6, "equations": 9 * lam,
                 }
                 rows.append(row)

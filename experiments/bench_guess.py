@@ -161,7 +161,7 @@ def main(argv=None) -> int:
         rows.append(row("eq29_follow", lam, t_follow))
         rows.append(row("eq29_given_start", lam, t_given, max_pose_diff_to_sequential=diff_given))
         rows.append(row("solve", lam, t_solve, p0_error=float(np.abs(res.p0 - acq.p0).max()),
-                        success=bool(res.success)))
+                        success=bool(res.answered)))
         medians[lam] = {k: float(np.median(v)) for k, v in
                         (("eq29_sequential", t_seq), ("eq29", t_new), ("eq29_cold", t_cold), ("eq29_start", t_start),
                          ("eq29_follow", t_follow), ("eq29_given_start", t_given), ("solve", t_solve))}
@@ -170,7 +170,7 @@ def main(argv=None) -> int:
             calibrate(robot, plog, guess="search")  # warm-up
             t_search, sres = timed(lambda: calibrate(robot, plog, guess="search"), rep if lam <= 60 else 3)
             rows.append(row("search", lam, t_search, p0_error=float(np.abs(sres.p0 - acq.p0).max()),
-                            success=bool(sres.success), starts=sres.search.starts,
+                            success=bool(sres.answered), starts=sres.search.starts,
                             reached_best=sres.search.reached_best))
             medians[lam]["search"] = float(np.median(t_search))
     robot4 = cdprlib.load_robot(ROBOT4)
@@ -179,7 +179,7 @@ def main(argv=None) -> int:
     calibrate(robot4, log4, guess="search")
     t4, r4 = timed(lambda: calibrate(robot4, log4, guess="search"), args.repeat)
     rows.append(row("search_4cables", 56, t4, p0_error=float(np.abs(r4.p0 - acq4.p0).max()),
-                    success=bool(r4.success), starts=r4.search.starts, reached_best=r4.search.reached_best))
+                    success=bool(r4.answered), starts=r4.search.starts, reached_best=r4.search.reached_best))
 
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     print(f"{'choice':58s} {'precheck ms':>11s} {'solve ms':>9s} {'nfev':>5s} {'njev':>5s}  |p0 - true|")
     for name, pre, t, res in rows:
         err = float(np.abs(res.p0 - acq.p0).max()) if "tilt" not in name else float("nan")
-        print(f"{name:58s} {pre:>11s} {1e3 * t:9.2f} {res.nfev:5d} {res.njev:5d}  {err:.1e}  {res.success}")
+        print(f"{name:58s} {pre:>11s} {1e3 * t:9.2f} {res.nfev:5d} {res.njev:5d}  {err:.1e}  {res.answered}")
     return 0
 
 

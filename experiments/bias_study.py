@@ -128,7 +128,7 @@ def main(argv=None) -> int:
         noise = MeasurementModel(dl_std=c["dl_std"], dsigma_std=DECLARED[2]) if c["declared"] else None
         for seed in range(c["seeds"]):
             res = calibrate(robot, noisy_log(acq, model, seed=seed), guess=guess, noise=noise)
-            ok = bool(res.success)
+            ok = bool(res.answered)
             nan6 = np.full(6, np.nan)
             err = res.p0 - acq.p0 if ok else nan6
             std, bias = (res.p0_std, res.p0_bias) if ok else (nan6, nan6)

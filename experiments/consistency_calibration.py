@@ -94,7 +94,7 @@ def case_rows(robot_name, robot, acq, guess, seeds: int) -> list[dict]:
                     rows.append({**row, "success": False, "identifiable": False})
                     continue
                 ev = res.evidence
-                row.update(success=bool(res.success), identifiable=bool(res.identifiable))
+                row.update(success=bool(res.answered), identifiable=bool(res.identifiable))
                 if ev is not None and res.identifiable:
                     row.update(consistent=bool(ev.consistent), p_value=float(ev.p_value), chi2=float(ev.chi2),
                                dof=int(ev.dof), outlier_sets=len(ev.outliers), tested=ev.consistency_tested,

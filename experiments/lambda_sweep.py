@@ -119,7 +119,7 @@ def run_case(robot, acq, log, guess, method, jacobian, repeat, warmup):
         "repeats": repeat, "median_s": float(np.median(times)), "min_s": float(np.min(times)),
         "max_s": float(np.max(times)), "nlls_median_s": float(np.median(nlls)),
         "nfev": int(res.nfev), "njev": int(res.njev), "iterations": int(res.iterations),
-        "status": int(res.status), "success": bool(res.success), "cost": float(res.cost),
+        "status": int(res.status), "success": bool(res.answered), "cost": float(res.cost),
         "e_norm": float(np.linalg.norm(e)), "e_position_m": float(np.linalg.norm(e[:3])),
         "e_rotation_rad": rotation_error(res.p0[3:], acq.p0[3:]),
         "sigma0_error_rad": float(np.abs(np.angle(np.exp(1j * (res.sigma0 - acq.sigma0)))).max()),

@@ -58,13 +58,13 @@ def main(argv=None) -> int:
     res = cdprlib.calibrate(robot, acq.to_log(), guess_T0=np.array(GUESS_T0))
     result = {"robot": str(ROBOT.relative_to(ROOT)), "n": robot.n, "T0": list(T0), "Tm": list(TM), "lam": LAM,
               "guess_T0": list(GUESS_T0), "p0_true": acq.p0.tolist(), "guess_p0": res.guess.p0.tolist(),
-              "p0": res.p0.tolist() if res.success else None, "success": bool(res.success),
+              "p0": res.p0.tolist() if res.answered else None, "success": bool(res.answered),
               "message": res.message, "cost": float(res.cost), "nfev": int(res.nfev)}
     atomic_write_text(out, json.dumps(result, indent=1) + "\n")
     elapsed = time.perf_counter() - t_all
-    prov.write_meta(extra={"outputs": [out.name], "elapsed_s": elapsed, "success": bool(res.success),
+    prov.write_meta(extra={"outputs": [out.name], "elapsed_s": elapsed, "success": bool(res.answered),
                            "machine_note": "2 shared cores; elapsed time of one run, indicative only"})
-    err = float(np.abs(res.p0 - acq.p0).max()) if res.success else float("nan")
+    err = float(np.abs(res.p0 - acq.p0).max()) if res.answered else float("nan")
     print(f"{NAME}: guess {np.linalg.norm(res.guess.p0[:3] - acq.p0[:3]) * 1e3:.0f} mm off, "
           f"max |p0 - truth| {err:.1e} (m, rad)")
     print(f"{NAME}: wrote {out.name} in {elapsed:.1f} s")

@@ -207,7 +207,7 @@ def variant_row(res, r, lab, formulation, weighting, frames, gravity) -> dict:
     rms = res.residual_rms
     return {
         "formulation": formulation, "weighting": weighting, "frames": frames, "gravity": gravity,
-        "success": bool(res.success), "message_head": res.message.split(";")[0][:120],
+        "success": bool(res.answered), "message_head": res.message.split(";")[0][:120],
         **{f"p0_{c}": _f(v) for c, v in zip(("x", "y", "z", "phi", "theta", "chi"), res.p0)},
         "dpos_lab_mm": _f(1e3 * np.linalg.norm(d[:3])), "drot_lab_deg": _f(np.degrees(np.abs(d[3:]).max())),
         **{f"d{c}_lab_mm": _f(1e3 * v) for c, v in zip("xyz", d[:3])},
@@ -290,7 +290,7 @@ def main(argv=None) -> int:
         for k in tqdm(range(1, log.lam + 1), desc=f"leave one out ({f})", file=sys.stderr):
             res = solve(robot, drop_set(logs[f], k + ROW_SHIFT[f]), "unweighted", args.seed)
             d = res.p0 - full
-            loo_rows.append({"formulation": f, "k": k, "success": bool(res.success),
+            loo_rows.append({"formulation": f, "k": k, "success": bool(res.answered),
                              **{f"d{c}_mm": _f(1e3 * v) for c, v in zip("xyz", d[:3])},
                              **{f"d{c}_deg": _f(np.degrees(v)) for c, v in zip(("phi", "theta", "chi"), d[3:])},
                              "dpos_mm": _f(1e3 * np.linalg.norm(d[:3])),

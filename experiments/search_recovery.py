@@ -74,12 +74,12 @@ def main(argv=None) -> int:
             t = time.perf_counter()
             res = calibrate(robot, log, guess="search", seed=seed)
             elapsed = time.perf_counter() - t
-            err = float(np.abs(res.p0 - acq.p0).max()) if res.success else float("nan")
-            good = bool(res.success and err < RECOVERY_TOL)
+            err = float(np.abs(res.p0 - acq.p0).max()) if res.answered else float("nan")
+            good = bool(res.answered and err < RECOVERY_TOL)
             ok += good
             sm = res.search
             rows.append({"robot": name, "lam": lam, "seed": seed, "recovered": good, "p0_error": err,
-                         "success": bool(res.success), "cost": res.cost, **{f"search_{k}": v for k, v in
+                         "success": bool(res.answered), "cost": res.cost, **{f"search_{k}": v for k, v in
                                                                             sm.to_json().items() if k != "seed"},
                          "guess_s": res.timings["guess_s"], "total_s": elapsed})
             print(f"{name} seed {seed:3d}: {'ok ' if good else 'MISS'} |p0 err| {err:.1e}, "

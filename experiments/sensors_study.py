@@ -216,8 +216,8 @@ def prototype_rows(robot, T0, TM, seeds: int) -> list[dict]:
                     row["message"] = first_words(exc)
                     rows.append(row)
                     continue
-                row.update(success=bool(res.success), message=first_words(res.message), time_s=time.perf_counter() - t)
-                if res.success:
+                row.update(success=bool(res.answered), message=first_words(res.message), time_s=time.perf_counter() - t)
+                if res.answered:
                     row["e_p_mm"] = float(np.linalg.norm(res.p0[:3] - acq.poses[0][:3]) * 1e3)
                     row["e_rot_deg"] = float(np.degrees(rotation_distance(res.p0[3:], acq.poses[0][3:])))
                     if "swivel-axis" in groups:
@@ -266,7 +266,7 @@ def real_rows(seed: int) -> list[dict]:
                 continue
             pre = res.precheck
             row["precheck"] = "identifiable" if (pre is None or pre.identifiable) else "refused"
-            row.update(success=bool(res.success), message=first_words(res.message, 20),
+            row.update(success=bool(res.answered), message=first_words(res.message, 20),
                        condition_number=float(res.condition_number))
             row.update(residual_rms(pr, res))
             for c, v in zip(("x", "y", "z", "phi", "theta", "chi"), res.p0):

@@ -127,7 +127,7 @@ def predictions(args) -> list[dict]:
         rows.append({"lam": lam, "weighting": "none", "f3_weight": 1.0, "where": "ideal data",
                      "ideal_e_p_m": float(np.linalg.norm(ideal.p0[:3] - acq.p0[:3])),
                      "ideal_e_rot_rad": float(rotation_distance(ideal.p0[3:], acq.p0[3:])),
-                     "ideal_success": bool(ideal.success)})
+                     "ideal_success": bool(ideal.answered)})
         if lam == 60:
             for f3 in F3_SWEEP:
                 wf = measurement_weights(model, robot.n, f3)
@@ -143,7 +143,7 @@ def predictions(args) -> list[dict]:
                               weights=measurement_weights(model, robot.n, f3), ftol=args.tol, xtol=args.tol,
                               gtol=args.tol, max_nfev=SOLVER_MAX_NFEV)
                 rows.append({"lam": lam, "weighting": "measurement", "f3_weight": f3, "where": "solver",
-                             "solver_nfev": int(r.nfev), "solver_success": bool(r.success),
+                             "solver_nfev": int(r.nfev), "solver_success": bool(r.answered),
                              "solver_s": time.perf_counter() - t, "solver_max_nfev": SOLVER_MAX_NFEV})
     return rows
 

@@ -239,7 +239,7 @@ def run_once(nominal, p0_nominal, guess, on: set, seed_key, budget=BUDGET) -> di
     t = time.perf_counter()
     res = calibrate(nominal, log, guess=guess)
     out.update({
-        "success": bool(res.success), "message": res.message, "cost": float(res.cost), "nfev": int(res.nfev),
+        "success": bool(res.answered), "message": res.message, "cost": float(res.cost), "nfev": int(res.nfev),
         "time_s": time.perf_counter() - t,
         "dl_stretch_max_mm": float(np.abs((acq.l - acq.l[0]) - (l_meas - l_meas[0])).max() * 1e3),
         "p0_true_shift_mm": float(np.linalg.norm(acq.p0[:3] - p0_nominal[:3]) * 1e3),
@@ -248,7 +248,7 @@ def run_once(nominal, p0_nominal, guess, on: set, seed_key, budget=BUDGET) -> di
         out[f"p0_true_{f}"] = v
     for f, v in zip(FIELDS_POSE, p0_meas):
         out[f"p0_meas_{f}"] = v
-    if res.success:
+    if res.answered:
         for f, v in zip(FIELDS_POSE, res.p0):
             out[f"p0_opt_{f}"] = v
         out["e_p_mm"] = float(np.linalg.norm(p0_meas[:3] - res.p0[:3]) * 1e3)

@@ -94,7 +94,7 @@ def paper_case(robot, lam):
 
 
 def _check_truth(res, acq, atol=1e-8):
-    assert res.success, res.message
+    assert res.answered, res.message
     assert np.abs(res.p0 - acq.p0).max() < atol
     assert np.abs(res.l0 - acq.l0).max() < atol
     assert np.abs(wrap_angle(res.sigma0 - acq.sigma0)).max() < atol
@@ -174,7 +174,7 @@ def test_noisy_log_fast_path_agrees_with_scipy(robot):
     guess = initial_guess(robot, log, guess_T0=T0_PERT)
     fast = calibrate(robot, log, guess=guess)
     ref = calibrate(robot, log, guess=guess, method="scipy")
-    assert fast.success and ref.success
+    assert fast.answered and ref.answered
     assert fast.cost > 1e-6  # a true least-squares minimum, not a zero
     assert fast.cost == pytest.approx(ref.cost, rel=1e-9)
     assert np.abs(fast.x - ref.x).max() < 1e-8
@@ -186,7 +186,7 @@ def test_quantized_log(robot):
     model = MeasurementModel(quantize=True, drum_radius=0.03)
     acq = simulate_acquisition(robot, T0, TM, 60, model=model, seed=3)
     res = calibrate(robot, acq.to_log(), guess_T0=T0_PERT)
-    assert res.success
+    assert res.answered
     assert np.abs(res.p0[:3] - acq.p0[:3]).max() < 1e-3  # encoder resolution: sub-mm
 
 
@@ -339,7 +339,7 @@ def test_lambda_not_a_multiple_of_2n_with_guess_T0(robot):
     with pytest.raises(ValueError, match="multiple of 2n = 6"):
         calibrate(robot, short, guess_T0=T0_PERT)
     res = calibrate(robot, short)  # the log's own set-points need no schedule
-    assert res.success and res.cost < 1e-20
+    assert res.answered and res.cost < 1e-20
     assert np.abs(res.p0 - acq.p0).max() < 1e-8 and np.abs(res.l0 - acq.l0).max() < 1e-8
 
 
@@ -355,7 +355,7 @@ def test_non_converged_run_is_not_an_answer(robot, capsys):
     acq, log, guess = paper_case(robot, 12)
     for method in ("schur", "scipy"):
         res = calibrate(robot, log, guess=guess, method=method, max_nfev=3)
-        assert not res.success
+        assert not res.answered
         assert "did not converge" in res.message
         out = res.to_json()
         assert out["success"] is False
@@ -465,7 +465,7 @@ def test_p0_angles_are_canonical_whatever_the_start_pose(robot, other):
                  "other triple": (phi + np.pi, np.pi - theta, chi + np.pi)}[other]
     np.testing.assert_allclose(cdprlib.inverse_kinematics(robot, start).l, acq.l[0], atol=1e-12)  # the same pose
     res = calibrate(robot, log, start_pose=start)
-    assert res.success, res.message
+    assert res.answered, res.message
     phi, theta, chi = res.p0[3:]
     assert -np.pi < phi <= np.pi and -np.pi / 2 <= theta <= np.pi / 2 and -np.pi < chi <= np.pi
     assert np.abs(res.p0 - acq.p0).max() < 1e-8

@@ -522,6 +522,8 @@ def test_the_exit_status_is_the_contract_of_the_checks(capsys, tmp_path):
         if failed is not None:
             assert doc["checks_failed"] == failed, name
         else:
-            assert doc["success"] is False and doc["checks_failed"] and doc["p0"] is None, name
+            assert doc["success"] is False and doc["answered"] is False and doc["checks_failed"], name
+            assert doc["p0"] is None, name
+        assert doc["success"] is (code == 0) and doc["answered"] is (code in (0, 3)), name  # the contract
         if code == 3:
-            assert doc["success"] is True and doc["p0"] is not None and "NOT CONSISTENT" in err, name
+            assert doc["p0"] is not None and "NOT CONSISTENT" in err, name

@@ -73,10 +73,10 @@ def test_returns_to_a_set_point_are_no_copies(paper_robot, noisy):
 def test_copies_do_not_shrink_the_uncertainty(paper_robot, noisy):
     log = noisy.to_log()
     plain = calibrate(paper_robot, log, noise=NOISE)
-    assert plain.success and plain.checks_failed == [] and plain.repeated_sets == []
+    assert plain.answered and plain.checks_failed == [] and plain.repeated_sets == []
     copied = _rows(log, [0] + [k for k in range(1, 61) for _ in range(20)])
     res = calibrate(paper_robot, copied, noise=NOISE)
-    assert res.success and "repeated_sets" in res.checks_failed
+    assert res.answered and "repeated_sets" in res.checks_failed
     np.testing.assert_allclose(res.p0_std, plain.p0_std, rtol=1e-9)  # not 1/sqrt(20) of it
     np.testing.assert_allclose(res.p0, plain.p0, rtol=0, atol=1e-10)
     assert res.set_numbers == [1 + 20 * j for j in range(60)] and len(res.poses) == 60
@@ -90,7 +90,7 @@ def test_copies_with_a_rebuilt_schedule(paper_robot, noisy):
     log = noisy.to_log()
     twice = _rows(log, [0] + [k for k in range(1, 61) for _ in range(2)])
     res = calibrate(paper_robot, twice, guess_T0=[46.6, 23.9, 32.6], noise=NOISE)
-    assert res.success and res.checks_failed == ["repeated_sets"], res.message
+    assert res.answered and res.checks_failed == ["repeated_sets"], res.message
     np.testing.assert_allclose(res.p0, calibrate(paper_robot, log, guess_T0=[46.6, 23.9, 32.6], noise=NOISE).p0,
                                rtol=0, atol=1e-9)
 
@@ -143,7 +143,7 @@ def test_a_winch_factor_no_robot_has_is_implausible(paper_robot, tmp_path, capsy
     dl[:, 0] *= 0.85
     log = MeasurementLog(T=acq.T, dl=dl, dsigma=acq.dsigma)
     res = calibrate(paper_robot, log, estimate=["winch-scale"])
-    assert res.success and res.checks_failed == ["implausible_parameter"], res.message
+    assert res.answered and res.checks_failed == ["implausible_parameter"], res.message
     assert "winch 1 factor 1.176" in res.implausible[0] and res.to_json()["implausible"] == res.implausible
     assert calibrate(paper_robot, log, estimate=["winch-scale"], plausible={"winch-scale": 0.2}).checks_failed == []
     path = tmp_path / "short.csv"
@@ -166,7 +166,7 @@ def test_a_swivel_tilt_beyond_the_range_is_implausible(paper_robot):
     robot = dataclasses.replace(paper_robot, frames=tilted_frames(paper_robot.frames, tilts))
     log = simulate_acquisition(robot, T0, TM, 60).to_log()
     res = calibrate(paper_robot, log, estimate=["swivel-axis"])
-    assert res.success and res.checks_failed == ["implausible_parameter"], res.message
+    assert res.answered and res.checks_failed == ["implausible_parameter"], res.message
     np.testing.assert_allclose(res.parameters["swivel-axis"], tilts, atol=1e-6)
     assert "pulley 1 swivel axis tilted 5.65 deg" in res.implausible[0]
     ok = calibrate(paper_robot, log, estimate=["swivel-axis"], plausible={"swivel-axis": math.radians(10)})
@@ -184,10 +184,10 @@ def test_a_crawling_solve_stops_at_the_iteration_limit(paper_robot, noisy):
     dl = np.array(log.dl)
     dl[:, [0, 1]] = dl[:, [1, 0]]
     res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=dl, dsigma=log.dsigma), diagnostics=False)
-    assert not res.success and res.checks_failed == ["not_converged"]
+    assert not res.answered and res.checks_failed == ["not_converged"]
     assert res.iterations == MAX_ITERATIONS and f"iteration limit ({MAX_ITERATIONS})" in res.message
     clean = calibrate(paper_robot, log)
-    assert clean.success and clean.iterations < 30
+    assert clean.answered and clean.iterations < 30
 
 
 def test_a_loss_scale_that_makes_every_row_an_outlier_is_refused(paper_robot, noisy, tmp_path, capsys):
@@ -314,7 +314,7 @@ def test_robust_p0_std_matches_the_spread_of_refits(paper_robot):
         ds = np.array(log.dsigma)
         ds[rng.choice(np.arange(1, 61), 2, replace=False), rng.integers(0, 3, 2)] += 0.02
         res = calibrate(paper_robot, MeasurementLog(T=log.T, dl=log.dl, dsigma=ds), noise=NOISE, loss="cauchy")
-        assert res.success, res.message
+        assert res.answered, res.message
         errors.append(res.p0[:3] - acq.p0[:3])
         stds.append(res.p0_std[:3])
     rmse = np.sqrt(np.mean(np.square(errors), axis=0))

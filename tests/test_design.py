@@ -77,7 +77,7 @@ def test_spin_shifts_sigma_only(robot, paper_acq):
     log = noisy_log(paper_acq, ENCODER_NOISE, 1)
     ra = calibrate(robot, log)
     rb = calibrate(spun, log)
-    assert ra.success and rb.success
+    assert ra.answered and rb.answered
     np.testing.assert_allclose(rb.p0, ra.p0, atol=1e-9)
     np.testing.assert_allclose(rb.poses, ra.poses, atol=1e-9)
     np.testing.assert_allclose(rb.l0, ra.l0, atol=1e-10)

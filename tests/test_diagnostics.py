@@ -51,7 +51,7 @@ def _ep(res, acq):
 def test_ideal_log_is_identifiable_consistent_admissible(robot, case60):
     acq, guess = case60
     res = calibrate(robot, acq.to_log(), guess=guess)
-    assert res.success and res.identifiable and res.consistent and res.admissible
+    assert res.answered and res.identifiable and res.consistent and res.admissible
     assert res.condition_number == pytest.approx(510.07, rel=1e-3)  # the pulley-orientation study's kappa
     assert res.outliers == [] and res.residual_rms["length_m"] < 1e-10
     assert res.min_tension > 0 and np.all(res.p0_std < 1e-9)  # perfect data, no uncertainty
@@ -75,7 +75,7 @@ def test_zero_increments_are_not_identifiable(robot, case60, tmp_path, capsys):
     log = acq.to_log()
     zero = _with(log, np.zeros_like(log.dl), np.zeros_like(log.dsigma))
     res = calibrate(robot, zero, guess=guess)
-    assert not res.success and res.identifiable is False
+    assert not res.answered and res.identifiable is False
     assert res.condition_number > 1 / IDENTIFIABILITY_TOL
     assert "not identifiable" in res.message and "all increments are zero" in res.message
     assert np.isnan(res.p0_std).all() and res.uncertainty_source == "not identifiable"
@@ -96,23 +96,23 @@ def test_a_jump_is_named_and_a_robust_loss_removes_it(robot, case60, rows):
         dl[k, j] += 0.2  # 0.2 m jump in one cable's increment at row k
     bad = _with(log, dl)
     plain = calibrate(robot, bad, guess=guess)
-    assert plain.success and not plain.consistent
+    assert plain.answered and not plain.consistent
     worst = sorted(plain.evidence.rows, key=lambda r: -r["max_standardized"])[: len(rows)]
     assert sorted(r["k"] for r in worst) == rows  # the jump rows stand out ...
     assert set(rows) <= set(plain.outliers)  # ... and are named among the outliers
     assert _ep(plain, acq) > 5e-3
     for method in ("schur", "scipy"):
         robust = calibrate(robot, bad, guess=guess, loss="cauchy", method=method)
-        assert robust.success and _ep(robust, acq) < 1e-3, method
+        assert robust.answered and _ep(robust, acq) < 1e-3, method
         assert robust.outliers == rows  # only the jumps are left with large residuals
     soft = calibrate(robot, bad, guess=guess, loss="soft_l1")
-    assert soft.success and _ep(soft, acq) < 1.5e-3 and _ep(soft, acq) < 0.2 * _ep(plain, acq)
+    assert soft.answered and _ep(soft, acq) < 1.5e-3 and _ep(soft, acq) < 0.2 * _ep(plain, acq)
 
 
 def test_robust_loss_on_clean_data_changes_nothing(robot, case24):
     acq, guess = case24
     res = calibrate(robot, acq.to_log(), guess=guess, loss="huber")
-    assert res.success and _ep(res, acq) < 1e-8
+    assert res.answered and _ep(res, acq) < 1e-8
 
 
 @pytest.mark.parametrize("mangle", ["swap", "flip"])
@@ -127,10 +127,10 @@ def test_swapped_cables_and_a_flipped_sign_are_inconsistent(robot, case24, mangl
     if mangle == "swap":
         # the solver converges, to an answer that the evidence disowns: a cable would have to
         # push there (no answer, exit 1), and the residuals are far from the noise
-        assert res.status > 0 and not res.success and res.admissible is False and "would have to push" in res.message
+        assert res.status > 0 and not res.answered and res.admissible is False and "would have to push" in res.message
         assert res.consistent is False and "not consistent" in res.message
         return
-    if res.success:
+    if res.answered:
         assert res.consistent is False and "not consistent" in res.message
         assert max(r["max_standardized"] for r in res.evidence.rows) > 100
         assert len(res.outliers) > res.poses.shape[0] // 2
@@ -141,7 +141,7 @@ def test_swapped_cables_and_a_flipped_sign_are_inconsistent(robot, case24, mangl
 def test_undeclared_noise_gives_an_uncertainty_from_the_residuals(robot, case60):
     acq, guess = case60
     res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=1e-3, dsigma_std=1e-3), 7), guess=guess)
-    assert res.success and res.uncertainty_source in ("residuals", "jackknife")
+    assert res.answered and res.uncertainty_source in ("residuals", "jackknife")
     assert np.all(np.isfinite(res.p0_std)) and np.all(res.p0_std > 0)
     # the error is of the size of the stated uncertainty
     e = np.abs(res.p0 - acq.p0)
@@ -181,7 +181,7 @@ def test_undeclared_noise_on_one_kind_is_attributed_to_it(robot, case60):
     inside = []
     for seed in range(60):
         res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=2e-3, dsigma_std=0.0), seed), guess=guess)
-        assert res.success
+        assert res.answered
         inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
     cover = np.mean(inside, axis=0)
     assert (cover >= 0.85).all(), cover
@@ -198,14 +198,14 @@ def test_declared_noise_weights_the_fit_and_passes_the_chi_square(robot, case60)
     acq, guess = case60
     noise = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
     res = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=noise)
-    assert res.success and res.consistent and res.evidence.noise_declared
+    assert res.answered and res.consistent and res.evidence.noise_declared
     assert res.uncertainty_source in ("declared noise", "jackknife")
     d = res.evidence
     assert d.dof == 3 * (60 - 2) and 0.001 <= d.p_value <= 1.0
     # ten times less noise declared than there is: inconsistent, reported, still an answer
     res2 = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=MeasurementModel(dl_std=1e-5,
                                                                                           dsigma_std=1e-4))
-    assert res2.success and res2.consistent is False
+    assert res2.answered and res2.consistent is False
 
 
 def test_clean_logs_at_the_default_noise_are_consistent_without_declaring_it(robot, case60):
@@ -217,7 +217,7 @@ def test_clean_logs_at_the_default_noise_are_consistent_without_declaring_it(rob
     for seed in (3, 4, 5):
         log = noisy_log(acq, encoders, seed)
         res = calibrate(robot, log, guess=guess)
-        assert res.success and res.consistent and res.outliers == [], (seed, res.p_value, res.outliers)
+        assert res.answered and res.consistent and res.outliers == [], (seed, res.p_value, res.outliers)
         assert res.to_json()["consistency_tested"] == "noise-weighted fit"
         weighted = calibrate(robot, log, guess=guess, noise=DEFAULT_NOISE)
         assert weighted.to_json()["consistency_tested"] == "fit"
@@ -256,7 +256,7 @@ def test_coverage_of_the_predicted_uncertainty_under_declared_noise(robot, case6
     inside = []
     for seed in range(200):
         res = calibrate(robot, noisy_log(acq, noise, seed), guess=guess, noise=noise)
-        assert res.success
+        assert res.answered
         inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
     frac = np.mean(inside, axis=0)
     assert np.all(frac > 0.88), frac
@@ -271,7 +271,7 @@ def test_coverage_of_a_large_declared_noise(robot, case60):
     inside = []
     for seed in range(200):
         res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=0.05), seed), guess=guess, noise=declared)
-        assert res.success
+        assert res.answered
         inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
     frac = np.mean(inside, axis=0)
     assert np.all(frac >= 0.9), frac
@@ -288,7 +288,7 @@ def test_coverage_of_a_large_undeclared_noise_counts_the_bias(robot, case60):
     inside, err, bias = [], [], []
     for seed in range(200):
         res = calibrate(robot, noisy_log(acq, MeasurementModel(dl_std=0.05), seed), guess=guess)
-        assert res.success
+        assert res.answered
         inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
         err.append(res.p0 - acq.p0)
         bias.append(res.p0_bias)
@@ -345,7 +345,7 @@ def test_a_cable_that_would_push_is_not_admissible(robot, case24):
 def test_failed_results_are_strict_json(robot, case24):
     acq, guess = case24
     res = calibrate(robot, acq.to_log(), guess=guess, max_nfev=2)
-    assert not res.success
+    assert not res.answered
     doc = json.loads(json.dumps(res.to_json(), allow_nan=False))
     assert doc["p0"] is None and doc["identifiable"] is None
 
@@ -381,7 +381,7 @@ def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys
                                   "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
     monkeypatch.setattr(diag_mod, "admissibility", pushing)
     res = calibrate(robot, acq.to_log(), guess=guess)
-    assert not res.success and res.admissible is False
+    assert not res.answered and res.admissible is False
     assert "cable 2 would have to push at the pose of set k = 7" in res.message
     assert res.to_json()["p0"] is None
     path = tmp_path / "log.csv"
@@ -417,5 +417,5 @@ def test_robust_losses_converge_on_the_real_run(loss):
     robot = cdprlib.load_robot(ROOT / "data" / "real" / "grab33_2019" / "grab33.toml")
     log = cdprlib.io.logs.read_log(ROOT / "data" / "real" / "grab33_2019" / "grab33_log.csv")
     res = calibrate(robot, log, guess="search", loss=loss)
-    assert res.success, res.message
+    assert res.answered, res.message
     assert "reweighted" in res.message and "did not settle" not in res.message

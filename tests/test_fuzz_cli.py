@@ -267,7 +267,8 @@ def check(argv, json_expected=True):
         assert doc is not None, where
     if doc is not None and "checks_failed" in doc:  # calibrate: the exit status is the contract
         failed = doc["checks_failed"]
-        assert (code == 0) == (failed == []) and (code == 3) == (failed == ["inconsistent"]), where
+        warnings = {"inconsistent", "implausible_parameter", "repeated_sets"}  # the data warnings: exit 3
+        assert (code == 0) == (failed == []) and (code == 3) == (failed != [] and set(failed) <= warnings), where
     if code == 2:
         assert out == "" and "error:" in err.strip().splitlines()[-1], where
     return code, doc, where
@@ -350,7 +351,8 @@ def test_fuzz_calibrate(files, robot_m, log_m, method, guess_t0, choice):
         argv += ["--guess-T0", "42", "39", "41"]
     code, doc, where = check(argv)
     if doc is not None:
-        assert doc["success"] is (code in (0, 3)), where  # 3: an answer the noise does not explain
+        assert doc["success"] is (code == 0), where  # success: every check passed
+        assert doc["answered"] is (code in (0, 3)), where  # 3: an answer with a data warning
     if code in (0, 3):
         assert len(doc["p0"]) == 6 and -math.pi < doc["p0"][5] <= math.pi, where
         assert len(doc["poses"]) >= 3, where

@@ -159,7 +159,7 @@ def test_calibration_recovers_the_truth_on_a_tilted_robot_and_ignoring_the_tilt_
     acq = simulate_acquisition(robot, T0, TM, 60)
     log = acq.to_log()
     res = calibrate(robot, log)
-    assert res.success, res.message
+    assert res.answered, res.message
     assert np.abs(res.p0 - acq.p0).max() < 1e-8
     level = dataclasses.replace(robot, gravity=robot.gravity, gravity_vector=None)  # the same |g| along -z
     assert level.gravity_along_minus_z

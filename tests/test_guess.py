@@ -189,7 +189,7 @@ def _permille(log):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_search_recovers_the_truth_paper(robot, ideal60, seed):
     res = calibrate(robot, _permille(ideal60.to_log()), guess="search", seed=seed)
-    assert res.success and np.abs(res.p0 - ideal60.p0).max() < 1e-8
+    assert res.answered and np.abs(res.p0 - ideal60.p0).max() < 1e-8
     sm = res.search
     assert isinstance(sm, SearchSummary) and res.guess.source == "search"
     assert 1 <= sm.reached_best <= sm.converged <= sm.starts and sm.admissible and sm.skipped_inadmissible == 0
@@ -199,7 +199,7 @@ def test_search_recovers_the_truth_paper(robot, ideal60, seed):
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_search_recovers_the_truth_4_cables(robot4, ideal56_4, seed):
     res = calibrate(robot4, _permille(ideal56_4.to_log()), guess="search", seed=seed)
-    assert res.success and np.abs(res.p0 - ideal56_4.p0).max() < 1e-8
+    assert res.answered and np.abs(res.p0 - ideal56_4.p0).max() < 1e-8
     assert res.search.admissible and res.admissible
 
 
@@ -230,7 +230,7 @@ def test_a_log_not_in_newtons_search_works_eq29_is_an_error(robot, ideal60):
     with pytest.raises(ValueError, match="not newtons"):
         calibrate(robot, log)  # the default is Eq. (29) without a start pose
     res = calibrate(robot, log, guess="search")
-    assert res.success and np.abs(res.p0 - ideal60.p0).max() < 1e-8
+    assert res.answered and np.abs(res.p0 - ideal60.p0).max() < 1e-8
 
 
 def test_an_explicit_start_pose_with_a_log_not_in_newtons(robot, ideal60):
@@ -238,7 +238,7 @@ def test_an_explicit_start_pose_with_a_log_not_in_newtons(robot, ideal60):
     start = ideal60.p0 + np.array([0.2, -0.15, 0.1, 0.05, -0.05, 0.2])
     res = calibrate(robot, log, start_pose=start)  # the tension-free guess from that pose
     assert res.guess.source == "pose" and res.search.starts == 1
-    assert res.success and np.abs(res.p0 - ideal60.p0).max() < 1e-8
+    assert res.answered and np.abs(res.p0 - ideal60.p0).max() < 1e-8
     same = calibrate(robot, log, guess="pose", start_pose=start)
     assert same.x.tolist() == res.x.tolist()
     with pytest.raises(ValueError, match="needs the start pose"):
@@ -252,14 +252,14 @@ def test_an_explicit_start_pose_with_a_log_not_in_newtons(robot, ideal60):
 def test_a_start_pose_with_a_newton_log_still_picks_the_eq29_start(robot, ideal60):
     log = ideal60.to_log()
     res = calibrate(robot, log, start_pose=ideal60.p0 + 1e-3)
-    assert res.guess.source == "eq29" and res.search is None and res.success
+    assert res.guess.source == "eq29" and res.search is None and res.answered
 
 
 def test_a_precomputed_guess_still_works(robot, ideal60):
     log = ideal60.to_log()
     g = initial_guess(robot, log, guess_T0=T0_PERT)
     res = calibrate(robot, log, guess=g)
-    assert res.guess is g and res.success and res.search is None
+    assert res.guess is g and res.answered and res.search is None
     g2, _ = search_guess(robot, _permille(log), seed=0)
     assert isinstance(g2, CalibrationGuess) and calibrate(robot, _permille(log), guess=g2).success
 
@@ -344,7 +344,7 @@ def test_an_ambiguous_minimum_is_not_an_answer(robot, ideal60, monkeypatch):
     _few_starts(monkeypatch)
     res = calibrate(robot, _permille(ideal60.to_log()), guess="search")
     assert np.abs(res.p0 - ideal60.p0).max() < 1e-8  # the truth, but not found often enough to trust
-    assert res.converged and not res.success
+    assert res.converged and not res.answered
     assert res.checks_failed == ["ambiguous_minimum"]
     assert "AMBIGUOUS MINIMUM" in res.message and "try more starts" in res.message
     doc = json.loads(json.dumps(res.to_json(), allow_nan=False))

@@ -52,7 +52,7 @@ def test_p0_std_covers_the_error_and_chi_square_is_consistent(paper_robot, guess
     for seed in range(SEEDS):
         acq, log = _noisy(paper_robot, sensors, seed)
         res = calibrate(paper_robot, log, guess=guess, noise=NOISE, sensors=sensors, estimate=estimate)
-        assert res.success, res.message
+        assert res.answered, res.message
         d = res.evidence
         assert d is not None and d.identifiable and d.noise_declared
         assert np.isfinite(res.p0_std).all() and (res.p0_std > 0).all()
@@ -77,7 +77,7 @@ def test_undeclared_noise_p0_std_covers_the_error(paper_robot, guess):
     for seed in range(30):
         acq, log = _noisy(paper_robot, sensors, seed)
         res = calibrate(paper_robot, log, guess=guess, sensors=sensors)
-        assert res.success, res.message
+        assert res.answered, res.message
         assert res.uncertainty_source in ("residuals", "jackknife")
         inside.append(np.abs(res.p0 - acq.p0) <= 2 * res.p0_std)
     cover = np.mean(inside, axis=0)
@@ -107,13 +107,13 @@ def test_outlier_in_an_accelerometer_row_is_named(paper_robot, guess):
     acc[17, 1] += 0.2  # 20 sigma on acc_y of set k = 17
     log = MeasurementLog(T=log.T, dl=log.dl, dsigma=None, acc=acc)
     res = calibrate(paper_robot, log, guess=guess, noise=NOISE, sensors=sensors)
-    assert res.success, res.message
+    assert res.answered, res.message
     assert 17 in res.outliers and res.evidence.rows[16]["measurement"] == "acc_y"
     assert not res.consistent and "k = 17" in res.message
     # the robust loss down-weights it: p0 closer to the answer without the outlier
     clean = calibrate(paper_robot, _noisy(paper_robot, sensors, 3)[1], guess=guess, noise=NOISE, sensors=sensors)
     robust = calibrate(paper_robot, log, guess=guess, noise=NOISE, sensors=sensors, loss="cauchy")
-    assert robust.success, robust.message
+    assert robust.answered, robust.message
     assert np.linalg.norm(robust.p0[:3] - clean.p0[:3]) < 0.5 * np.linalg.norm(res.p0[:3] - clean.p0[:3])
     assert np.isfinite(robust.p0_std).all()
 
@@ -122,7 +122,7 @@ def test_undeclared_noise_gives_finite_std_in_strict_json(paper_robot, guess, tm
     sensors = ("length", "accelerometer")
     acq, log = _noisy(paper_robot, sensors, 5)
     res = calibrate(paper_robot, log, guess=guess, sensors=sensors)
-    assert res.success, res.message
+    assert res.answered, res.message
     assert res.uncertainty_source in ("residuals", "jackknife")
     assert np.isfinite(res.p0_std).all() and np.isfinite(res.l0_std).all() and np.isfinite(res.sigma0_std).all()
     d = json.loads(json.dumps(res.to_json(), allow_nan=False))
@@ -171,7 +171,7 @@ def test_the_jackknife_keeps_the_noise_of_the_start_reading():
         acc = acc_true + np.random.default_rng([7, seed]).normal(0.0, 1e-2, acc_true.shape)
         log = MeasurementLog(T=enc.T, dl=enc.dl, dsigma=enc.dsigma, acc=acc)
         res = calibrate(robot, log, guess=g, sensors=("length", "accelerometer"), noise=noise)
-        assert res.success, res.message
+        assert res.answered, res.message
         ev = res.evidence
         assert np.all(ev.p0_std_jackknife[3:] >= 0.5 * ev.p0_std_covariance[3:]), ev.p0_std_jackknife
         assert np.all(np.abs(res.p0 - acq.p0) <= 3 * res.p0_std), (seed, (res.p0 - acq.p0) / res.p0_std)

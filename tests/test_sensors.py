@@ -105,7 +105,7 @@ def test_winch_scale_recovery(paper_robot, acq):
     plain = calibrate(paper_robot, log)
     assert np.abs(plain.p0 - acq.p0).max() > 1e-4  # the scale error biases the plain calibration
     res = calibrate(paper_robot, log, estimate=["winch-scale"])
-    assert res.success, res.message
+    assert res.answered, res.message
     np.testing.assert_allclose(res.parameters["winch-scale"], [1 / 0.985, 1, 1], rtol=0, atol=1e-6)
     np.testing.assert_allclose(res.p0, acq.p0, rtol=0, atol=1e-8)
     np.testing.assert_allclose(res.l0, acq.l0, rtol=0, atol=1e-8)
@@ -123,7 +123,7 @@ def test_swivel_axis_recovery(paper_robot, tilted):
     plain = calibrate(paper_robot, log)
     assert np.abs(plain.p0[:3] - acq_t.p0[:3]).max() > 1e-3  # mm-level error without the tilts
     res = calibrate(paper_robot, log, estimate=["swivel-axis"])
-    assert res.success, res.message
+    assert res.answered, res.message
     np.testing.assert_allclose(res.parameters["swivel-axis"], tilts, rtol=0, atol=1e-6)
     np.testing.assert_allclose(res.p0, acq_t.p0, rtol=0, atol=1e-8)
 
@@ -134,7 +134,7 @@ def test_accelerometer_without_swivel_encoders(paper_robot, acq):
     log = parse_log(format_log(sensor_log(acq, paper_robot, sensors=("length", "accelerometer"))))
     assert log.dsigma is None and log.acc is not None
     res = calibrate(paper_robot, log)
-    assert res.success, res.message
+    assert res.answered, res.message
     assert res.sensors == ("length", "accelerometer")
     np.testing.assert_allclose(res.p0, acq.p0, rtol=0, atol=1e-8)
     np.testing.assert_allclose(res.l0, acq.l0, rtol=0, atol=1e-8)
@@ -143,7 +143,7 @@ def test_accelerometer_without_swivel_encoders(paper_robot, acq):
 
 def test_accelerometer_without_winch_encoders(paper_robot, acq):
     res = calibrate(paper_robot, sensor_log(acq, paper_robot, sensors=("swivel", "accelerometer")))
-    assert res.success, res.message
+    assert res.answered, res.message
     np.testing.assert_allclose(res.p0, acq.p0, rtol=0, atol=1e-8)
 
 
@@ -153,7 +153,7 @@ def test_all_sensors_and_groups(paper_robot, tilted):
     log = sensor_log(acq_t, robot_t, sensors=("swivel", "length", "accelerometer"))
     res = calibrate(paper_robot, log, sensors="swivel,length,accelerometer,tension",
                     estimate=("winch-scale", "swivel-axis"))
-    assert res.success, res.message
+    assert res.answered, res.message
     np.testing.assert_allclose(res.parameters["swivel-axis"], tilts, atol=1e-6)
     np.testing.assert_allclose(res.parameters["winch-scale"], 1.0, atol=1e-6)
     np.testing.assert_allclose(res.p0, acq_t.p0, atol=1e-8)
@@ -164,7 +164,7 @@ def test_noisy_accelerometer_with_declared_noise(paper_robot):
     acq_n = simulate_acquisition(paper_robot, T0, TM, LAM, model=model, seed=3)
     log = sensor_log(acq_n, paper_robot, sensors=("length", "accelerometer"), seed=3)
     res = calibrate(paper_robot, log, noise=model)
-    assert res.success, res.message
+    assert res.answered, res.message
     err = np.abs(res.l0 - acq_n.l0)
     assert (err < 5 * res.l0_std + 1e-5).all()
 

@@ -162,7 +162,7 @@ def test_final_jacobian_gives_the_same_prediction(robot, acq24):
     log = acq24.to_log()
     w = noise_mod.measurement_weights(NOISE, 3)
     res = calibrate(robot, noisy_log(acq24, NOISE, 0), weights=w, guess_T0=T0_PERT)
-    assert res.success
+    assert res.answered
     a = E.predict_covariance(robot, log, res.x, res.p0, NOISE, w, jac=res.jac)
     b = E.predict_covariance(robot, log, res.x, res.p0, NOISE, w)
     np.testing.assert_allclose(a.cov_p0, b.cov_p0, rtol=1e-9)
@@ -195,7 +195,7 @@ def test_predicted_std_of_p0_matches_a_small_monte_carlo(robot, acq24):
     for i in range(N):
         res = calibrate(robot, noisy_log(acq24, NOISE, 1000 + i), guess=guess, weights=w,
                         ftol=1e-10, xtol=1e-10, gtol=1e-10)
-        assert res.success, res.message
+        assert res.answered, res.message
         err[i] = res.p0 - acq24.p0
     std = err.std(axis=0, ddof=1)
     np.testing.assert_allclose(std, pred.std_p0, rtol=0.25)
@@ -329,7 +329,7 @@ def test_second_order_bias_of_other_sensors_matches_the_dense_formula(robot, sen
     log = sensor_log(acq, robot, sensors=sensors, seed=0)
     res = calibrate(robot, log, start_pose=acq.p0, sensors=sensors, estimate=estimate,
                     diagnostics=False)
-    assert res.success
+    assert res.answered
     prob = CalibrationProblem(robot, log, sensors=sensors, estimate=estimate)
     A, B = prob.blocks(res.x)
     sd = np.zeros(prob.m)

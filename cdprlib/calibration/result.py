@@ -2,10 +2,11 @@
 
 One level of names, each with one meaning, in the vocabulary of scipy's ``OptimizeResult``
 where it applies (``x``, ``fun``, ``jac``, ``cost``, ``nfev``, ``njev``, ``status``,
-``message``, ``success``): the answer (sigma0, l0, p0, the poses, the estimated groups),
-how the solve went, and the evidence for the answer (identifiable, how uncertain, how
-biased, consistent, admissible), with the whole of what :func:`~cdprlib.calibration.evidence.diagnose`
-found in ``evidence``. :func:`make_result` builds it from the pieces of
+``message``, ``success``; besides, ``answered``: an answer, which may carry data warnings):
+the answer (sigma0, l0, p0, the poses, the estimated groups), how the solve went, and the
+evidence for the answer (identifiable, how uncertain, how biased, consistent, admissible),
+with the whole of what :func:`~cdprlib.calibration.evidence.diagnose` found in
+``evidence``. :func:`make_result` builds it from the pieces of
 :func:`~cdprlib.calibration.calibrate.calibrate`.
 """
 
@@ -32,7 +33,7 @@ __all__ = ["CalibrationResult", "make_result"]
 class CalibrationResult:
     """Outcome of :func:`~cdprlib.calibration.calibrate.calibrate`. SI units, rad.
 
-    When ``success`` is False the numbers are the last iterate, *not* an answer, and
+    When ``answered`` is False the numbers are the last iterate, *not* an answer, and
     ``message`` says why; :meth:`to_json` then gives null for them.
 
     Attributes
@@ -52,8 +53,13 @@ class CalibrationResult:
     status : the NLLS solver's code (:data:`cdprlib.lm.STATUS_MESSAGES`: > 0 converged,
         1 gtol, 2 ftol, 3 xtol, 5 zero residual; 0 evaluation limit; -1 stalled; -2 guess
         outside the model's domain).
-    success : bool, converged, the start pose found, identifiable, admissible and finite, and
-        (with a tension-free guess) its minimum not ambiguous; message : str.
+    answered : bool, an answer was given: converged, the start pose found, identifiable,
+        admissible and finite, and (with a tension-free guess) its minimum not ambiguous
+        (``cdpr calibrate`` exits 0 or 3); message : str.
+    success : (property) an answer that passed every check: ``answered`` and no
+        ``checks_failed`` (``cdpr calibrate`` exits 0). An answer with only data warnings
+        (``inconsistent``, ``implausible_parameter``, ``repeated_sets``: exit 3) is answered
+        but not a success.
     converged : the solves of Eq. (21) and of Eq. (15) converged to a finite answer.
     time_s : wall time of the NLLS solve (Eq. 21) and the start-pose solve (Eq. 15), s;
         timings : {"guess_s" (when calibrate built the guess), "nlls_s", "start_pose_s",
@@ -107,7 +113,7 @@ class CalibrationResult:
     njev: int
     iterations: int
     status: int
-    success: bool
+    answered: bool
     message: str
     time_s: float
     method: str
@@ -141,6 +147,11 @@ class CalibrationResult:
     converged: bool | None = None
 
     @property
+    def success(self) -> bool:
+        """An answer that passed every check (``answered`` and no ``checks_failed``): exit 0."""
+        return bool(self.answered) and not self.checks_failed
+
+    @property
     def checks_failed(self) -> list[str]:
         """The checks the answer failed, as short codes (empty for an answer that passed every
         one): ``not_converged`` (the solve of Eq. 21 or of Eq. 15 did not converge, or the
@@ -152,7 +163,7 @@ class CalibrationResult:
         clearly the lowest: :mod:`cdprlib.calibration.search`). Without the evidence only
         ``not_converged``, ``repeated_sets`` and ``ambiguous_minimum`` are checked."""
         failed = []
-        if self.converged is False or (self.converged is None and not self.success and self.identifiable is not False
+        if self.converged is False or (self.converged is None and not self.answered and self.identifiable is not False
                                        and self.admissible is not False):
             failed.append("not_converged")
         if self.identifiable is False:
@@ -170,7 +181,9 @@ class CalibrationResult:
         return failed
 
     def to_json(self) -> dict:
-        """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "message", "checks_failed"}``
+        """``{"sigma0", "l0", "p0", "poses", "cost", "nfev", "njev", "time_s", "success", "answered", "message",
+        "checks_failed"}`` (``success``: an answer that passed every check, exit 0; ``answered``: an
+        answer, exit 0 or 3)
         and the evidence ``{"identifiable", "condition_number", "p0_std", "p0_bias", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
         "p_value", "consistency_tested", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
@@ -178,8 +191,8 @@ class CalibrationResult:
         ``{"sensors", "estimate", "parameters", "parameters_std", "identifiability"}``
         (``identifiability``: the pre-check's report, or null), ``{"implausible", "repeated_sets",
         "set_numbers"}``; the answers are null when
-        ``success`` is False, and every non-finite number is null (the document is strict JSON)."""
-        ok = bool(self.success)
+        ``answered`` is False, and every non-finite number is null (the document is strict JSON)."""
+        ok = bool(self.answered)
 
         def num(v):
             if v is None:
@@ -194,7 +207,7 @@ class CalibrationResult:
             "sigma0": arr(self.sigma0, ok), "l0": arr(self.l0, ok), "p0": arr(self.p0, ok),
             "poses": np.asarray(self.poses).tolist() if ok else None,
             "cost": num(self.cost), "nfev": int(self.nfev), "njev": int(self.njev), "time_s": float(self.time_s),
-            "success": ok, "message": str(self.message), "checks_failed": self.checks_failed,
+            "success": self.success, "answered": ok, "message": str(self.message), "checks_failed": self.checks_failed,
             "identifiable": None if self.identifiable is None else bool(self.identifiable),
             "condition_number": None if self.evidence is None else num(self.condition_number),
             "p0_std": arr(self.p0_std, ok), "p0_bias": arr(self.p0_bias, ok), "l0_std": arr(self.l0_std, ok),
@@ -282,20 +295,20 @@ def search_sentence(sm: SearchSummary) -> str:
 
 
 def _outcome(rec, sp, diag, finite: bool) -> tuple[str, bool, np.ndarray, float]:
-    """(message, success, p0, p0_residual) of a solver record, its start pose and its evidence."""
+    """(message, answered, p0, p0_residual) of a solver record, its start pose and its evidence."""
     if not rec.success:
         return f"the least-squares solve (Eq. 21) did not converge: {rec.message}", False, np.full(6, np.nan), math.nan
     if not sp.success:
         return (f"{rec.message}; but the start pose from sigma0, l0 (Eq. 15) did not converge: {sp.message}", False,
                 canonical_pose(sp.x), sp.residual_norm)
-    message, success = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual_norm:.2e})", True
+    message, answered = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual_norm:.2e})", True
     if diag is not None and not (diag.identifiable and diag.admissible):
-        success = False  # not determined, or a cable would have to push: no answer
+        answered = False  # not determined, or a cable would have to push: no answer
     if not finite:
-        success, message = False, message + "; but the answer has non-finite numbers"
+        answered, message = False, message + "; but the answer has non-finite numbers"
     if diag is not None and diag.notes:
         message = message + "; " + "; ".join(diag.notes)
-    return message, success, canonical_pose(sp.x), sp.residual_norm
+    return message, answered, canonical_pose(sp.x), sp.residual_norm
 
 
 def _start_values(problem, s, p0) -> tuple[np.ndarray, np.ndarray]:
@@ -320,13 +333,13 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
     and the flags of the fitted log (named when among the worst residuals: ``flagged_sentence``)."""
     s, P = problem.split_x(rec.x)
     finite = np.isfinite(rec.x).all() and (sp is None or np.isfinite(sp.x).all())
-    message, success, p0, p0_res = _outcome(rec, sp, diag, finite)
+    message, answered, p0, p0_res = _outcome(rec, sp, diag, finite)
     converged = bool(rec.success and sp is not None and sp.success and finite)
     sh = problem.layout.shared(s)
     parameters = {g: np.array(sh[g]) for g in problem.estimate}
-    implausible = implausible_parameters(parameters, plausible_limits(plausible)) if success else []
+    implausible = implausible_parameters(parameters, plausible_limits(plausible)) if answered else []
     notes = list(implausible)
-    flagged = flagged_sentence(flags, diag) if success else ""
+    flagged = flagged_sentence(flags, diag) if answered else ""
     if flagged:
         notes.append(flagged)
     if repeats:
@@ -335,7 +348,7 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
         message = message + "; " + "; ".join(notes)
     if search is not None:
         message = message + "; " + search_sentence(search)
-        success = success and not search.ambiguous  # not clearly the lowest minimum: no answer
+        answered = answered and not search.ambiguous  # not clearly the lowest minimum: no answer
     sigma0, l0 = _start_values(problem, s, p0)
     ev = {}
     if diag is not None:
@@ -354,7 +367,7 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
         sigma0=sigma0, l0=l0, p0=p0, poses=np.array(P), parameters=parameters,
         x=np.array(rec.x), fun=np.array(rec.fun if rec.fun is not None else np.full((problem.lam, problem.m), np.nan)),
         jac=rec.jac, cost=float(rec.cost), nfev=int(rec.nfev), njev=int(rec.njev), iterations=int(rec.iterations),
-        status=int(rec.status), success=bool(success), message=message,
+        status=int(rec.status), answered=bool(answered), message=message,
         time_s=timings["nlls_s"] + timings["start_pose_s"], method=method, jacobian=jacobian, guess=guess,
         p0_residual=p0_res, timings=timings, search=search, sensors=problem.sensors, estimate=problem.estimate,
         parameters_std=params_std, precheck=pre, implausible=implausible,

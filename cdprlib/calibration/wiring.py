@@ -149,7 +149,7 @@ def _refit(robot, log, perm, fl, fs, label, calibrate_kwargs) -> Labelling:
         res = calibrate(robot, relabelled(log, perm, fl, fs), diagnostics=False, **calibrate_kwargs)
     except ValueError:  # e.g. the guess of Eq. (29) fails for the relabelled set-points
         res = None
-    ok = res is not None and bool(res.success)
+    ok = res is not None and bool(res.answered)
     cost = float(res.cost) if res is not None and math.isfinite(res.cost) else math.inf
     return Labelling(perm=tuple(perm), flip_length=tuple(fl), flip_swivel=tuple(fs), label=label, success=ok,
                      cost=cost, p0=np.array(res.p0) if ok else np.full(6, np.nan))

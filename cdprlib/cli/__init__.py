@@ -52,8 +52,9 @@ def main(argv=None) -> int:
         0 on success; 1 when a subcommand found no answer (``fgs``: no solution;
         ``calibrate``: not converged, not identifiable or not admissible; ``derive``: a
         form not verified); 2 on bad input (the error is printed on stderr as one line
-        ``cdpr: error: ...``, without a traceback); 3 from ``calibrate`` for an answer whose
-        residuals are not consistent with the noise (:func:`cdprlib.cli.calibrate.cmd_calibrate`).
+        ``cdpr: error: ...``, without a traceback); 3 from ``calibrate`` for an answer that a
+        check of the data warns about: residuals not consistent with the noise, an
+        implausible parameter, repeated sets (:func:`cdprlib.cli.calibrate.cmd_calibrate`).
         Bad usage exits through argparse (``SystemExit`` with status 2), ``--help`` with
         status 0.
     """

@@ -163,8 +163,8 @@ def cmd_calibrate(args) -> int:
       the tension-free search converged, or the minimum it chose is ambiguous: reached by
       fewer than :data:`cdprlib.calibration.multistart.MIN_REACHED` starts, or another
       minimum as good a fit within the noise is a different answer,
-      :mod:`cdprlib.calibration.search`; the JSON then has success false, the reason in
-      message, and null answers);
+      :mod:`cdprlib.calibration.search`; the JSON then has success and answered false,
+      the reason in message, and null answers);
     * 2: bad input;
     * 3: an answer that a check of the data warns about (``checks_failed``): its residuals
       are not consistent with the noise (``inconsistent``: the model does not explain the
@@ -172,7 +172,8 @@ def cmd_calibrate(args) -> int:
       the residuals', not the declared noise's alone), an estimated parameter group is
       outside its plausible range (``implausible_parameter``: it has absorbed something
       else), or the log repeats sets exactly (``repeated_sets``: the copies were left out of
-      the fit). The JSON carries the answer with its uncertainty.
+      the fit). The JSON carries the answer with its uncertainty, success false and answered
+      true.
     """
     from ..calibration import SearchError, calibrate
     from ..calibration.calibrate import LOSS_SCALE_MIN
@@ -196,7 +197,8 @@ def cmd_calibrate(args) -> int:
     except SearchError as exc:  # no answer, not bad input: exit 1, and the JSON says why
         print(f"cdpr calibrate: NO ANSWER: {exc}", file=sys.stderr)
         if args.json:
-            print_json({"success": False, "message": str(exc), "checks_failed": ["search_failed"], "guess": "search",
+            print_json({"success": False, "answered": False, "message": str(exc), "checks_failed": ["search_failed"],
+                        "guess": "search",
                         "p0": None, "sigma0": None, "l0": None, "excluded": list(args.exclude or [])})
         else:
             print(f"no answer: {exc}")
@@ -210,9 +212,9 @@ def cmd_calibrate(args) -> int:
           "Jacobian)", file=sys.stderr)
     words = {"inconsistent": "NOT CONSISTENT WITH THE NOISE", "implausible_parameter": "AN IMPLAUSIBLE PARAMETER",
              "repeated_sets": "REPEATED SETS LEFT OUT"}
-    warned = [words.get(c, c.upper()) for c in res.checks_failed] if res.success else []
-    verdict = ("converged" if res.success and not warned else
-               "converged, BUT " + ", ".join(warned) if res.success else
+    warned = [words.get(c, c.upper()) for c in res.checks_failed] if res.answered else []
+    verdict = ("converged" if res.success else
+               "converged, BUT " + ", ".join(warned) if res.answered else
                "NOT IDENTIFIABLE" if res.identifiable is False else
                "NOT ADMISSIBLE" if res.admissible is False else
                "AMBIGUOUS MINIMUM" if "ambiguous_minimum" in res.checks_failed and res.converged else "NOT CONVERGED")
@@ -226,13 +228,13 @@ def cmd_calibrate(args) -> int:
             fitted = doc["set_numbers"] or range(1, len(kept) + 1)
             doc["set_numbers"] = [kept[k - 1] for k in fitted]
         print_json(doc)
-    elif res.success:
+    elif res.answered:
         _print_answer(res, robot, args, log)
     else:
         print(f"{verdict.lower()}: {res.message}")
-    if not res.success:
+    if not res.answered:
         return 1
-    return 3 if res.checks_failed else 0
+    return 0 if res.success else 3
 
 
 def cmd_check_log(args) -> int:

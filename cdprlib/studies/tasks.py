@@ -119,7 +119,7 @@ def monte_carlo_task(params: Mapping, seed: int) -> dict:
     declared = model if model.dl_std > 0 and model.dsigma_std > 0 else None
     res = calibrate(robot, log, guess=guess, weights=w, noise=declared, ftol=tol, xtol=tol, gtol=tol)
     nan = [math.nan] * 6
-    ok = bool(res.success)
+    ok = bool(res.answered)
     e = (res.p0 - acq.p0) if ok else np.array(nan)
     return {
         "p0_std": [float(v) for v in res.p0_std] if ok else nan,
@@ -186,7 +186,7 @@ def design_spectrum_task(params: Mapping, seed: int) -> dict:
         res = calibrate(robot, log, guess=guess, weights=w)
         J_true = CalibrationProblem(robot, log, weights=w).jacobian(x).toarray()
         out["final_jacobian_rel_diff"] = float(np.abs(res.jac.toarray() - J_true).max() / np.abs(J_true).max())
-        out["final_jacobian_success"] = bool(res.success)
+        out["final_jacobian_success"] = bool(res.answered)
     return out
 
 
@@ -215,7 +215,7 @@ def _mc_errors(case: OrientationCase, noise: MeasurementModel, reps: int, seed: 
     ep, ea, ok = [], [], 0
     for rep_seed in repetition_seeds(seed, reps):
         res = calibrate(case.robot, noisy_log(case.acq, noise, rep_seed), guess=case.guess, diagnostics=False)
-        if res.success:
+        if res.answered:
             ok += 1
             ep.append(float(np.linalg.norm(res.p0[:3] - p0[:3])))
             ea.append(float(np.linalg.norm(res.p0[3:] - p0[3:])))
@@ -319,7 +319,7 @@ def spin_task(params: Mapping, seed: int) -> dict:
         log = noisy_log(a.acq, noise, rep_seed)
         ra = calibrate(a.robot, log, guess=a.guess, diagnostics=False)
         rb = calibrate(b.robot, log, guess=b.guess, diagnostics=False)
-        if not (ra.success and rb.success):
+        if not (ra.answered and rb.answered):
             raise RuntimeError(f"calibration failed: {ra.message} / {rb.message}")
         dp0 = max(dp0, float(np.abs(ra.p0 - rb.p0).max()))
         dposes = max(dposes, float(np.abs(ra.poses - rb.poses).max()))
@@ -360,9 +360,9 @@ def basin_task(params: Mapping, seed: int) -> dict:
             rec["guess_ok"] = True
             rec["guess_ep"] = float(np.linalg.norm(g.p0[:3] - acq.p0[:3]))
             res = calibrate(robot, log, guess=g, max_nfev=BASIN_MAX_NFEV, diagnostics=False)
-            rec["success"] = bool(res.success)
+            rec["success"] = bool(res.answered)
             rec["nfev"] = int(res.nfev)
-            if res.success:
+            if res.answered:
                 rec["ep"] = float(np.linalg.norm(res.p0[:3] - acq.p0[:3]))
                 rec["ok"] = rec["ep"] < SUCCESS_TOL
             else:
