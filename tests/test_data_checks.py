@@ -290,11 +290,14 @@ def test_a_corpus_subset_meets_the_targets(tmp_path):
         import trust_corpus
     finally:
         sys.path.remove(sys_path)
-    assert trust_corpus.main(["--seeds", "1", "--kinds", "clean,swap_cables,copied,dsigma_deg,winch_short",
+    assert trust_corpus.main(["--seeds", "1", "--search-seeds", "1", "--kinds",
+                              "clean,swap_cables,copied,dsigma_deg,winch_short",
+                              "--robots", "cablecon2019,random_2cables",
                               "--out", str(tmp_path), "--no-progress"]) == 0
     df = pd.read_csv(tmp_path / "trust_corpus.csv")
     meta = json.loads((tmp_path / "trust_corpus.meta.json").read_text())
-    assert len(df) == 2 * 5 * 2 and meta["exit0_wrong"] == 0 and meta["clean_exit0_rate"] == 1.0
+    assert len(df) == 2 * 5 * 2 * 2 and set(df.guess) == {"eq29", "search"} and set(df.n) == {2, 3}
+    assert meta["exit0_wrong"] == 0 and meta["clean_exit0_rate"] == 1.0
     assert (df[df.kind != "clean"].exit != 0).all()
     assert set(df[df.kind == "copied"].checks_failed) == {"repeated_sets"}
 
