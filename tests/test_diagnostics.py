@@ -375,7 +375,7 @@ def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys
     acq, guess = case24
     diag_mod = importlib.import_module("cdprlib.calibration.evidence.diagnose")
 
-    def pushing(problem, s, p0, st):
+    def pushing(problem, s, p0, st, T_std=None):
         return Admissibility(admissible=False, min_tension=-0.48, min_tension_at=(7, 2),
                              note="not admissible: cable 2 would have to push at the pose of set k = 7 (tension "
                                   "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
@@ -419,3 +419,98 @@ def test_robust_losses_converge_on_the_real_run(loss):
     res = calibrate(robot, log, guess="search", loss=loss)
     assert res.answered, res.message
     assert "reweighted" in res.message and "did not settle" not in res.message
+
+
+# ------------------------------------------------------------------ tensions judged with their uncertainty
+
+def _random_5cable():
+    """The first usable 5-cable random robot at lam = 60 (experiments/_random_robots.py): its
+    statics barely determine the tensions (J_a's smallest singular value about 0.005 m)."""
+    import sys
+
+    from conftest import ROOT
+
+    sys.path.insert(0, str(ROOT / "experiments"))
+    try:
+        from _random_robots import build_case, spec_from_seed
+    finally:
+        sys.path.remove(str(ROOT / "experiments"))
+    import dataclasses as dc
+    return build_case(dc.replace(spec_from_seed(5, 0), lam=60))
+
+
+def test_tension_std_matches_the_spread_of_refits():
+    """SIMULATED: on the 5-cable robot, 40 noisy logs, each fitted by the unweighted Eq. (21):
+    the standard deviation of every tension of Eq. (12) (at p0 and at the 60 poses) that
+    tension_std predicts under the simulated noise matches the spread of the refits'
+    tensions (the ratio within 0.75..1.33 in median, 0.6..1.6 for 90 % of them; the arrow
+    formula equals the dense sandwich covariance carried through dT/dX to rounding); and
+    that spread is tens of newtons, so that the sign alone called most clean logs
+    inadmissible."""
+    from cdprlib.calibration.evidence import tension_std
+
+    case = _random_5cable()
+    robot, noise = case.robot, MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
+    Ts, pred = [], None
+    simulate_acquisition = cdprlib.simulate_acquisition
+    for seed in range(40):
+        acq = simulate_acquisition(robot, case.T0, case.Tm, 60, model=noise, seed=seed)
+        res = calibrate(robot, acq.to_log())  # the unweighted fit of Eq. (21), as its problem below
+        assert res.answered, res.message
+        problem = CalibrationProblem(robot, acq.to_log())
+        s, P = problem.split_x(res.x)
+        Ts.append(problem.evaluate(np.vstack([res.p0[None], P]), s).T)
+        if pred is None:
+            A, B = problem.pattern.blocks(problem.jacobian(res.x))
+            pred = tension_std(problem, s, P, res.p0, A, B, noise)
+    spread = np.std(Ts, axis=0)
+    ratio = pred / spread
+    assert 0.75 < np.median(ratio) < 1.33, np.median(ratio)  # measured: 0.91
+    assert 0.6 < np.percentile(ratio, 5) and np.percentile(ratio, 95) < 1.6  # measured: 0.73, 1.26
+    assert spread.max() > 20.0  # N: the tensions are poorly determined on this robot
+
+
+def test_a_negative_tension_within_its_uncertainty_is_admissible_and_said():
+    """A clean log of the 5-cable robot whose answer has a negative tension (the sign alone
+    called it inadmissible: no answer): the tension is within 3 standard deviations of
+    zero, so the answer stands, and the message says so; a swapped log's pushing cable
+    stays inadmissible (test above)."""
+    case = _random_5cable()
+    noise = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
+    acq = cdprlib.simulate_acquisition(case.robot, case.T0, case.Tm, 60, model=noise, seed=0)
+    res = calibrate(case.robot, acq.to_log())
+    assert res.min_tension < 0 < res.min_tension_std and res.min_tension > -3 * res.min_tension_std
+    assert res.answered and res.admissible and res.success, res.message
+    assert "negative but within 3 standard deviations of zero" in res.message
+    doc = res.to_json()
+    assert doc["min_tension_std"] == pytest.approx(res.min_tension_std)
+    assert np.abs(res.p0 - acq.p0)[:3].max() < 3 * np.asarray(res.p0_std)[:3].max()
+
+
+def test_tension_std_equals_the_dense_covariance_through_dT():
+    """The arrow formula of tension_std against the dense sandwich covariance of every unknown
+    (dense_covariance) carried through dT/d(s, p_k), on a 5-cable log of 20 sets."""
+    from cdprlib.calibration.evidence import dense_covariance, tension_std
+    from cdprlib.calibration.evidence.admissibility import tension_jacobians
+    from cdprlib.noise import F3_WEIGHT, row_std, row_weights
+
+    case = _random_5cable()
+    robot, noise, lam = case.robot, MeasurementModel(dl_std=1e-4, dsigma_std=1e-3), 20
+    acq = cdprlib.simulate_acquisition(robot, case.T0, case.Tm, lam, model=noise, seed=0)
+    res = calibrate(robot, acq.to_log(), noise=noise)  # weighted by the noise: the problem too
+    plain = CalibrationProblem(robot, acq.to_log())
+    problem = CalibrationProblem(robot, acq.to_log(),
+                                 weights=row_weights(plain.row_slices, plain.m, noise, F3_WEIGHT))
+    s, P = problem.split_x(res.x)
+    jac = problem.jacobian(res.x)
+    A, B = problem.pattern.blocks(jac)
+    arrow = tension_std(problem, s, P, res.p0, A, B, noise)
+    sd = row_std(problem.row_slices, problem.m, noise, fill=True)
+    w = np.broadcast_to(np.asarray(problem.w, float), (lam, problem.m))
+    cov = dense_covariance(jac.toarray(), (w * sd[None, :]).ravel())
+    D, E = tension_jacobians(problem, P, s)
+    ns = s.size
+    for k in range(lam):
+        Dk = np.zeros((robot.n, cov.shape[0]))
+        Dk[:, :ns], Dk[:, ns + 6 * k: ns + 6 * k + 6] = E[k], D[k]
+        np.testing.assert_allclose(arrow[k + 1], np.sqrt(np.diag(Dk @ cov @ Dk.T)), rtol=1e-6)

@@ -278,7 +278,7 @@ def test_a_lower_inadmissible_minimum_is_skipped_and_said(robot, ideal60, monkey
     search takes the next one and says so."""
     from cdprlib.calibration import multistart
 
-    def rigged(problem, p0, poses):
+    def rigged(problem, p0, poses, s, noise=None):
         return bool(np.abs(np.asarray(poses)[:, :3] - ideal60.poses[1:, :3]).max() > 1e-6)  # the truth: not
 
     monkeypatch.setattr(multistart, "admissible_minimum", rigged)

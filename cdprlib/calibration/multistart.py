@@ -53,8 +53,8 @@ The pool (:class:`MinimaPool`)
 The stage-1 solutions that converged are grouped into distinct minima (the same minimum:
 sigma^0 within the tolerance in rad and l^0 within it in m); the lowest
 :data:`STAGE2_MINIMA` not yet followed go to stage 2, whose solutions are grouped again.
-Each full minimum is described by its start pose (Eq. 15), whether it is admissible (every
-tension of Eq. (12) positive at its start pose and at its poses), its chi-square against the
+Each full minimum is described by its start pose (Eq. 15), whether it is admissible (the
+calibration's rule, :mod:`cdprlib.calibration.evidence.admissibility`), its chi-square against the
 noise and the information matrix of sigma^0, l^0 (:meth:`MinimaPool.fit_statistics`). Two
 minima closer than :func:`ambiguity_threshold` in the Mahalanobis distance of that
 information matrix (:meth:`MinimaPool.separation`) are the same answer within the noise: a
@@ -78,6 +78,7 @@ from ..kinematics import inverse_kinematics
 from ..lm import LIMIT
 from ..noise import DEFAULT_NOISE, F3_WEIGHT, MeasurementModel, paper_rows, row_std
 from ..rotation import angles_from_rotation, canonical_angles
+from .evidence.admissibility import admissibility_at
 from .evidence.consistency import CONSISTENCY_LEVEL, chi2_tail, noise_weighted_residuals
 from .problem import CalibrationProblem
 from .solver import arrow_least_squares, normal_equations
@@ -296,11 +297,11 @@ def solve_set_poses(problem: CalibrationProblem, s, P, readings, w,
 
 # ------------------------------------------------------------------ choosing the minimum
 
-def admissible_minimum(problem: CalibrationProblem, p0, poses) -> bool:
-    """Whether a solution is admissible: every tension of Eq. (12) at the start pose p0 (6,)
-    and at the poses (lam, 6) is positive (as ``CalibrationResult.admissible``)."""
-    st = problem.evaluate(np.vstack([np.asarray(p0, float)[None], np.asarray(poses, float)]))
-    return bool(st is not None and np.isfinite(st.T).all() and (st.T > 0).all())
+def admissible_minimum(problem: CalibrationProblem, p0, poses, s, noise=None) -> bool:
+    """Whether a solution (s, poses (lam, 6), p0 (6,)) is admissible under ``noise``: the rule of
+    ``CalibrationResult.admissible`` (:func:`cdprlib.calibration.evidence.admissibility_at`)."""
+    x = np.concatenate([np.asarray(s, float), np.asarray(poses, float).ravel()])
+    return bool(admissibility_at(problem, x, p0, noise).admissible)
 
 
 def choose_minimum(costs, admissible) -> tuple[int, int]:
@@ -358,7 +359,7 @@ class MinimaPool:
         self.stage1 = CalibrationProblem(robot, sub, split=split, weights=search_weights(robot))
         self.stage2 = CalibrationProblem(robot, log, split=split, weights=weights)
         self.plain = CalibrationProblem(robot, log, split=split)  # Eq. (15), the tensions, the chi-square
-        self.w_noise = noise_weights(robot.n, noise)
+        self.noise, self.w_noise = noise, noise_weights(robot.n, noise)
         m = 2 * robot.n
         self.s1, self.P1 = np.zeros((0, m)), np.zeros((0, self.ks.size, 6))
         self.cost1, self.status1 = np.zeros(0), np.zeros(0, int)
@@ -501,7 +502,7 @@ class MinimaPool:
         if i not in self.described:
             s, P = self.s2[i], self.P2[i]
             sp = solve_start_pose(self.plain, s, P, fallback=P[0])
-            adm = bool(sp.success) and admissible_minimum(self.plain, sp.x, P)
+            adm = bool(sp.success) and admissible_minimum(self.stage2, sp.x, P, s, self.noise)
             chi2, info = self.fit_statistics(s, P)
             self.described[i] = {"p0": sp.x, "admissible": adm, "chi2": chi2, "info": info}
         return self.described[i]

@@ -79,8 +79,11 @@ class CalibrationResult:
     residual_rms : RMS of the residuals per kind (``{"swivel_rad", "length_m", "equilibrium", ...}``).
     outliers : the sets k whose standardized residual exceeds ``outlier_threshold``.
     consistent, p_value : the chi-square test of the residuals against the noise.
-    admissible, min_tension : every cable tension of Eq. (12) at p0 and the solved poses is
-        positive; the smallest of them, N.
+    admissible, min_tension, min_tension_std : no cable tension of Eq. (12) at p0 or at the
+        solved poses is negative beyond its uncertainty (below -3 standard deviations:
+        :mod:`cdprlib.calibration.evidence.admissibility`); the smallest of them, N, and its
+        standard deviation (NaN when not computed; for an answer that is not admissible: the
+        most significantly negative tension).
     precheck : the identifiability report at the guess
         (:class:`~cdprlib.calibration.evidence.IdentifiabilityReport`), made when the sensors
         or the estimated groups differ from the paper's; else None.
@@ -139,6 +142,7 @@ class CalibrationResult:
     p_value: float | None = None
     admissible: bool | None = None
     min_tension: float = math.nan
+    min_tension_std: float = math.nan
     precheck: object = None
     implausible: list = field(default_factory=list)
     repeated_sets: list = field(default_factory=list)
@@ -186,7 +190,7 @@ class CalibrationResult:
         answer, exit 0 or 3)
         and the evidence ``{"identifiable", "condition_number", "p0_std", "p0_bias", "l0_std", "sigma0_std",
         "uncertainty_source", "residual_rms", "outliers", "outlier_threshold", "consistent",
-        "p_value", "consistency_tested", "admissible", "min_tension"}``, the guess ``{"guess", "search"}`` (``search``:
+        "p_value", "consistency_tested", "admissible", "min_tension", "min_tension_std"}``, the guess ``{"guess", "search"}`` (``search``:
         :meth:`cdprlib.calibration.search.SearchSummary.to_json`, or null for the guess of Eq. 29 or a given one),
         ``{"sensors", "estimate", "parameters", "parameters_std", "identifiability"}``
         (``identifiability``: the pre-check's report, or null), ``{"implausible", "repeated_sets",
@@ -218,6 +222,7 @@ class CalibrationResult:
             "consistency_tested": None if self.evidence is None else str(self.evidence.consistency_tested),
             "admissible": None if self.admissible is None else bool(self.admissible),
             "min_tension": None if self.evidence is None else num(self.min_tension),
+            "min_tension_std": None if self.evidence is None else num(self.min_tension_std),
             "guess": str(getattr(self.guess, "source", "eq29")),
             "search": None if self.search is None else self.search.to_json(),
             "sensors": list(self.sensors), "estimate": list(self.estimate),
@@ -357,7 +362,7 @@ def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: di
                   uncertainty_source=diag.uncertainty_source, residual_rms=diag.residual_rms,
                   outliers=list(diag.outliers), outlier_threshold=float(diag.outlier_threshold),
                   consistent=bool(diag.consistent), p_value=float(diag.p_value), admissible=bool(diag.admissible),
-                  min_tension=float(diag.min_tension))
+                  min_tension=float(diag.min_tension), min_tension_std=float(diag.min_tension_std))
     n = problem.n
     ev.setdefault("sigma0_std", np.full(n, np.nan))
     ev.setdefault("l0_std", np.full(n, np.nan))

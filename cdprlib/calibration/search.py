@@ -11,8 +11,8 @@ The search (:func:`search_guess`)
 Seeded start poses where the platform can hang
 (:func:`~cdprlib.calibration.multistart.sample_start_poses`), each solved from there in two
 stages, a few sets then every set (:mod:`cdprlib.calibration.multistart`), all at once. Of
-the distinct minima found, the lowest *admissible* one is chosen (every tension of Eq. (12)
-positive at its start pose, from Eq. (15), and at its poses;
+the distinct minima found, the lowest *admissible* one is chosen (no tension of Eq. (12)
+negative beyond its uncertainty at its start pose, from Eq. (15), or at its poses;
 :func:`~cdprlib.calibration.multistart.choose_minimum`); a lower one that is not admissible
 is skipped, and said.
 

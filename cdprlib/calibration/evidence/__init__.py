@@ -18,7 +18,7 @@
 * :mod:`.diagnose` - all of them for a solution (:func:`diagnose`, :class:`Diagnostics`).
 """
 
-from .admissibility import Admissibility, admissibility
+from .admissibility import ADMISSIBILITY_Z, Admissibility, admissibility, admissibility_at, tension_std
 from .bias import second_order_bias
 from .consistency import CONSISTENCY_LEVEL, OUTLIER_THRESHOLD, RMS_KEYS, Consistency, chi2_tail, consistency
 from .covariance import (CovariancePrediction, dense_covariance, predict_covariance, problem_covariance,
@@ -32,7 +32,7 @@ from .noise_estimate import noise_from_residuals, residual_noise, residual_varia
 from .plausibility import PLAUSIBLE, implausible_parameters, plausible_limits
 
 __all__ = [
-    "Admissibility", "admissibility", "second_order_bias",
+    "ADMISSIBILITY_Z", "Admissibility", "admissibility", "admissibility_at", "tension_std", "second_order_bias",
     "CONSISTENCY_LEVEL", "OUTLIER_THRESHOLD", "RMS_KEYS", "Consistency", "chi2_tail", "consistency",
     "CovariancePrediction", "dense_covariance", "predict_covariance", "problem_covariance", "shared_covariance",
     "start_map", "Diagnostics", "diagnose",

@@ -40,7 +40,7 @@ import numpy as np
 
 from ...kinematics import inverse_kinematics
 from ...noise import DEFAULT_NOISE, MeasurementModel, row_std
-from .admissibility import admissibility
+from .admissibility import admissibility, tension_std
 from .bias import second_order_bias
 from .consistency import OUTLIER_THRESHOLD, consistency
 from .covariance import problem_covariance, start_map
@@ -86,7 +86,8 @@ class Diagnostics:
         deviations, ``"not identifiable"``.
     p0_std_covariance, p0_std_jackknife : (6,) ndarray
         Both standard deviations (without the bias), whichever is reported.
-    admissible, min_tension, min_tension_at : the tensions
+    admissible, min_tension, min_tension_at, min_tension_std : the tensions judged with their
+        standard deviations
         (:class:`~cdprlib.calibration.evidence.admissibility.Admissibility`).
     notes : list of str
         One sentence per finding that the result's message should carry.
@@ -123,6 +124,7 @@ class Diagnostics:
     admissible: bool
     min_tension: float
     min_tension_at: tuple
+    min_tension_std: float
     notes: list = field(default_factory=list)
     shared_std: dict = field(default_factory=dict)
     p0_bias: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
@@ -299,7 +301,13 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
         notes.append(f"{len(cons.outliers)} set(s) with a residual above {OUTLIER_THRESHOLD:g} sigma: k = {shown}")
     unc = _uncertainty(problem, x, s, p0, A, B, r, noise, declared, identifiable)
     notes += unc.notes
-    adm = admissibility(problem, s, p0, st)
+    T_std = None  # the tensions' standard deviations under the stated noise (declared, or the default)
+    if identifiable:
+        try:
+            T_std = tension_std(problem, s, P, p0, A, B, noise if declared else None)
+        except (np.linalg.LinAlgError, ValueError):
+            T_std = None
+    adm = admissibility(problem, s, p0, st, T_std)
     if adm.note:
         notes.append(adm.note)
     nan_n = np.full(problem.n, np.nan)
@@ -312,7 +320,7 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
         p_value=cons.p_value, consistent=cons.consistent, p0_std=unc.p0_std, l0_std=np.asarray(std["l0"]),
         sigma0_std=np.asarray(std["sigma0"]), uncertainty_source=unc.source, p0_std_covariance=unc.p0_cov,
         p0_std_jackknife=unc.jk_p0, admissible=adm.admissible, min_tension=adm.min_tension,
-        min_tension_at=adm.min_tension_at, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
+        min_tension_at=adm.min_tension_at, min_tension_std=adm.min_tension_std, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
         report=report, consistency_tested=cons.tested,
     )
 
