@@ -7,7 +7,8 @@ studies), with lam fixed at the largest multiple of 2n not above 60 (60 for n = 
 56 for n = 4): for each n = 2..5 the first ``--robots-per-n`` usable robots (default 10) of
 the specs drawn from seeds 0, 1, 2, ... Each is timed once: the whole
 ``calibrate(robot, log, guess="search")`` call (the search, its rounds and the solve), on its
-ideal log declared per mille (no tension can be read), wall clock. The median over robots
+ideal log declared per mille (no tension can be read), wall clock: the study's
+``ideal_run`` (experiments/search_random_robots.py). The median over robots
 (all, and per n) is checked against the target of 1 s.
 
 Machine caveat: 2 cores shared with other jobs; single runs move by tens of percent. BLAS is
@@ -34,7 +35,6 @@ import datetime  # noqa: E402
 import json  # noqa: E402
 import pathlib  # noqa: E402
 import platform  # noqa: E402
-import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
@@ -45,16 +45,14 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
 from _random_robots import MAX_LAMBDA, UnusableSpec, build_case, lambdas, spec_from_seed  # noqa: E402
+from search_random_robots import ideal_run  # noqa: E402  (the study's own timed search of an ideal log)
 
-from cdprlib.calibration import calibrate  # noqa: E402
-from cdprlib.calibration.search import SearchError  # noqa: E402
 from cdprlib.studies import atomic_write_text, code_version  # noqa: E402
 
 RESULTS = ROOT / "data" / "results"
 NAME = "bench_search_random"
 CABLES = (2, 3, 4, 5)
 TARGET_S = 1.0  # median of calibrate(guess="search") at lam = 60
-RECOVERY_TOL = 1e-8
 MAX_SPECS = 200  # specs tried per n before giving up
 
 
@@ -73,22 +71,6 @@ def cases(n: int, per_n: int) -> list:
     raise RuntimeError(f"only {len(out)} usable {n}-cable robots at lam = {lam} in {MAX_SPECS} specs")
 
 
-def timed_search(case) -> dict:
-    """One timed ``calibrate(guess="search")`` of the case's ideal log, declared per mille."""
-    log = dataclasses.replace(case.acquisition.to_log(), tension_unit="permille")
-    t = time.perf_counter()
-    try:
-        res = calibrate(case.robot, log, guess="search")
-    except SearchError as exc:
-        return {"total_s": time.perf_counter() - t, "success": False, "recovered": False,
-                "checks_failed": "search_failed", "failure": str(exc)[:200], "rounds": 0}
-    total = time.perf_counter() - t
-    err = float(np.abs(res.p0 - case.acquisition.p0).max()) if np.isfinite(res.p0).all() else float("nan")
-    return {"total_s": total, "success": bool(res.success), "recovered": bool(res.success and err < RECOVERY_TOL),
-            "checks_failed": ",".join(res.checks_failed), "failure": "", "rounds": int(res.search.rounds),
-            "p0_error": err}
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robots-per-n", type=int, default=10, help="robots per number of cables (default 10)")
@@ -102,7 +84,7 @@ def main(argv=None) -> int:
             sp = case.spec
             row = {"n": n, "layout": sp.layout, "axes": sp.axes, "attachment": sp.attachment, "lam": sp.lam,
                    "spec_seed": sp.seed, "draw": case.draw}
-            row.update(timed_search(case))
+            row.update(ideal_run(case))
             rows.append(row)
             print(f"n = {n}, seed {sp.seed}: {row['total_s']:.3f} s, recovered {row['recovered']}", file=sys.stderr)
     df = pd.DataFrame(rows)
