@@ -28,6 +28,7 @@ FD_CASES = {
     "tension": (("swivel", "tension"), ()),
     "winch_scale": (("swivel", "length"), ("winch-scale",)),
     "swivel_axis": (("swivel", "length", "accelerometer", "tension"), ("swivel-axis",)),
+    "swivel_torque": (("swivel", "length"), ("swivel-torque",)),
 }
 
 #: geometric measurement block -> the key of its pose Jacobian in cdprlib.symbolic.numeric.reference.
@@ -56,7 +57,8 @@ def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
     if st_ is None or np.linalg.cond(np.linalg.inv(st_.Jinv)).max() > 1e4:
         return None
     s = problem.layout.pack_shared(rng.normal(0, 1, n), rng.uniform(1, 2, n), winch_scale=rng.uniform(0.95, 1.05, n),
-                                   swivel_axis=rng.uniform(-0.05, 0.05, 2 * n))
+                                   swivel_axis=rng.uniform(-0.05, 0.05, 2 * n),
+                                   swivel_torque=rng.uniform(-0.05, 0.05, 2 * n))
     return problem, problem.join_x(s, P)
 
 
@@ -96,6 +98,23 @@ def test_block_jacobian_matches_finite_differences(module, seed, n):
     assert err.max() < 1e-5, (module, float(err.max()))
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds, n=st.integers(2, 5))
+def test_swivel_torque_rows_match_finite_differences_with_tilted_pulleys(seed, n):
+    """With the swivel-torque group, the swivel rows depend on the pose also through the
+    misalignment delta (the tensions and the geometry in kappa): the whole Jacobian, pose and
+    shared columns, against central differences, with the swivel-axis tilts estimated too (their
+    rates of kappa go through Rates.cable of the tilts)."""
+    case = _random_problem(seed, n, ("swivel", "length", "tension"), ("swivel-axis", "swivel-torque"))
+    assume(case is not None)
+    problem, x = case
+    J = problem.jacobian(x).toarray()
+    D = _central(problem, x, list(range(problem.size)))
+    assert np.isfinite(D).all()
+    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)
+    assert (np.abs(J - D) / scale).max() < 1e-5
+
+
 @pytest.mark.parametrize("module", sorted(SYMBOLIC))
 @settings(max_examples=10, deadline=None)
 @given(seed=seeds, n=st.integers(2, 5))
@@ -122,7 +141,7 @@ def test_geometric_block_matches_the_symbolic_derivation(module, seed, n):
 def test_the_registry_lists_every_block_once():
     """The measurement blocks in row order, the groups in shared order, each module once."""
     assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension"]
-    assert list(GROUPS) == ["winch-scale", "swivel-axis"]
+    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
 

@@ -54,7 +54,7 @@ def analytic_blocks(problem, point: EvaluatedPoint):
     """(A, B) of Eq. (22) from the state of ``point`` (no new kinematics evaluation)."""
     if problem.A is not None:  # the shared block is constant (the default: -I)
         return problem.A, problem.pose_block(point.state)
-    return problem.shared_block(point.s, point.state), problem.pose_block(point.state)
+    return problem.shared_block(point.s, point.state), problem.pose_block(point.state, s=point.s)
 
 
 def _step(v):

@@ -83,6 +83,17 @@ class Layout:
         return any(GROUPS[g].KINEMATIC for g in self.estimate)
 
     @property
+    def constant_shared(self) -> bool:
+        """Whether the shared block A of Eq. (22) is the same at every point: no estimated group
+        changes the geometry or has columns that depend on the point."""
+        return not any(GROUPS[g].KINEMATIC or GROUPS[g].POINT_COLUMNS for g in self.estimate)
+
+    @property
+    def pointwise(self) -> tuple:
+        """The estimated groups whose values the pose blocks depend on (``POINT_COLUMNS``)."""
+        return tuple(g for g in self.estimate if GROUPS[g].POINT_COLUMNS)
+
+    @property
     def paper(self) -> bool:
         """The paper's block set: swivel + length (+ equilibrium), nothing estimated."""
         return self.sensors == ("swivel", "length") and not self.estimate

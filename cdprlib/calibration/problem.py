@@ -146,7 +146,7 @@ def _weights(problem, weights) -> tuple[np.ndarray | None, np.ndarray | None]:
             raise ValueError(f"weights must broadcast to (lam, m) = {(lam, m)}, got shape {w.shape}") from None
         if not np.isfinite(w).all() or (w < 0).any():
             raise ValueError("weights must be finite and >= 0")
-    if problem.kinematic:
+    if not problem.layout.constant_shared:
         return w, None
     A = _constant_columns(problem, np.zeros((lam, m, problem.ns)), problem.readings)
     return w, (A if w is None else A * w[..., None])
@@ -174,7 +174,8 @@ class CalibrationProblem:
     dsigma, dl : (lam, n) the measured increments (zeros without the sensor).
     w : (lam, m) weights or None.
     A : (lam, m, ns) the shared block of Eq. (22), weighted, where it does not depend on the
-        point (no estimated group changes the geometry), else None.
+        point (no estimated group changes the geometry or has columns that depend on the
+        point, :attr:`~cdprlib.calibration.layout.Layout.constant_shared`), else None.
     pattern : the :class:`~cdprlib.calibration.sparse.BorderedPattern` of Eq. (22).
     """
 
@@ -278,12 +279,19 @@ class CalibrationProblem:
         r = self.residual_at(s, st)
         return None if r is None else (r, st)
 
-    def pose_block(self, st: PoseState, weighted: bool = True) -> np.ndarray:
+    def pose_block(self, st: PoseState, weighted: bool = True, s=None) -> np.ndarray:
         """The pose blocks B_k (N, m, 6) of Eq. (22) at the poses of ``st``: each block's
         Jacobian of the pose rates (:func:`cdprlib.calibration.state.pose_rates`), times the row
-        weights unless ``weighted`` is False."""
+        weights unless ``weighted`` is False. ``s`` (ns,): the shared unknowns, needed when an
+        estimated group changes the pose blocks (``swivel-torque``; ValueError without)."""
         rates = pose_rates(self.robot, st, angular="accelerometer" in self.row_slices)
-        inp = BlockInput(robot=self.robot, state=st, lead=(st.F3.shape[0],), shared={}, readings={})
+        shared = {}
+        if self.layout.pointwise:
+            if s is None:
+                raise ValueError(f"the pose blocks depend on the groups {', '.join(self.layout.pointwise)}: pass s")
+            values = self.layout.shared(s)
+            shared = {g: values[g] for g in self.layout.pointwise}
+        inp = BlockInput(robot=self.robot, state=st, lead=(st.F3.shape[0],), shared=shared, readings={})
         B = np.empty((st.F3.shape[0], self.m, 6))
         for kind, rows in self.row_slices.items():
             B[:, rows] = MEASUREMENTS[kind].jacobian(inp, rates)
@@ -302,14 +310,23 @@ class CalibrationProblem:
             return self.A / np.where(self.w == 0, 1.0, self.w)[..., None]
         readings = self.readings if readings is None else readings
         A = _constant_columns(self, np.zeros((N, self.m, self.ns)), readings)
+        values = self.layout.shared(s)
+        pointwise = {g: values[g] for g in self.layout.pointwise}
         if self.kinematic:
             tilts = np.asarray(s, float)[self.shared_slices[swivel_axis.NAME]]
             rates = swivel_axis.rates(self.robot, st, tilts)
-            inp = BlockInput(robot=self.robot, state=st, lead=(N,), shared={}, readings=readings)
+            inp = BlockInput(robot=self.robot, state=st, lead=(N,), shared=pointwise, readings=readings)
             cols = self.shared_slices[swivel_axis.NAME]
             for kind, rows in self.row_slices.items():
                 if swivel_axis.pattern(kind, self.n) is not None:
                     A[:, rows, cols] += MEASUREMENTS[kind].jacobian(inp, rates)
+        if pointwise:
+            inp = BlockInput(robot=self.robot, state=st, lead=(N,), shared=pointwise, readings=readings)
+            for g in pointwise:
+                for kind, rows in self.row_slices.items():
+                    cols = GROUPS[g].point_columns(inp, kind)
+                    if cols is not None:
+                        A[:, rows, self.shared_slices[g]] += cols
         if weighted and self.w is not None:
             A *= self.w[..., None]
         return A
@@ -333,7 +350,7 @@ class CalibrationProblem:
         if st is None:
             return None
         A = self.shared_block(s, st, weighted=False, readings=self.start_readings)
-        return A[0], self.pose_block(st, weighted=False)[0]
+        return A[0], self.pose_block(st, weighted=False, s=s)[0]
 
     # ---- flat forms (scipy's least_squares, tests, linearisations)
     def residual(self, x) -> np.ndarray:
@@ -349,7 +366,7 @@ class CalibrationProblem:
         if st is None:
             raise ValueError("the Jacobian is not defined at this point (a cable cannot be modelled, "
                              "or J_a of Eq. (13) is singular)")
-        return self.shared_block(s, st), self.pose_block(st)
+        return self.shared_block(s, st), self.pose_block(st, s=s)
 
     def jacobian(self, x):
         """Eq. (22): the analytic Jacobian dG/dX of Eq. (21) at x, as CSR (lam m, ns + 6 lam): the

@@ -25,7 +25,10 @@ def structure(layout) -> tuple[np.ndarray, np.ndarray]:
     """The masks (A (m, ns), B (m, 6)) of the entries of A_k and B_k that can be nonzero.
 
     From the blocks: each measurement block's offset (sigma^0, l^0: diagonal on its own rows),
-    each group's ``pattern``, and each measurement block's ``POSE_COLUMNS``.
+    each group's ``pattern``, and each measurement block's ``POSE_COLUMNS``. Rows that a
+    group with point-dependent columns changes (the swivel rows of ``swivel-torque``, through
+    the tensions in kappa) depend on every parameter of a group that changes the geometry (a
+    tension depends on every cable): there those groups' columns are full.
     """
     n = layout.n
     A = np.zeros((layout.m, layout.ns), bool)
@@ -35,10 +38,11 @@ def structure(layout) -> tuple[np.ndarray, np.ndarray]:
         B[rows] = block.POSE_COLUMNS
         if block.OFFSET in layout.shared_slices:
             A[rows, layout.shared_slices[block.OFFSET]] = np.eye(n, dtype=bool)
+        reads_tensions = any(GROUPS[h].pattern(kind, n) is not None for h in layout.pointwise)
         for g in layout.estimate:
             mask = GROUPS[g].pattern(kind, n)
             if mask is not None:
-                A[rows, layout.shared_slices[g]] = mask
+                A[rows, layout.shared_slices[g]] = True if GROUPS[g].KINEMATIC and reads_tensions else mask
     return A, B
 
 

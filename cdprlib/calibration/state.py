@@ -24,12 +24,13 @@ References: [IMC19]_, Eqs. (9)-(13), (23)-(28).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..fgs import fgs_jacobian
-from ..kinematics import Kinematics, inverse_kinematics
+from ..kinematics import Kinematics, inverse_kinematics, pose_row
 from ..rotation import cross
 from ..statics import complement, external_wrench, geometric_jacobian, wrench_residual_jacobian
 
@@ -79,6 +80,11 @@ class Rates:
     omega : (N, 3, q) ndarray or None
         The platform's angular velocity per unit of each variable (base frame); None when
         the variables do not turn the platform.
+    cable : callable or None
+        ``cable(g) -> (N, n, q)``: the rates of any scalar of cable i that depends on the
+        variables only through A_i seen from its pulley frame, from its base-frame gradient
+        g (N, n, 3) with respect to A_i (for the pose, g^T d a_i/dp, the rows of Eqs. 23 and
+        27: dsigma = cable(w / s), dl = cable(t)). None where not available.
     """
 
     dsigma: np.ndarray
@@ -86,6 +92,7 @@ class Rates:
     K: np.ndarray
     dT: np.ndarray
     omega: np.ndarray | None = None
+    cable: Callable | None = None
 
 
 def inv_small(M: np.ndarray) -> np.ndarray | None:
@@ -159,7 +166,8 @@ def pose_rates(robot, st: PoseState, angular: bool = False) -> Rates:
     dpsi = np.concatenate([nv, CH[:, :, 2]], axis=-1) / kin.rho_norm[..., None]  # Eq. (27)
     K = wrench_residual_jacobian(robot, kin, T, dsigma=dsig, dpsi=dpsi)  # contracted Eq. (25)
     omega = np.concatenate([np.zeros_like(H), H], axis=-1) if angular else None
-    return Rates(dsigma=dsig, dl=dl, K=K, dT=tension_rates(st, K), omega=omega)
+    return Rates(dsigma=dsig, dl=dl, K=K, dT=tension_rates(st, K), omega=omega,
+                 cable=lambda g: pose_row(g, ar, H))
 
 
 def pose_block_reference(robot, P, split=None) -> np.ndarray:

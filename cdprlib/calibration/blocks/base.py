@@ -22,9 +22,12 @@ of what a sensor reads at the pose p_k, minus the reading. Its module defines
 A *parameter group* (``estimate=``) adds shared unknowns to Eq. (21). Its module defines
 ``NAME``, ``DESCRIPTION``, ``size(n)``, ``nominal(n)``, ``check(sensors)`` (ValueError when
 a sensor it needs is missing), ``KINEMATIC`` (True when it changes the robot's geometry,
-hence the kinematics), ``pattern(kind, n)`` (the (rows, size) mask of its columns on the
-rows of a kind, or None) and ``columns(inp, kind)`` (its columns of A_k on the rows of a
-kind that do not come through the kinematics).
+hence the kinematics), ``POINT_COLUMNS`` (True when its columns of A_k depend on the point
+of the unknowns without changing the geometry), ``PRIOR`` (the standard deviation of its
+default Gaussian prior about the nominal values, or None for none), ``pattern(kind, n)``
+(the (rows, size) mask of its columns on the rows of a kind, or None), ``columns(inp,
+kind)`` (its constant columns of A_k on the rows of a kind that do not come through the
+kinematics) and ``point_columns(inp, kind)`` (its columns that depend on the point, or None).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ Incremental swivel encoders give each angle only up to its unknown start value s
 (a shared unknown of Eq. 21): sigma*_k = sigma^0 + Delta sigma*_k. The residual is wrapped to
 (-pi, pi]; the measured increments are unwrapped (encoder counts), so the wrap only removes
 whole turns. Log columns ``dsigma_1..dsigma_n`` (rad). Pose Jacobian: Eq. (23); the
-sigma^0 column is -I.
+sigma^0 column is -I. With the ``swivel-torque`` group (:mod:`.swivel_torque`) the encoder
+reads sigma(p_k) + delta(p_k), the pulleys turned out of the cable's plane by their torques.
 
 References: [IMC19]_, Eqs. (16), (19), (23).
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...fgs import wrap_angle
+from . import swivel_torque
 
 __all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
            "swivel_residual", "residual", "jacobian"]
@@ -55,10 +57,20 @@ def swivel_residual(sigma, sigma0, dsigma) -> np.ndarray:
 
 
 def residual(inp) -> np.ndarray:
-    """The swivel rows (lead..., n) at the poses of ``inp``."""
-    return swivel_residual(inp.view(inp.state.kin.sigma), inp.shared["sigma0"], inp.readings[KIND])
+    """The swivel rows (lead..., n) at the poses of ``inp`` (with the pulleys' torques when
+    the ``swivel-torque`` group is estimated)."""
+    sigma = inp.view(inp.state.kin.sigma)
+    torque = inp.shared.get(swivel_torque.NAME)
+    if torque is not None:
+        a, b = swivel_torque.torques(torque, sigma.shape[-1])
+        kappa = inp.view(swivel_torque.stiffness(inp.robot, inp.state.kin, inp.state.T))
+        sigma = sigma + swivel_torque.misalignment(sigma, kappa, a, b)
+    return swivel_residual(sigma, inp.shared["sigma0"], inp.readings[KIND])
 
 
 def jacobian(inp, rates) -> np.ndarray:
-    """d sigma / dq (N, n, q): with the pose rates, Eq. (23)."""
+    """d sigma / dq (N, n, q): with the pose rates, Eq. (23); d(sigma + delta)/dq with the
+    ``swivel-torque`` group (:func:`.swivel_torque.swivel_rates`)."""
+    if swivel_torque.NAME in inp.shared:
+        return swivel_torque.swivel_rates(inp, rates)
     return rates.dsigma

@@ -28,8 +28,8 @@ import numpy as np
 from ...rotation import cross
 from ..state import Rates, tension_rates
 
-__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "PLAUSIBLE", "PLAUSIBLE_UNIT", "size", "nominal", "check", "pattern",
-           "columns", "deviation", "describe", "tilt_rotations", "tilted_frames", "tilted_robot", "rates"]
+__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "POINT_COLUMNS", "PLAUSIBLE", "PLAUSIBLE_UNIT", "PRIOR", "size",
+           "nominal", "check", "pattern", "columns", "point_columns", "deviation", "describe", "tilt_rotations", "tilted_frames", "tilted_robot", "rates"]
 
 #: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "swivel-axis"
@@ -38,12 +38,16 @@ DESCRIPTION = ("two tilt angles (alpha_i about i_i, beta_i about j_i, rad) of ea
                "swivel axis k_i, about D_i (nominal 0)")
 #: The group changes the robot's geometry: the kinematics depends on it.
 KINEMATIC = True
+#: Its columns of A do not depend on the point except through the kinematics.
+POINT_COLUMNS = False
 #: The default plausible range of a pulley's tilt: the angle between its true and nominal
 #: swivel axes at most 5 degrees (in rad). A pulley mounted further off its drawing would be
 #: seen; a larger estimated tilt has absorbed something else (a model error, a wrong file).
 PLAUSIBLE = math.radians(5.0)
 #: The unit of :data:`PLAUSIBLE` and of :func:`deviation`.
 PLAUSIBLE_UNIT = "rad"
+#: No default prior.
+PRIOR = None
 
 
 def size(n: int) -> int:
@@ -76,6 +80,11 @@ def columns(inp, kind: str) -> None:
     """None: the group's columns all come through the kinematics (:func:`rates`)."""
     return None
 
+
+
+def point_columns(inp, kind: str) -> None:
+    """None: no columns that depend on the point other than through the kinematics."""
+    return None
 
 def deviation(values) -> np.ndarray:
     """(n,) each pulley's tilt: the angle between its tilted and nominal swivel axes k_i, rad.
@@ -157,7 +166,11 @@ def rates(robot, st, tilts) -> Rates:
     K = np.concatenate([Tdt, cross(np.broadcast_to(kin.a_rel[:, :, None, :], Tdt.shape), Tdt)], axis=-1)
     N = K.shape[0]
     K = np.swapaxes(K.reshape(N, 2 * n, 6), 1, 2)  # (N, 6, 2n): column 2i + c is (cable i, angle c)
-    return Rates(dsigma=_spread(dsig, n), dl=_spread(dl, n), K=K, dT=tension_rates(st, K))
+
+    def cable(g):  # any scalar of cable i with base-frame gradient g: omega . (g x v)
+        return _spread(np.einsum("ncj,knj->knc", omega, cross(g, v)), n)
+
+    return Rates(dsigma=_spread(dsig, n), dl=_spread(dl, n), K=K, dT=tension_rates(st, K), cable=cable)
 
 
 def _spread(d: np.ndarray, n: int) -> np.ndarray:

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "PLAUSIBLE", "PLAUSIBLE_UNIT", "size", "nominal", "check", "pattern",
-           "columns", "deviation", "describe"]
+__all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "POINT_COLUMNS", "PLAUSIBLE", "PLAUSIBLE_UNIT", "PRIOR", "size",
+           "nominal", "check", "pattern", "columns", "point_columns", "deviation", "describe"]
 
 #: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "winch-scale"
@@ -20,12 +20,16 @@ NAME = "winch-scale"
 DESCRIPTION = "one factor per winch: true length increment = factor x logged increment (nominal 1)"
 #: The group does not change the robot's geometry.
 KINEMATIC = False
+#: Its columns of A do not depend on the point except through the kinematics.
+POINT_COLUMNS = False
 #: The default plausible range of a factor: ``|c_i - 1| <= PLAUSIBLE``. A winch's transmission
 #: ratio or drum radius is known far better than 5 % from its drawings; a factor further off
 #: has absorbed something else (a model error, a wrong robot file).
 PLAUSIBLE = 0.05
 #: The unit of :data:`PLAUSIBLE` and of :func:`deviation`.
 PLAUSIBLE_UNIT = "relative"
+#: No default prior: the factors are identifiable from the length rows alone.
+PRIOR = None
 
 
 def size(n: int) -> int:
@@ -59,6 +63,11 @@ def columns(inp, kind: str) -> np.ndarray | None:
     A[:, i, i] = -dl
     return A
 
+
+
+def point_columns(inp, kind: str) -> None:
+    """None: no columns that depend on the point other than through the kinematics."""
+    return None
 
 def deviation(values) -> np.ndarray:
     """(n,) how far each factor is from nominal: ``|c_i - 1|`` (in :data:`PLAUSIBLE_UNIT`)."""
