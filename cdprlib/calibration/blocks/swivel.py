@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...fgs import wrap_angle
+from ...pulley_torque import misalignment, stiffness, torques
 from . import swivel_torque
 
 __all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
@@ -62,9 +63,9 @@ def residual(inp) -> np.ndarray:
     sigma = inp.view(inp.state.kin.sigma)
     torque = inp.shared.get(swivel_torque.NAME)
     if torque is not None:
-        a, b = swivel_torque.torques(torque, sigma.shape[-1])
-        kappa = inp.view(swivel_torque.stiffness(inp.robot, inp.state.kin, inp.state.T))
-        sigma = sigma + swivel_torque.misalignment(sigma, kappa, a, b)
+        a, b = torques(torque, sigma.shape[-1])
+        kappa = inp.view(stiffness(inp.robot, inp.state.kin, inp.state.T))
+        sigma = sigma + misalignment(sigma, kappa, a, b)
     return swivel_residual(sigma, inp.shared["sigma0"], inp.readings[KIND])
 
 
