@@ -60,6 +60,7 @@ from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from .kinematics import inverse_kinematics
 from .io.logs import MeasurementLog
 from .noise import MeasurementModel
+from .pulley_torque import misalignment, stiffness, torques
 from .statics import specific_force
 
 __all__ = [
@@ -145,12 +146,16 @@ class Acquisition:
     T_actual : (lam + 1, n) tensions the platform actually settled under (= T without a
         set-point error).
     poses : (lam + 1, 6) true equilibria [x, y, z, phi, theta, chi] (m, rad); row 0 = p0.
-    sigma : (lam + 1, n) true swivel angles, unwrapped along the path from sigma[0] in (-pi, pi].
+    sigma : (lam + 1, n) true swivel angles, unwrapped along the path from sigma[0] in (-pi, pi]
+        (with ``swivel_torque``, the pulleys' true angles: the cable's plane plus the
+        misalignment of :func:`cdprlib.pulley_torque.misalignment`).
     l : (lam + 1, n) true total cable lengths, m.
     dl : (lam + 1, n) measured Delta l*_k (Eq. 17), m; row 0 is zero.
     dsigma : (lam + 1, n) measured Delta sigma*_k (Eq. 16), unwrapped, rad; row 0 is zero.
     margin : (lam + 1,) stability margin of each true equilibrium (smallest Hessian eigenvalue).
     model : the :class:`MeasurementModel` used; seed : its seed.
+    swivel_torque : (2n,) the pulleys' torques [a_1, b_1, ...] (N m) that turned them out of the
+        cables' planes, or None (free pulleys, Eqs. 2-3).
     """
 
     T: np.ndarray
@@ -163,6 +168,7 @@ class Acquisition:
     margin: np.ndarray
     model: MeasurementModel = field(default_factory=MeasurementModel)
     seed: int | None = None
+    swivel_torque: np.ndarray | None = None
 
     @property
     def lam(self) -> int:
@@ -199,7 +205,7 @@ class Acquisition:
             "sigma0": self.sigma0.tolist(),
             "l0": self.l0.tolist(),
             "poses": self.poses[1:].tolist(),
-        }
+        } | ({} if self.swivel_torque is None else {"swivel_torque": np.asarray(self.swivel_torque).tolist()})
 
 
 def _quantized_increment(x: np.ndarray, q: float, rng: np.random.Generator) -> np.ndarray:
@@ -290,6 +296,7 @@ def simulate_acquisition(
     equilibria_seed: int = 0,
     tol: float = 1e-12,
     progress: bool = False,
+    swivel_torque=None,
 ) -> Acquisition:
     """Simulate the acquisition procedure of Sec. 4 on ``robot``.
 
@@ -307,6 +314,11 @@ def simulate_acquisition(
     starts, equilibria_seed : the multi-start of :func:`cdprlib.equilibria.static_equilibria` for the start.
     tol : static-solve tolerance (relative to m g).
     progress : a progress bar of the continuation over the set-points on stderr; off by default.
+    swivel_torque : optional (2n,) torques [a_1, b_1, ..., a_n, b_n] (N m) on the swivel pulleys
+        (:mod:`cdprlib.pulley_torque`): each pulley rests turned out of its cable's plane by
+        delta_i, balanced by the cable's restoring torque at the true tensions, and its
+        encoder reads sigma_i + delta_i. The platform and the cable lengths are those of
+        the aligned pulleys (the model's first order).
 
     Returns
     -------
@@ -336,11 +348,19 @@ def simulate_acquisition(
     poses, margin = follow_equilibria(robot, T_act, p_start, tol=tol, progress=progress)
     kin = inverse_kinematics(robot, poses)
     sigma = unwrapped_sigma(kin.sigma)
+    torque = None
+    if swivel_torque is not None:
+        torque = np.asarray(swivel_torque, float).ravel()
+        if torque.shape != (2 * robot.n,) or not np.isfinite(torque).all():
+            raise ValueError(f"swivel_torque must be 2n = {2 * robot.n} finite values [a_1, b_1, ...] N m, got "
+                             f"{np.asarray(swivel_torque).tolist()!r}")
+        a, b = torques(torque, robot.n)
+        sigma = sigma + misalignment(kin.sigma, stiffness(robot, kin, T_act), a, b)
     l = kin.l
     dl, dsigma = measure(l, sigma, model, seed)
     return Acquisition(
         T=T, T_actual=T_act, poses=poses, sigma=sigma, l=l, dl=dl, dsigma=dsigma, margin=margin,
-        model=model, seed=seed,
+        model=model, seed=seed, swivel_torque=torque,
     )
 
 

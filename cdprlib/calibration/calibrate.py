@@ -23,10 +23,11 @@ import numpy as np
 
 from ..io.logs import read_log
 from ..io.sets import repeated_sets, without_sets
-from ..noise import DECLARED_RANGE, F3_WEIGHT, MeasurementModel, check_declared, row_std, row_weights
+from ..noise import DECLARED_RANGE, DEFAULT_NOISE, F3_WEIGHT, MeasurementModel, check_declared, row_std, row_weights
 from .evidence import diagnose, plausible_limits, precheck
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
+from .prior import make_prior, prior_scales
 from .problem import CalibrationProblem
 from .result import CalibrationResult, make_result
 from .search import SEARCH_STARTS, pose_guess, search_guess
@@ -204,13 +205,17 @@ def _f3_weight(noise, weights, equilibrium_std) -> float:
     return 1.0 / float(equilibrium_std)
 
 
-def _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight=F3_WEIGHT) -> CalibrationProblem:
+def _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight=F3_WEIGHT, prior=None) -> CalibrationProblem:
     """The problem of the chosen blocks, weighted by ``weights`` or, with a declared noise, by it
-    (and ``f3_weight`` on the F3 rows)."""
+    (and ``f3_weight`` on the F3 rows), with the prior of its groups (:func:`cdprlib.calibration.prior.make_prior`;
+    a prior needs rows in units of their noise: without weights or a declared noise, the
+    weights of :data:`cdprlib.noise.DEFAULT_NOISE`)."""
     problem = CalibrationProblem(robot, log, split=split, sensors=sensors, estimate=estimate)
-    if noise is not None and weights is None:
-        weights = row_weights(problem.row_slices, problem.m, noise, f3_weight)
-    return problem if weights is None else problem.with_weights(weights)
+    map_prior = make_prior(problem.layout, prior)
+    if weights is None and (noise is not None or map_prior is not None):
+        weights = row_weights(problem.row_slices, problem.m, DEFAULT_NOISE if noise is None else noise, f3_weight)
+    problem = problem if weights is None else problem.with_weights(weights)
+    return problem if map_prior is None else problem.with_prior(map_prior)
 
 
 def calibrate(
@@ -239,6 +244,7 @@ def calibrate(
     estimate=(),
     equilibrium_std: float | None = None,
     plausible: dict | None = None,
+    prior: dict | None = None,
 ) -> CalibrationResult:
     """Calibrate the start pose from a measurement log (Secs. 3-4 of [IMC19]_).
 
@@ -326,6 +332,12 @@ def calibrate(
         axes tilted at most 5 degrees, 0.0873 rad), in the group's ``PLAUSIBLE_UNIT``. An
         estimate outside it is named in ``result.implausible`` (check ``implausible_parameter``):
         the group has absorbed something else the model misses.
+    prior : {group: std or None}, Gaussian priors on estimated groups about their nominal
+        values (:mod:`cdprlib.calibration.prior`): default each group's ``PRIOR`` (0.03 N m on
+        each ``swivel-torque`` parameter; none on the others), None for no prior. With a prior
+        the fit is the MAP, its rows weighted by the declared noise or by
+        :data:`cdprlib.noise.DEFAULT_NOISE`; ``result.diagnostics.prior`` says how much of each
+        parameter the prior decides and which groups are pushed against it.
 
     A set that repeats another one exactly, in every column (:func:`cdprlib.io.sets.repeated_sets`:
     a copied row, no new measurement), is left out of the fit and named in
@@ -358,9 +370,10 @@ def calibrate(
     _check_options(jacobian, method, loss, f_scale, tol)
     f3_weight = _f3_weight(noise, weights, equilibrium_std)
     plausible_limits(plausible)  # checked before any work
+    prior_scales(estimate if not isinstance(estimate, str) else estimate.replace(",", " ").split(), prior)
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
-    problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)  # checks the log
+    problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)  # checks the log
     repeats, set_numbers = repeated_sets(log), None
     if repeats:
         logged = log
@@ -375,7 +388,7 @@ def calibrate(
         if isinstance(guess, CalibrationGuess) and guess.poses.shape[0] == logged.lam + 1:
             guess = CalibrationGuess(T=guess.T[rows], poses=guess.poses[rows], sigma0=guess.sigma0, l0=guess.l0,
                                      margin=guess.margin[rows], source=guess.source)
-        problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight)
+        problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)
     tg = time.perf_counter()
     guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress, noise)
     x0 = problem.x_from_guess(guess)

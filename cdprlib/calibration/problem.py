@@ -177,6 +177,8 @@ class CalibrationProblem:
         point (no estimated group changes the geometry or has columns that depend on the
         point, :attr:`~cdprlib.calibration.layout.Layout.constant_shared`), else None.
     pattern : the :class:`~cdprlib.calibration.sparse.BorderedPattern` of Eq. (22).
+    prior : a :class:`~cdprlib.calibration.prior.Prior` on the shared unknowns, or None (the
+        default; :meth:`with_prior`).
     """
 
     def __init__(self, robot, log: MeasurementLog, split=None, weights=None, sensors=None, estimate=()) -> None:
@@ -200,7 +202,15 @@ class CalibrationProblem:
         self._tilted = None  # (tilts as bytes, the tilted robot): the last robot_at
         self.pattern = BorderedPattern(layout)
         self.w, self.A = _weights(self, weights)
+        self.prior = None
 
+
+    def with_prior(self, prior) -> CalibrationProblem:
+        """The same problem with a :class:`~cdprlib.calibration.prior.Prior` on its shared unknowns
+        (or None): the fit is then the MAP (:mod:`cdprlib.calibration.prior`)."""
+        new = copy.copy(self)
+        new.prior = prior
+        return new
 
     def with_weights(self, weights) -> CalibrationProblem:
         """The same problem with other row weights (the log, layout and pattern shared, not rebuilt)."""

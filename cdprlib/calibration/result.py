@@ -58,7 +58,7 @@ class CalibrationResult:
         (``cdpr calibrate`` exits 0 or 3); message : str.
     success : (property) an answer that passed every check: ``answered`` and no
         ``checks_failed`` (``cdpr calibrate`` exits 0). An answer with only data warnings
-        (``inconsistent``, ``implausible_parameter``, ``repeated_sets``: exit 3) is answered
+        (``inconsistent``, ``implausible_parameter``, ``against_prior``, ``repeated_sets``: exit 3) is answered
         but not a success.
     converged : the solves of Eq. (21) and of Eq. (15) converged to a finite answer.
     time_s : wall time of the NLLS solve (Eq. 21) and the start-pose solve (Eq. 15), s;
@@ -162,7 +162,8 @@ class CalibrationResult:
         answer is not finite), ``not_identifiable``, ``inadmissible`` (a cable would have to
         push), ``inconsistent`` (the residuals are not consistent with the noise: the model
         does not explain the data), ``implausible_parameter`` (an estimated group outside its
-        plausible range: ``implausible``), ``repeated_sets`` (the log repeats sets exactly:
+        plausible range: ``implausible``), ``against_prior`` (an estimated group more than 2 prior
+        standard deviations from nominal: ``evidence.prior``), ``repeated_sets`` (the log repeats sets exactly:
         ``repeated_sets``), ``ambiguous_minimum`` (the tension-free search's minimum is not
         clearly the lowest: :mod:`cdprlib.calibration.search`). Without the evidence only
         ``not_converged``, ``repeated_sets`` and ``ambiguous_minimum`` are checked."""
@@ -178,6 +179,8 @@ class CalibrationResult:
             failed.append("inconsistent")
         if self.implausible:
             failed.append("implausible_parameter")
+        if self.evidence is not None and self.evidence.prior is not None and self.evidence.prior["against_prior"]:
+            failed.append("against_prior")
         if self.repeated_sets:
             failed.append("repeated_sets")
         if self.search is not None and self.search.ambiguous:
@@ -232,6 +235,7 @@ class CalibrationResult:
             "implausible": [str(t) for t in self.implausible],
             "repeated_sets": [[int(k) for k in g] for g in self.repeated_sets],
             "set_numbers": None if self.set_numbers is None else [int(k) for k in self.set_numbers],
+            "prior": None if self.evidence is None or self.evidence.prior is None else _prior_json(self.evidence.prior),
         }
 
 
@@ -326,6 +330,18 @@ def _start_values(problem, s, p0) -> tuple[np.ndarray, np.ndarray]:
         sigma0 = sigma0 if sigma0 is not None else (at.sigma[0] if at is not None else np.full(n, np.nan))
         l0 = l0 if l0 is not None else (at.l[0] if at is not None else np.full(n, np.nan))
     return wrap_angle(sigma0), np.array(l0)
+
+
+def _prior_json(doc: dict) -> dict:
+    """``Diagnostics.prior`` as strict JSON (non-finite numbers as null)."""
+    def num(v):
+        v = float(v)
+        return v if math.isfinite(v) else None
+    return {"scales": {k: float(v) for k, v in doc["scales"].items()},
+            "identifiable_without_prior": bool(doc["identifiable_without_prior"]),
+            "condition_number_without_prior": num(doc["condition_number_without_prior"]),
+            "variance_ratio": {k: [num(x) for x in v] for k, v in doc["variance_ratio"].items()},
+            "against_prior": list(doc["against_prior"])}
 
 
 def make_result(problem, rec, sp, guess, method: str, jacobian: str, timings: dict, diag: Diagnostics | None = None,

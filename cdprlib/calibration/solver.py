@@ -262,9 +262,10 @@ class _Points:
     (``shared``) has one U = sum_k A_k^T A_k for every point and iterate, formed once.
     """
 
-    def __init__(self, s, P, r, ok, A, B, okb, shared: bool, mu) -> None:
+    def __init__(self, s, P, r, ok, A, B, okb, shared: bool, mu, prior=None) -> None:
         b, lam, m = r.shape
-        self.b, self.s, self.P, self.r, self.F = b, s, P, r, _cost(r, ok)
+        self.prior = prior
+        self.b, self.s, self.P, self.r, self.F = b, s, P, r, self.cost(r, ok, s)
         self.shared = shared
         every = b == 1 and ok.all() and okb.all()  # one defined point: its arrays as given (accept rebinds)
         if every:
@@ -278,7 +279,7 @@ class _Points:
                 self.A = np.zeros((b, lam, m, s.shape[1]))
                 self.A[ok] = A
         r0 = r if every else np.where(ok[:, None, None], r, 0.0)
-        self.U, self.Wt, self.V, self.gs, self.gp = normal_equations(self.A, self.B, r0)
+        self.U, self.Wt, self.V, self.gs, self.gp = self.normal(self.A, self.B, r0, s)
         if shared:  # a constant A: one U for every point, never written
             self.U = np.broadcast_to(self.U, (b,) + self.U.shape)
         self.Ds = np.einsum("...ii->...i", self.U).copy()
@@ -296,13 +297,30 @@ class _Points:
     def sel(self, act):
         return slice(None) if act.size == self.b else act
 
+    def cost(self, r, ok, s) -> np.ndarray:
+        """The cost (b,) of residuals r at the shared unknowns s (b, ns): 0.5 ||r||^2 plus the
+        prior's (inf where not ok)."""
+        F = _cost(r, ok)
+        return F if self.prior is None else F + self.prior.cost(s)
+
+    def normal(self, A, B, r, s, U=None):
+        """:func:`normal_equations` with the prior's information on U's diagonal and its gradient
+        in gs (U given: already has it)."""
+        U_given = U is not None
+        U, Wt, V, gs, gp = normal_equations(A, B, r, U)
+        if self.prior is not None:
+            if not U_given:
+                U = U + np.diag(self.prior.information)
+            gs = gs + self.prior.gradient(s)
+        return U, Wt, V, gs, gp
+
     def gradient_norm(self, i) -> np.ndarray:
         return np.maximum(np.abs(self.gs[i]).max(-1, initial=0.0), np.abs(self.gp[i]).max((-2, -1), initial=0.0))
 
     def accept(self, i: int, s, P, r, F, A, B) -> None:
         """Point i moves to (s, P), where its residual is r (lam, m), its cost F and its blocks A, B."""
         # a shared A is constant: so are U and its part of Marquardt's diagonal
-        U, Wt, V, gs, gp = normal_equations(self.A if self.shared else A, B, r, self.U[i] if self.shared else None)
+        U, Wt, V, gs, gp = self.normal(self.A if self.shared else A, B, r, s, self.U[i] if self.shared else None)
         if self.b == 1:
             self.s, self.P, self.r, self.B = s[None], P[None], r[None], B[None]
             if not self.shared:
@@ -323,7 +341,7 @@ class _Points:
 def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float = 1e-12, gtol: float = 1e-12,
                         max_nfev: int | None = None, max_iter: int | None = None, mu0: float | None = None,
                         mu_min: float = 1e-10, armijo: float = 1e-4, max_backtracks: int = 12,
-                        progress: bool = False, desc: str = "least squares") -> ArrowResult:
+                        progress: bool = False, desc: str = "least squares", prior=None) -> ArrowResult:
     """Damped Gauss-Newton with a line search for b arrow-structured least-squares problems at once.
 
     Parameters
@@ -349,6 +367,8 @@ def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float
     mu_min, armijo, max_backtracks : the damping that is always present (relative to
         diag(J^T J)), the sufficient-decrease constant and the halvings of the line search.
     progress, desc : a progress bar of the iterations (and the lowest cost) on stderr.
+    prior : optional :class:`cdprlib.calibration.prior.Prior` on s: its cost is added to
+        0.5 ||r||^2 (the MAP), its information to U and its gradient to J^T G.
     """
     s, P = np.array(s, dtype=float), np.array(P, dtype=float)
     b = s.shape[0]
@@ -357,7 +377,7 @@ def arrow_least_squares(model, blocks, s, P, *, ftol: float = 1e-12, xtol: float
         m = r.shape[-1]
         A, B, okb = blocks(state, ok) if ok.any() else (np.zeros((0,) + P.shape[1:2] + (m, s.shape[1])),
                                                          np.zeros((0,) + P.shape[1:2] + (m, 6)), np.zeros(0, bool))
-        pts = _Points(s, P, r, ok, A, B, okb, A.ndim == 3, mu_min if mu0 is None else mu0)
+        pts = _Points(s, P, r, ok, A, B, okb, A.ndim == 3, mu_min if mu0 is None else mu0, prior)
         bar = progress_bar(progress, desc, "it")
         it = 0
         while pts.active.any():
@@ -414,8 +434,9 @@ def _line_search(model, blocks, pts: _Points, act, dsh, dph, slope, searching, m
         pj = act if whole else act[j]
         ij = pts.sel(pj)
         tj, dsj, dpj, slj = (t, dsh, dph, slope) if whole else (t[j], dsh[j], dph[j], slope[j])
-        rt, okt, st_t = model(pts.s[ij] + tj[:, None] * dsj, pts.P[ij] + tj[:, None, None] * dpj, pj)
-        Ft = _cost(rt, okt)
+        st_s = pts.s[ij] + tj[:, None] * dsj
+        rt, okt, st_t = model(st_s, pts.P[ij] + tj[:, None, None] * dpj, pj)
+        Ft = pts.cost(rt, okt, st_s)
         pts.nfev[ij] += 1
         armijo_ok = okt & (Ft <= pts.F[ij] + armijo * tj * slj)
         good = np.zeros(j.size, bool)
@@ -477,7 +498,7 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
                         max_nfev: int | None = None, mu_min: float = 1e-10, armijo: float = 1e-4,
                         max_backtracks: int = 12, progress: bool = False,
                         desc: str = "least squares", constant_A: bool = False,
-                        max_iter: int | None = None) -> SolverRecord:
+                        max_iter: int | None = None, prior=None) -> SolverRecord:
     """:func:`arrow_least_squares` for one point, with the callables of one point.
 
     Parameters
@@ -494,6 +515,8 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
         :func:`arrow_least_squares`.
     constant_A : ``blocks`` returns the same A everywhere (the shared block -I of the paper's
         sensors, or no shared unknowns): its part of the normal equations is formed once.
+    prior : optional :class:`cdprlib.calibration.prior.Prior` (:func:`arrow_least_squares`);
+        ``cost`` then includes it.
 
     Returns
     -------
@@ -521,7 +544,7 @@ def schur_least_squares(residual, blocks, s, P, ftol: float = 1e-12, xtol: float
 
     res = arrow_least_squares(model, model_blocks, s[None], P[None], ftol=ftol, xtol=xtol, gtol=gtol,
                               max_nfev=max_nfev, max_iter=max_iter, mu_min=mu_min, armijo=armijo,
-                              max_backtracks=max_backtracks, progress=progress, desc=desc)
+                              max_backtracks=max_backtracks, progress=progress, desc=desc, prior=prior)
     x = np.concatenate([res.s[0], res.P[0].ravel()])
     ok = res.status[0] != INVALID_START
     fun = res.r[0] if np.isfinite(res.cost[0]) else None
@@ -535,14 +558,15 @@ def solve_schur(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
                 gtol: float = 1e-12, max_nfev: int | None = None, progress: bool = False) -> SolverRecord:
     """Solve Eq. (21) of ``problem`` (a :class:`~cdprlib.calibration.problem.CalibrationProblem`)
     from x0 (ns + 6 lam,) by :func:`schur_least_squares` with the Jacobian strategy ``jacobian``
-    (:data:`cdprlib.calibration.jacobians.STRATEGIES`), at most :data:`MAX_ITERATIONS` steps;
+    (:data:`cdprlib.calibration.jacobians.STRATEGIES`), at most :data:`MAX_ITERATIONS` steps, with
+    the problem's prior (``problem.prior``, :mod:`cdprlib.calibration.prior`) if any;
     ``progress``: a bar of the iterations on stderr."""
     strategy = STRATEGIES[jacobian]
     s0, P0 = problem.split_x(x0)
     rec = schur_least_squares(problem.residual_state, lambda point: strategy(problem, point), s0, P0,
                               ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev, progress=progress,
                               desc="calibration, Eq. (21)", max_iter=MAX_ITERATIONS,
-                              constant_A=constant_shared_block(problem, jacobian))
+                              constant_A=constant_shared_block(problem, jacobian), prior=problem.prior)
     if rec.blocks is not None:
         rec.jac = problem.assemble(*rec.blocks)
     return rec
@@ -553,8 +577,12 @@ def solve_scipy(problem, x0, *, jacobian: str = "analytic", ftol: float = 1e-12,
     """Solve Eq. (21) from x0 by :func:`scipy.optimize.least_squares` (trf), the reference path;
     ``progress``: a bar of the residual evaluations (and the cost) on stderr.
 
-    Raises ValueError when the model is not defined at x0 (scipy would fail obscurely).
+    Raises ValueError when the model is not defined at x0 (scipy would fail obscurely), and
+    for a problem with a prior (the reference path solves Eq. 21 as printed).
     """
+    if problem.prior is not None:
+        raise ValueError("method 'scipy' does not take a prior (the MAP of a group with a prior, "
+                         f"{', '.join(problem.prior.scales)}): use method 'schur'")
     if not np.isfinite(problem.residual(x0)).all():
         raise ValueError("the initial guess is outside the region where the model is defined")
     kw = dict(method="trf", ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=max_nfev)

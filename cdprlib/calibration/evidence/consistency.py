@@ -129,12 +129,15 @@ def noise_weighted_residuals(r, A, B, w):
     return r + A @ ds + np.einsum("kmi,ki->km", B, dp)
 
 
-def consistency(problem, r, noise, declared: bool, blocks=None) -> Consistency:
+def consistency(problem, r, noise, declared: bool, blocks=None, s=None) -> Consistency:
     """The residuals ``r`` (lam, m, unweighted) at the solution of ``problem`` against ``noise``
     (a :class:`cdprlib.noise.MeasurementModel`; ``declared``: the user's, or the default).
 
     blocks : (A, B) the Jacobian blocks at the solution, weighted as the problem: with them an
         unweighted problem is tested by its noise-weighted fit (module docstring).
+    s : (ns,) the shared unknowns at the solution: with a prior on the problem
+        (:mod:`cdprlib.calibration.prior`), its whitened rows are part of the MAP's chi-square,
+        one degree of freedom each.
     """
     rs, lam, n = problem.row_slices, problem.lam, problem.n
     rms = {RMS_KEYS[kind]: (float(np.sqrt(np.mean(r[:, sl] ** 2))) if sl.stop > sl.start else 0.0)
@@ -163,6 +166,9 @@ def consistency(problem, r, noise, declared: bool, blocks=None) -> Consistency:
     # shared ones); every accelerometer row counts (module docstring)
     dof = int(meas.sum()) * lam - (problem.ns + n * lam)
     chi2 = float(np.sum(z ** 2))
+    if problem.prior is not None and s is not None:
+        chi2 += float(np.sum(problem.prior.rows(s) ** 2))
+        dof += problem.prior.count
     p_value = chi2_tail(chi2, dof)
     consistent = bool(p_value >= CONSISTENCY_LEVEL)
     note = ""

@@ -90,7 +90,7 @@ def project_out(B: np.ndarray, X: np.ndarray) -> np.ndarray:
     return X - Qb @ (np.swapaxes(Qb, 1, 2) @ X)
 
 
-def shared_covariance(A, B, row_std, *, exact_limit: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def shared_covariance(A, B, row_std, *, exact_limit: bool = False, prior_information=None) -> tuple[np.ndarray, np.ndarray]:
     """Covariance of the shared unknowns s of the linearised weighted least squares (sandwich form).
 
     Parameters
@@ -101,6 +101,9 @@ def shared_covariance(A, B, row_std, *, exact_limit: bool = False) -> tuple[np.n
         residual row (weight times the row's noise std; 0 for the exact F3 rows).
     exact_limit : treat the rows with ``row_std == 0`` as exact constraints (the limit of
         an infinite weight on them) instead of using their weights.
+    prior_information : optional (ns,) the information 1 / std^2 of a Gaussian prior on s
+        (:class:`cdprlib.calibration.prior.Prior`, 0 where none): its rows, whitened, add it
+        to S and, with unit variance, to the middle of the sandwich (the MAP's covariance).
 
     Returns
     -------
@@ -130,6 +133,9 @@ def shared_covariance(A, B, row_std, *, exact_limit: bool = False) -> tuple[np.n
     S = np.einsum("kmi,kmj->ij", A, QA)
     S = 0.5 * (S + S.T)
     mid = np.einsum("kmi,km,kmj->ij", QA, sd ** 2, QA)
+    if prior_information is not None:
+        L = np.diag(np.asarray(prior_information, float))
+        S, mid = S + L, mid + L
     Sinv = np.linalg.inv(S)
     cov = Sinv @ mid @ Sinv
     return 0.5 * (cov + cov.T), S
@@ -225,14 +231,16 @@ def problem_covariance(problem: CalibrationProblem, A, B, s, p0, row_sd, start_s
         rows, 0 elsewhere.
     exact_limit : treat the F3 rows as exact constraints (w3 -> infinity) instead of their weight.
 
-    cov_s is the sandwich covariance of :func:`shared_covariance`; cov_p0 = M cov_s M^T +
+    cov_s is the sandwich covariance of :func:`shared_covariance` (with the problem's prior, if
+    any: the MAP's covariance); cov_p0 = M cov_s M^T +
     G C0 G^T with M, G of :func:`start_map` and C0 = diag(start_sd^2) (module docstring).
     """
     lam, m = problem.lam, problem.m
     w = np.ones((lam, m)) if problem.w is None else np.asarray(problem.w, float)
     sd = np.asarray(row_sd, float)
     row_std_ = w * sd[None, :]
-    cov_s, S = shared_covariance(A, B, row_std_, exact_limit=exact_limit)
+    cov_s, S = shared_covariance(A, B, row_std_, exact_limit=exact_limit,
+                                 prior_information=None if problem.prior is None else problem.prior.information)
     M, G = start_map(problem, s, p0)
     if start_sd is None:
         start_sd = np.zeros(m)

@@ -99,6 +99,12 @@ class Diagnostics:
         the residuals'), through the start-pose map; NaN when not identifiable.
     report : the identifiability report at the solution
         (:class:`~cdprlib.calibration.evidence.identifiability.IdentifiabilityReport`).
+    prior : with a prior on the groups (:mod:`cdprlib.calibration.prior`; the identifiability
+        above is the MAP's), ``{"scales", "identifiable_without_prior",
+        "condition_number_without_prior", "variance_ratio", "against_prior"}``: the data's own
+        identifiability, the posterior-to-prior variance of each parameter (near 1: the prior
+        decides it) and the groups whose estimate is more than 2 prior standard deviations
+        from its mean; None without a prior.
     """
 
     identifiable: bool
@@ -130,6 +136,7 @@ class Diagnostics:
     p0_bias: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
     report: object = None
     consistency_tested: str = "fit"
+    prior: dict | None = None
 
 
 def _weakest_sentence(problem, parts: dict) -> str:
@@ -286,14 +293,15 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
     s, P = problem.split_x(x)
     A, B = blocks if blocks is not None else problem.pattern.blocks(jac)
     notes: list[str] = []
-    ident = identifiability(A, B, problem.shared_slices)
+    prior = problem.prior
+    ident = identifiability(A, B, problem.shared_slices, None if prior is None else prior.information)
     identifiable = bool(ident.smallest >= IDENTIFIABILITY_TOL)
     if not identifiable:
         notes.append(f"not identifiable (smallest scaled singular value {ident.smallest:.1e} relative to the "
                      f"largest, below {IDENTIFIABILITY_TOL:g}): {_weakest_sentence(problem, ident.weakest_parts)}")
     st = problem.evaluate(P, s)
     r = problem.residual_at(s, st, weighted=False)
-    cons = consistency(problem, r, noise, declared, blocks=(A, B))
+    cons = consistency(problem, r, noise, declared, blocks=(A, B), s=s)
     if cons.note:
         notes.append(cons.note)
     if cons.outliers:
@@ -313,6 +321,7 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
     nan_n = np.full(problem.n, np.nan)
     std = {name: unc.shared_std.get(name, unc.derived.get(name, nan_n)) for name in ("sigma0", "l0")}
     report = identifiability_report(problem, x, noise if declared else None, blocks=(A, B), ident=ident)
+    prior_doc = None if prior is None else _prior_evidence(problem, A, B, s, unc.shared_std, notes)
     return Diagnostics(
         identifiable=identifiable, condition_number=float(ident.condition_number), weakest_parts=ident.weakest_parts,
         residual_rms=cons.residual_rms, standardized=cons.standardized, rows=cons.rows, outliers=cons.outliers,
@@ -321,6 +330,26 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
         sigma0_std=np.asarray(std["sigma0"]), uncertainty_source=unc.source, p0_std_covariance=unc.p0_cov,
         p0_std_jackknife=unc.jk_p0, admissible=adm.admissible, min_tension=adm.min_tension,
         min_tension_at=adm.min_tension_at, min_tension_std=adm.min_tension_std, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
-        report=report, consistency_tested=cons.tested,
+        report=report, consistency_tested=cons.tested, prior=prior_doc,
     )
+
+
+def _prior_evidence(problem, A, B, s, shared_std: dict, notes: list) -> dict:
+    """The prior's part of the evidence (``Diagnostics.prior``); its findings appended to ``notes``."""
+    prior = problem.prior
+    alone = identifiability(A, B, problem.shared_slices)
+    by_data = bool(alone.smallest >= IDENTIFIABILITY_TOL)
+    cov_diag = np.concatenate([np.asarray(shared_std.get(name, np.full(sl.stop - sl.start, np.nan)), float) ** 2
+                               for name, sl in problem.shared_slices.items()])
+    ratio = prior.variance_ratio(np.diag(cov_diag), problem.shared_slices)
+    against = prior.against(s, problem.shared_slices)
+    if not by_data:
+        notes.append(f"identifiable only with the prior on {', '.join(prior.scales)} (the data alone: condition "
+                     f"number {alone.condition_number:.2e}): the prior decides part of the answer")
+    for g in against:
+        notes.append(f"{g} is pushed against its prior (an estimate more than 2 prior standard deviations, "
+                     f"{prior.scales[g]:g}, from nominal): the data want more than the prior allows")
+    return {"scales": dict(prior.scales), "identifiable_without_prior": by_data,
+            "condition_number_without_prior": float(alone.condition_number), "variance_ratio": ratio,
+            "against_prior": against}
 

@@ -111,8 +111,9 @@ def weakest_parts(v: np.ndarray, ns: int, shared: dict | None = None) -> dict:
     return out
 
 
-def _lanczos_largest(As, Bs, ev_V, V) -> float:
-    """The largest eigenvalue of the scaled J^T J (Lanczos on the operator J^T J)."""
+def _lanczos_largest(As, Bs, ev_V, V, Ls=None) -> float:
+    """The largest eigenvalue of the scaled J^T J (Lanczos on the operator J^T J); ``Ls`` (ns,):
+    the scaled information of a prior on s, added to the diagonal of its block."""
     lam, m, ns = As.shape
     size = ns + 6 * lam
 
@@ -120,7 +121,10 @@ def _lanczos_largest(As, Bs, ev_V, V) -> float:
         x = np.asarray(x, dtype=float).ravel()
         xs, xp = x[:ns], x[ns:].reshape(lam, 6)
         y = np.einsum("kmi,i->km", As, xs) + np.einsum("kmj,kj->km", Bs, xp)  # J x
-        return np.concatenate([np.einsum("kmi,km->i", As, y), np.einsum("kmj,km->kj", Bs, y).ravel()])
+        ys = np.einsum("kmi,km->i", As, y)
+        if Ls is not None:
+            ys = ys + Ls * xs
+        return np.concatenate([ys, np.einsum("kmj,km->kj", Bs, y).ravel()])
 
     op = sla.LinearOperator((size, size), matvec=matvec, dtype=float)
     v0 = np.ones(size) / math.sqrt(size)
@@ -152,7 +156,7 @@ def _lanczos_smallest(W, Vinv, VW, Sinv) -> tuple[float, np.ndarray]:
     return 1.0 / float(mu[0]), vec[:, 0] / np.linalg.norm(vec[:, 0])
 
 
-def identifiability(A, B, shared: dict | None = None) -> Identifiability:
+def identifiability(A, B, shared: dict | None = None, prior_information=None) -> Identifiability:
     """Condition of the column-scaled Jacobian (22) from its blocks, without forming it.
 
     A (lam, m, ns), B (lam, m, 6): the (weighted) blocks. ``shared``: the groups of the ns
@@ -165,12 +169,17 @@ def identifiability(A, B, shared: dict | None = None) -> Identifiability:
     (:func:`jacobian_spectrum`) takes tens. A zero column, a singular pose block or a
     singular Schur complement is reported as an infinite condition number with the
     direction that causes it.
+
+    prior_information : optional (ns,), the information 1 / std^2 of a Gaussian prior on s
+    (:class:`cdprlib.calibration.prior.Prior`): its rows, whitened, are part of J (the MAP's
+    conditioning); without it, the data's alone.
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
     lam, m, ns = A.shape
     size = ns + 6 * lam
-    dA = np.sqrt(np.einsum("kmi,kmi->i", A, A))
+    info = np.zeros(ns) if prior_information is None else np.asarray(prior_information, float)
+    dA = np.sqrt(np.einsum("kmi,kmi->i", A, A) + info)
     dB = np.sqrt(np.einsum("kmi,kmi->ki", B, B))
     scale = np.concatenate([dA, dB.ravel()])
     tiny = scale <= 1e-300
@@ -182,8 +191,12 @@ def identifiability(A, B, shared: dict | None = None) -> Identifiability:
     V = np.swapaxes(Bs, 1, 2) @ Bs  # (lam, 6, 6)
     W = np.swapaxes(Bs, 1, 2) @ As  # (lam, 6, ns)
     U = np.einsum("kmi,kmj->ij", As, As)
+    Ls = None
+    if prior_information is not None:
+        Ls = info / dA ** 2
+        U = U + np.diag(Ls)
     ev_V = np.linalg.eigvalsh(V)  # (lam, 6) ascending
-    lmax = _lanczos_largest(As, Bs, ev_V, V)
+    lmax = _lanczos_largest(As, Bs, ev_V, V, Ls)
     largest = math.sqrt(lmax)
     if (ev_V[:, 0] <= 1e-14 * ev_V[:, -1]).any():  # a pose not determined by its own rows
         k = int(np.argmin(ev_V[:, 0] / ev_V[:, -1]))
@@ -287,7 +300,8 @@ def _shares(problem, v) -> dict:
 
 def identifiability_report(problem: CalibrationProblem, x, noise=None, blocks=None,
                            ident: Identifiability | None = None) -> IdentifiabilityReport:
-    """The identifiability of ``problem`` at x (ns + 6 lam,) (module docstring).
+    """The identifiability of ``problem`` at x (ns + 6 lam,) (module docstring), with the
+    problem's prior if it has one (its rows part of the Jacobian: the MAP's).
 
     blocks : optional (A, B), the weighted blocks of Eq. (22) at x (computed when omitted);
     ident : optional, :func:`identifiability` of them (computed when omitted).
@@ -303,7 +317,8 @@ def identifiability_report(problem: CalibrationProblem, x, noise=None, blocks=No
     if not count["enough"]:
         return refuse(count_sentence(problem.n, problem.lam, problem.sensors, problem.estimate))
     A, B = problem.blocks(x) if blocks is None else blocks
-    dA = np.sqrt(np.einsum("kmi,kmi->i", A, A))
+    info = None if problem.prior is None else problem.prior.information
+    dA = np.sqrt(np.einsum("kmi,kmi->i", A, A) + (0.0 if info is None else info))
     if (dA <= 1e-300).any():
         j = int(np.argmax(dA <= 1e-300))
         name = next(k for k, sl in problem.shared_slices.items() if sl.start <= j < sl.stop)
@@ -314,7 +329,7 @@ def identifiability_report(problem: CalibrationProblem, x, noise=None, blocks=No
                       weakest=_shares(problem, v))
     if (np.einsum("kmi,kmi->ki", B, B) <= 1e-300).any():
         return refuse("not identifiable: a pose coordinate does not enter the residual")
-    ident = identifiability(A, B, problem.shared_slices) if ident is None else ident
+    ident = identifiability(A, B, problem.shared_slices, info) if ident is None else ident
     if ident.shared_weakest.size == 0:
         return refuse("not identifiable: a pose is not determined by its own rows")
     sv, weakest = ident.shared_singular_values, _shares(problem, ident.shared_weakest / dA)
@@ -330,7 +345,7 @@ def identifiability_report(problem: CalibrationProblem, x, noise=None, blocks=No
     wrow = np.ones((problem.lam, problem.m)) if problem.w is None else problem.w
     row_sd = wrow * row_std(problem.row_slices, problem.m, noise)[None, :]
     try:
-        cov, _ = shared_covariance(A, B, row_sd)
+        cov, _ = shared_covariance(A, B, row_sd, prior_information=info)
         d = np.sqrt(np.clip(np.diag(cov), 0.0, None))
         std = {k: d[sl] for k, sl in problem.shared_slices.items()}
     except (np.linalg.LinAlgError, ValueError):
