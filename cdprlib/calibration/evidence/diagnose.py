@@ -43,7 +43,7 @@ from ...noise import DEFAULT_NOISE, MeasurementModel, row_std
 from .admissibility import admissibility, tension_std
 from .bias import second_order_bias
 from .consistency import OUTLIER_THRESHOLD, consistency
-from .covariance import problem_covariance, start_map
+from .covariance import problem_covariance, shared_covariance, start_map
 from .identifiability import IDENTIFIABILITY_TOL, identifiability, identifiability_report
 from .jackknife import jackknife, jackknife_std
 from .noise_estimate import residual_noise
@@ -201,7 +201,8 @@ def _uncertainty(problem, x, s, p0, A, B, r, noise, declared, identifiable) -> _
         p0_std, shared_std = nan6, nan_s
     p0_cov, notes = p0_std, []
     try:
-        ds, dp0 = jackknife(A, B, r if problem.w is None else r * problem.w, M)
+        ds, dp0 = jackknife(A, B, r if problem.w is None else r * problem.w, M,
+                            None if problem.prior is None else problem.prior.information)
         jk_s = jackknife_std(ds)
         # the noise of the start's own readings (accelerometer, load cells) moves p0 but is in
         # no set that the jackknife leaves out: its predicted part is added in quadrature
@@ -321,7 +322,7 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
     nan_n = np.full(problem.n, np.nan)
     std = {name: unc.shared_std.get(name, unc.derived.get(name, nan_n)) for name in ("sigma0", "l0")}
     report = identifiability_report(problem, x, noise if declared else None, blocks=(A, B), ident=ident)
-    prior_doc = None if prior is None else _prior_evidence(problem, A, B, s, unc.shared_std, notes)
+    prior_doc = None if prior is None else _prior_evidence(problem, A, B, s, noise, notes)
     return Diagnostics(
         identifiable=identifiable, condition_number=float(ident.condition_number), weakest_parts=ident.weakest_parts,
         residual_rms=cons.residual_rms, standardized=cons.standardized, rows=cons.rows, outliers=cons.outliers,
@@ -334,14 +335,20 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
     )
 
 
-def _prior_evidence(problem, A, B, s, shared_std: dict, notes: list) -> dict:
-    """The prior's part of the evidence (``Diagnostics.prior``); its findings appended to ``notes``."""
+def _prior_evidence(problem, A, B, s, noise, notes: list) -> dict:
+    """The prior's part of the evidence (``Diagnostics.prior``); its findings appended to ``notes``.
+    The variance ratio is that of the MAP's covariance under ``noise`` (declared, or the
+    default: the noise the prior's weight is relative to), not inflated by the residuals."""
     prior = problem.prior
     alone = identifiability(A, B, problem.shared_slices)
     by_data = bool(alone.smallest >= IDENTIFIABILITY_TOL)
-    cov_diag = np.concatenate([np.asarray(shared_std.get(name, np.full(sl.stop - sl.start, np.nan)), float) ** 2
-                               for name, sl in problem.shared_slices.items()])
-    ratio = prior.variance_ratio(np.diag(cov_diag), problem.shared_slices)
+    w = np.ones((problem.lam, problem.m)) if problem.w is None else problem.w
+    try:
+        cov_s, _ = shared_covariance(A, B, w * row_std(problem.row_slices, problem.m, noise)[None, :],
+                                     prior_information=prior.information)
+    except (np.linalg.LinAlgError, ValueError):
+        cov_s = np.full((problem.ns, problem.ns), np.nan)
+    ratio = prior.variance_ratio(cov_s, problem.shared_slices)
     against = prior.against(s, problem.shared_slices)
     if not by_data:
         notes.append(f"identifiable only with the prior on {', '.join(prior.scales)} (the data alone: condition "

@@ -16,7 +16,7 @@ from .covariance import project_out
 __all__ = ["jackknife", "jackknife_std"]
 
 
-def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
+def jackknife(A, B, r, M, prior_information=None) -> tuple[np.ndarray, np.ndarray]:
     """Leave-one-set-out changes of [sigma0; l0] and p0, linearised at a solution.
 
     Parameters
@@ -25,6 +25,8 @@ def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
         The weighted Jacobian blocks and residual at the solution of Eq. (21).
     M : (6, ns)
         The start-pose map of Eq. (15) at p0 (:func:`cdprlib.calibration.evidence.covariance.start_map`).
+    prior_information : optional (ns,), the information of a Gaussian prior on s
+        (:class:`cdprlib.calibration.prior.Prior`): its rows are in every fit, never left out.
 
     Returns
     -------
@@ -33,7 +35,8 @@ def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
         step from the solution for the problem without set k. At the solution the gradient
         vanishes (B_k^T r_k = 0 for every pose, sum_k A_k^T r_k = 0 for s), so without set k
         the gradient on s is -A_k^T r_k and the step is ds_k = S_{-k}^{-1} A_k^T r_k with
-        S_{-k} = S - A_k^T Q_k A_k (the reduced information without set k).
+        S_{-k} = S - A_k^T Q_k A_k (the reduced information without set k; S holds the prior's
+        information, whose gradient is part of the sum that vanishes at the solution).
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -41,6 +44,8 @@ def jackknife(A, B, r, M) -> tuple[np.ndarray, np.ndarray]:
     QA = project_out(B, A)
     Sk = np.einsum("kmi,kmj->kij", A, QA)  # (lam, ns, ns)
     S = Sk.sum(axis=0)
+    if prior_information is not None:
+        S = S + np.diag(np.asarray(prior_information, float))
     g = np.einsum("kmi,km->ki", QA, r)  # A_k^T Q_k r_k (= A_k^T r_k at the solution)
     ds = np.linalg.solve(S[None] - Sk, g[..., None])[..., 0]
     return ds, ds @ np.asarray(M, dtype=float).T
