@@ -60,7 +60,7 @@ from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from .kinematics import inverse_kinematics
 from .io.logs import MeasurementLog
 from .noise import MeasurementModel
-from .pulley_torque import misalignment, stiffness, torques
+from .pulley_torque import friction_torque, misalignment, stiffness, swivel_motion, torques
 from .statics import specific_force
 
 __all__ = [
@@ -156,6 +156,7 @@ class Acquisition:
     model : the :class:`MeasurementModel` used; seed : its seed.
     swivel_torque : (2n,) the pulleys' torques [a_1, b_1, ...] (N m) that turned them out of the
         cables' planes, or None (free pulleys, Eqs. 2-3).
+    swivel_friction : (n,) the friction torques of their hinges (N m), or None.
     """
 
     T: np.ndarray
@@ -169,6 +170,7 @@ class Acquisition:
     model: MeasurementModel = field(default_factory=MeasurementModel)
     seed: int | None = None
     swivel_torque: np.ndarray | None = None
+    swivel_friction: np.ndarray | None = None
 
     @property
     def lam(self) -> int:
@@ -205,7 +207,8 @@ class Acquisition:
             "sigma0": self.sigma0.tolist(),
             "l0": self.l0.tolist(),
             "poses": self.poses[1:].tolist(),
-        } | ({} if self.swivel_torque is None else {"swivel_torque": np.asarray(self.swivel_torque).tolist()})
+        } | ({} if self.swivel_torque is None else {"swivel_torque": np.asarray(self.swivel_torque).tolist()}) \
+          | ({} if self.swivel_friction is None else {"swivel_friction": np.asarray(self.swivel_friction).tolist()})
 
 
 def _quantized_increment(x: np.ndarray, q: float, rng: np.random.Generator) -> np.ndarray:
@@ -297,6 +300,7 @@ def simulate_acquisition(
     tol: float = 1e-12,
     progress: bool = False,
     swivel_torque=None,
+    swivel_friction=None,
 ) -> Acquisition:
     """Simulate the acquisition procedure of Sec. 4 on ``robot``.
 
@@ -319,6 +323,9 @@ def simulate_acquisition(
         delta_i, balanced by the cable's restoring torque at the true tensions, and its
         encoder reads sigma_i + delta_i. The platform and the cable lengths are those of
         the aligned pulleys (the model's first order).
+    swivel_friction : optional (n,) friction torques f_i >= 0 (N m) of the pulleys' hinges: moving
+        into a set, pulley i stops short of its balance by f_i (:func:`cdprlib.pulley_torque.friction_torque`,
+        the motion from its true swivel angles, :func:`cdprlib.pulley_torque.swivel_motion`).
 
     Returns
     -------
@@ -348,20 +355,34 @@ def simulate_acquisition(
     poses, margin = follow_equilibria(robot, T_act, p_start, tol=tol, progress=progress)
     kin = inverse_kinematics(robot, poses)
     sigma = unwrapped_sigma(kin.sigma)
-    torque = None
-    if swivel_torque is not None:
-        torque = np.asarray(swivel_torque, float).ravel()
-        if torque.shape != (2 * robot.n,) or not np.isfinite(torque).all():
-            raise ValueError(f"swivel_torque must be 2n = {2 * robot.n} finite values [a_1, b_1, ...] N m, got "
-                             f"{np.asarray(swivel_torque).tolist()!r}")
-        a, b = torques(torque, robot.n)
-        sigma = sigma + misalignment(kin.sigma, stiffness(robot, kin, T_act), a, b)
+    torque = _pulley_values(swivel_torque, 2 * robot.n, "swivel_torque", "[a_1, b_1, ...]")
+    friction = _pulley_values(swivel_friction, robot.n, "swivel_friction", "[f_1, ..., f_n] >= 0")
+    if friction is not None and (friction < 0).any():
+        raise ValueError(f"swivel_friction must be >= 0, got {friction.tolist()!r}")
+    if torque is not None or friction is not None:
+        a, b = (0.0, 0.0) if torque is None else torques(torque, robot.n)
+        c = 0.0 if friction is None else friction_torque(friction, swivel_motion(sigma - sigma[0]))
+        delta = misalignment(kin.sigma, stiffness(robot, kin, T_act), a, b, c)
+        if not np.isfinite(delta).all():
+            k = int(np.argwhere(~np.isfinite(delta))[0, 0])
+            raise AcquisitionError(f"k = {k}: a pulley's torque exceeds the cable's restoring torque (no balance)", k=k)
+        sigma = sigma + delta
     l = kin.l
     dl, dsigma = measure(l, sigma, model, seed)
     return Acquisition(
         T=T, T_actual=T_act, poses=poses, sigma=sigma, l=l, dl=dl, dsigma=dsigma, margin=margin,
-        model=model, seed=seed, swivel_torque=torque,
+        model=model, seed=seed, swivel_torque=torque, swivel_friction=friction,
     )
+
+
+def _pulley_values(values, count: int, name: str, what: str) -> np.ndarray | None:
+    """``values`` as a float array of ``count`` finite values, or None; ValueError otherwise."""
+    if values is None:
+        return None
+    v = np.asarray(values, float).ravel()
+    if v.shape != (count,) or not np.isfinite(v).all():
+        raise ValueError(f"{name} must be {count} finite values {what} N m, got {np.asarray(values).tolist()!r}")
+    return v
 
 
 #: The sensors a simulated log can record (:func:`sensor_log`); the T columns are always there.

@@ -33,7 +33,10 @@ Derived, and checked against this module, in :mod:`cdprlib.symbolic.torque`.
     D_i = \kappa_i + a_i \sin\sigma_i - b_i \cos\sigma_i,
 
 the branch with D_i > 0, which is the stable one whenever kappa_i > sqrt(a_i^2 + b_i^2)
-(the cable stiffer than the bracket's torque). The swivel encoder reads sigma_i + delta_i,
+(the cable stiffer than the bracket's torque). A torque c_i that does not depend on the
+pulley's angle (the hinge's friction, -f_i times the sign of the swivel motion into the
+set, :func:`friction_torque`) adds to the balance: then D_i sin(delta_i) - N_i cos(delta_i) = c_i,
+delta_i = atan2(N_i, D_i) + asin(c_i / sqrt(N_i^2 + D_i^2)). The swivel encoder reads sigma_i + delta_i,
 so Eq. (19) becomes wrap(sigma_i(p_k) + delta_i(p_k) - sigma^0_i - Delta sigma*_{k,i})
 (:func:`cdprlib.calibration.blocks.swivel.swivel_residual`). The cable's length and its
 force on the platform are those of the aligned pulley: the misalignment changes the length
@@ -47,7 +50,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["torques", "stiffness", "stiffness_gradient", "misalignment", "misalignment_partials"]
+__all__ = ["torques", "stiffness", "stiffness_gradient", "misalignment", "misalignment_partials", "friction_torque",
+           "MOTION_DEADBAND", "swivel_motion"]
 
 
 def torques(values, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -86,27 +90,62 @@ def stiffness_gradient(robot, kin, T) -> tuple[np.ndarray, np.ndarray]:
     return r * c1 * kin.s / rho, g
 
 
-def misalignment(sigma, kappa, a, b) -> np.ndarray:
-    """delta = atan2(N, D) (..., n), rad: the pulleys' turn out of the cable's plane where
-    -kappa sin(delta) + a cos(sigma + delta) + b sin(sigma + delta) = 0 (module docstring).
+def misalignment(sigma, kappa, a, b, c=0.0) -> np.ndarray:
+    """delta (..., n), rad: the pulleys' turn out of the cable's plane where
+    -kappa sin(delta) + a cos(sigma + delta) + b sin(sigma + delta) + c = 0 (module docstring):
+    delta = atan2(N, D) + asin(c / sqrt(N^2 + D^2)).
 
     sigma : (..., n) the swivel angles of Eq. (3); kappa : (..., n) :func:`stiffness`; a, b : the
-    torques, broadcastable, N m.
+    bracket's torques, c : a torque independent of the pulley's angle (the hinge's friction,
+    :func:`friction_torque`), broadcastable, N m. NaN where no balance exists (|c| above the
+    largest restoring torque sqrt(N^2 + D^2)).
     """
     cs, sn = np.cos(sigma), np.sin(sigma)
-    return np.arctan2(a * cs + b * sn, kappa + a * sn - b * cs)
+    N = a * cs + b * sn
+    D = kappa + a * sn - b * cs
+    delta = np.arctan2(N, D)
+    if np.any(c != 0.0):
+        with np.errstate(invalid="ignore"):
+            delta = delta + np.arcsin(c / np.sqrt(N * N + D * D))
+    return delta
 
 
-def misalignment_partials(sigma, kappa, a, b) -> dict:
-    """The partial derivatives of :func:`misalignment`: ``{"sigma", "kappa", "a", "b"}``, each (..., n).
+def misalignment_partials(sigma, kappa, a, b, c=0.0) -> dict:
+    """The partial derivatives of :func:`misalignment`: ``{"sigma", "kappa", "a", "b", "c"}``, each (..., n).
 
-    With N, D of the module docstring and E = N^2 + D^2: d delta = (D dN - N dD) / E, where
-    dN/dsigma = kappa - D, dD/dsigma = N, dN/da = cos sigma, dD/da = sin sigma, dN/db = sin sigma,
-    dD/db = -cos sigma, dD/dkappa = 1.
+    With N, D of the module docstring and E = N^2 + D^2: d delta = (D dN - N dD) / E +
+    (dc - c (N dN + D dD) / E) / sqrt(E - c^2), where dN/dsigma = kappa - D, dD/dsigma = N,
+    dN/da = cos sigma, dD/da = sin sigma, dN/db = sin sigma, dD/db = -cos sigma, dD/dkappa = 1.
     """
     cs, sn = np.cos(sigma), np.sin(sigma)
     N = a * cs + b * sn
     D = kappa + a * sn - b * cs
     E = N * N + D * D
-    return {"sigma": (D * (kappa - D) - N * N) / E, "kappa": -N / E, "a": (D * cs - N * sn) / E,
-            "b": (D * sn + N * cs) / E}
+    c = np.asarray(c, float)
+    with np.errstate(invalid="ignore"):
+        q = 1.0 / np.sqrt(E - c * c)  # the asin term's factor (1/sqrt(E) when c = 0)
+    parts = {"sigma": (kappa - D, N), "kappa": (0.0, 1.0), "a": (cs, sn), "b": (sn, -cs)}
+    out = {k: (D * dN - N * dD) / E - c * q * (N * dN + D * dD) / E for k, (dN, dD) in parts.items()}
+    out["c"] = q + 0.0 * E
+    return out
+
+
+#: A pulley whose swivel angle changed by at most this much since the previous set did not move
+#: (rad): two counts of a 16-bit swivel encoder. Its friction torque is then taken as zero.
+MOTION_DEADBAND = 2.0 * 2.0 * np.pi / 2 ** 16
+
+
+def friction_torque(f, motion) -> np.ndarray:
+    """The hinge's friction torque -f_i m_{k,i} (..., n), N m: f (n,) >= 0 the friction of each
+    pulley, motion (..., n) the sign of its swivel motion into the set (+1, -1, or 0 when it did
+    not move; :func:`swivel_motion`). Friction opposes the motion, so the pulley stops short of its
+    balance, on the side it came from."""
+    return -np.asarray(f, float) * motion
+
+
+def swivel_motion(dsigma, deadband: float = MOTION_DEADBAND) -> np.ndarray:
+    """(K, n) the sign of each pulley's swivel motion into each row of the increments dsigma
+    (K, n), rad, from the previous row (from zero for the first): 0 where it moved by at most
+    ``deadband`` rad (static friction holds it anywhere within +-f then; no torque is assumed)."""
+    d = np.diff(np.vstack([np.zeros((1, dsigma.shape[-1])), np.asarray(dsigma, float)]), axis=0)
+    return np.where(np.abs(d) > deadband, np.sign(d), 0.0)

@@ -29,6 +29,7 @@ FD_CASES = {
     "winch_scale": (("swivel", "length"), ("winch-scale",)),
     "swivel_axis": (("swivel", "length", "accelerometer", "tension"), ("swivel-axis",)),
     "swivel_torque": (("swivel", "length"), ("swivel-torque",)),
+    "swivel_friction": (("swivel", "length"), ("swivel-torque", "swivel-friction")),
 }
 
 #: geometric measurement block -> the key of its pose Jacobian in cdprlib.symbolic.numeric.reference.
@@ -58,7 +59,8 @@ def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
         return None
     s = problem.layout.pack_shared(rng.normal(0, 1, n), rng.uniform(1, 2, n), winch_scale=rng.uniform(0.95, 1.05, n),
                                    swivel_axis=rng.uniform(-0.05, 0.05, 2 * n),
-                                   swivel_torque=rng.uniform(-0.05, 0.05, 2 * n))
+                                   swivel_torque=rng.uniform(-0.01, 0.01, 2 * n),
+                                   swivel_friction=rng.uniform(0.0, 0.005, n))
     return problem, problem.join_x(s, P)
 
 
@@ -105,7 +107,7 @@ def test_swivel_torque_rows_match_finite_differences_with_tilted_pulleys(seed, n
     misalignment delta (the tensions and the geometry in kappa): the whole Jacobian, pose and
     shared columns, against central differences, with the swivel-axis tilts estimated too (their
     rates of kappa go through Rates.cable of the tilts)."""
-    case = _random_problem(seed, n, ("swivel", "length", "tension"), ("swivel-axis", "swivel-torque"))
+    case = _random_problem(seed, n, ("swivel", "length", "tension"), ("swivel-axis", "swivel-torque", "swivel-friction"))
     assume(case is not None)
     problem, x = case
     J = problem.jacobian(x).toarray()
@@ -141,7 +143,7 @@ def test_geometric_block_matches_the_symbolic_derivation(module, seed, n):
 def test_the_registry_lists_every_block_once():
     """The measurement blocks in row order, the groups in shared order, each module once."""
     assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension"]
-    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque"]
+    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
 

@@ -289,11 +289,12 @@ class CalibrationProblem:
         r = self.residual_at(s, st)
         return None if r is None else (r, st)
 
-    def pose_block(self, st: PoseState, weighted: bool = True, s=None) -> np.ndarray:
+    def pose_block(self, st: PoseState, weighted: bool = True, s=None, readings=None) -> np.ndarray:
         """The pose blocks B_k (N, m, 6) of Eq. (22) at the poses of ``st``: each block's
         Jacobian of the pose rates (:func:`cdprlib.calibration.state.pose_rates`), times the row
         weights unless ``weighted`` is False. ``s`` (ns,): the shared unknowns, needed when an
-        estimated group changes the pose blocks (``swivel-torque``; ValueError without)."""
+        estimated group changes the pose blocks (``swivel-torque``, ``swivel-friction``; ValueError
+        without); ``readings``: the blocks' readings at the poses (default: the sets 1..lam)."""
         rates = pose_rates(self.robot, st, angular="accelerometer" in self.row_slices)
         shared = {}
         if self.layout.pointwise:
@@ -301,7 +302,8 @@ class CalibrationProblem:
                 raise ValueError(f"the pose blocks depend on the groups {', '.join(self.layout.pointwise)}: pass s")
             values = self.layout.shared(s)
             shared = {g: values[g] for g in self.layout.pointwise}
-        inp = BlockInput(robot=self.robot, state=st, lead=(st.F3.shape[0],), shared=shared, readings={})
+        inp = BlockInput(robot=self.robot, state=st, lead=(st.F3.shape[0],), shared=shared,
+                         readings=self.readings if readings is None else readings)
         B = np.empty((st.F3.shape[0], self.m, 6))
         for kind, rows in self.row_slices.items():
             B[:, rows] = MEASUREMENTS[kind].jacobian(inp, rates)
@@ -360,7 +362,7 @@ class CalibrationProblem:
         if st is None:
             return None
         A = self.shared_block(s, st, weighted=False, readings=self.start_readings)
-        return A[0], self.pose_block(st, weighted=False, s=s)[0]
+        return A[0], self.pose_block(st, weighted=False, s=s, readings=self.start_readings)[0]
 
     # ---- flat forms (scipy's least_squares, tests, linearisations)
     def residual(self, x) -> np.ndarray:

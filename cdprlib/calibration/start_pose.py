@@ -89,7 +89,7 @@ def start_pose(problem, s, poses, fallback=None, *, ftol: float = 1e-12, xtol: f
         return out[0] * w0, out[1]
 
     def blocks(point):
-        B = problem.pose_block(point.state, weighted=False, s=s)
+        B = problem.pose_block(point.state, weighted=False, s=s, readings=problem.start_readings)
         return A0, B if w0 is None else B * w0[..., None]
 
     size = np.einsum("ki,ki->k", problem.dl, problem.dl) + np.einsum("ki,ki->k", problem.dsigma, problem.dsigma)

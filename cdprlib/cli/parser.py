@@ -164,6 +164,9 @@ def _add_simulate(sub) -> None:
                     help="torques on the swivel pulleys, 2n values a_1 b_1 ... a_n b_n, N m: pulley i is turned "
                          "out of its cable's plane by a_i cos(phi) + b_i sin(phi) against the cable's restoring "
                          "torque (default: free pulleys)")
+    sm.add_argument("--swivel-friction", nargs="+", type=float, metavar="NM",
+                    help="friction torques of the swivel pulleys' hinges, n values f_i >= 0, N m: moving into a set, "
+                         "pulley i stops short of its balance by f_i (default: none)")
     sm.add_argument("--quantize", action="store_true", help="quantize dl and dsigma by the encoder resolutions")
     sm.add_argument("--swivel-bits", type=int, default=16, help="swivel encoder bits per turn (default 16)")
     sm.add_argument("--motor-bits", type=int, default=20, help="motor encoder bits per turn (default 20)")

@@ -51,10 +51,12 @@ def cmd_simulate(args) -> int:
     start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
     model = _model(args)
     torque = None if args.swivel_torque is None else floats(args.swivel_torque, "--swivel-torque", 2 * robot.n)
+    friction = None if args.swivel_friction is None else floats(args.swivel_friction, "--swivel-friction", robot.n)
     print(f"cdpr simulate: lambda = {args.lam}, T0 = {T0.tolist()} N, Tm = {Tm.tolist()} N"
           + ("" if model.ideal else f", measurement model {model.to_json()} (seed {args.seed})"), file=sys.stderr)
     acq = simulate_acquisition(robot, T0, Tm, args.lam, model=model, seed=args.seed, start_pose=start,
                                starts=args.starts, swivel_torque=torque,
+                               swivel_friction=friction,
                                progress=sys.stderr.isatty() if args.progress is None else args.progress)
     if args.sensors is None:
         log = acq.to_log(source=args.out)

@@ -19,8 +19,8 @@ block               rows    residual                                            
 
 The paper's calibration is the set swivel + length + equilibrium (:data:`DEFAULT_SENSORS`
 and the equilibrium, always). *Parameter groups* (:data:`GROUPS`, ``estimate=``) add shared
-unknowns: ``winch-scale`` (:mod:`.winch_scale`), ``swivel-axis`` (:mod:`.swivel_axis`) and
-``swivel-torque`` (:mod:`.swivel_torque`).
+unknowns: ``winch-scale`` (:mod:`.winch_scale`), ``swivel-axis`` (:mod:`.swivel_axis`),
+``swivel-torque`` (:mod:`.swivel_torque`) and ``swivel-friction`` (:mod:`.swivel_friction`).
 Each module follows the interface of :mod:`.base`; a new sensor or group is one new module
 registered in the two tables below. Every block's Jacobian is tested against finite
 differences (tests/test_blocks.py) and, for the geometric ones, against the symbolic
@@ -37,7 +37,8 @@ References: [IMC19]_, Eqs. (13), (18)-(28).
 
 from __future__ import annotations
 
-from . import accelerometer, equilibrium, length, swivel, swivel_axis, swivel_torque, tension, winch_scale
+from . import (accelerometer, equilibrium, length, swivel, swivel_axis, swivel_friction, swivel_torque, tension,
+               winch_scale)
 from .base import BlockInput
 
 __all__ = ["MEASUREMENTS", "SENSORS", "DEFAULT_SENSORS", "GROUPS", "PARAMETER_GROUPS", "REFUSED_GROUPS",
@@ -55,7 +56,8 @@ SENSORS = tuple(k for k in MEASUREMENTS if k != "equilibrium")
 DEFAULT_SENSORS = ("swivel", "length")
 
 #: The parameter groups of ``calibrate(estimate=...)``, in the order of the shared unknowns.
-GROUPS = {"winch-scale": winch_scale, "swivel-axis": swivel_axis, "swivel-torque": swivel_torque}
+GROUPS = {"winch-scale": winch_scale, "swivel-axis": swivel_axis, "swivel-torque": swivel_torque,
+          "swivel-friction": swivel_friction}
 
 #: The groups by name, with their one-line description.
 PARAMETER_GROUPS = {name: module.DESCRIPTION for name, module in GROUPS.items()}

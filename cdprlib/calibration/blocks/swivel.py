@@ -4,8 +4,9 @@ Incremental swivel encoders give each angle only up to its unknown start value s
 (a shared unknown of Eq. 21): sigma*_k = sigma^0 + Delta sigma*_k. The residual is wrapped to
 (-pi, pi]; the measured increments are unwrapped (encoder counts), so the wrap only removes
 whole turns. Log columns ``dsigma_1..dsigma_n`` (rad). Pose Jacobian: Eq. (23); the
-sigma^0 column is -I. With the ``swivel-torque`` group (:mod:`.swivel_torque`) the encoder
-reads sigma(p_k) + delta(p_k), the pulleys turned out of the cable's plane by their torques.
+sigma^0 column is -I. With the ``swivel-torque`` and ``swivel-friction`` groups (:mod:`.swivel_torque`,
+:mod:`.swivel_friction`) the encoder reads sigma(p_k) + delta(p_k), the pulleys turned out of
+the cable's plane by their torques.
 
 References: [IMC19]_, Eqs. (16), (19), (23).
 """
@@ -15,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...fgs import wrap_angle
-from ...pulley_torque import misalignment, stiffness, torques
+from ...pulley_torque import misalignment, stiffness
 from . import swivel_torque
 
 __all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
@@ -61,17 +62,16 @@ def residual(inp) -> np.ndarray:
     """The swivel rows (lead..., n) at the poses of ``inp`` (with the pulleys' torques when
     the ``swivel-torque`` group is estimated)."""
     sigma = inp.view(inp.state.kin.sigma)
-    torque = inp.shared.get(swivel_torque.NAME)
+    torque = swivel_torque.pulley_torques(inp)
     if torque is not None:
-        a, b = torques(torque, sigma.shape[-1])
         kappa = inp.view(stiffness(inp.robot, inp.state.kin, inp.state.T))
-        sigma = sigma + misalignment(sigma, kappa, a, b)
+        sigma = sigma + misalignment(sigma, kappa, *torque)
     return swivel_residual(sigma, inp.shared["sigma0"], inp.readings[KIND])
 
 
 def jacobian(inp, rates) -> np.ndarray:
     """d sigma / dq (N, n, q): with the pose rates, Eq. (23); d(sigma + delta)/dq with the
     ``swivel-torque`` group (:func:`.swivel_torque.swivel_rates`)."""
-    if swivel_torque.NAME in inp.shared:
+    if swivel_torque.NAME in inp.shared or swivel_torque.FRICTION in inp.shared:
         return swivel_torque.swivel_rates(inp, rates)
     return rates.dsigma

@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...pulley_torque import misalignment, misalignment_partials, stiffness, stiffness_gradient, torques
+from ...pulley_torque import (friction_torque, misalignment_partials, stiffness, stiffness_gradient, swivel_motion,
+                              torques)
 
 __all__ = ["NAME", "DESCRIPTION", "KINEMATIC", "POINT_COLUMNS", "PLAUSIBLE", "PLAUSIBLE_UNIT", "PRIOR", "size",
-           "nominal", "check", "pattern", "columns", "point_columns", "deviation", "describe", "stiffness_rates",
-           "swivel_rates"]
+           "nominal", "check", "pattern", "columns", "point_columns", "deviation", "describe", "FRICTION",
+           "pulley_torques", "stiffness_rates", "swivel_rates"]
 
 #: The group's name (a key of :data:`cdprlib.calibration.blocks.GROUPS`).
 NAME = "swivel-torque"
@@ -78,6 +79,29 @@ def columns(inp, kind: str) -> None:
     return None
 
 
+#: The name of the hinge-friction group (:mod:`.swivel_friction`), which shares this group's balance.
+FRICTION = "swivel-friction"
+
+
+def pulley_torques(inp) -> tuple | None:
+    """(a, b, c), each broadcastable to (lead..., n), N m: the bracket torques of this group and the
+    friction torque c = -f_i m_{k,i} of :mod:`.swivel_friction` (m the sign of the swivel motion
+    into each set, from ``inp.readings["swivel"]``), zero for a group that is not estimated; None
+    when neither is."""
+    if NAME not in inp.shared and FRICTION not in inp.shared:
+        return None
+    n = inp.robot.n
+    a = b = c = 0.0
+    if NAME in inp.shared:
+        a, b = torques(inp.shared[NAME], n)
+    if FRICTION in inp.shared:
+        motion = swivel_motion(inp.readings["swivel"])  # (lam, n)
+        c = friction_torque(inp.shared[FRICTION], motion)
+        if len(inp.lead) == 1:
+            c = np.broadcast_to(c, inp.lead + (n,))
+    return a, b, c
+
+
 def stiffness_rates(robot, kin, T, dT, cable) -> np.ndarray:
     """d kappa / dq (N, n, q) from the tension rates dT (N, n, q) and ``cable``, the rates of the
     cable's own scalars from their gradients with respect to A_i (:class:`cdprlib.calibration.state.Rates`),
@@ -88,12 +112,12 @@ def stiffness_rates(robot, kin, T, dT, cable) -> np.ndarray:
 
 def swivel_rates(inp, rates) -> np.ndarray:
     """d(sigma + delta)/dq (N, n, q): the swivel rows' Jacobian from the rates, with the torques
-    of ``inp.shared`` (one point: (2n,))."""
+    of ``inp.shared`` (one point, flat poses: :func:`pulley_torques`)."""
     robot, st = inp.robot, inp.state
-    a, b = torques(inp.shared[NAME], robot.n)
+    a, b, c = pulley_torques(inp)
     kin = st.kin
     kappa = stiffness(robot, kin, st.T)
-    d = misalignment_partials(kin.sigma, kappa, a, b)
+    d = misalignment_partials(kin.sigma, kappa, a, b, c)
     dkappa = stiffness_rates(robot, kin, st.T, rates.dT, rates.cable)
     return (1.0 + d["sigma"])[..., None] * rates.dsigma + d["kappa"][..., None] * dkappa
 
@@ -105,9 +129,9 @@ def point_columns(inp, kind: str) -> np.ndarray | None:
         return None
     robot, st = inp.robot, inp.state
     n = robot.n
-    a, b = torques(inp.shared[NAME], n)
+    a, b, c = pulley_torques(inp)
     kappa = stiffness(robot, st.kin, st.T)
-    d = misalignment_partials(st.kin.sigma, kappa, a, b)
+    d = misalignment_partials(st.kin.sigma, kappa, a, b, c)
     out = np.zeros(kappa.shape + (2 * n,))
     i = np.arange(n)
     out[:, i, 2 * i] = d["a"]
