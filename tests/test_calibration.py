@@ -545,7 +545,7 @@ def test_the_solve_uses_the_shared_block_of_its_last_point(robot, jacobian):
 def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):
     """normal_equations + schur_step = the dense solve of (J^T J + mu D) dX = -J^T G, D =
     diag(J^T J), for one point and for a batch (each point its own mu)."""
-    from cdprlib.calibration.solver import normal_equations, schur_step
+    from cdprlib.calibration.schur import normal_equations, schur_step
 
     rng = np.random.default_rng(seed)
     m = 9
@@ -572,7 +572,7 @@ def test_schur_step_solves_the_damped_normal_equations(seed, ns, lam, mu):
 
 
 def test_schur_step_is_nan_where_the_damped_system_is_singular():
-    from cdprlib.calibration.solver import normal_equations, schur_step
+    from cdprlib.calibration.schur import normal_equations, schur_step
 
     rng = np.random.default_rng(0)
     A, B, r = rng.normal(size=(2, 3, 9, 2)), rng.normal(size=(2, 3, 9, 6)), rng.normal(size=(2, 3, 9))

@@ -267,7 +267,7 @@ def check(argv, json_expected=True):
         assert doc is not None, where
     if doc is not None and "checks_failed" in doc:  # calibrate: the exit status is the contract
         failed = doc["checks_failed"]
-        warnings = {"inconsistent", "implausible_parameter", "repeated_sets"}  # the data warnings: exit 3
+        warnings = {"inconsistent", "implausible_parameter", "against_prior", "repeated_sets"}  # data warnings: exit 3
         assert (code == 0) == (failed == []) and (code == 3) == (failed != [] and set(failed) <= warnings), where
     if code == 2:
         assert out == "" and "error:" in err.strip().splitlines()[-1], where

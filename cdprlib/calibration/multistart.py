@@ -81,14 +81,14 @@ from ..rotation import angles_from_rotation, canonical_angles
 from .evidence.admissibility import admissibility_at
 from .evidence.consistency import CONSISTENCY_LEVEL, chi2_tail, noise_weighted_residuals
 from .problem import CalibrationProblem
-from .solver import arrow_least_squares, normal_equations
+from .schur import normal_equations
+from .solver import arrow_least_squares
 from .start_pose import start_pose as solve_start_pose
 
-__all__ = ["START_CABLE_ANGLE", "TENSION_SPREAD", "STAGE1_SETS", "STAGE2_MINIMA", "SEARCH_F3_WEIGHT",
-           "MIN_REACHED", "AMBIGUITY_LEVEL", "SEARCH_MAX_ITER", "SEARCH_BACKTRACKS", "STAGE2_MAX_ITER",
-           "SEARCH_FTOL", "SEARCH_XTOL", "SEARCH_GTOL", "sample_start_poses", "search_weights", "noise_weights",
-           "ambiguity_threshold", "solve_starts", "solve_set_poses", "admissible_minimum", "choose_minimum",
-           "MinimaPool"]
+__all__ = ["START_CABLE_ANGLE", "TENSION_SPREAD", "STAGE1_SETS", "STAGE2_MINIMA", "SEARCH_F3_WEIGHT", "MIN_REACHED",
+           "AMBIGUITY_LEVEL", "SEARCH_MAX_ITER", "SEARCH_BACKTRACKS", "STAGE2_MAX_ITER", "SEARCH_FTOL", "SEARCH_XTOL",
+           "SEARCH_GTOL", "sample_start_poses", "search_weights", "noise_weights", "ambiguity_threshold",
+           "solve_starts", "solve_set_poses", "admissible_minimum", "choose_minimum", "MinimaPool"]
 
 #: A chosen minimum reached by fewer starts than this, after every round, is ambiguous
 #: ("few starts"); the search draws another round while it is.

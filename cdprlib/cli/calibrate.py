@@ -82,6 +82,27 @@ def _plausible(args):
     return limits
 
 
+def _prior(args):
+    """{group: std or None} of ``--prior GROUP=STD`` (``none`` for no prior), or None; CLIError for
+    a malformed one (the library checks the group and the value)."""
+    if not args.prior:
+        return None
+    out = {}
+    for text in args.prior:
+        name, eq, value = text.partition("=")
+        value = value.strip()
+        if not eq or not name.strip():
+            raise CLIError(f"--prior takes GROUP=STD or GROUP=none (e.g. swivel-torque=0.03), got {text!r}")
+        if value.lower() == "none":
+            out[name.strip()] = None
+            continue
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise CLIError(f"--prior takes GROUP=STD or GROUP=none (e.g. swivel-torque=0.03), got {text!r}") from None
+    return out
+
+
 def _unused_inputs(args, log, res) -> list[str]:
     """What the user gave that the calibration did not use: the log's accelerometer columns
     (by default they are used only without swivel or length data) and --sigma-acc /
@@ -171,7 +192,8 @@ def cmd_calibrate(args) -> int:
       data, from a model error or a corrupted log; the uncertainty is then the jackknife's or
       the residuals', not the declared noise's alone), an estimated parameter group is
       outside its plausible range (``implausible_parameter``: it has absorbed something
-      else), or the log repeats sets exactly (``repeated_sets``: the copies were left out of
+      else) or pushed more than 2 standard deviations from its prior's mean
+      (``against_prior``), or the log repeats sets exactly (``repeated_sets``: the copies were left out of
       the fit). The JSON carries the answer with its uncertainty, success false and answered
       true.
     """
@@ -193,7 +215,7 @@ def cmd_calibrate(args) -> int:
                         f_scale=args.loss_scale,
                         progress=sys.stderr.isatty() if args.progress is None else args.progress,
                         sensors=args.sensors, estimate=args.estimate or (), equilibrium_std=args.sigma_equilibrium,
-                        plausible=_plausible(args))
+                        plausible=_plausible(args), prior=_prior(args))
     except SearchError as exc:  # no answer, not bad input: exit 1, and the JSON says why
         print(f"cdpr calibrate: NO ANSWER: {exc}", file=sys.stderr)
         if args.json:
@@ -211,6 +233,7 @@ def cmd_calibrate(args) -> int:
           f"{res.timings.get('guess_s', 0.0) * 1e3:.1f} ms; Eq. (21) solved ({args.method}, {args.jacobian} "
           "Jacobian)", file=sys.stderr)
     words = {"inconsistent": "NOT CONSISTENT WITH THE NOISE", "implausible_parameter": "AN IMPLAUSIBLE PARAMETER",
+             "against_prior": "A PARAMETER PUSHED AGAINST ITS PRIOR",
              "repeated_sets": "REPEATED SETS LEFT OUT"}
     warned = [words.get(c, c.upper()) for c in res.checks_failed] if res.answered else []
     verdict = ("converged" if res.success else

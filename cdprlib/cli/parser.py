@@ -42,9 +42,15 @@ LIBRARY_CHOICES = {
     "cdprlib.io.irma.constants:FIRST_EQUILIBRIUM": ("set", "start"),
     "cdprlib.noise:F3_WEIGHT": 1e3,
     "cdprlib.noise:DECLARED_RANGE": (1e-12, 1e3),
-    "cdprlib.calibration.evidence.plausibility:PLAUSIBLE": {"winch-scale": 0.05, "swivel-axis": 0.08726646259971647},
+    "cdprlib.calibration.evidence.plausibility:PLAUSIBLE": {"winch-scale": 0.05, "swivel-axis": 0.08726646259971647,
+                                                            "swivel-torque": 0.1, "swivel-friction": 0.1},
+    "cdprlib.calibration.blocks.swivel_torque:PRIOR": 0.03,
+    "cdprlib.calibration.blocks.swivel_friction:PRIOR": 0.03,
 }
-_C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items()}
+_C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items() if not key.endswith(":PRIOR")}
+#: The groups' default priors, by module name.
+_PRIOR = {key.rpartition(".")[2].partition(":")[0]: value for key, value in LIBRARY_CHOICES.items()
+          if key.endswith(":PRIOR")}
 
 #: What argparse itself reads as a negative number (its own pattern); other negative numbers
 #: (-1.2e-05, -inf, -nan, -1.) it takes for options.
@@ -188,10 +194,11 @@ _CALIBRATE_DESCRIPTION = (
     "answer) (the JSON then has success and answered false, the reason in message, and null answers); 2 bad input; 3 an answer "
     "that a check of the data warns about: residuals not consistent with the noise (the model does not explain the "
     "data: model error, or a corrupted log), an estimated parameter outside its plausible range (it has "
-    "absorbed something else), or sets that repeat others exactly (copies, left out of the fit); the JSON then has "
+    "absorbed something else) or more than 2 standard deviations from its prior's mean (the data want more than "
+    "the prior allows), or sets that repeat others exactly (copies, left out of the fit); the JSON then has "
     "success false and answered true. checks_failed "
     "lists the failed checks (not_converged, not_identifiable, inadmissible, inconsistent, "
-    "implausible_parameter, repeated_sets, search_failed, ambiguous_minimum). The JSON carries the evidence: identifiable, condition_number, p0_std, "
+    "implausible_parameter, against_prior, repeated_sets, search_failed, ambiguous_minimum). The JSON carries the evidence: identifiable, condition_number, p0_std, "
     "l0_std, sigma0_std, residual_rms, outliers, consistent, admissible, min_tension; guess (eq29, pose, search) "
     "and, for a tension-free guess, search (starts, converged, reached_best, tolerance, minima, best_cost, "
     "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed, rounds, "
@@ -228,6 +235,30 @@ def _add_calibrate_guess(ca) -> None:
                     help="seed of those starts, a non-negative integer (default 0)")
 
 
+def _add_calibrate_groups(ca) -> None:
+    """calibrate's options of the parameter groups: --estimate, --prior, --plausible."""
+    ca.add_argument("--estimate", metavar="LIST",
+                    help="parameter groups estimated with the start pose, comma-separated: winch-scale (one factor "
+                         "per winch), swivel-axis (two tilt angles per pulley), swivel-torque (the torque a cos(phi) "
+                         "+ b sin(phi) N m of each pulley's bracket, which turns it out of the cable's plane), "
+                         "swivel-friction (each pulley hinge's friction, N m); checked for identifiability first")
+    ca.add_argument("--prior", action="append", metavar="GROUP=STD",
+                    help="a Gaussian prior on an estimated group about its nominal values, STD in the group's unit "
+                         "(relative, rad, N m), or GROUP=none for none; the fit is then the MAP, its rows weighted "
+                         "by the declared noise or the default one, and the JSON's prior says how much of each "
+                         f"parameter the prior decides. Defaults: swivel-torque={_PRIOR['swivel_torque']:g}, "
+                         f"swivel-friction={_PRIOR['swivel_friction']:g}, none on the others; repeatable")
+    plausible = _C["PLAUSIBLE"]
+    ca.add_argument("--plausible", action="append", metavar="GROUP=LIMIT",
+                    help="the plausible range of an estimated group, which an estimate must not leave "
+                         f"(check implausible_parameter): winch-scale=F, |factor - 1| <= F (default "
+                         f"{plausible['winch-scale']:g}); swivel-axis=A, each swivel axis tilted at most A rad, or "
+                         f"A deg written 5deg (default {plausible['swivel-axis']:.4g} rad, 5 deg); swivel-torque=T, "
+                         f"each bracket torque's amplitude at most T N m (default {plausible['swivel-torque']:g}); "
+                         f"swivel-friction=F, each |f_i| <= F N m (default {plausible['swivel-friction']:g}); "
+                         "repeatable")
+
+
 def _add_calibrate(sub) -> None:
     ca = sub.add_parser("calibrate", help="calibrate the start pose from a measurement log (Eqs. 21, 15, 29)",
                         description=_CALIBRATE_DESCRIPTION)
@@ -258,15 +289,7 @@ def _add_calibrate(sub) -> None:
     ca.add_argument("--sensors", metavar="LIST",
                     help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension (the "
                          "equilibrium condition always); default: what the log holds (swivel,length when both)")
-    ca.add_argument("--estimate", metavar="LIST",
-                    help="parameter groups estimated with the start pose, comma-separated: winch-scale (one factor "
-                         "per winch), swivel-axis (two tilt angles per pulley); checked for identifiability first")
-    plausible = _C["PLAUSIBLE"]
-    ca.add_argument("--plausible", action="append", metavar="GROUP=LIMIT",
-                    help="the plausible range of an estimated group, which an estimate must not leave "
-                         f"(check implausible_parameter): winch-scale=F, |factor - 1| <= F (default "
-                         f"{plausible['winch-scale']:g}); swivel-axis=A, each swivel axis tilted at most A rad, or "
-                         f"A deg written 5deg (default {plausible['swivel-axis']:.4g} rad, 5 deg); repeatable")
+    _add_calibrate_groups(ca)
     ca.add_argument("--loss", choices=_C["LOSSES"], default="linear",
                     help="robust loss, as scipy names them (default linear: least squares)")
     ca.add_argument("--loss-scale", type=float, default=3.0, metavar="K",

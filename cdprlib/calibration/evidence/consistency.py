@@ -39,7 +39,7 @@ import numpy as np
 import scipy.special
 
 from ...noise import F3_WEIGHT, row_std
-from ..solver import normal_equations, schur_step
+from ..schur import normal_equations, schur_step
 
 __all__ = ["OUTLIER_THRESHOLD", "CONSISTENCY_LEVEL", "RMS_KEYS", "UNITS", "Consistency", "chi2_tail",
            "consistency", "noise_weighted_residuals"]
