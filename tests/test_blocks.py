@@ -61,7 +61,10 @@ def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
                                    swivel_axis=rng.uniform(-0.05, 0.05, 2 * n),
                                    swivel_torque=rng.uniform(-0.01, 0.01, 2 * n),
                                    swivel_friction=rng.uniform(0.0, 0.005, n))
-    return problem, problem.join_x(s, P)
+    x = problem.join_x(s, P)
+    if not np.isfinite(problem.residual(x)).all():  # e.g. a pulley's torque above a slack cable's restoring one
+        return None
+    return problem, x
 
 
 def _central(problem, x, cols, h=1e-6) -> np.ndarray:

@@ -27,7 +27,7 @@ from ..noise import DECLARED_RANGE, DEFAULT_NOISE, F3_WEIGHT, MeasurementModel, 
 from .evidence import diagnose, plausible_limits, precheck
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
-from .prior import make_prior, prior_scales
+from .prior import make_prior
 from .problem import CalibrationProblem
 from .result import CalibrationResult, make_result
 from .search import SEARCH_STARTS, pose_guess, search_guess
@@ -370,7 +370,6 @@ def calibrate(
     _check_options(jacobian, method, loss, f_scale, tol)
     f3_weight = _f3_weight(noise, weights, equilibrium_std)
     plausible_limits(plausible)  # checked before any work
-    prior_scales(estimate if not isinstance(estimate, str) else estimate.replace(",", " ").split(), prior)
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
     problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)  # checks the log
