@@ -8,6 +8,8 @@
   unknowns and of p0, one path (:func:`problem_covariance`; :func:`predict_covariance` for a
   log of the paper's sensors);
 * :mod:`.noise_estimate` - what noise do the residuals show? (:func:`noise_from_residuals`);
+* :mod:`.noise_floor` - what noise does the log show by itself, at the poses it repeats?
+  (:func:`noise_floor`, :class:`NoiseFloor`);
 * :mod:`.bias` - how biased? (:func:`second_order_bias`);
 * :mod:`.jackknife` - how much does one set move it? (:func:`jackknife`);
 * :mod:`.consistency` - are the residuals consistent with the noise, which sets are outliers?
@@ -29,6 +31,7 @@ from .identifiability import (IDENTIFIABILITY_TOL, Identifiability, Identifiabil
                               jacobian_spectrum, precheck, weakest_parts)
 from .jackknife import jackknife, jackknife_std
 from .noise_estimate import noise_from_residuals, residual_noise, residual_variance_coefficients
+from .noise_floor import REPEAT_TOL, NoiseFloor, SensorFloor, noise_floor
 from .plausibility import PLAUSIBLE, implausible_parameters, plausible_limits
 
 __all__ = [
@@ -39,5 +42,6 @@ __all__ = [
     "IDENTIFIABILITY_TOL", "Identifiability", "IdentifiabilityError", "IdentifiabilityReport", "JacobianSpectrum",
     "conditioning", "identifiability", "identifiability_report", "jacobian_spectrum", "precheck", "weakest_parts",
     "jackknife", "jackknife_std", "noise_from_residuals", "residual_noise", "residual_variance_coefficients",
+    "REPEAT_TOL", "NoiseFloor", "SensorFloor", "noise_floor",
     "PLAUSIBLE", "implausible_parameters", "plausible_limits",
 ]
