@@ -4,8 +4,11 @@ The subcommand reads the log, turns the options into the arguments of
 :func:`cdprlib.calibration.calibrate` and prints its result; every choice of the method
 (which initial guess, how many starts) is the library's: ``--guess`` is passed as given
 (None when absent) and what was used is reported afterwards from the result
-(``guess.source``, ``search``, ``timings["guess_s"]``). numpy and the library are imported
-when the subcommand runs.
+(``guess.source``, ``search``, ``timings["guess_s"]``). The log's noise floor
+(:func:`cdprlib.calibration.evidence.noise_floor`, of the log as fitted: after ``--exclude``
+and ``--start-as-set``) is computed here, said on stderr and reported in the JSON as
+``noise_floor``; ``--noise from-repeats`` declares it as the noise. numpy and the library
+are imported when the subcommand runs.
 """
 
 from __future__ import annotations
@@ -43,8 +46,12 @@ def _read(args, robot):
     return log, kept
 
 
-def _noise(args):
-    """The declared noise of ``--sigma-*`` (a MeasurementModel), or None; CLIError for bad values."""
+def _noise(args, floor=None, sensors=()):
+    """The declared noise of ``--sigma-*``, or of ``--noise from-repeats`` (the ``floor`` of the log
+    for its ``sensors`` in the fit), a MeasurementModel, or None; CLIError for bad values, for
+    conflicting options, and when the floor cannot be measured for a sensor of the fit (why)."""
+    if getattr(args, "noise", None) == "from-repeats":
+        return _noise_from_repeats(args, floor, sensors)
     if (args.sigma_length is None) != (args.sigma_swivel is None):
         raise CLIError("--sigma-length and --sigma-swivel go together: declare the noise of both sensors")
     sigmas = {"--sigma-length": args.sigma_length, "--sigma-swivel": args.sigma_swivel,
@@ -58,6 +65,63 @@ def _noise(args):
 
     return MeasurementModel(dl_std=args.sigma_length or 0.0, dsigma_std=args.sigma_swivel or 0.0,
                             acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
+
+
+def _noise_from_repeats(args, floor, sensors):
+    """``--noise from-repeats``: the floor's noise of the swivel, length and accelerometer rows
+    among ``sensors``, with ``--sigma-tension`` for the load cells (the floor has none)."""
+    given = [name for name, v in (("--sigma-length", args.sigma_length), ("--sigma-swivel", args.sigma_swivel),
+                                  ("--sigma-acc", args.sigma_acc)) if v is not None]
+    if given:
+        raise CLIError(f"--noise from-repeats declares the noise floor measured from the log's repeats as the noise; "
+                       f"it cannot go with {', '.join(given)}, which declare it too: give one or the other")
+    if args.sigma_tension is not None and not (math.isfinite(args.sigma_tension) and args.sigma_tension > 0):
+        raise CLIError(f"--sigma-tension must be a finite number > 0, got {args.sigma_tension}")
+    if floor is None:
+        raise CLIError(f"--noise from-repeats: {args.log} has no swivel columns (dsigma_i): without them the log's "
+                       "near-repeated poses cannot be told, and its noise floor cannot be measured")
+    from dataclasses import replace
+
+    from ..calibration.evidence.noise_floor import FLOOR_KINDS
+
+    try:
+        model = floor.to_noise([kind for kind in sensors if kind in FLOOR_KINDS])
+    except ValueError as exc:
+        raise CLIError(f"--noise from-repeats: {args.log}: {exc}; declare the noise with --sigma-length and "
+                       "--sigma-swivel instead") from None
+    return replace(model, tension_std=args.sigma_tension or 0.0)
+
+
+def _floor(args, log):
+    """The noise floor of ``log`` (:func:`cdprlib.calibration.evidence.noise_floor`), with
+    ``--repeat-tol``, said on stderr; None without swivel columns."""
+    from ..calibration.evidence.noise_floor import noise_floor
+
+    tol = args.repeat_tol
+    if tol is not None and not (math.isfinite(tol) and tol > 0):
+        raise CLIError(f"--repeat-tol must be a finite number > 0 rad, got {tol}")
+    floor = noise_floor(log, swivel_tol=tol)
+    if floor is None:
+        print("cdpr calibrate: noise floor: none (the log has no swivel columns to find its repeats)", file=sys.stderr)
+        return None
+    stds = [f"{kind} {f.std:.3g} {f.unit}" if f.std is not None else f"{kind} not measurable"
+            for kind, f in (("length", floor.length), ("swivel", floor.swivel), ("accelerometer", floor.accelerometer))
+            if f is not None]
+    print(f"cdpr calibrate: noise floor from {floor.n_groups} near-repeated pose(s) (swivel increments within "
+          f"{floor.swivel_tol:g} rad: {floor.n_sets} sets, {floor.dof} degrees of freedom per cable): "
+          + ", ".join(stds), file=sys.stderr)
+    return floor
+
+
+def _fit_sensors(args, log) -> tuple:
+    """The sensors of the fit: ``--sensors``, else the library's default for the log (swivel and
+    length when it holds both, else what it holds)."""
+    from ..calibration import DEFAULT_SENSORS, check_sensors
+
+    if args.sensors:
+        return check_sensors(args.sensors)
+    have = log.sensors
+    return DEFAULT_SENSORS if all(x in have for x in DEFAULT_SENSORS) else have
 
 
 def _plausible(args):
@@ -183,7 +247,9 @@ def cmd_calibrate(args) -> int:
     guess_T0 = None if args.guess_T0 is None else floats(args.guess_T0, "--guess-T0", robot.n)
     start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}", file=sys.stderr)
-    noise = _noise(args)
+    floor = _floor(args, log)
+    noise = _noise(args, floor, _fit_sensors(args, log))
+    floor_json = None if floor is None else floor.to_dict()
     if not (math.isfinite(args.loss_scale) and args.loss_scale >= LOSS_SCALE_MIN):
         raise CLIError(f"--loss-scale must be a finite number >= {LOSS_SCALE_MIN:g} (standard deviations of the noise; "
                        f"below it every residual is an outlier), got {args.loss_scale}")
@@ -199,7 +265,8 @@ def cmd_calibrate(args) -> int:
         if args.json:
             print_json({"success": False, "answered": False, "message": str(exc), "checks_failed": ["search_failed"],
                         "guess": "search",
-                        "p0": None, "sigma0": None, "l0": None, "excluded": list(args.exclude or [])})
+                        "p0": None, "sigma0": None, "l0": None, "excluded": list(args.exclude or []),
+                        "noise_floor": floor_json})
         else:
             print(f"no answer: {exc}")
         return 1
@@ -224,6 +291,7 @@ def cmd_calibrate(args) -> int:
     if args.json:
         doc = res.to_json()
         doc["excluded"] = list(args.exclude or [])
+        doc["noise_floor"] = floor_json
         if kept is not None:  # the fitted sets' numbers in the log before --exclude
             fitted = doc["set_numbers"] or range(1, len(kept) + 1)
             doc["set_numbers"] = [kept[k - 1] for k in fitted]

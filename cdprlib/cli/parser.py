@@ -43,6 +43,8 @@ LIBRARY_CHOICES = {
     "cdprlib.noise:F3_WEIGHT": 1e3,
     "cdprlib.noise:DECLARED_RANGE": (1e-12, 1e3),
     "cdprlib.calibration.evidence.plausibility:PLAUSIBLE": {"winch-scale": 0.05, "swivel-axis": 0.08726646259971647},
+    "cdprlib.calibration.evidence.noise_floor:REPEAT_TOL": 1e-4,
+    "cdprlib.calibration.evidence.noise_floor:MIN_DOF": 2,
 }
 _C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items()}
 
@@ -188,7 +190,8 @@ _CALIBRATE_DESCRIPTION = (
     "l0_std, sigma0_std, residual_rms, outliers, consistent, admissible, min_tension; guess (eq29, pose, search) "
     "and, for a tension-free guess, search (starts, converged, reached_best, tolerance, minima, best_cost, "
     "next_best_cost, next_best_p0_distance, next_best_p0_angle, skipped_inadmissible, admissible, seed, rounds, "
-    "chi2, dof, p_value, chi2_gap, separation, threshold, ambiguous, ambiguity). time_s "
+    "chi2, dof, p_value, chi2_gap, separation, threshold, ambiguous, ambiguity); noise_floor, the noise the log "
+    "shows by itself at its near-repeated poses (see --noise; null without swivel columns). time_s "
     "is the solve alone (the guess is not timed).")
 
 
@@ -221,15 +224,8 @@ def _add_calibrate_guess(ca) -> None:
                     help="seed of those starts, a non-negative integer (default 0)")
 
 
-def _add_calibrate(sub) -> None:
-    ca = sub.add_parser("calibrate", help="calibrate the start pose from a measurement log (Eqs. 21, 15, 29)",
-                        description=_CALIBRATE_DESCRIPTION)
-    ca.add_argument("--robot", required=True, help="robot file (TOML)")
-    ca.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
-    _add_calibrate_guess(ca)
-    ca.add_argument("--jacobian", choices=_C["JACOBIANS"], default="analytic")
-    ca.add_argument("--method", choices=_C["METHODS"], default="schur",
-                    help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
+def _add_calibrate_noise(ca) -> None:
+    """The options of the declared noise: ``--sigma-*``, or ``--noise from-repeats`` (the log's noise floor)."""
     ca.add_argument("--sigma-length", type=float, metavar="M",
                     help="declared noise (std) of each cable-length increment, m: weights the fit, standardizes "
                          "the residuals and gives the uncertainty (with --sigma-swivel)")
@@ -244,6 +240,30 @@ def _add_calibrate(sub) -> None:
                     help="with the declared noise: the tolerance of the equilibrium rows (Eq. 13; N for a force "
                          "row, N m for a moment row), whose weight is its inverse (default "
                          f"{1 / _C['F3_WEIGHT']:g}: the rows are exact to 1 mN m)")
+    ca.add_argument("--noise", choices=("from-repeats",), default=None,
+                    help="from-repeats: declare the noise floor the log shows by itself as the noise of the "
+                         "swivel, length (and accelerometer) rows of the fit, instead of --sigma-length, "
+                         "--sigma-swivel, --sigma-acc (it goes with none of them; --sigma-tension may be added): the "
+                         "pooled within-group standard deviation of each sensor's readings over the near-repeated "
+                         "poses, the groups of sets (the start k = 0 included) whose swivel increments all agree "
+                         "within --repeat-tol (cdprlib.calibration.evidence.noise_floor; the JSON's noise_floor, "
+                         "reported with or without this option). Exit 2, saying why, when a sensor of the fit has "
+                         f"no repeats, fewer than {_C['MIN_DOF']} degrees of freedom, or a zero spread")
+    ca.add_argument("--repeat-tol", type=float, default=None, metavar="RAD",
+                    help="the largest difference of a swivel increment between two sets of one near-repeated "
+                         f"pose, rad, > 0 (default {_C['REPEAT_TOL']:g}: one count of a 16-bit swivel encoder)")
+
+
+def _add_calibrate(sub) -> None:
+    ca = sub.add_parser("calibrate", help="calibrate the start pose from a measurement log (Eqs. 21, 15, 29)",
+                        description=_CALIBRATE_DESCRIPTION)
+    ca.add_argument("--robot", required=True, help="robot file (TOML)")
+    ca.add_argument("--log", required=True, metavar="LOG.csv", help="measurement log")
+    _add_calibrate_guess(ca)
+    ca.add_argument("--jacobian", choices=_C["JACOBIANS"], default="analytic")
+    ca.add_argument("--method", choices=_C["METHODS"], default="schur",
+                    help="schur: the arrow-structured solver (default); scipy: least_squares (reference)")
+    _add_calibrate_noise(ca)
     ca.add_argument("--exclude", nargs="+", type=int, metavar="K",
                     help="leave the sets k = K ... out of the fit (1..lambda; the start k = 0 cannot be); the "
                          "JSON lists them ('excluded') and gives each remaining set's number in the log "
@@ -293,7 +313,8 @@ def _add_calibrate(sub) -> None:
     ck.add_argument("--json", action="store_true", help="print JSON on stdout")
     ck.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="a progress bar over the refits on stderr (default: when stderr is a terminal)")
-    ck.set_defaults(func=cmd_check_log, exclude=None, start_as_set=False, sigma_acc=None, sigma_tension=None)
+    ck.set_defaults(func=cmd_check_log, exclude=None, start_as_set=False, sigma_acc=None, sigma_tension=None,
+                    noise=None, repeat_tol=None)
 
 
 def _add_imports(sub) -> None:
