@@ -298,8 +298,9 @@ def near_repeats(x, tol: float) -> list[np.ndarray]:
     xs = x[order]
     within = ((np.maximum.reduceat(xs, starts, axis=0) - np.minimum.reduceat(xs, starts, axis=0)) <= tol).all(axis=1)
     groups = []
-    for m, size, ok in zip(np.split(order, starts[1:]), sizes, within):
+    for st, size, ok in zip(starts.tolist(), sizes.tolist(), within.tolist()):
         if size > 1:
+            m = order[st:st + size]
             groups += [m] if ok else [np.sort(g) for g in _split(x, m, tol) if g.size > 1]
     return sorted(groups, key=lambda g: int(g[0])) if not within.all() else groups
 
@@ -310,17 +311,13 @@ def _sensor_floor(kind: str, values: np.ndarray, groups: list[np.ndarray]) -> Se
     unit = FLOOR_KINDS[kind][1]
     if not groups:
         return SensorFloor(kind=kind, unit=unit, std=None, column_std=None, max_range=None, dof=0)
-    rows = np.concatenate(groups)
-    label = np.repeat(np.arange(len(groups)), [g.size for g in groups])
-    x = values[rows]
-    sizes = np.bincount(label).astype(float)
-    means = np.stack([np.bincount(label, weights=x[:, j]) for j in range(c)], axis=1) / sizes[:, None]
-    ss = ((x - means[label]) ** 2).sum(axis=0)  # (c,)
-    per_column = rows.size - len(groups)
-    hi = np.full((len(groups), c), -np.inf)
-    lo = np.full((len(groups), c), np.inf)
-    np.maximum.at(hi, label, x)
-    np.minimum.at(lo, label, x)
+    sizes = np.array([g.size for g in groups])
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    x = values[np.concatenate(groups)]  # (M, c), one group after the other
+    means = np.add.reduceat(x, starts, axis=0) / sizes[:, None]
+    ss = ((x - np.repeat(means, sizes, axis=0)) ** 2).sum(axis=0)  # (c,)
+    per_column = x.shape[0] - len(groups)
+    hi, lo = np.maximum.reduceat(x, starts, axis=0), np.minimum.reduceat(x, starts, axis=0)
     column_std = tuple(float(v) for v in np.sqrt(ss / per_column)) if per_column >= MIN_DOF else None
     std = float(math.sqrt(ss.sum() / (c * per_column))) if c * per_column >= MIN_DOF else None
     return SensorFloor(kind=kind, unit=unit, std=std, column_std=column_std,
@@ -357,5 +354,5 @@ def noise_floor(log: MeasurementLog, swivel_tol: float | None = None) -> NoiseFl
     copies = tuple(int(k) for k in np.setdiff1d(np.arange(log.lam + 1), rows))
     floors = {kind: None if getattr(log, attr) is None else _sensor_floor(kind, getattr(log, attr)[rows], found)
               for kind, (attr, _) in FLOOR_KINDS.items()}
-    return NoiseFloor(swivel_tol=float(tol), groups=tuple(tuple(int(k) for k in rows[g]) for g in found),
+    return NoiseFloor(swivel_tol=float(tol), groups=tuple(tuple(rows[g].tolist()) for g in found),
                       copies=copies, lam=log.lam, n=log.n, **floors)
