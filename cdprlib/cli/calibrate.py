@@ -258,8 +258,9 @@ def cmd_calibrate(args) -> int:
       outside its plausible range (``implausible_parameter``: it has absorbed something
       else) or pushed more than 2 standard deviations from its prior's mean
       (``against_prior``), or the log repeats sets exactly (``repeated_sets``: the copies were left out of
-      the fit). The JSON carries the answer with its uncertainty, success false and answered
-      true.
+      the fit), or, with ``--model-spread``, the model's choices move p0 by more than its
+      statistical uncertainty (``model_uncertainty``: ``p0_std_total`` includes them). The JSON
+      carries the answer with its uncertainty, success false and answered true.
     """
     from ..calibration import SearchError, calibrate
     from ..calibration.calibrate import LOSS_SCALE_MIN
@@ -311,8 +312,9 @@ def cmd_calibrate(args) -> int:
     print(f"cdpr calibrate: {verdict}: cost {res.cost:.3e}, "
           f"{res.nfev} residual / {res.njev} Jacobian evaluations, {res.time_s * 1e3:.1f} ms: {res.message}",
           file=sys.stderr)
+    ms = _model_spread(args, robot, log, res, noise)
     if args.json:
-        doc = res.to_json()
+        doc = _with_spread(res.to_json(), ms)
         doc["excluded"] = list(args.exclude or [])
         doc["noise_floor"] = floor_json
         if kept is not None:  # the fitted sets' numbers in the log before --exclude
@@ -325,7 +327,31 @@ def cmd_calibrate(args) -> int:
         print(f"{verdict.lower()}: {res.message}")
     if not res.answered:
         return 1
-    return 0 if res.success else 3
+    return 0 if res.success and not (ms is not None and ms.dominates) else 3
+
+
+def _model_spread(args, robot, log, res, noise):
+    """With ``--model-spread`` and an answer: the refits of :func:`cdprlib.calibration.model_spread.model_spread`,
+    said on stderr; else None."""
+    if not (args.model_spread and res.answered):
+        return None
+    from ..calibration.model_spread import model_spread
+
+    ms = model_spread(robot, log, res, noise=noise)
+    print(f"cdpr calibrate: model spread: {ms.sentence()}", file=sys.stderr)
+    return ms
+
+
+def _with_spread(doc: dict, ms) -> dict:
+    """The JSON ``doc`` with the model spread: ``model_spread``, ``p0_std_total`` and, when the
+    model's part dominates, the check ``model_uncertainty`` (exit 3)."""
+    doc["model_spread"] = None if ms is None else ms.to_json()
+    if ms is not None:
+        doc["p0_std_total"] = ms.to_json()["total_std"]
+        if ms.dominates:
+            doc["checks_failed"] = list(doc["checks_failed"]) + ["model_uncertainty"]
+            doc["success"] = False
+    return doc
 
 
 def cmd_check_log(args) -> int:

@@ -260,6 +260,12 @@ def _add_calibrate_groups(ca) -> None:
                          f"each bracket torque's amplitude at most T N m (default {plausible['swivel-torque']:g}); "
                          f"swivel-friction=F, each |f_i| <= F N m (default {plausible['swivel-friction']:g}); "
                          "repeatable")
+    ca.add_argument("--model-spread", action="store_true",
+                    help="refit under the model's choices a careful user could defend (the weightings unweighted, "
+                         "default-noise and scaled: 1 mm, 0.1 deg, 1 %% of m g; each parameter group that the "
+                         "sensors allow, with a prior) and report how far p0 moves (JSON model_spread, with the "
+                         "largest change named as a swing about an axis), and p0_std_total, which includes it; "
+                         "check model_uncertainty (exit 3) when it dominates p0_std. For real logs: a few refits")
 
 
 def _add_calibrate_noise(ca) -> None:
