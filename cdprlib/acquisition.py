@@ -324,8 +324,8 @@ def simulate_acquisition(
         encoder reads sigma_i + delta_i. The platform and the cable lengths are those of
         the aligned pulleys (the model's first order).
     swivel_friction : optional (n,) friction torques f_i >= 0 (N m) of the pulleys' hinges: moving
-        into a set, pulley i stops short of its balance by f_i (:func:`cdprlib.pulley_torque.friction_torque`,
-        the motion from its true swivel angles, :func:`cdprlib.pulley_torque.swivel_motion`).
+        into a set, pulley i stops short of its balance by f_i (:func:`cdprlib.pulley_torque.friction_torque`),
+        or stays where it was when its net torque there is within +-f_i (set by set: ``_with_friction``).
 
     Returns
     -------
@@ -361,8 +361,10 @@ def simulate_acquisition(
         raise ValueError(f"swivel_friction must be >= 0, got {friction.tolist()!r}")
     if torque is not None or friction is not None:
         a, b = (0.0, 0.0) if torque is None else torques(torque, robot.n)
-        c = 0.0 if friction is None else friction_torque(friction, swivel_motion(sigma - sigma[0]))
-        delta = misalignment(kin.sigma, stiffness(robot, kin, T_act), a, b, c)
+        kappa = stiffness(robot, kin, T_act)
+        delta = misalignment(kin.sigma, kappa, a, b)
+        if friction is not None:
+            delta = _with_friction(sigma, kin.sigma, kappa, a, b, friction)
         if not np.isfinite(delta).all():
             k = int(np.argwhere(~np.isfinite(delta))[0, 0])
             raise AcquisitionError(f"k = {k}: a pulley's torque exceeds the cable's restoring torque (no balance)", k=k)
@@ -373,6 +375,28 @@ def simulate_acquisition(
         T=T, T_actual=T_act, poses=poses, sigma=sigma, l=l, dl=dl, dsigma=dsigma, margin=margin,
         model=model, seed=seed, swivel_torque=torque, swivel_friction=friction,
     )
+
+
+def _with_friction(sigma, plane, kappa, a, b, friction) -> np.ndarray:
+    """(K, n) the pulleys' misalignments along the acquisition with hinge friction, set by set:
+    pulley i rests at r_{k-1}; where the net torque there, -kappa sin(r - sigma_k) + a cos(r) +
+    b sin(r), is within +-f_i the hinge holds it (it stays), else it moves the way that torque
+    pushes (m = its sign) and stops at the balance with the friction -f_i m
+    (:func:`cdprlib.pulley_torque.misalignment`). The start rests at the balance without friction.
+
+    sigma : (K, n) the cables' planes' angles unwrapped; plane : (K, n) the same wrapped
+    (Eq. 3); kappa : (K, n); a, b : the bracket torques; friction : (n,)."""
+    delta = np.empty_like(sigma)
+    delta[0] = misalignment(plane[0], kappa[0], a, b)
+    for k in range(1, sigma.shape[0]):
+        rest = sigma[k - 1] + delta[k - 1]  # the pulley's angle, unwrapped like sigma
+        off = rest - sigma[k]
+        phi = plane[k] + off  # the rest in the pulley frame's angle
+        net = -kappa[k] * np.sin(off) + a * np.cos(phi) + b * np.sin(phi)
+        m = np.where(np.abs(net) > friction, np.sign(net), 0.0)
+        moved = misalignment(plane[k], kappa[k], a, b, friction_torque(friction, m))
+        delta[k] = np.where(m != 0, moved, off)
+    return delta
 
 
 def _pulley_values(values, count: int, name: str, what: str) -> np.ndarray | None:

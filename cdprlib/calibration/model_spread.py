@@ -4,8 +4,9 @@ The covariance, the bias and the jackknife (:mod:`cdprlib.calibration.evidence`)
 uncertain p0 is *given the model*. On a real robot the model is not exact (the pulleys'
 torques, a winch's ratio, a pulley's mounting), and the weights of a fit in mixed units
 are a choice. :func:`model_spread` refits the log under each of these alternatives
-(:data:`WEIGHTINGS`, and each parameter group of :data:`cdprlib.calibration.blocks.GROUPS`
-that the sensors allow, estimated with the prior of :data:`MODEL_PRIORS`), warm-started
+(:data:`WEIGHTINGS`, each parameter group of :data:`cdprlib.calibration.blocks.GROUPS` that
+the sensors allow, estimated with the prior of :data:`MODEL_PRIORS`, and all of them
+together), warm-started
 from the answer, and reports
 
 * each alternative's p0 and its change from the answer;
@@ -173,7 +174,7 @@ def describe_motion(robot, p_from, p_to) -> dict:
 def _alternatives(robot, result) -> list[tuple[str, dict]]:
     """(name, calibrate keywords) of each refit for ``result``'s sensors and groups."""
     layout = make_layout(robot.n, result.poses.shape[0], result.sensors, result.estimate)
-    out = []
+    out, allowed = [], []
     for w in WEIGHTINGS:
         if w == "unweighted":
             kw = {"weights": None}
@@ -194,9 +195,14 @@ def _alternatives(robot, result) -> list[tuple[str, dict]]:
             module.check(result.sensors)
         except ValueError:
             continue
+        allowed.append(g)
         est = tuple(result.estimate) + (g,)
         prior = {h: MODEL_PRIORS[h] for h in est if h in MODEL_PRIORS}
         out.append((f"{g} (prior {MODEL_PRIORS[g]:.3g})", {"estimate": est, "prior": prior}))
+    if len(allowed) > 1:  # the extensions together: the model errors need not come one at a time
+        est = tuple(result.estimate) + tuple(allowed)
+        prior = {h: MODEL_PRIORS[h] for h in est if h in MODEL_PRIORS}
+        out.append(("all groups (their priors)", {"estimate": est, "prior": prior}))
     return out
 
 

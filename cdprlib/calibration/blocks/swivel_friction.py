@@ -7,7 +7,12 @@ m_{k,i} the sign of the swivel motion of pulley i into set k (from the measured 
 :func:`cdprlib.pulley_torque.swivel_motion`; 0 when it moved by at most
 :data:`cdprlib.pulley_torque.MOTION_DEADBAND`, and at the start, whose history the log does not
 hold), and the encoder reads sigma_i + delta_i with the delta of
-:func:`cdprlib.pulley_torque.misalignment`. With the ``swivel-torque`` group the two share
+:func:`cdprlib.pulley_torque.misalignment`. A pulley that did not move into a set was held by
+its hinge anywhere within +-f_i of its balance, which the model cannot say: it takes the
+balance without friction there (an error of at most f_i / kappa_i, 0.2 deg for 3 mN m on a
+cable of 1 N m/rad). Leaving those rows out instead would be exact on a simulated log, but on
+the real 2019 run it discards most of the swivel rows (its pulleys are held at every
+near-repeated pose) and leaves p0 undetermined to metres. With the ``swivel-torque`` group the two share
 the balance (:func:`.swivel_torque.pulley_torques`).
 
 Parameters [f_1, ..., f_n] (N m), nominal 0; the swivel rows only. Friction and the
