@@ -60,7 +60,7 @@ from .continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from .kinematics import inverse_kinematics
 from .io.logs import MeasurementLog
 from .noise import MeasurementModel
-from .pulley_torque import friction_torque, misalignment, stiffness, swivel_motion, torques
+from .pulley_torque import friction_torque, misalignment, stiffness, torques
 from .statics import specific_force
 
 __all__ = [
