@@ -1,9 +1,10 @@
-r"""The derived expressions of :mod:`cdprlib.symbolic.model`, lambdified for numpy.
+r"""The derived expressions of :mod:`cdprlib.symbolic.model` and :mod:`cdprlib.symbolic.torque`, lambdified for numpy.
 
 This is the bridge from the symbolic model to the numeric library: :func:`reference`
 evaluates the *derived* quantities (not the paper's closed forms) at a batch of poses of
 a :class:`cdprlib.robot.Robot`, and :func:`compare_with_numeric` measures how far the
-numeric code (``cdprlib.kinematics``, ``cdprlib.statics``) is from them.
+numeric code (``cdprlib.kinematics``, ``cdprlib.statics``, ``cdprlib.pulley_torque``) is
+from them.
 
 How the reference is computed, per cable and vectorised over poses:
 
@@ -12,7 +13,12 @@ How the reference is computed, per cable and vectorised over poses:
    Jacobians lambdified and the 3 x 3 system solved numerically;
 3. dt/dp, dJ_i^T/dp as total derivatives (df/dp + df/dq dq/dp) of the lambdified partials;
 4. T from Eq. (12), and dF3/dp by the chain rule through J and W, with the partials of
-   Eqs. (12)-(13) (tensions as unknowns, implicit-function theorem) from sympy.
+   Eqs. (12)-(13) (tensions as unknowns, implicit-function theorem) from sympy;
+5. the pulleys' restoring stiffness kappa(A, T) at those tensions and its derivatives
+   (:func:`stiffness_reference`).
+
+The pulley's misalignment delta = atan2(N, D) and its partials depend on four scalars only;
+:func:`compare_misalignment` compares them at any arrays of (sigma, kappa, a, b).
 
 Also returned: the direct derivatives of the closed forms (``cf_dsigma``, ...), a second
 reference for Eqs. (23) and (27). Any n from 1 to 5 cables.
@@ -25,18 +31,31 @@ Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
 from __future__ import annotations
 
 import functools
+import time
 
 import numpy as np
 import sympy as sp
 
 from .. import kinematics as K
+from .. import pulley_torque as PT
 from .. import statics as S
+from ..robot import Robot
 from . import model as M
+from . import torque as TQ
+from .points import robot_arrays
 
-__all__ = ["reference", "compare_with_numeric", "relative_error", "MAX_CABLES"]
+__all__ = ["reference", "compare_with_numeric", "relative_error", "MAX_CABLES", "stiffness_reference",
+           "compare_stiffness", "misalignment_reference", "compare_misalignment", "PARTIALS",
+           "torque_statements", "STIFFNESS_TOL", "MISALIGNMENT_TOL"]
 
 #: Largest number of cables :func:`reference` supports.
 MAX_CABLES = 5
+#: Largest relative error of pulley_torque.stiffness, stiffness_gradient against the derivation
+#: (:func:`torque_statements`).
+STIFFNESS_TOL = 1e-10
+#: Largest relative error of pulley_torque.misalignment, misalignment_partials against the
+#: derivation (:func:`torque_statements`).
+MISALIGNMENT_TOL = 1e-12
 
 
 def _vectorized(exprs: sp.Matrix, args):
@@ -131,6 +150,24 @@ def statics_functions(n: int, split: tuple):
     }
 
 
+@functools.lru_cache(maxsize=None)
+def _torque_functions():
+    """Lambdified kappa(A, T) and its derivatives (:func:`cdprlib.symbolic.torque.stiffness_model`), and
+    delta = atan2(N, D), its partials and the balance g (:func:`cdprlib.symbolic.torque.balance_model`)."""
+    sm = TQ.stiffness_model()
+    bm = TQ.balance_model()
+    bargs = [bm.variables[k] for k in PARTIALS]
+    return {
+        "stiffness": _vectorized(sp.Matrix([sm.kappa, sm.dkappa_dT]).col_join(sm.dkappa_dA.T), list(sm.args)),
+        "misalignment": _vectorized(sp.Matrix([bm.root] + [bm.partials[k] for k in PARTIALS]), bargs),
+        "balance": _vectorized(sp.Matrix([bm.g]), bargs + [TQ.DELTA]),
+    }
+
+
+#: The variables of the partial derivatives of delta, as :func:`cdprlib.pulley_torque.misalignment_partials` names them.
+PARTIALS = ("sigma", "kappa", "a", "b")
+
+
 def _cable_params(robot, i: int) -> list[float]:
     return (list(robot.d[i]) + [robot.radius[i]] + list(np.asarray(robot.frames[i]).reshape(9))
             + list(robot.attachment[i]))
@@ -157,7 +194,9 @@ def reference(robot, poses, split=None) -> dict:
         (..., n, 6, 6); W (..., 6); dW_dp (..., 6, 6); constraint_residual (..., n, 3);
         specific_force (..., 3) and dspecific_force_dp (..., 3, 6): what an accelerometer at
         rest reads, R^T (-g) in the platform frame, and its derivative; and with a split:
-        T (..., n), dT_dp (..., n, 6), F3 (..., 6 - n), dF3_dp (..., 6 - n, 6).
+        T (..., n), dT_dp (..., n, 6), F3 (..., 6 - n), dF3_dp (..., 6 - n, 6), and the
+        pulleys' restoring stiffness at these tensions (:func:`stiffness_reference`): kappa,
+        dkappa_dT (..., n), dkappa_dA (..., n, 3).
     """
     poses = np.asarray(poses, dtype=float)
     batch = poses.shape[:-1]
@@ -222,7 +261,26 @@ def reference(robot, poses, split=None) -> dict:
         out["dT_dp"] = dT @ dJW_dp  # Eq. (12) differentiated: J_a^T dT = -d(J_a^T) T + dW_a
         out["F3"] = sf["F3"](*args)[..., 0]
         out["dF3_dp"] = dF3_dJW @ dJW_dp  # row 6 i + j of dJW_dp: dJ_ij/dp; then dW/dp
+        out.update(stiffness_reference(robot, out["a"], T))
     return out
+
+
+def stiffness_reference(robot, a, T) -> dict:
+    """kappa, dkappa_dT (..., n) and dkappa_dA (..., n, 3) of the derivation
+    (:func:`cdprlib.symbolic.torque.stiffness_model`, lambdified) at the attachment points ``a``
+    (..., n, 3, base frame) and the tensions ``T`` (..., n) of ``robot``'s cables."""
+    a, T = np.asarray(a, dtype=float), np.asarray(T, dtype=float)
+    f = _torque_functions()["stiffness"]
+    vals = np.stack([f(*[a[..., i, k] for k in range(3)], *_cable_params(robot, i)[:13], T[..., i])[..., 0]
+                     for i in range(len(robot.radius))], axis=-2)  # (..., n, 5)
+    return {"kappa": vals[..., 0], "dkappa_dT": vals[..., 1], "dkappa_dA": vals[..., 2:]}
+
+
+def misalignment_reference(sigma, kappa, a, b) -> dict:
+    """delta = atan2(N, D) (``"delta"``) and its partials (the names of :data:`PARTIALS`) of the
+    derivation (:func:`cdprlib.symbolic.torque.balance_model`, lambdified), broadcast."""
+    vals = _torque_functions()["misalignment"](sigma, kappa, a, b)[..., 0]
+    return {"delta": vals[..., 0], **{k: vals[..., 1 + j] for j, k in enumerate(PARTIALS)}}
 
 
 def relative_error(numeric, ref, batch_ndim: int, floor: float = 0.0) -> np.ndarray:
@@ -243,7 +301,8 @@ def relative_error(numeric, ref, batch_ndim: int, floor: float = 0.0) -> np.ndar
 def compare_with_numeric(robot, poses, split=None) -> dict[str, np.ndarray]:
     """Relative errors (per pose) of the numeric library against :func:`reference`.
 
-    Calls ``cdprlib.kinematics`` and ``cdprlib.statics``. ``split`` defaults to the library's
+    Calls ``cdprlib.kinematics``, ``cdprlib.statics`` and ``cdprlib.pulley_torque`` (its stiffness
+    at the derived tensions, :func:`compare_stiffness`). ``split`` defaults to the library's
     ``default_split(robot)``. Returns ``{quantity name: array (...)}``; the names are the
     library's function or attribute names. sigma is compared modulo 2 pi; the angles
     sigma, psi relative to ``max(|angle|, 1 rad)``.
@@ -274,4 +333,83 @@ def compare_with_numeric(robot, poses, split=None) -> dict[str, np.ndarray]:
     errs["dJT_dp"] = relative_error(S.dJT_dp(kin), ref["dJT_dp"], bnd)
     errs["dW_dp"] = relative_error(S.dW_dp(robot, kin), ref["dW_dp"], bnd)
     errs["dF3_dp"] = relative_error(S.dF3_dp(robot, kin, split=split), ref["dF3_dp"], bnd)
+    errs.update(compare_stiffness(robot, kin, ref["T"], ref))
     return errs
+
+
+def compare_stiffness(robot, kin, T, ref=None) -> dict[str, np.ndarray]:
+    """Relative errors (per pose) of :func:`cdprlib.pulley_torque.stiffness` and
+    :func:`~cdprlib.pulley_torque.stiffness_gradient` against the derivation, at the tensions ``T``
+    (..., n): ``{"stiffness", "stiffness_gradient"}`` (the latter the larger of the errors of
+    dkappa/dT and dkappa/dA).
+
+    kin : the numeric :class:`cdprlib.kinematics.Kinematics` at the poses; ``ref`` the derived
+    kappa, dkappa_dT, dkappa_dA (default :func:`stiffness_reference` at ``kin.a``).
+    """
+    bnd = len(kin.batch_shape)
+    if ref is None:
+        ref = stiffness_reference(robot, kin.a, T)
+    dT, dA = PT.stiffness_gradient(robot, kin, T)
+    return {"stiffness": relative_error(PT.stiffness(robot, kin, T), ref["kappa"], bnd),
+            "stiffness_gradient": np.maximum(relative_error(dT, ref["dkappa_dT"], bnd),
+                                             relative_error(dA, ref["dkappa_dA"], bnd))}
+
+
+def compare_misalignment(sigma, kappa, a, b) -> dict[str, np.ndarray]:
+    """Relative errors (per point, the broadcast shape of the arguments) of
+    :func:`cdprlib.pulley_torque.misalignment` and :func:`~cdprlib.pulley_torque.misalignment_partials`
+    against the derivation.
+
+    ``"misalignment"``: |delta - delta_ref| (modulo 2 pi) / max(|delta_ref|, 1 rad);
+    ``"misalignment_partials"``: the largest difference of the four partials over the largest of
+    them; ``"balance"``: |g(delta)| of the derived balance at the numeric delta over
+    |kappa| + sqrt(a^2 + b^2).
+    """
+    args = np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in (sigma, kappa, a, b)])
+    ref = misalignment_reference(*args)
+    delta = PT.misalignment(*args)
+    part = PT.misalignment_partials(*args)
+    num = np.stack([part[k] for k in PARTIALS], axis=-1)
+    den = np.stack([ref[k] for k in PARTIALS], axis=-1)
+    g = _torque_functions()["balance"](*args, delta)[..., 0, 0]
+    wrapped = ref["delta"] + np.angle(np.exp(1j * (delta - ref["delta"])))
+    return {"misalignment": relative_error(wrapped, ref["delta"], delta.ndim, floor=1.0),
+            "misalignment_partials": relative_error(num, den, delta.ndim),
+            "balance": np.abs(g) / (np.abs(args[1]) + np.hypot(args[2], args[3]))}
+
+
+def torque_statements(points, seed: int, stiffness_tol: float = STIFFNESS_TOL,
+                      misalignment_tol: float = MISALIGNMENT_TOL) -> list:
+    """cdprlib.pulley_torque against the lambdified derivation, as two
+    :class:`cdprlib.symbolic.torque.Statement`: the stiffness at the robots and poses of ``points``
+    (:class:`cdprlib.symbolic.points.ExactPoint`, in floating point; random tensions) to the relative
+    tolerance ``stiffness_tol``, and delta and its partials at random (sigma, kappa, a, b) to
+    ``misalignment_tol`` (:func:`compare_stiffness`, :func:`compare_misalignment`)."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    worst = {"stiffness": 0.0, "stiffness_gradient": 0.0}
+    for pt in points:
+        robot = Robot(name=f"exact-point-{pt.n}", **robot_arrays(pt))
+        kin = K.inverse_kinematics(robot, np.array(pt.floats["pose"]))
+        for k, v in compare_stiffness(robot, kin, rng.uniform(1.0, 200.0, pt.n)).items():
+            worst[k] = max(worst[k], float(np.max(v)))
+    ok = all(v < stiffness_tol for v in worst.values())
+    out = [TQ.Statement("kappa (numeric)", "floating point", ok,
+                        f"pulley_torque.stiffness, stiffness_gradient against the lambdified kappa(A): max relative "
+                        f"error {worst['stiffness']:.1e}, {worst['stiffness_gradient']:.1e} at {len(points)} "
+                        f"robots/poses (tolerance {stiffness_tol:g})",
+                        time.perf_counter() - t0)]
+    t0 = time.perf_counter()
+    m = 20000
+    errs = compare_misalignment(rng.uniform(-np.pi, np.pi, m), rng.uniform(0.01, 5.0, m),
+                                        rng.uniform(-1.0, 1.0, m), rng.uniform(-1.0, 1.0, m))
+    worst = {k: float(np.max(v)) for k, v in errs.items()}
+    ok = all(v < misalignment_tol for v in worst.values())
+    out.append(TQ.Statement("delta (numeric)", "floating point", ok,
+                            f"pulley_torque.misalignment, misalignment_partials against the lambdified atan2(N, D) and "
+                            f"its sympy derivatives at {m} random (sigma, kappa, a, b), kappa down to 0.01 and |a|, |b| "
+                            f"up to 1: max relative error {worst['misalignment']:.1e}, "
+                            f"{worst['misalignment_partials']:.1e}; balance residual {worst['balance']:.1e} "
+                            f"(tolerance {misalignment_tol:g})",
+                            time.perf_counter() - t0))
+    return out
