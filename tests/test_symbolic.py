@@ -32,7 +32,7 @@ def _by_label(results):
 # ------------------------------------------------------------------ the check itself
 
 def test_fast_check_verifies_every_equation(fast_results):
-    assert [r.label for r in fast_results] == LABELS
+    assert [r.label for r in fast_results] == LABELS + ["torque"]
     for r in fast_results:
         assert r.verified, f"Eq. {r.label} FAILED:\n{r.detail}"
         assert "exact rational arithmetic" in r.method
@@ -42,6 +42,17 @@ def test_fast_check_verifies_every_equation(fast_results):
     for label in LABELS[:5]:
         assert "symbolic identity" in res[label].method
     assert "symbolic" not in res["(28)"].method
+
+
+def test_the_torque_model_is_checked(fast_results):
+    """The last result: cdprlib.pulley_torque against its derivation (cdprlib.symbolic.torque)."""
+    r = _by_label(fast_results)["torque"]
+    assert r.verified, r.detail
+    assert check.result_name(r) == "Torque model"
+    assert "symbolic identity" in r.method and "exact rational arithmetic at 4 random" in r.method
+    for claim in ("M(delta) |A - B'(delta)| = -T r (1 + cos psi) s sin(delta)", "-dM/d delta (0)",
+                  "g(atan2(N, D)) = 0", "misalignment_partials", "stiffness_gradient", "exactly at 12 cables"):
+        assert claim in r.detail
 
 
 def test_closed_form_cross_check_is_reported(fast_results):
@@ -56,7 +67,9 @@ def test_main_check_prints_one_line_per_equation(capsys):
     eq_lines = [line for line in out if line.startswith("Eq. (")]
     assert status == 0
     assert [line.split()[1] for line in eq_lines] == LABELS
-    assert all(line.split(":")[-1].strip().startswith("verified") for line in eq_lines)
+    torque_lines = [line for line in out if line.startswith("Torque model")]
+    assert len(torque_lines) == 1
+    assert all(line.split(":")[-1].strip().startswith("verified") for line in eq_lines + torque_lines)
 
 
 def _flipped_27(n, rho_norm, a_rel, H):
@@ -97,7 +110,7 @@ def test_a_wrong_formula_is_reported_failed(field, wrong, label):
     assert not res[label].verified
     assert "MISMATCH" in res[label].detail or "FAILED" in res[label].detail
     # each equation is checked in isolation: the others still pass
-    for other in LABELS:
+    for other in LABELS + ["torque"]:
         if other != label:
             assert res[other].verified, f"{other} should not fail because of {label}"
 

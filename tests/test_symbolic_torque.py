@@ -4,6 +4,7 @@ and poses (hypothesis)."""
 
 from __future__ import annotations
 
+import dataclasses
 import random
 
 import numpy as np
@@ -230,3 +231,11 @@ def test_the_check_statements_fail_on_a_wrong_numeric_module(monkeypatch):
     assert [s.ok for s in bad] == [False, False]
     assert "max relative error 1.0e-02" in bad[0].detail
 
+
+
+def test_the_exact_statement_fails_on_a_wrong_closed_form(monkeypatch):
+    sm = TQ.stiffness_model()
+    wrong = dataclasses.replace(sm, kappa=sm.kappa * sp.Rational(101, 100))
+    monkeypatch.setattr(TQ, "stiffness_model", lambda: wrong)
+    s = TQ.exact_stiffness_statement([points.random_exact_point(random.Random(4), 1)], seed=0)
+    assert not s.ok and "MISMATCH" in s.detail

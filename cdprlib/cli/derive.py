@@ -1,4 +1,5 @@
-"""``cdpr derive``: the symbolic derivation and check of Eqs. (23)-(28) (:mod:`cdprlib.symbolic`).
+"""``cdpr derive``: the symbolic derivation and check of Eqs. (23)-(28) and of the pulley torque model
+(:mod:`cdprlib.symbolic`).
 
 sympy and the symbolic subpackage are imported when the subcommand runs.
 """

@@ -132,7 +132,7 @@ def _add_model_commands(sub) -> None:
     fg.add_argument("--json", action="store_true")
     fg.set_defaults(func=cmd_fgs)
 
-    dv = sub.add_parser("derive", help="symbolic derivation and check of Eqs. (23)-(28)")
+    dv = sub.add_parser("derive", help="symbolic derivation and check of Eqs. (23)-(28) and of the pulley torque model")
     dv.add_argument("--check", action="store_true", help="verify the paper's closed forms (default)")
     dv.add_argument("--fast", action="store_true", help="the quick subset of the check")
     dv.add_argument("--latex", metavar="DIR", help="write the derived forms as LaTeX into DIR")

@@ -1,4 +1,4 @@
-r"""Symbolic derivation and check of the derivatives of Eqs. (23)-(28) (sympy).
+r"""Symbolic derivation and check of the derivatives of Eqs. (23)-(28), and of the pulleys' torque balance (sympy).
 
 Modules
 -------
@@ -10,17 +10,22 @@ Modules
 :mod:`~cdprlib.symbolic.points`
     Random valid robots and poses at which every quantity is an exact rational, and the
     derived quantities evaluated there exactly.
+:mod:`~cdprlib.symbolic.torque`
+    The torque balance of a swivel pulley (:mod:`cdprlib.pulley_torque`) derived from first
+    principles: the cable's moment about the swivel axis when the pulley is turned out of
+    the cable's plane, the stiffness kappa, the misalignment delta = atan2(N, D) and their
+    derivatives.
 :mod:`~cdprlib.symbolic.check`
     :func:`run_check` / :func:`main_check` (``cdpr derive --check``) and
     :func:`write_latex` (``cdpr derive --latex DIR``).
 :mod:`~cdprlib.symbolic.numeric`
     The derived expressions lambdified for numpy, and the comparison with the numeric
-    library (``cdprlib.kinematics``, ``cdprlib.statics``).
+    library (``cdprlib.kinematics``, ``cdprlib.statics``, ``cdprlib.pulley_torque``).
 :mod:`~cdprlib.symbolic.latex`
     The derived forms as MyST Markdown with LaTeX, one file per equation.
 
 The numeric library does not import this package; :mod:`cdprlib.symbolic.numeric` imports
-the numeric kinematics and statics, to compare them with the derivation
+the numeric kinematics, statics and pulley torque, to compare them with the derivation
 (:func:`cdprlib.symbolic.numeric.compare_with_numeric`).
 
 References

@@ -1,4 +1,4 @@
-r"""Check the paper's closed forms, Eqs. (23)-(28), against independently derived ones.
+r"""Check the paper's closed forms, Eqs. (23)-(28), against independently derived ones; and cdprlib.pulley_torque.
 
 The derived side comes from :mod:`cdprlib.symbolic.model` (implicit differentiation of
 the constraints (3), (7), (8); sympy's Jacobians of J_i^T, W and F3; H from R), the
@@ -37,6 +37,11 @@ compare the implicit derivatives with the direct derivatives of the closed forms
 The full check uses 20 points with 3 cables (two splits each: the force columns and a
 random one) and a few points with 1, 2 and 4 cables; ``fast=True`` uses 4 points.
 
+*The pulley torque.* A last result, labelled ``"torque"``, checks :mod:`cdprlib.pulley_torque`
+against its derivation (:mod:`cdprlib.symbolic.torque`): the symbolic statements there, the
+closed-form stiffness kappa(A) exactly at the same points, and the numeric module against
+the lambdified derivation in floating point (:func:`cdprlib.symbolic.numeric.torque_statements`).
+
 References
 ----------
 Idà, Merlet, Carricato, CableCon 2019 [IMC19]_.
@@ -55,12 +60,14 @@ from fractions import Fraction
 import sympy as sp
 
 from . import model as M
+from . import numeric
+from . import torque as TQ
 from .latex import write_latex
 from .paper import PAPER, PaperForms
 from .points import ExactPoint, derived_at_point, exact_value, random_exact_point
 
 __all__ = ["CheckResult", "EQUATIONS", "run_check", "main_check", "write_latex", "format_results",
-           "derived_at_point"]
+           "result_name", "derived_at_point"]
 
 #: What each equation of the paper gives, in the order printed.
 EQUATIONS = {
@@ -436,10 +443,31 @@ def _make_points(fast: bool, seed: int):
     return points, splits
 
 
+# ----------------------------------------------------------------------------- the pulley torque
+
+def _torque_result(points: list[ExactPoint], seed: int) -> CheckResult:
+    """The check of :mod:`cdprlib.pulley_torque`: the statements of :mod:`cdprlib.symbolic.torque`, the
+    exact points, and the numeric module against the lambdified derivation."""
+    subs = (TQ.symbolic_statements() + [TQ.exact_stiffness_statement(points, seed)]
+            + numeric.torque_statements(points, seed))
+    methods = [TQ.SYMBOLIC, f"{TQ.EXACT} at {len(points)} random robots/poses",
+               "floating point against the lambdified derivation"]
+    lines = [st.detail + ("" if st.ok else "  [FAILED]") for st in subs]
+    return CheckResult(label=TQ.LABEL, covers=TQ.COVERS, method=" + ".join(methods),
+                       verified=all(st.ok for st in subs), detail="\n".join(lines),
+                       seconds=sum(st.seconds for st in subs))
+
+
+def result_name(result: CheckResult) -> str:
+    """``"Eq. (23)"`` for an equation of the paper, ``"Torque model"`` for the check of cdprlib.pulley_torque."""
+    return f"Eq. {result.label}" if result.label.startswith("(") else TQ.NAME
+
+
 # ----------------------------------------------------------------------------- driver
 
 def run_check(fast: bool = False, forms: PaperForms = PAPER, seed: int = SEED) -> list[CheckResult]:
-    """Check Eqs. (23)-(28); one :class:`CheckResult` per equation, in order.
+    """Check Eqs. (23)-(28) and the pulley-torque model: one :class:`CheckResult` per equation, in
+    order, then one labelled ``"torque"`` (:mod:`cdprlib.symbolic.torque`, at the same points).
 
     Parameters
     ----------
@@ -484,25 +512,26 @@ def run_check(fast: bool = False, forms: PaperForms = PAPER, seed: int = SEED) -
                 seconds=sum(s.seconds for s in subs) + seconds[label],
             )
         )
+    results.append(_torque_result(points, seed))
     return results
 
 
 def format_results(results: list[CheckResult], verbose: bool = False) -> str:
-    """One line per equation: label, what it covers, method, verified/FAILED."""
+    """One line per result: its name (:func:`result_name`), what it covers, method, verified/FAILED."""
     lines = []
     for r in results:
         status = "verified" if r.verified else "FAILED"
-        lines.append(f"Eq. {r.label} {r.covers}: {r.method}: {status} ({r.seconds:.1f} s)")
+        lines.append(f"{result_name(r)} {r.covers}: {r.method}: {status} ({r.seconds:.1f} s)")
         if verbose or not r.verified:
             lines += ["    " + d for d in r.detail.splitlines()]
     return "\n".join(lines)
 
 
 def main_check(argv=None) -> int:
-    """Command-line entry: print one line per equation (23)-(28); exit status 1 on failure."""
+    """Command-line entry: one line per equation (23)-(28), one for the torque model; exit status 1 on failure."""
     parser = argparse.ArgumentParser(
         prog="cdpr derive --check",
-        description="Check the closed forms of Eqs. (23)-(28) against sympy derivations.",
+        description="Check the closed forms of Eqs. (23)-(28), and cdprlib.pulley_torque, against sympy derivations.",
     )
     parser.add_argument("--fast", action="store_true", help="4 random points instead of 27")
     parser.add_argument("--verbose", "-v", action="store_true", help="print every sub-check")

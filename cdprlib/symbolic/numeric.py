@@ -407,8 +407,8 @@ def torque_statements(points, seed: int, stiffness_tol: float = STIFFNESS_TOL,
     ok = all(v < misalignment_tol for v in worst.values())
     out.append(TQ.Statement("delta (numeric)", "floating point", ok,
                             f"pulley_torque.misalignment, misalignment_partials against the lambdified atan2(N, D) and "
-                            f"its sympy derivatives at {m} random (sigma, kappa, a, b), kappa down to 0.01 and |a|, |b| "
-                            f"up to 1: max relative error {worst['misalignment']:.1e}, "
+                            f"its sympy derivatives at {m} random (sigma, kappa, a, b), kappa down to 0.01 and "
+                            f"|a|, |b| up to 1: max relative error {worst['misalignment']:.1e}, "
                             f"{worst['misalignment_partials']:.1e}; balance residual {worst['balance']:.1e} "
                             f"(tolerance {misalignment_tol:g})",
                             time.perf_counter() - t0))

@@ -74,10 +74,10 @@ import sympy as sp
 from . import model as M
 from .points import ExactPoint, exact_value
 
-__all__ = ["LABEL", "NAME", "COVERS", "DELTA", "TENSION", "RHO_NORM", "KAPPA", "TORQUE_A", "TORQUE_B", "ATTACHMENT", "SYMBOLIC", "EXACT",
-           "Statement", "MomentModel", "moment_model", "frame_invariance", "derived_stiffness", "BalanceModel", "balance_model",
-           "partial_formulas", "StiffnessModel", "stiffness_model", "symbolic_statements",
-           "exact_stiffness_statement"]
+__all__ = ["LABEL", "NAME", "COVERS", "DELTA", "TENSION", "RHO_NORM", "KAPPA", "TORQUE_A", "TORQUE_B",
+           "ATTACHMENT", "SYMBOLIC", "EXACT", "Statement", "MomentModel", "moment_model", "frame_invariance",
+           "derived_stiffness", "BalanceModel", "balance_model", "partial_formulas", "StiffnessModel",
+           "stiffness_model", "symbolic_statements", "exact_stiffness_statement"]
 
 #: The pulley's turn out of the cable's plane, rad.
 DELTA = sp.Symbol("delta1", real=True)
@@ -254,7 +254,8 @@ class BalanceModel:
 
 @functools.lru_cache(maxsize=None)
 def balance_model() -> BalanceModel:
-    """The (cached) balance of one pulley, in sigma of ``cable_model(1)``, :data:`KAPPA`, :data:`TORQUE_A`, :data:`TORQUE_B`."""
+    """The (cached) balance of one pulley, in sigma of ``cable_model(1)``, :data:`KAPPA`,
+    :data:`TORQUE_A` and :data:`TORQUE_B`."""
     sigma = M.cable_model(1).sigma
     a, b = TORQUE_A, TORQUE_B
     g = -KAPPA * sp.sin(DELTA) + a * sp.cos(sigma + DELTA) + b * sp.sin(sigma + DELTA)
@@ -383,7 +384,7 @@ def exact_stiffness_statement(points: list[ExactPoint], seed: int) -> Statement:
     t0 = time.perf_counter()
     rng = random.Random(seed)
     c = M.cable_model(1)
-    sm = stiffness_model()
+    sm, mm = stiffness_model(), moment_model()
     kq, kq_p, kq_q = _implicit_stiffness()
     count, bad = 0, []
     for ip, pt in enumerate(points):
@@ -393,12 +394,13 @@ def exact_stiffness_statement(points: list[ExactPoint], seed: int) -> Statement:
             d = sp.Matrix([cs_map[x] for x in c.d])
             sa = {**s, **dict(zip(ATTACHMENT, d + v["e"]))}
             kappa = exact_value(sp.Matrix([sm.kappa]), sa)[0]
-            turned = T * v["r"] * (1 + v["cos_psi"]) * (v["u"].T * v["e"])[0] / v["rho_norm"]
+            turned = exact_value(sp.Matrix([mm.stiffness]), {**s, RHO_NORM: v["rho_norm"]})[0]  # -dM/d delta (0)
             Fq, Fp = exact_value(c.partials[0], s), exact_value(c.partials[1], s)
             implicit = exact_value(kq_p, s) + exact_value(kq_q, s) * (-Fq.LUsolve(Fp))
             closed = exact_value(sm.dkappa_dA, sa) * exact_value(c.e.jacobian(M.POSE), s)
             count += 1
-            for what, x, y in (("kappa", kappa, turned), ("dkappa/dT", exact_value(sp.Matrix([sm.dkappa_dT]), sa)[0], kappa / T),
+            dT = exact_value(sp.Matrix([sm.dkappa_dT]), sa)[0]
+            for what, x, y in (("kappa", kappa, turned), ("dkappa/dT", dT, kappa / T),
                                ("dkappa/dp", closed, implicit)):
                 if _entries(x) != _entries(y):
                     bad.append(f"point {ip}, cable {ic + 1}: {what}")
