@@ -102,9 +102,9 @@ endef
 
 $(eval $(call result,sigma0_study,sigma0_study.csv sigma0_study.json sigma0_study.meta.json,\
   $(ROBOT) $(ROBOT_PRINTED) $(PAPER)))
-# the check of Eqs. (23)-(28) (about 20 s): the derived forms as Markdown (the derivation
-# chapter includes them) and the verification table
-$(eval $(call result,derive_check,$(addprefix derive/,check.csv check.meta.json index.md \
+# the check of Eqs. (23)-(28) and of the pulley torque model (about 30 s): the derived forms
+# as Markdown (the derivation chapter includes them) and the verification table
+$(eval $(call result,derive_check,$(addprefix derive/,check.csv check.meta.json index.md torque.md \
   $(foreach k,23 24 25 26 27 28,eq$(k).md)),,--out $(R)/derive))
 $(eval $(call result,lambda_sweep,lambda_sweep.csv lambda_sweep.meta.json,$(ROBOT) $(PAPER)))
 $(eval $(call result,virtual_prototype,virtual_prototype_runs.csv virtual_prototype_sources.csv \

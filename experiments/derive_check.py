@@ -3,12 +3,13 @@
 Runs :func:`cdprlib.symbolic.check.run_check` (what ``cdpr derive --check`` prints) and
 writes into ``data/results/derive/`` (or ``--out DIR``):
 
-* ``eq23.md`` ... ``eq28.md``, ``index.md``: the derived forms as MyST Markdown with
-  LaTeX, each ending with how its equation was verified
+* ``eq23.md`` ... ``eq28.md``, ``torque.md`` (the pulley's torque balance), ``index.md``:
+  the derived forms as MyST Markdown with LaTeX, each ending with how it was verified
   (:func:`cdprlib.symbolic.check.write_latex`, what ``cdpr derive --check --latex DIR``
   writes);
-* ``check.csv``: one row per equation, columns equation, what, method, verified,
-  seconds, detail (the sub-check lines joined by " | ");
+* ``check.csv``: one row per equation, and one for the torque model (its "equation"
+  ``Torque model``), columns equation, what, method, verified, seconds, detail (the
+  sub-check lines joined by " | ");
 * ``check.meta.json``: the inputs (fast or full check, seed), their digest
   (experiments/_provenance.py), the library version, the git revision and the total wall
   time.
@@ -17,8 +18,8 @@ When the inputs (this script, the library modules it imports, the parameters) ar
 recorded in ``check.meta.json`` and every equation was verified, the script returns at
 once and writes nothing (``--force`` reruns). The exit status is 1 if an equation is not
 verified (the files are written anyway, so that the failure can be read; the next run
-checks again). Run: ``python experiments/derive_check.py`` (about 20 s; ``--fast`` about
-5 s).
+checks again). Run: ``python experiments/derive_check.py`` (about 27 s; ``--fast`` about
+11 s).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 import cdprlib  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
-from cdprlib.symbolic.check import SEED, format_results, run_check, write_latex  # noqa: E402
+from cdprlib.symbolic.check import SEED, format_results, result_name, run_check, write_latex  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "experiments"))
 from _provenance import Provenance  # noqa: E402
@@ -44,7 +45,7 @@ COLUMNS = ("equation", "what", "method", "verified", "seconds", "detail")
 
 
 #: the files written besides check.meta.json (write_latex's, then the table)
-OUTPUTS = tuple(f"eq{k}.md" for k in range(23, 29)) + ("index.md", "check.csv")
+OUTPUTS = tuple(f"eq{k}.md" for k in range(23, 29)) + ("torque.md", "index.md", "check.csv")
 
 
 def write_table(path: pathlib.Path, results) -> None:
@@ -53,7 +54,7 @@ def write_table(path: pathlib.Path, results) -> None:
     wr = csv.writer(buf)
     wr.writerow(COLUMNS)
     for r in results:
-        wr.writerow([f"Eq. {r.label}", r.covers, r.method, r.verified, f"{r.seconds:.3f}",
+        wr.writerow([result_name(r), r.covers, r.method, r.verified, f"{r.seconds:.3f}",
                      " | ".join(r.detail.splitlines())])
     atomic_write_text(path, buf.getvalue())
 

@@ -172,12 +172,16 @@ def test_quaternion_frame_is_a_rotation():
 def test_write_latex(tmp_path, fast_results):
     paths = check.write_latex(tmp_path / "tex", fast_results)
     names = sorted(p.name for p in paths)
-    assert names == sorted([f"eq{k}.md" for k in range(23, 29)] + ["index.md"])
+    assert names == sorted([f"eq{k}.md" for k in range(23, 29)] + ["torque.md", "index.md"])
     for k in range(23, 29):
         text = (tmp_path / "tex" / f"eq{k}.md").read_text()
         assert f"Eq. ({k})" in text and "$$" in text and "verified" in text
     index = (tmp_path / "tex" / "index.md").read_text()
     assert all(f"eq{k}.md" in index for k in range(23, 29))
+    assert "| Torque model |" in index and "[torque.md](torque.md) | verified |" in index
+    torque = (tmp_path / "tex" / "torque.md").read_text()
+    # the derived slope -dM/d delta (0) is printed from sympy, and the check's outcome closes the file
+    assert r"\|\rho\|" in torque and r"\cos{\left(\psi \right)}" in torque and "verified" in torque
     # the derived H is printed from sympy
     assert r"\sin{\left(\theta \right)}" in (tmp_path / "tex" / "eq24.md").read_text()
 

@@ -1,7 +1,8 @@
-r"""Write the derived forms of Eqs. (23)-(28) as LaTeX (MyST Markdown) for the book.
+r"""Write the derived forms of Eqs. (23)-(28) and of the pulley's torque balance as LaTeX (MyST Markdown) for the book.
 
-:func:`write_latex` writes one file per equation, ``eq23.md`` ... ``eq28.md``, and an
-``index.md`` that lists them. Each file states what the equation gives, a short
+:func:`write_latex` writes one file per equation, ``eq23.md`` ... ``eq28.md``, one for the
+torque balance of :mod:`cdprlib.symbolic.torque`, ``torque.md``, and an ``index.md`` that
+lists them. Each file states what the equation gives, a short
 derivation in the project's words (the implicit differentiation that
 :mod:`cdprlib.symbolic.model` carries out), the resulting closed form, and, when results
 of :func:`cdprlib.symbolic.check.run_check` are passed, how it was verified. Matrices that
@@ -24,8 +25,9 @@ import sympy as sp
 
 from ..io.files import atomic_write_text
 from . import model as M
+from . import torque as TQ
 
-__all__ = ["write_latex", "equation_texts"]
+__all__ = ["write_latex", "equation_texts", "torque_text"]
 
 _AT = r"\tilde a'_i"
 
@@ -206,6 +208,73 @@ Eq. 9 at fixed tensions), $\partial F_3/\partial p = K_u - J_u^T J_a^{-T} K_a$.
     )
 
 
+def _torque_latex(expr) -> str:
+    """A derived expression of :mod:`cdprlib.symbolic.torque` in the book's notation."""
+    c = M.cable_model(1)
+    names = {c.r: "r", c.psi: r"\psi", c.sigma: r"\sigma", TQ.RHO_NORM: r"\|\rho\|", TQ.TENSION: "T",
+             TQ.DELTA: r"\delta"}
+    return sp.latex(expr, symbol_names=names)
+
+
+def torque_text() -> tuple[str, str]:
+    """Title and Markdown body of the pulley's torque balance (:mod:`cdprlib.symbolic.torque`).
+
+    -dM/d delta at delta = 0 and M(delta) |A - B'| / sin(delta) are printed from sympy's
+    derivation (on the cable's solution, where s = r (1 + cos psi) + ||rho|| sin psi)."""
+    mm = TQ.moment_model()
+    slope = sp.factor(TQ.derived_stiffness())
+    lever = sp.factor(M.trig_normal_form(mm.lever / sp.sin(TQ.DELTA), mm.angles))
+    return (
+        "The pulley's torque balance (cdprlib.pulley_torque)",
+        rf"""
+A torque about the swivel axis $k_i$ (a bracket's weight off the axis) turns the pulley by
+$\delta_i$ out of the cable's plane: $u'_i = \cos\delta_i\,u_i + \sin\delta_i\,w_i$, and
+the tangent point turns with it, $B'_i = D_i + r_i(1 + \cos\psi_i)\,u'_i + r_i\sin\psi_i\,k_i$.
+On the cable's solution $A_i = D_i + r_i(u_i + n_i) + \|\rho_i\|\,t_i$, so
+$s_i = u_i^T(A_i - D_i) = r_i(1 + \cos\psi_i) + \|\rho_i\|\sin\psi_i$. The cable pulls at
+$B'_i$ with $T_i (A_i - B'_i)/\|A_i - B'_i\|$; its moment about the axis through $D_i$ is
+$M(\delta) = k_i\cdot\big((B'_i - D_i)\times T_i (A_i - B'_i)/\|A_i - B'_i\|\big)$, and sympy
+gives (index $i$ dropped)
+
+$$
+\|A - B'\|^2 = \|\rho\|^2 + 2 r (1 + \cos\psi)\, s\,(1 - \cos\delta), \qquad
+M(\delta)\,\|A - B'(\delta)\| = {_torque_latex(lever)}\,\sin\delta ,
+$$
+
+that is $M(\delta) = -T r (1 + \cos\psi)\, s \sin\delta / \|A - B'(\delta)\|$ exactly, and
+
+$$
+\kappa = -\left.\frac{{\mathrm{{d}}M}}{{\mathrm{{d}}\delta}}\right|_{{\delta = 0}}
+= {_torque_latex(slope)}
+= \frac{{T r (1 + \cos\psi)\, s}}{{\|\rho\|}} .
+$$
+
+With the closed forms of $s$, $\psi$ and $\|\rho\|$ in $A$, $\kappa(A, T)$ is explicit, and sympy
+differentiates it (the total derivative of $\kappa(q, p)$ through the implicit joint rates
+agrees with it exactly). `pulley_torque.stiffness_gradient` computes
+$\partial\kappa/\partial A = \frac{{T r}}{{\|\rho\|}}\big[-\frac{{s\sin\psi}}{{\|\rho\|}}\,n^T
++ (1 + \cos\psi)\,u^T - \frac{{(1 + \cos\psi)\,s}}{{\|\rho\|^2}}(A - C)^T\big]$, with
+$C = D + r u$, and matches sympy's derivative to rounding.
+
+*The balance.* With the bracket's torque $a\cos\varphi + b\sin\varphi$ at $\varphi = \sigma + \delta$,
+$g(\delta) = -\kappa\sin\delta + a\cos(\sigma + \delta) + b\sin(\sigma + \delta) = N\cos\delta - D\sin\delta$
+with $N = a\cos\sigma + b\sin\sigma$, $D = \kappa + a\sin\sigma - b\cos\sigma$ (not the entry
+point $D_i$). Its root
+
+$$
+\delta = \operatorname{{atan2}}(N, D), \qquad g'(\delta) = -\sqrt{{N^2 + D^2}} < 0,
+\qquad \frac{{\partial\delta}}{{\partial x}} = \frac{{D\,\partial_x N - N\,\partial_x D}}{{N^2 + D^2}}
+\quad (x = \sigma, \kappa, a, b),
+$$
+
+is the stable one for any $\kappa$, $a$, $b$ ($D > 0$, $|\delta| < \pi/2$ when
+$\kappa > \sqrt{{a^2 + b^2}}$), with $\partial_\sigma N = \kappa - D$, $\partial_\sigma D = N$,
+$\partial_a N = \cos\sigma$, $\partial_a D = \sin\sigma$, $\partial_b N = \sin\sigma$,
+$\partial_b D = -\cos\sigma$, $\partial_\kappa D = 1$.
+""",
+    )
+
+
 def _status_md(result) -> str:
     status = "verified" if result.verified else "**FAILED**"
     lines = "\n".join(f"- {d}" for d in result.detail.splitlines())
@@ -213,7 +282,7 @@ def _status_md(result) -> str:
 
 
 def write_latex(directory, results=None) -> list[Path]:
-    """Write ``eq23.md`` ... ``eq28.md`` and ``index.md`` into ``directory``.
+    """Write ``eq23.md`` ... ``eq28.md``, ``torque.md`` (:func:`torque_text`) and ``index.md`` into ``directory``.
 
     Parameters
     ----------
@@ -222,7 +291,7 @@ def write_latex(directory, results=None) -> list[Path]:
         (:func:`cdprlib.io.files.atomic_write_text`).
     results : list of CheckResult, optional
         If given (from :func:`cdprlib.symbolic.check.run_check`), each file ends with how
-        its equation was verified.
+        its equation (or the torque model) was verified.
 
     Returns
     -------
@@ -233,7 +302,7 @@ def write_latex(directory, results=None) -> list[Path]:
     by_label = {r.label: r for r in (results or [])}
     written = []
     index = [
-        "# Derived forms of Eqs. (23)-(28)",
+        "# Derived forms of Eqs. (23)-(28) and of the pulley's torque balance",
         "",
         "Written by `cdpr derive --latex` from `cdprlib.symbolic`; checked by "
         "`cdpr derive --check`. Reference: Idà, Merlet, Carricato, CableCon 2019.",
@@ -241,16 +310,19 @@ def write_latex(directory, results=None) -> list[Path]:
         "| equation | gives | file | check |",
         "|---|---|---|---|",
     ]
-    for label, (title, body) in equation_texts().items():
-        num = label.strip("()")
-        path = out / f"eq{num}.md"
+    items = [(label, f"Eq. {label}", f"eq{label.strip('()')}.md", title, title.split(", Eq.")[0], body)
+             for label, (title, body) in equation_texts().items()]
+    title, body = torque_text()
+    items.append((TQ.LABEL, TQ.NAME, "torque.md", title, title.split(" (")[0], body))
+    for label, name, file_name, title, gives, body in items:
+        path = out / file_name
         text = f"# {title}\n{body}"
         if label in by_label:
             text += _status_md(by_label[label])
         atomic_write_text(path, text)
         written.append(path)
         status = ("verified" if by_label[label].verified else "FAILED") if label in by_label else "-"
-        index.append(f"| Eq. {label} | {title.split(', Eq.')[0]} | [{path.name}]({path.name}) | {status} |")
+        index.append(f"| {name} | {gives} | [{path.name}]({path.name}) | {status} |")
     idx = out / "index.md"
     atomic_write_text(idx, "\n".join(index) + "\n")
     written.append(idx)
