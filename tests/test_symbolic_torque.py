@@ -239,3 +239,28 @@ def test_the_exact_statement_fails_on_a_wrong_closed_form(monkeypatch):
     monkeypatch.setattr(TQ, "stiffness_model", lambda: wrong)
     s = TQ.exact_stiffness_statement([points.random_exact_point(random.Random(4), 1)], seed=0)
     assert not s.ok and "MISMATCH" in s.detail
+
+
+# ------------------------------------------------------------------ the hinge's friction term c
+
+def test_the_friction_term_of_the_balance_by_sympy():
+    """With a torque c independent of the pulley's angle (the hinge's friction) the closed form
+    delta = atan2(N, D) + asin(c / sqrt(N^2 + D^2)) solves the balance, and sympy's derivatives of
+    it are cdprlib.pulley_torque.misalignment_partials at random points (c included)."""
+    sg, kp, a, b, c = sp.symbols("sigma kappa a b c", real=True)
+    N = a * sp.cos(sg) + b * sp.sin(sg)
+    D = kp + a * sp.sin(sg) - b * sp.cos(sg)
+    delta = sp.atan2(N, D) + sp.asin(c / sp.sqrt(N ** 2 + D ** 2))
+    balance = -kp * sp.sin(delta) + a * sp.cos(sg + delta) + b * sp.sin(sg + delta) + c
+    f_balance = sp.lambdify((sg, kp, a, b, c), balance, "numpy")
+    grads = {name: sp.lambdify((sg, kp, a, b, c), sp.diff(delta, v), "numpy")
+             for name, v in (("sigma", sg), ("kappa", kp), ("a", a), ("b", b), ("c", c))}
+    rng = np.random.default_rng(7)
+    x = (rng.uniform(-3, 3, 200), rng.uniform(0.3, 5.0, 200), rng.uniform(-0.1, 0.1, 200),
+         rng.uniform(-0.1, 0.1, 200), rng.uniform(-0.05, 0.05, 200))
+    assert np.abs(f_balance(*x)).max() < 1e-14
+    np.testing.assert_allclose(PT.misalignment(*x), sp.lambdify((sg, kp, a, b, c), delta, "numpy")(*x),
+                               rtol=0, atol=1e-15)
+    P = PT.misalignment_partials(*x)
+    for name, g in grads.items():
+        np.testing.assert_allclose(P[name], g(*x), rtol=1e-12, atol=1e-14)
