@@ -78,7 +78,7 @@ def stiffness_gradient(robot, kin, T) -> tuple[np.ndarray, np.ndarray]:
 
     kappa depends on A_i through psi, s = u . (a - d) and ||rho||, with the base-frame
     gradients n/||rho|| (Eq. 27), u_i and (A_i - C_i)/||rho||, C_i = D_i + r_i u_i (the
-    tangent length ||rho|| = sqrt(|A_i - C_i|^2 - r_i^2), and A_i - C_i is normal to w_i).
+    tangent length ||rho|| = sqrt(norm(A_i - C_i)^2 - r_i^2), and A_i - C_i is normal to w_i).
     """
     r = robot.radius
     c1 = 1.0 + np.cos(kin.psi)
@@ -97,7 +97,7 @@ def misalignment(sigma, kappa, a, b, c=0.0) -> np.ndarray:
 
     sigma : (..., n) the swivel angles of Eq. (3); kappa : (..., n) :func:`stiffness`; a, b : the
     bracket's torques, c : a torque independent of the pulley's angle (the hinge's friction,
-    :func:`friction_torque`), broadcastable, N m. NaN where no balance exists (|c| above the
+    :func:`friction_torque`), broadcastable, N m. NaN where no balance exists (abs(c) above the
     largest restoring torque sqrt(N^2 + D^2)).
     """
     cs, sn = np.cos(sigma), np.sin(sigma)

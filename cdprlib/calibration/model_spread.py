@@ -84,7 +84,7 @@ class ModelSpread:
     Attributes
     ----------
     alternatives : list of :class:`Alternative`.
-    envelope : (6,) the largest |change| of each coordinate of p0 over the answered alternatives
+    envelope : (6,) the largest abs(change) of each coordinate of p0 over the answered alternatives
         whose parameters are plausible.
     p0_std : (6,) the answer's own (statistical) p0_std.
     total_std : (6,) sqrt(p0_std^2 + envelope^2).

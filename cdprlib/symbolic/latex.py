@@ -219,7 +219,7 @@ def _torque_latex(expr) -> str:
 def torque_text() -> tuple[str, str]:
     """Title and Markdown body of the pulley's torque balance (:mod:`cdprlib.symbolic.torque`).
 
-    -dM/d delta at delta = 0 and M(delta) |A - B'| / sin(delta) are printed from sympy's
+    -dM/d delta at delta = 0 and M(delta) norm(A - B') / sin(delta) are printed from sympy's
     derivation (on the cable's solution, where s = r (1 + cos psi) + ||rho|| sin psi)."""
     mm = TQ.moment_model()
     slope = sp.factor(TQ.derived_stiffness())

@@ -360,10 +360,10 @@ def compare_misalignment(sigma, kappa, a, b) -> dict[str, np.ndarray]:
     :func:`cdprlib.pulley_torque.misalignment` and :func:`~cdprlib.pulley_torque.misalignment_partials`
     against the derivation.
 
-    ``"misalignment"``: |delta - delta_ref| (modulo 2 pi) / max(|delta_ref|, 1 rad);
+    ``"misalignment"``: abs(delta - delta_ref) (modulo 2 pi) / max(abs(delta_ref), 1 rad);
     ``"misalignment_partials"``: the largest difference of the four partials over the largest of
-    them; ``"balance"``: |g(delta)| of the derived balance at the numeric delta over
-    |kappa| + sqrt(a^2 + b^2).
+    them; ``"balance"``: abs(g(delta)) of the derived balance at the numeric delta over
+    abs(kappa) + sqrt(a^2 + b^2).
     """
     args = np.broadcast_arrays(*[np.asarray(v, dtype=float) for v in (sigma, kappa, a, b)])
     ref = misalignment_reference(*args)

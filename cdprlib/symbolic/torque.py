@@ -13,20 +13,20 @@ so that s = u . (A - D) and h = k . (A - D) are what the closed forms of Eq. (7)
 Turn the pulley by delta about k out of the cable's plane: u' = cos(delta) u +
 sin(delta) w, and the tangent point turns with it rigidly,
 B' = D + r (1 + cos psi) u' + r sin(psi) k. The cable pulls the pulley at B' with the
-force T (A - B') / |A - B'|; its moment about the swivel axis through D is
+force T (A - B') / norm(A - B'); its moment about the swivel axis through D is
 
 .. math:: M(\delta) = k \cdot \big((B' - D) \times T \tfrac{A - B'}{|A - B'|}\big).
 
 (The cable also enters along k at D: that force lies on the axis and has no moment about
 it.) Sympy shows, as identities in sigma, psi, delta, r, ||rho||, T and D:
 
-1. |A - B'(delta)|^2 = ||rho||^2 + 2 r (1 + cos psi) s (1 - cos delta), so that
-   |A - B'(0)| = ||rho||;
-2. M(delta) |A - B'(delta)| = -T r (1 + cos psi) s sin(delta): the moment of the
+1. norm(A - B'(delta))^2 = ||rho||^2 + 2 r (1 + cos psi) s (1 - cos delta), so that
+   norm(A - B'(0)) = ||rho||;
+2. M(delta) norm(A - B'(delta)) = -T r (1 + cos psi) s sin(delta): the moment of the
    docstring of :mod:`cdprlib.pulley_torque`, exactly, and with 1.,
    M(delta) = -kappa sin(delta) / sqrt(1 + 2 r (1 + cos psi) s (1 - cos delta) / ||rho||^2);
 3. M(0) = 0 (sympy evaluates M at delta = 0);
-4. -dM/d delta at delta = 0 (sympy's derivative of M, the 1/|A - B'| factor included)
+4. -dM/d delta at delta = 0 (sympy's derivative of M, the 1/norm(A - B') factor included)
    equals kappa = T r (1 + cos psi) s / ||rho||.
 
 These identities are proved with the pulley frame equal to the base frame. They hold in
@@ -43,7 +43,7 @@ N = a cos(sigma) + b sin(sigma), D = kappa + a sin(sigma) - b cos(sigma) and
 E = sqrt(N^2 + D^2), sin(delta) = N / E and cos(delta) = D / E, i.e.
 delta = atan2(N, D), make g vanish, and there g'(delta) = -E < 0: that root is the stable
 one for any kappa, a, b (the other root, delta + pi, has g' = +E). When kappa >
-sqrt(a^2 + b^2), D > 0 and |delta| < pi / 2. The partial derivatives of delta are
+sqrt(a^2 + b^2), D > 0 and abs(delta) < pi / 2. The partial derivatives of delta are
 sympy's derivatives of atan2(N, D), checked against the implicit-function theorem on g
 (-g_x / g_delta) and against the formulas of
 :func:`cdprlib.pulley_torque.misalignment_partials` (transcribed here,
@@ -199,7 +199,7 @@ def _at_aligned(expr, mm: MomentModel):
 
 @functools.lru_cache(maxsize=None)
 def derived_stiffness() -> sp.Expr:
-    """-dM/d delta at delta = 0, sympy's derivative of M (the 1/|A - B'| factor included) in the
+    """-dM/d delta at delta = 0, sympy's derivative of M (the 1/norm(A - B') factor included) in the
     normal form of :func:`~cdprlib.symbolic.model.trig_normal_form`, on the cable's solution."""
     mm = moment_model()
     return -M.trig_normal_form(_at_aligned(sp.diff(mm.moment, DELTA), mm), mm.angles)

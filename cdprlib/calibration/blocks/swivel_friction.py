@@ -95,7 +95,7 @@ def point_columns(inp, kind: str) -> np.ndarray | None:
 
 
 def deviation(values) -> np.ndarray:
-    """(n,) each pulley's friction |f_i|, N m."""
+    """(n,) each pulley's friction abs(f_i), N m."""
     return np.abs(np.asarray(values, float))
 
 

@@ -15,7 +15,7 @@ determine it). Sets whose swivel increments agree are at one pose, and their len
 increments should agree too. Tensions and lengths are not used to find the groups.
 
 The groups. Two sets are linked when every swivel increment agrees within ``swivel_tol``
-(the largest |Delta sigma*_{i,k} - Delta sigma*_{i,j}| over the cables i, the Chebyshev
+(the largest abs(Delta sigma*_{i,k} - Delta sigma*_{i,j}) over the cables i, the Chebyshev
 distance); the groups are the linked chains (connected components), each cut at its
 widest gap until every two of its members agree within ``swivel_tol`` (a chain whose ends
 differ by more, a pose that creeps a count per set, is more than one pose). The candidates
