@@ -212,6 +212,7 @@ def model_spread(robot, log, result, *, noise=None, progress: bool = False) -> M
 
     noise : the declared noise of the calibration (a :class:`cdprlib.noise.MeasurementModel`), or
         None; it weights the group refits (else :data:`cdprlib.noise.DEFAULT_NOISE`).
+
     ValueError when ``result`` is not an answer.
     """
     if not result.answered:
