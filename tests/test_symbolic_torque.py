@@ -131,18 +131,24 @@ def _assert_small(errs, tol, context):
     assert not bad, f"{context}: relative errors above {tol}: {bad}"
 
 
+def _check_stiffness(robot, poses, rng, context):
+    """The numeric stiffness and its gradient against the derivation at the well-conditioned ones
+    of ``poses``, with random tensions."""
+    kin = inverse_kinematics(robot, poses, check=False)
+    good = poses[well_conditioned(kin)]
+    assume(len(good) > 0)
+    kin = inverse_kinematics(robot, good)
+    T = rng.uniform(0.5, 300.0, (len(good), robot.n))
+    _assert_small(numeric.compare_stiffness(robot, kin, T), STIFFNESS_TOL, context)
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 5))
 def test_stiffness_matches_the_derivation_on_hanging_robots(seed, n):
     rng = np.random.default_rng(seed)
     robot = make_random_robot(rng, n)
     poses = random_poses(rng, 8)
-    kin = inverse_kinematics(robot, poses, check=False)
-    good = poses[well_conditioned(kin)]
-    assume(len(good) > 0)
-    kin = inverse_kinematics(robot, good)
-    T = rng.uniform(0.5, 300.0, (len(good), n))
-    _assert_small(numeric.compare_stiffness(robot, kin, T), STIFFNESS_TOL, f"seed {seed}, n {n}")
+    _check_stiffness(robot, poses, rng, f"seed {seed}, n {n}")
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -153,12 +159,7 @@ def test_stiffness_matches_the_derivation_at_exact_points(seed, n):
     robot = _robot_from_point(pt)
     rng = np.random.default_rng(seed)
     poses = np.array(pt.floats["pose"]) + np.vstack([np.zeros(6), 0.01 * rng.standard_normal((3, 6))])
-    kin = inverse_kinematics(robot, poses, check=False)
-    good = poses[well_conditioned(kin)]
-    assume(len(good) > 0)
-    kin = inverse_kinematics(robot, good)
-    T = rng.uniform(0.5, 300.0, (len(good), n))
-    _assert_small(numeric.compare_stiffness(robot, kin, T), STIFFNESS_TOL, f"seed {seed}, n {n}")
+    _check_stiffness(robot, poses, rng, f"seed {seed}, n {n}")
 
 
 @settings(max_examples=30, deadline=None)
