@@ -82,6 +82,8 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "experiments"))
 
 from cdprlib.calibration import CalibrationProblem, calibrate  # noqa: E402
+from cdprlib.calibration.layout import make_layout  # noqa: E402
+from cdprlib.calibration.model_spread import SCALED, scaled_weights  # noqa: E402
 from cdprlib.io.irma import orthonormal_frame, read_irma_log, read_irma_robot  # noqa: E402
 from cdprlib.io.logs import MeasurementLog, read_log, with_start_as_set  # noqa: E402
 from cdprlib.robot import load_robot  # noqa: E402
@@ -97,9 +99,6 @@ RAW_LOG = REAL / "data.log"
 LAB = REAL / "results.json"
 NAME = "real_robot"
 
-#: The scales of the ``scaled`` weighting: cable length (m), swivel angle (rad), and the
-#: equilibrium rows as a fraction of the platform's weight m g.
-SCALE_LENGTH, SCALE_SWIVEL, SCALE_WEIGHT_FRACTION = 1e-3, math.radians(0.1), 0.01
 
 FORMULATIONS = ("paper", "start-as-set")
 WEIGHTINGS = ("unweighted", "scaled")
@@ -160,9 +159,7 @@ def weights_for(robot, weighting: str):
     """None (unweighted) or the (6 + n,) row weights of the ``scaled`` weighting."""
     if weighting == "unweighted":
         return None
-    n = robot.n
-    f3 = 1.0 / (SCALE_WEIGHT_FRACTION * robot.mass * robot.gravity)
-    return np.array([1.0 / SCALE_SWIVEL] * n + [1.0 / SCALE_LENGTH] * n + [f3] * (6 - n))
+    return scaled_weights(robot, make_layout(robot.n, 1, ("swivel", "length")))
 
 
 def formulation_logs(robot) -> dict[str, MeasurementLog]:
@@ -320,7 +317,7 @@ def main(argv=None) -> int:
         "duplicate_tolerance": list(log_report.duplicate_tolerance),
         "encoder_resolution": {"length_m_per_count": [c[0] for c in ctrl],
                                "swivel_rad_per_count": [c[1] for c in ctrl]},
-        "scales": {"length_m": SCALE_LENGTH, "swivel_rad": SCALE_SWIVEL, "weight_fraction": SCALE_WEIGHT_FRACTION},
+        "scales": dict(SCALED),
         "seed": args.seed,
         "seconds": time.perf_counter() - t_start,
     }
