@@ -1,0 +1,140 @@
+r"""A continuous controller log: the samples of a run at a steady rate, before any equilibrium is picked.
+
+A self-calibration run (Sec. 4 of [IMC19]_) is recorded by some controllers as one line
+per settled equilibrium (the measurement log, :mod:`cdprlib.io.logs`), by others as a
+continuous stream at a fixed rate (10 Hz in the IRMA lab's 2025 logs), in which nothing
+marks the equilibria. A :class:`SampleStream` holds such a stream, cable by cable, in SI
+units: what a reader of a controller's format returns (:mod:`cdprlib.io.irma2025`), what the
+simulator of such logs writes, and what the equilibrium detector reads
+(:mod:`cdprlib.io.detect`). A measurement log is made from it by picking one sample, or a
+window of samples, per equilibrium.
+
+Every array has the samples along axis 0, in time order (strictly increasing ``t``).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .logerrors import LogError
+
+__all__ = ["SampleStream"]
+
+
+@dataclass(frozen=True, eq=False)
+class SampleStream:
+    """N samples of a run of an n-cable robot (module docstring). SI units, rad.
+
+    Construction copies the arrays to read-only float64 and checks their shapes and
+    values: a :class:`~cdprlib.io.logs.LogError` names the field and the first bad sample.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        The time of each sample, s (any origin), strictly increasing.
+    setpoint : ndarray, shape (N, n)
+        The tension set-point of each cable, in ``tension_unit`` (N unless stated).
+    length : ndarray, shape (N, n) or None
+        The cable lengths from the winch encoders, m. Their zero is the reader's: absolute
+        when the reader referenced them to a known pose (a homing pose), arbitrary
+        otherwise; only their differences between samples are used by the calibration.
+        None: no winch encoders.
+    swivel : ndarray, shape (N, n) or None
+        The swivel angles sigma_i from the pulley encoders, rad, unwrapped, in the sign of
+        the model (Eq. 3); zero as for ``length``. None: no swivel encoders.
+    tau : ndarray, shape (N, n) or None
+        The load cells' readings of the cable tensions, N. None: no load cells.
+    incl : ndarray, shape (N, 3) or None
+        An inclinometer / AHRS on the platform: roll, pitch (absolute, rad: the angles
+        phi, theta of R = Rx(phi) Ry(theta) Rz(psi) as the sensor gives them) and yaw (rad,
+        relative: its zero drifts, only its differences count). None: no inclinometer.
+    source : str or None
+        Where it came from, for messages.
+    tension_unit : str
+        The unit of ``setpoint`` (``"N"`` for tensions in newtons).
+    """
+
+    t: np.ndarray
+    setpoint: np.ndarray
+    length: np.ndarray | None
+    swivel: np.ndarray | None
+    tau: np.ndarray | None = None
+    incl: np.ndarray | None = None
+    source: str | None = None
+    tension_unit: str = "N"
+
+    def __post_init__(self) -> None:
+        src = None if self.source is None else os.fspath(self.source)
+        object.__setattr__(self, "source", src)
+        t = _array(self.t, "t", src)
+        if t.ndim != 1 or t.size == 0:
+            raise LogError(f"t must have shape (N,) with N >= 1, got {t.shape}", source=src)
+        if t.size > 1 and not (np.diff(t) > 0).all():
+            i = int(np.argmax(~(np.diff(t) > 0))) + 1
+            raise LogError(f"t must increase strictly: sample {i} at t = {float(t[i])!r} s follows t = {float(t[i - 1])!r} s",
+                           source=src)
+        sp = _array(self.setpoint, "setpoint", src)
+        if sp.ndim != 2 or sp.shape[0] != t.size or sp.shape[1] == 0:
+            raise LogError(f"setpoint must have shape (N, n) = ({t.size}, n), got {sp.shape}", source=src)
+        n = sp.shape[1]
+        arrs = {"t": t, "setpoint": sp}
+        if self.length is None and self.swivel is None:
+            raise LogError("a stream needs the cable lengths or the swivel angles (or both)", source=src)
+        for name, cols in (("length", n), ("swivel", n), ("tau", n), ("incl", 3)):
+            value = getattr(self, name)
+            if value is None:
+                arrs[name] = None
+                continue
+            a = _array(value, name, src)
+            if a.shape != (t.size, cols):
+                raise LogError(f"{name} must have shape ({t.size}, {cols}), got {a.shape}", source=src)
+            arrs[name] = a
+        for name, a in arrs.items():
+            if a is not None:
+                a.setflags(write=False)
+                object.__setattr__(self, name, a)
+
+    @property
+    def N(self) -> int:
+        """The number of samples."""
+        return int(self.t.size)
+
+    @property
+    def n(self) -> int:
+        """The number of cables."""
+        return int(self.setpoint.shape[1])
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        """The sensors the stream holds: among ``"swivel"``, ``"length"``, ``"load-cell"``, ``"inclinometer"``."""
+        have = (("swivel", self.swivel), ("length", self.length), ("load-cell", self.tau), ("inclinometer", self.incl))
+        return tuple(name for name, a in have if a is not None)
+
+    def window(self, start: int, stop: int) -> "SampleStream":
+        """The samples start..stop-1 as a stream of their own."""
+        if not 0 <= start < stop <= self.N:
+            raise IndexError(f"window {start}:{stop} is not within the {self.N} samples")
+        sl = slice(start, stop)
+        return SampleStream(t=self.t[sl], setpoint=self.setpoint[sl],
+                            length=None if self.length is None else self.length[sl],
+                            swivel=None if self.swivel is None else self.swivel[sl],
+                            tau=None if self.tau is None else self.tau[sl],
+                            incl=None if self.incl is None else self.incl[sl],
+                            source=self.source, tension_unit=self.tension_unit)
+
+
+def _array(value, name: str, src) -> np.ndarray:
+    """``value`` as a new float64 array with finite values; LogError naming the field and sample otherwise."""
+    try:
+        a = np.array(value, dtype=np.float64, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise LogError(f"{name} must be an array of numbers ({exc})", source=src) from None
+    bad = ~np.isfinite(a)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        raise LogError(f"{name} has a value that is not finite ({float(a[tuple(idx)])!r}) at sample {int(idx[0])}",
+                       source=src)
+    return a
