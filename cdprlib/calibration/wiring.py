@@ -111,8 +111,8 @@ class WiringCheck:
 
 def relabelled(log: MeasurementLog, perm, flip_length=None, flip_swivel=None) -> MeasurementLog:
     """``log`` with the log's cable j moved to the robot's cable ``perm[j]`` (its T, dl and dsigma
-    columns together) and the flagged encoders' increments negated (indices of the robot's
-    cables after the move). The accelerometer columns stay."""
+    columns together, and its load cell's tau) and the flagged encoders' increments negated (indices of the
+    robot's cables after the move). The accelerometer and inclinometer columns stay."""
     n = log.n
     perm = np.asarray(perm, int)
     if sorted(perm.tolist()) != list(range(n)):
@@ -127,7 +127,8 @@ def relabelled(log: MeasurementLog, perm, flip_length=None, flip_swivel=None) ->
         b = np.asarray(a)[:, inv]
         return b if sign is None else b * sign
     return MeasurementLog(T=move(log.T), dl=move(log.dl, fl), dsigma=move(log.dsigma, fs), source=log.source,
-                          tension_unit=log.tension_unit, acc=None if log.acc is None else np.array(log.acc))
+                          tension_unit=log.tension_unit, acc=None if log.acc is None else np.array(log.acc),
+                          incl=None if log.incl is None else np.array(log.incl), tau=move(log.tau))
 
 
 def labellings(n: int, length: bool = True, swivel: bool = True):

@@ -70,53 +70,32 @@ column, and in the ``cdpr`` command with exit status 2:
 
 from __future__ import annotations
 
-import csv
 import io
-import math
 import os
-import re
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from .files import atomic_write_text
+from .logcolumns import (ABSOLUTE, ACC_COLUMNS, INCL_COLUMNS, LOG_SENSORS, NEWTON, UNIT_NAME, UNSTATED,
+                         absolute_columns, log_columns)
 from .logerrors import LogError, LogWarning
-from .logflags import flag_problem, format_flag, parse_flag, renumber_flags
+from .logflags import flag_problem, format_flag, renumber_flags
+from .logparse import comments, csv_rows, data_rows, read_header
 
 __all__ = [
     "LogError", "LogWarning", "MeasurementLog", "MIN_LAMBDA", "NEWTON", "UNSTATED", "log_columns", "ACC_COLUMNS",
-    "LOG_SENSORS", "parse_log", "read_log", "format_log", "write_log", "with_start_as_set", "without_start_set",
+    "INCL_COLUMNS", "LOG_SENSORS", "ROW_FIELDS", "parse_log", "read_log", "format_log", "write_log",
+    "with_start_as_set", "without_start_set", "map_rows",
 ]
 
 #: The smallest number of measurement sets for which Eq. (21) is overdetermined (lam > 2).
 MIN_LAMBDA = 3
 
-#: The tension unit of a log whose T columns are cable tensions in newtons.
-NEWTON = "N"
-#: The tension unit of a log file without a ``# tension_unit:`` line: not known.
-UNSTATED = "unstated"
-
-_UNIT = re.compile(r"^[A-Za-z][A-Za-z0-9_./-]{0,63}$")
-_META = re.compile(r"^#\s*tension_unit\s*:\s*(.*?)\s*$")
-
-_NAME = re.compile(r"^(T|dl|dsigma)_([1-9][0-9]*)$")
-_COMMENT_CHARS = 4096
-
-#: The accelerometer columns of a log (m/s^2, platform frame).
-ACC_COLUMNS = ("acc_x", "acc_y", "acc_z")
-
-#: The sensors a log can hold, by the names of ``calibrate(sensors=...)``: ``"swivel"``
-#: (dsigma_i), ``"length"`` (dl_i), ``"accelerometer"`` (acc_x, acc_y, acc_z).
-LOG_SENSORS = ("swivel", "length", "accelerometer")
-
-
-def log_columns(n: int, length: bool = True, swivel: bool = True, accelerometer: bool = False) -> list[str]:
-    """The header of an n-cable log: ``k, T_1..T_n, dl_1..dl_n, dsigma_1..dsigma_n`` (the dl
-    or dsigma part left out without that sensor), then ``acc_x, acc_y, acc_z`` with an accelerometer."""
-    kinds = ("T",) + (("dl",) if length else ()) + (("dsigma",) if swivel else ())
-    cols = ["k"] + [f"{q}_{i}" for q in kinds for i in range(1, n + 1)]
-    return cols + (list(ACC_COLUMNS) if accelerometer else [])
+#: The per-set arrays of a :class:`MeasurementLog` (rows k = 0..lam), in the order of the columns.
+ROW_FIELDS = ("T", "dl", "dsigma") + tuple(ABSOLUTE)
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +125,11 @@ class MeasurementLog:
     acc : ndarray, shape (lam + 1, 3), or None
         Accelerometer readings at rest, m/s^2, platform frame (absolute, row 0 included);
         None without an accelerometer.
+    incl : ndarray, shape (lam + 1, 3), or None
+        Inclinometer readings ``roll, pitch, yaw_rel``, rad (roll and pitch absolute, yaw
+        from an arbitrary zero; row 0 included); None without an inclinometer.
+    tau : ndarray, shape (lam + 1, n), or None
+        Load-cell readings of the cable tensions, N (row 0 included); None without load cells.
     flags : tuple of (int, str, str)
         The flags of the sets, ``(k, kind, text)`` (:mod:`cdprlib.io.logflags`): an
         importer's ``"unsettled"`` or ``"slack"`` findings, k in 0..lam; empty by default.
@@ -158,18 +142,20 @@ class MeasurementLog:
     tension_unit: str = NEWTON
     acc: np.ndarray | None = None
     flags: tuple = ()
+    incl: np.ndarray | None = None
+    tau: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         src = None if self.source is None else os.fspath(self.source)
         object.__setattr__(self, "source", src)
-        if not isinstance(self.tension_unit, str) or not _UNIT.match(self.tension_unit):
+        if not isinstance(self.tension_unit, str) or not UNIT_NAME.match(self.tension_unit):
             raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', "
                            f"got {self.tension_unit!r}", source=src)
         arrs = {}
         if self.dl is None and self.dsigma is None:
             raise LogError("a log needs the cable-length increments dl or the swivel increments dsigma (or both)",
                            source=src)
-        for name in ("T", "dl", "dsigma", "acc"):
+        for name in ROW_FIELDS:
             if getattr(self, name) is None:
                 arrs[name] = None
                 continue
@@ -184,11 +170,12 @@ class MeasurementLog:
         for name in ("dl", "dsigma"):
             if arrs[name] is not None and arrs[name].shape != T.shape:
                 raise LogError(f"{name} must have the shape of T {T.shape}, got {arrs[name].shape}", source=src)
-        if arrs["acc"] is not None and arrs["acc"].shape != (T.shape[0], 3):
-            raise LogError(f"acc must have shape (lam + 1, 3) = {(T.shape[0], 3)}, got {arrs['acc'].shape}",
-                           source=src)
-        _check_values(arrs["T"], arrs["dl"], arrs["dsigma"], src, lines=None, unit=self.tension_unit,
-                      acc=arrs["acc"])
+        for name in ABSOLUTE:
+            shape = (T.shape[0], len(absolute_columns(name, T.shape[1])))
+            if arrs[name] is not None and arrs[name].shape != shape:
+                raise LogError(f"{name} must have shape (lam + 1, {shape[1]}) = {shape}, got {arrs[name].shape}",
+                               source=src)
+        _check_values(arrs, src, lines=None, unit=self.tension_unit)
         for name, a in arrs.items():
             if a is not None:
                 a.setflags(write=False)
@@ -217,8 +204,8 @@ class MeasurementLog:
     @property
     def sensors(self) -> tuple[str, ...]:
         """The sensors the log holds, in the order of :data:`LOG_SENSORS`."""
-        have = {"swivel": self.dsigma is not None, "length": self.dl is not None,
-                "accelerometer": self.acc is not None}
+        have = {"swivel": self.dsigma is not None, "length": self.dl is not None}
+        have.update({sensor: getattr(self, field) is not None for field, sensor in ABSOLUTE.items()})
         return tuple(x for x in LOG_SENSORS if have[x])
 
     @property
@@ -232,21 +219,23 @@ class MeasurementLog:
         return self.T.max(axis=0)
 
 
-def _check_values(T, dl, dsigma, source, lines, unit=NEWTON, acc=None) -> None:
-    """Finite values, T > 0 (in N), zero increments in row 0, lam >= MIN_LAMBDA. ``lines[k]`` = file line of row k.
-    dl, dsigma, acc may be None (the sensor is absent)."""
+def _check_values(arrs: dict, source, lines, unit=NEWTON) -> None:
+    """Finite values, T > 0 (in N), zero increments in row 0, lam >= MIN_LAMBDA. ``arrs``: the
+    :data:`ROW_FIELDS` by name, None for an absent sensor. ``lines[k]`` = file line of row k."""
+    T, dl, dsigma = arrs["T"], arrs["dl"], arrs["dsigma"]
     n = T.shape[1]
 
     def line(k):
         return None if lines is None else int(lines[k])
 
-    for name, a in (("T", T), ("dl", dl), ("dsigma", dsigma), ("acc", acc)):
+    for name in ROW_FIELDS:
+        a = arrs.get(name)
         if a is None:
             continue
         bad = ~np.isfinite(a)
         if bad.any():
             k, i = (int(x) for x in np.argwhere(bad)[0])
-            col = ACC_COLUMNS[i] if name == "acc" else f"{name}_{i + 1}"
+            col = absolute_columns(name, n)[i] if name in ABSOLUTE else f"{name}_{i + 1}"
             raise LogError(f"value is not finite: {float(a[k, i])!r}", source=source, line=line(k), k=k, column=col)
     bad = ~(T > 0) if unit in (NEWTON, UNSTATED) else np.zeros(T.shape, bool)
     if bad.any():
@@ -297,203 +286,34 @@ def parse_log(text: str, source: str | None = None, n: int | None = None) -> Mea
     LogWarning
         For each ignored column.
     """
-    unit, flags, first, n_rows = _comments(_csv_rows(text, source), source)  # pass 1: all but the data
+    unit, flags, first, n_rows = comments(csv_rows(text, source), source)  # pass 1: all but the data
     if first is None:
         raise LogError("empty log: no header line (expected k,T_1..T_n,dl_1..dl_n,dsigma_1..dsigma_n)", source=source)
     hline, header = first
-    head = _header(header, hline, source, n)
+    head = read_header(header, hline, source, n)
     if head.ignored:
         warnings.warn(
             f"{source or 'log'}: ignoring column(s) {', '.join(repr(x) for x in head.ignored)} "
-            "(only k, T_i, dl_i, dsigma_i, acc_x, acc_y, acc_z are read)",
+            "(only k, T_i, dl_i, dsigma_i, acc_x, acc_y, acc_z, roll, pitch, yaw_rel, tau_i are read)",
             LogWarning, stacklevel=2)
     if n_rows == 0:
         raise LogError("no data rows after the header", source=source, line=hline)
-    lines, data = _data_rows(_csv_rows(text, source), hline, n_rows, head, source)  # pass 2: the data
+    lines, data = data_rows(csv_rows(text, source), hline, n_rows, head, source)  # pass 2: the data
     n_log = head.n_log
-    T, j = data[:, :n_log], n_log
-    dl = dsigma = acc = None
-    if head.length:
-        dl, j = data[:, j:j + n_log], j + n_log
-    if head.swivel:
-        dsigma, j = data[:, j:j + n_log], j + n_log
-    if head.accelerometer:
-        acc = data[:, j:j + 3]
-    _check_values(T, dl, dsigma, source, lines, unit=unit, acc=acc)
+    arrs = dict.fromkeys(ROW_FIELDS)
+    arrs["T"], j = data[:, :n_log], n_log
+    for name, on in (("dl", head.length), ("dsigma", head.swivel)):
+        if on:
+            arrs[name], j = data[:, j:j + n_log], j + n_log
+    for name in ABSOLUTE:  # in the order of the columns (log_columns)
+        if name in head.absolute:
+            width = len(absolute_columns(name, n_log))
+            arrs[name], j = data[:, j:j + width], j + width
+    _check_values(arrs, source, lines, unit=unit)
     for ln, f in flags:
-        if (problem := flag_problem(f, T.shape[0] - 1)) is not None:
+        if (problem := flag_problem(f, arrs["T"].shape[0] - 1)) is not None:
             raise LogError(problem, source=source, line=ln)
-    return MeasurementLog(T=T, dl=dl, dsigma=dsigma, source=source, tension_unit=unit, acc=acc,
-                          flags=tuple(f for _, f in flags))
-
-
-#: One line of a text, with its line end (\n, \r or \r\n), or the last line without one.
-_LINE = re.compile(r"[^\r\n]*(?:\r\n|\r|\n)|[^\r\n]+\Z")
-
-
-def _csv_rows(text: str, source: str | None):
-    """(line number, fields) of every non-blank line of the CSV text (a leading BOM dropped), one
-    at a time: a log is read in two passes over its text, and never held as rows of strings
-    (a list of them took 12 times the file in memory)."""
-    if "\x00" in text:
-        raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
-    if text.startswith("\ufeff"):
-        text = text[1:]
-    # long comment lines cut (they exceeded the csv module's field limit and refused the log)
-    # lines as io.StringIO(text, newline="") gives them, without its copy of the text (4 bytes a
-    # character: 4 times the file)
-    lines = (ln[:_COMMENT_CHARS] + "\n" if len(ln) > _COMMENT_CHARS and ln.lstrip().startswith("#") else ln
-             for ln in (m.group() for m in _LINE.finditer(text)))
-    # csv.reader gives one row per physical line (a blank line is an empty row), so the
-    # row index is the line number; a log never has quoted multi-line fields.
-    reader = enumerate(csv.reader(lines), start=1)
-    while True:
-        try:
-            ln, row = next(reader)
-        except StopIteration:
-            return
-        except csv.Error as exc:
-            raise LogError(f"not CSV text ({exc})", source=source) from None
-        if row and any(c.strip() for c in row):
-            yield ln, row
-
-
-def _comments(rows, source: str | None) -> tuple[str, list, tuple | None, int]:
-    """The ``# tension_unit:`` of the comment lines (:data:`UNSTATED` without one), the flags
-    with their lines, ``[(line, (k, kind, text))]``, the header ``(line, fields)`` (None
-    without one) and the number of data lines after it."""
-    unit, unit_line = UNSTATED, None
-    flags, header, n_data = [], None, 0
-    for ln, row in rows:
-        if not row[0].lstrip().startswith("#"):
-            if header is None:
-                header = (ln, row)
-            else:
-                n_data += 1
-            continue
-        comment = ",".join(row).strip()
-        if (flag := parse_flag(comment)) is not None:
-            flags.append((ln, flag))
-        m = _META.match(comment)
-        if m is not None:
-            if header is not None:
-                raise LogError("'# tension_unit:' must come before the header line", source=source, line=ln)
-            if unit_line is not None:
-                raise LogError(f"'# tension_unit:' is repeated (first on line {unit_line})", source=source, line=ln)
-            unit, unit_line = m.group(1), ln
-            if not _UNIT.match(unit):
-                raise LogError(f"tension_unit must be a unit name like 'N' or 'permille_rated_torque', got {unit!r}",
-                               source=source, line=ln)
-    return unit, flags, header, n_data
-
-
-@dataclass(frozen=True)
-class _Header:
-    """What the header line says: the columns read (``wanted``, in order), their indices in a
-    line (``col``), the line's width, n, the sensors, and the columns ignored."""
-
-    wanted: list
-    col: dict
-    width: int
-    n_log: int
-    length: bool
-    swivel: bool
-    accelerometer: bool
-    ignored: list
-
-
-def _header(header: list[str], hline: int, source: str | None, n: int | None) -> _Header:
-    """The columns of the header line ``hline``: each needed one once (k, the T_i, the sensors')."""
-    names = [h.strip() for h in header]
-    seen: dict[str, int] = {}
-    for j, name in enumerate(names):
-        if name in seen and (name == "k" or _NAME.match(name) or name in ACC_COLUMNS):
-            raise LogError(f"repeated column (also column {seen[name] + 1})", source=source, line=hline, column=name)
-        seen.setdefault(name, j)
-    indices = [int(m.group(2)) for m in (_NAME.match(x) for x in names) if m]
-    if "k" not in seen:
-        hint = "" if indices else " (is the header line missing, or is this not a measurement log?)"
-        raise LogError(f"missing column{hint}", source=source, line=hline, column="k")
-    n_log = max(indices) if indices else 0
-    if n_log == 0:
-        raise LogError("missing column", source=source, line=hline, column="T_1")
-    if n is not None and n_log != n:
-        raise LogError(
-            f"the log has columns for n = {n_log} cables (up to index {n_log}), the robot has {n} cables",
-            source=source, line=hline)
-    has = {q: any(f"{q}_{i}" in seen for i in range(1, n_log + 1)) for q in ("dl", "dsigma")}
-    has_acc = any(c in seen for c in ACC_COLUMNS)
-    if not (has["dl"] or has["dsigma"]):  # neither increment sensor: ask for both, as a full log has them
-        has["dl"] = has["dsigma"] = True
-    wanted = log_columns(n_log, length=has["dl"], swivel=has["dsigma"], accelerometer=has_acc)
-    for name in wanted:
-        if name not in seen:
-            full = log_columns(n_log)
-            raise LogError(f"missing column (a log of n = {n_log} cables needs {', '.join(full)}; the dl_i or "
-                           f"the dsigma_i of a sensor the robot does not have may be left out, all of them; "
-                           f"acc_x, acc_y, acc_z are optional, all three)",
-                           source=source, line=hline, column=name)
-    return _Header(wanted=wanted, col={name: seen[name] for name in wanted}, width=len(names), n_log=n_log,
-                   length=has["dl"], swivel=has["dsigma"], accelerometer=has_acc,
-                   ignored=[x for x in names if x not in wanted])
-
-
-def _data_rows(rows, hline: int, n_rows: int, head: _Header, source: str | None) -> tuple[np.ndarray, np.ndarray]:
-    """(the file line of each row, the (lam + 1, len(head.wanted) - 1) values) of the ``n_rows``
-    data lines after the header line ``hline``, in k order: each k once, k = 0..lam without
-    gaps. Each line's values go straight into their row (k < n_rows, or the log cannot hold
-    every k up to it)."""
-    data = np.empty((n_rows, len(head.wanted) - 1))
-    first_line = np.zeros(n_rows, dtype=np.int64)  # 0: no row of that k yet
-    beyond: dict[int, int] = {}  # k >= n_rows: some smaller k is missing (said after every line is read)
-    cols = [head.col[name] for name in head.wanted[1:]]
-    for ln, row in rows:
-        if ln <= hline or row[0].lstrip().startswith("#"):
-            continue
-        if len(row) != head.width:
-            raise LogError(f"expected {head.width} fields like the header, got {len(row)}", source=source, line=ln)
-        ks = row[head.col["k"]].strip()
-        if not re.fullmatch(r"[0-9]+", ks):
-            raise LogError(f"k must be a non-negative integer, got {ks!r}", source=source, line=ln, column="k")
-        if len(ks.lstrip("0")) > len(str(n_rows)):  # k >= 10**digits > n_rows - 1: no int, no set of that size
-            shown = ks if len(ks) <= 24 else f"{ks[:12]}...({len(ks)} digits)"
-            raise LogError(f"k = {shown} is out of range: the log has {n_rows} data rows, so k is in "
-                           f"0..{n_rows - 1}", source=source, line=ln, column="k")
-        k = int(ks)
-        first = beyond.get(k) if k >= n_rows else int(first_line[k])
-        if first:
-            raise LogError(f"k = {k} is repeated (first on line {first})", source=source, line=ln, k=k, column="k")
-        values = [_value(row[j], source, ln, k, name) for j, name in zip(cols, head.wanted[1:])]
-        if k >= n_rows:
-            beyond[k] = ln
-        else:
-            first_line[k], data[k] = ln, values
-    if beyond:  # the k are distinct: a gap iff some k > n_rows - 1
-        kmax = max(beyond)
-        n_missing = kmax + 1 - n_rows
-        k = int(np.flatnonzero(first_line == 0)[0])
-        what = " (the start row)" if k == 0 else ""
-        raise LogError(
-            f"k = {k}{what} is missing: rows must be k = 0..lam without gaps, here lam = {kmax}"
-            + (f" and {n_missing} k are missing" if n_missing > 1 else ""),
-            source=source, column="k")
-    return first_line, data
-
-
-def _value(text: str, source: str | None, line: int, k: int, column: str) -> float:
-    """One field of a data line as a finite float."""
-    s = text.strip()
-    if not s:
-        raise LogError("empty value", source=source, line=line, k=k, column=column)
-    try:
-        v = float(s)
-    except ValueError:
-        raise LogError(f"not a number: {s!r}", source=source, line=line, k=k, column=column) from None
-    if not math.isfinite(v):
-        raise LogError(f"value is not finite: {s!r}", source=source, line=line, k=k, column=column)
-    if v == 0.0 and any(c in "123456789" for c in s.lower().partition("e")[0]):
-        raise LogError(f"{s!r} is too small for a double: it would read as 0", source=source, line=line, k=k, column=column)
-    return v
+    return MeasurementLog(source=source, tension_unit=unit, flags=tuple(f for _, f in flags), **arrs)
 
 
 def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
@@ -542,11 +362,21 @@ def format_log(log: MeasurementLog) -> str:
         out.write(f"# tension_unit: {log.tension_unit}\n")
     out.writelines(format_flag(f) + "\n" for f in log.flags)
     out.write(",".join(log_columns(log.n, length=log.dl is not None, swivel=log.dsigma is not None,
-                                   accelerometer=log.acc is not None)) + "\n")
-    data = np.concatenate([a for a in (log.T, log.dl, log.dsigma, log.acc) if a is not None], axis=1)
+                                   accelerometer=log.acc is not None, inclinometer=log.incl is not None,
+                                   load_cell=log.tau is not None)) + "\n")
+    data = np.concatenate([a for a in (getattr(log, f) for f in ROW_FIELDS) if a is not None], axis=1)
     for k, row in enumerate(data):
         out.write(str(k) + "," + ",".join(repr(float(x)) for x in row) + "\n")
     return out.getvalue()
+
+
+def map_rows(log: MeasurementLog, rows: Callable, flags: tuple | None = None) -> MeasurementLog:
+    """A log of the same kind: each per-set array of ``log`` (:data:`ROW_FIELDS`) replaced by
+    ``rows(array)`` (an array with the rows of the new log), the same source and unit, and
+    ``flags`` (the log's own by default)."""
+    arrays = {f: None if getattr(log, f) is None else rows(getattr(log, f)) for f in ROW_FIELDS}
+    return MeasurementLog(source=log.source, tension_unit=log.tension_unit,
+                          flags=log.flags if flags is None else flags, **arrays)
 
 
 def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
@@ -558,27 +388,20 @@ def with_start_as_set(log: MeasurementLog) -> MeasurementLog:
     the IRMA lab's homing code treats a run's first logged equilibrium). A flag of the start
     marks both rows 0 and 1, the others move with their rows.
     """
-    def rep(a):
-        return None if a is None else np.concatenate([a[:1], a], axis=0)
-    return MeasurementLog(T=rep(log.T), dl=rep(log.dl), dsigma=rep(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit, acc=rep(log.acc),
-                          flags=renumber_flags(log.flags, [0] + list(range(log.lam + 1))))
+    return map_rows(log, lambda a: np.concatenate([a[:1], a], axis=0),
+                    flags=renumber_flags(log.flags, [0] + list(range(log.lam + 1))))
 
 
 def without_start_set(log: MeasurementLog) -> MeasurementLog:
     """The inverse of :func:`with_start_as_set`: ``log`` without its row k = 1, shape (lam, n). Row 1 must
     repeat row 0 exactly (else ValueError naming the columns that differ); its flags go with it."""
-    arrays = {"T": log.T, "dl": log.dl, "dsigma": log.dsigma, "acc": log.acc}
+    arrays = {name: getattr(log, name) for name in ROW_FIELDS}
     differ = [name for name, a in arrays.items() if a is not None and not np.array_equal(a[1], a[0])]
     if log.lam < 1 or differ:
         raise ValueError(f"{log.source or 'the log'}: its row 1 does not repeat the start row 0"
                          + (f" ({', '.join(differ)})" if differ else "") + ": it is not a log with its start as a set")
-
-    def drop(a):
-        return None if a is None else np.delete(a, 1, axis=0)
-    return MeasurementLog(T=drop(log.T), dl=drop(log.dl), dsigma=drop(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit, acc=drop(log.acc),
-                          flags=renumber_flags(log.flags, [0] + list(range(2, log.lam + 1))))
+    return map_rows(log, lambda a: np.delete(a, 1, axis=0),
+                    flags=renumber_flags(log.flags, [0] + list(range(2, log.lam + 1))))
 
 
 def write_log(log: MeasurementLog, path) -> None:

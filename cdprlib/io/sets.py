@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .logflags import renumber_flags
-from .logs import MeasurementLog
+from .logs import ROW_FIELDS, MeasurementLog, map_rows
 
 __all__ = ["without_sets", "repeated_sets"]
 
@@ -37,11 +37,7 @@ def without_sets(log: MeasurementLog, sets) -> tuple[MeasurementLog, list[int]]:
         raise ValueError(f"{log.source or 'the log'}: leaving out every measured set leaves nothing to fit")
     rows = [0] + keep
 
-    def take(a):
-        return None if a is None else np.asarray(a)[rows]
-    return MeasurementLog(T=take(log.T), dl=take(log.dl), dsigma=take(log.dsigma), source=log.source,
-                          tension_unit=log.tension_unit, acc=take(log.acc),
-                          flags=renumber_flags(log.flags, rows)), keep
+    return map_rows(log, lambda a: np.asarray(a)[rows], flags=renumber_flags(log.flags, rows)), keep
 
 
 def repeated_sets(log: MeasurementLog) -> list[tuple[int, ...]]:
@@ -49,7 +45,7 @@ def repeated_sets(log: MeasurementLog) -> list[tuple[int, ...]]:
     k (1..lam) and the sets that copy it, in increasing order; empty for a log without copies.
 
     A set is a copy when every column of it (the set-points T_i and every reading: dl_i,
-    dsigma_i, acc_x, acc_y, acc_z) equals, bit for bit, those of
+    dsigma_i and the absolute readings) equals, bit for bit, those of
 
     * the set just before it (no step of the acquisition between them: the same equilibrium
       logged twice), or
@@ -63,7 +59,7 @@ def repeated_sets(log: MeasurementLog) -> list[tuple[int, ...]]:
     measurement: counted as one, it would shrink the uncertainty by the square root of the
     number of copies.
     """
-    cols = [a for a in (log.T, log.dl, log.dsigma, log.acc) if a is not None]
+    cols = [a for a in (getattr(log, f) for f in ROW_FIELDS) if a is not None]
     rows = np.ascontiguousarray(np.hstack([np.asarray(a, float) for a in cols])[1:] + 0.0)  # -0.0 is 0.0
     keys = [row.tobytes() for row in rows]
     original: dict[int, int] = {}  # copy k -> the set it copies (1-based)

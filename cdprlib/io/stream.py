@@ -20,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .logerrors import LogError
+from .logs import MeasurementLog
 
-__all__ = ["SampleStream"]
+__all__ = ["SampleStream", "stream_to_log"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +125,49 @@ class SampleStream:
                             tau=None if self.tau is None else self.tau[sl],
                             incl=None if self.incl is None else self.incl[sl],
                             source=self.source, tension_unit=self.tension_unit)
+
+
+def stream_to_log(stream: SampleStream, picks, windows=None, *, flags=()) -> MeasurementLog:
+    """The measurement log of the equilibria ``picks`` of ``stream``: one set per pick, the first the start.
+
+    Parameters
+    ----------
+    stream : SampleStream
+    picks : (K,) int
+        The sample of each equilibrium (0-based), in the order of the sets: picks[0] is the
+        start (row k = 0), the others the sets k = 1..K-1.
+    windows : (K, 2) int, optional
+        The settled window [start, stop) of each equilibrium: each reading is then the mean
+        over its window (the set-point is the pick's), not the pick's sample.
+    flags : the log's flags ``(k, kind, text)`` (:mod:`cdprlib.io.logflags`).
+
+    Returns
+    -------
+    MeasurementLog
+        T = the set-points (``stream.tension_unit``); dl, dsigma = the lengths and swivels
+        minus those of the start; tau, incl as read (roll, pitch absolute; yaw as the stream's).
+    """
+    picks = np.asarray(picks)
+    if picks.ndim != 1 or picks.size == 0 or not np.issubdtype(picks.dtype, np.integer):
+        raise ValueError(f"picks must be a non-empty 1-d array of sample indices, got {picks!r}")
+    if picks.min() < 0 or picks.max() >= stream.N:
+        raise ValueError(f"picks must be sample indices in 0..{stream.N - 1}, got {picks.min()}..{picks.max()}")
+    if windows is None:
+        def read(a):
+            return None if a is None else np.array(a[picks])
+    else:
+        windows = np.asarray(windows, dtype=int)
+        if windows.shape != (picks.size, 2) or (windows[:, 0] >= windows[:, 1]).any() or windows.min() < 0 \
+                or windows.max() > stream.N:
+            raise ValueError(f"windows must be ({picks.size}, 2) sample ranges [start, stop) within the stream")
+
+        def read(a):
+            return None if a is None else np.array([a[i:j].mean(axis=0) for i, j in windows])
+    length, swivel = read(stream.length), read(stream.swivel)
+    return MeasurementLog(T=np.array(stream.setpoint[picks]), dl=None if length is None else length - length[0],
+                          dsigma=None if swivel is None else swivel - swivel[0], source=stream.source,
+                          tension_unit=stream.tension_unit, flags=tuple(flags), incl=read(stream.incl),
+                          tau=read(stream.tau))
 
 
 def _array(value, name: str, src) -> np.ndarray:
