@@ -18,14 +18,16 @@ The one table of default values, used wherever a noise is needed and none is dec
                                         winding (0.1 mm)
 ``acc_std``               1e-2 m/s^2    an accelerometer component at rest (about 1 mrad of
                                         tilt)
-``tension_std``           0.5 N         a load cell
+``tension_std``           0.5 N         a load cell (the ``tension`` rows: the T columns)
+``incl_std``              2e-3 rad      an inclinometer / AHRS angle (about 0.1 degree)
+``load_cell_std``         0.5 N         a load cell (the ``load-cell`` rows: the tau columns)
 ``equilibrium_weight``    1e3           the weight of the exact F3 rows (1/(N m) for the paper's
                                         robot, whose F3 rows are moments): see below
 ``swivel_bits``           16            counts per turn of a swivel encoder are 2^16 (Sec. 5.2)
 ``motor_bits``            20            counts per turn of a motor encoder are 2^20 (Sec. 5.2)
 ========================  ============  =====================================================
 
-:data:`DEFAULT_NOISE` is the :class:`MeasurementModel` of the four standard deviations.
+:data:`DEFAULT_NOISE` is the :class:`MeasurementModel` of the six standard deviations.
 They are assumptions, stated: a user declares the robot's own noise (``calibrate(noise=)``,
 ``--sigma-length`` / ``--sigma-swivel``), and a study that needs other values passes them.
 
@@ -79,6 +81,8 @@ DEFAULTS = {
     "dl_std": 1e-4,
     "acc_std": 1e-2,
     "tension_std": 0.5,
+    "incl_std": 2e-3,
+    "load_cell_std": 0.5,
     "equilibrium_weight": 1e3,
     "swivel_bits": 16,
     "motor_bits": 20,
@@ -93,7 +97,11 @@ DECLARED_RANGE = (1e-12, 1e3)
 F3_WEIGHT = DEFAULTS["equilibrium_weight"]
 
 #: The attribute of :class:`MeasurementModel` that holds the noise of each kind of measured row.
-KIND_NOISE = {"swivel": "dsigma_std", "length": "dl_std", "accelerometer": "acc_std", "tension": "tension_std"}
+KIND_NOISE = {"swivel": "dsigma_std", "length": "dl_std", "accelerometer": "acc_std", "tension": "tension_std",
+              "inclinometer": "incl_std", "load-cell": "load_cell_std"}
+
+#: The kinds whose zero noise is filled in by its default (:func:`row_std`): the encoders' are kept.
+_FILLED = ("accelerometer", "tension", "inclinometer", "load-cell")
 
 
 @dataclass(frozen=True)
@@ -124,6 +132,12 @@ class MeasurementModel:
     acc_std : float
         Standard deviation of the error on each accelerometer component, m/s^2 (the
         calibration's ``"accelerometer"`` sensor).
+    incl_std : float
+        Standard deviation of the error on each inclinometer angle, rad (the
+        ``"inclinometer"`` sensor).
+    load_cell_std : float
+        Standard deviation of the error on each load-cell reading, N (the ``"load-cell"``
+        sensor).
     """
 
     quantize: bool = False
@@ -134,13 +148,15 @@ class MeasurementModel:
     dsigma_std: float = 0.0
     tension_std: float = 0.0
     acc_std: float = 0.0
+    incl_std: float = 0.0
+    load_cell_std: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("swivel_bits", "motor_bits"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, Integral) or not 1 <= int(v) <= 62:
                 raise ValueError(f"{name} must be an integer in 1..62, got {v!r}")
-        for name in ("dl_std", "dsigma_std", "tension_std", "acc_std"):
+        for name in ("dl_std", "dsigma_std", "tension_std", "acc_std", "incl_std", "load_cell_std"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and not isinstance(v, bool)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
@@ -155,7 +171,7 @@ class MeasurementModel:
     def ideal(self) -> bool:
         """True when no effect is on (perfect measurements, exact set-points)."""
         return (not self.quantize and self.dl_std == 0 and self.dsigma_std == 0 and self.tension_std == 0
-                and self.acc_std == 0)
+                and self.acc_std == 0 and self.incl_std == 0 and self.load_cell_std == 0)
 
     @property
     def swivel_resolution(self) -> float:
@@ -174,12 +190,13 @@ class MeasurementModel:
             "quantize": self.quantize, "swivel_bits": int(self.swivel_bits), "motor_bits": int(self.motor_bits),
             "drum_radius": self.drum_radius, "dl_std": self.dl_std, "dsigma_std": self.dsigma_std,
             "tension_std": self.tension_std, "acc_std": self.acc_std,
-        }
+        } | {name: getattr(self, name) for name in ("incl_std", "load_cell_std") if getattr(self, name)}
 
 
-#: The noise assumed when none is declared: the four standard deviations of :data:`DEFAULTS`.
+#: The noise assumed when none is declared: the six standard deviations of :data:`DEFAULTS`.
 DEFAULT_NOISE = MeasurementModel(dl_std=DEFAULTS["dl_std"], dsigma_std=DEFAULTS["dsigma_std"],
-                                 acc_std=DEFAULTS["acc_std"], tension_std=DEFAULTS["tension_std"])
+                                 acc_std=DEFAULTS["acc_std"], tension_std=DEFAULTS["tension_std"],
+                                 incl_std=DEFAULTS["incl_std"], load_cell_std=DEFAULTS["load_cell_std"])
 
 
 def check_declared(model: MeasurementModel) -> MeasurementModel:
@@ -231,7 +248,7 @@ def row_std(rows: dict, m: int, model: MeasurementModel | None = None, *, fill: 
     sd = np.zeros(m)
     for kind, sl in rows.items():
         if kind != "equilibrium":
-            sd[sl] = _kind_std(model, kind, fill and kind in ("accelerometer", "tension"), quantization)
+            sd[sl] = _kind_std(model, kind, fill and kind in _FILLED, quantization)
     return sd
 
 

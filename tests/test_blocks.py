@@ -26,15 +26,18 @@ FD_CASES = {
     "equilibrium": (("swivel",), ()),
     "accelerometer": (("length", "accelerometer"), ()),
     "tension": (("swivel", "tension"), ()),
+    "inclinometer": (("length", "inclinometer"), ()),
+    "load_cell": (("swivel", "load-cell"), ()),
     "winch_scale": (("swivel", "length"), ("winch-scale",)),
     "swivel_axis": (("swivel", "length", "accelerometer", "tension"), ("swivel-axis",)),
     "swivel_torque": (("swivel", "length"), ("swivel-torque",)),
     "swivel_friction": (("swivel", "length"), ("swivel-torque", "swivel-friction")),
+    "load_cell_offset": (("swivel", "load-cell"), ("load-cell-offset",)),
 }
 
 #: geometric measurement block -> the key of its pose Jacobian in cdprlib.symbolic.numeric.reference.
 SYMBOLIC = {"swivel": "dsigma_dp", "length": "dl_dp", "equilibrium": "dF3_dp", "accelerometer": "dspecific_force_dp",
-            "tension": "dT_dp"}
+            "tension": "dT_dp", "load_cell": "dT_dp"}
 
 
 def _kind(module: str) -> str:
@@ -52,15 +55,18 @@ def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
         return None
     T = rng.uniform(5.0, 50.0, (sets + 1, n))
     inc = np.vstack([np.zeros((1, n)), rng.normal(0, 0.1, (sets, n))])
-    log = MeasurementLog(T=T, dl=inc, dsigma=2 * inc, acc=rng.normal(0, 5.0, (sets + 1, 3)))
+    log = MeasurementLog(T=T, dl=inc, dsigma=2 * inc, acc=rng.normal(0, 5.0, (sets + 1, 3)),
+                         incl=rng.normal(0, 0.3, (sets + 1, 3)), tau=rng.uniform(5.0, 50.0, (sets + 1, n)))
     problem = CalibrationProblem(robot, log, sensors=sensors, estimate=groups, weights=rng.uniform(0.5, 2.0))
     st_ = problem.evaluate(P)
     if st_ is None or np.linalg.cond(np.linalg.inv(st_.Jinv)).max() > 1e4:
         return None
-    s = problem.layout.pack_shared(rng.normal(0, 1, n), rng.uniform(1, 2, n), winch_scale=rng.uniform(0.95, 1.05, n),
+    s = problem.layout.pack_shared(rng.normal(0, 1, n), rng.uniform(1, 2, n), {"yaw0": rng.normal(0, 1, 1)},
+                                   winch_scale=rng.uniform(0.95, 1.05, n),
                                    swivel_axis=rng.uniform(-0.05, 0.05, 2 * n),
                                    swivel_torque=rng.uniform(-0.01, 0.01, 2 * n),
-                                   swivel_friction=rng.uniform(0.0, 0.005, n))
+                                   swivel_friction=rng.uniform(0.0, 0.005, n),
+                                   load_cell_offset=rng.normal(0, 5.0, n))
     x = problem.join_x(s, P)
     if not np.isfinite(problem.residual(x)).all():  # e.g. a pulley's torque above a slack cable's restoring one
         return None
@@ -93,7 +99,7 @@ def test_block_jacobian_matches_finite_differences(module, seed, n):
         J, rows = J[:, cols], np.arange(problem.rows)
     else:
         cols = list(range(problem.size))
-        sl = problem.row_slices[module]
+        sl = problem.row_slices[_kind(module)]
         rows = (np.arange(problem.lam)[:, None] * problem.m + np.arange(sl.start, sl.stop)[None, :]).ravel()
         J = J[rows]
     D = _central(problem, x, cols)[rows]
@@ -126,27 +132,28 @@ def test_swivel_torque_rows_match_finite_differences_with_tilted_pulleys(seed, n
 def test_geometric_block_matches_the_symbolic_derivation(module, seed, n):
     """A geometric block's pose Jacobian (its rows of B_k, Eq. 22) and, where it reads the model,
     its residual equal the lambdified sympy derivation of cdprlib.symbolic to rounding."""
-    sensors = ("swivel", "length", "accelerometer", "tension")
+    sensors = ("swivel", "length", "accelerometer", "tension", "load-cell")
     case = _random_problem(seed, n, sensors, (), sets=4)
     assume(case is not None)
     problem, x = case
     s, P = problem.split_x(x)
     st_ = problem.evaluate(P, s)
-    B = problem.pose_block(st_, weighted=False)[:, problem.row_slices[module]]
+    B = problem.pose_block(st_, weighted=False)[:, problem.row_slices[_kind(module)]]
     ref = reference(problem.robot, P, problem.split)
     R = ref[SYMBOLIC[module]]
     np.testing.assert_allclose(B, R, rtol=0, atol=1e-9 * max(1.0, np.abs(R).max()))
     if module == "accelerometer":
         np.testing.assert_allclose(problem.residual_at(s, st_, weighted=False)[:, problem.row_slices[module]]
                                    + problem.readings[module], ref["specific_force"], atol=1e-12)
-    if module == "tension":
+    if module in ("tension", "load_cell"):
         np.testing.assert_allclose(st_.T, ref["T"], rtol=1e-10, atol=1e-10 * np.abs(ref["T"]).max())
 
 
 def test_the_registry_lists_every_block_once():
     """The measurement blocks in row order, the groups in shared order, each module once."""
-    assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension"]
-    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction"]
+    assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension", "inclinometer",
+                                  "load-cell"]
+    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction", "load-cell-offset"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
 

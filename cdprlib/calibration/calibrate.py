@@ -35,7 +35,12 @@ from .solver import METHODS, SOLVERS
 from .start_pose import start_pose as solve_start_pose  # `start_pose` is an argument of calibrate
 
 __all__ = ["JACOBIANS", "LOSSES", "LOSS_SCALE_MIN", "GUESSES", "EQ29_STARTS", "IRLS_MAX_ROUNDS", "IRLS_TOL",
-           "calibrate"]
+           "NEEDS_WEIGHTS", "calibrate"]
+
+#: Sensors whose rows are always weighted (by the declared noise, or by
+#: :data:`cdprlib.noise.DEFAULT_NOISE`): an inclinometer's and the load cells' rows are in
+#: units the encoders' rows cannot be added to unweighted.
+NEEDS_WEIGHTS = ("inclinometer", "load-cell")
 
 #: The guesses by the names of ``calibrate(guess=...)`` (or a :class:`CalibrationGuess`).
 GUESSES = ("eq29", "search", "pose")
@@ -209,10 +214,12 @@ def _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight=F3_
     """The problem of the chosen blocks, weighted by ``weights`` or, with a declared noise, by it
     (and ``f3_weight`` on the F3 rows), with the prior of its groups (:func:`cdprlib.calibration.prior.make_prior`;
     a prior needs rows in units of their noise: without weights or a declared noise, the
-    weights of :data:`cdprlib.noise.DEFAULT_NOISE`)."""
+    weights of :data:`cdprlib.noise.DEFAULT_NOISE`; so too for the sensors of :data:`NEEDS_WEIGHTS`,
+    whose rows are in other units than the encoders')."""
     problem = CalibrationProblem(robot, log, split=split, sensors=sensors, estimate=estimate)
     map_prior = make_prior(problem.layout, prior)
-    if weights is None and (noise is not None or map_prior is not None):
+    mixed = any(x in NEEDS_WEIGHTS for x in problem.sensors)
+    if weights is None and (noise is not None or map_prior is not None or mixed):
         weights = row_weights(problem.row_slices, problem.m, DEFAULT_NOISE if noise is None else noise, f3_weight)
     problem = problem if weights is None else problem.with_weights(weights)
     return problem if map_prior is None else problem.with_prior(map_prior)
@@ -297,7 +304,9 @@ def calibrate(
         force row, N m for a moment row): their weight is 1 / equilibrium_std (default
         1 / :data:`cdprlib.noise.F3_WEIGHT` = 1e-3, the reading of F3 as known to 1 mN m);
         ValueError without a declared noise, where the fit of Eq. (21) as printed weights
-        every row by 1.
+        every row by 1 (except with a sensor of :data:`NEEDS_WEIGHTS`: its rows, in N or in rad
+        of another sensor, are weighted by :data:`cdprlib.noise.DEFAULT_NOISE`; unweighted, a
+        load cell's newtons outweighed the encoders and moved p0 by 22 mm on a simulated run).
     loss, f_scale : a robust loss (:data:`LOSSES`: ``"soft_l1"``, ``"huber"``, ``"cauchy"``;
         default ``"linear"``, plain least squares) and its scale in standard deviations of
         the noise (declared, or the default one), at least :data:`LOSS_SCALE_MIN`. Row i of the measured rows then costs

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blocks import GROUPS, MEASUREMENTS, PARAMETER_GROUPS, REFUSED_GROUPS, SENSORS
+from .blocks import GROUPS, MEASUREMENTS, PARAMETER_GROUPS, REFUSED_GROUPS, SENSORS, offset_pattern
 
 __all__ = ["Layout", "make_layout", "check_sensors", "check_estimate", "pack_unknowns", "truth_x",
            "equation_count", "count_sentence"]
@@ -112,15 +112,20 @@ class Layout:
         s = np.asarray(s, float)
         return {name: s[..., sl] for name, sl in self.shared_slices.items()}
 
-    def pack_shared(self, sigma0=None, l0=None, **groups) -> np.ndarray:
-        """s (ns,) from sigma0, l0 (n,) and the groups (by name with ``_`` for ``-``, e.g.
-        ``winch_scale=``; their nominal values where not given)."""
+    def pack_shared(self, sigma0=None, l0=None, offsets=None, **groups) -> np.ndarray:
+        """s (ns,) from sigma0, l0 (n,), the other blocks' offsets (``offsets``: name -> value,
+        e.g. ``{"yaw0": [0.1]}``; zero where not given) and the groups (by name with ``_`` for
+        ``-``, e.g. ``winch_scale=``; their nominal values where not given)."""
+        offsets = {MEASUREMENTS[k].OFFSET: np.zeros(offset_pattern(k, self.n).shape[1])
+                   for k in self.sensors if MEASUREMENTS[k].OFFSET not in (None, "sigma0", "l0")} | dict(offsets or {})
         s = np.empty(self.ns)
         for name, sl in self.shared_slices.items():
             if name == "sigma0":
                 v = sigma0
             elif name == "l0":
                 v = l0
+            elif name in offsets:
+                v = offsets[name]
             else:
                 v = groups.get(name.replace("-", "_"))
                 v = GROUPS[name].nominal(self.n) if v is None else v
@@ -141,7 +146,8 @@ def make_layout(n: int, lam: int, sensors, estimate=()) -> Layout:
         if kind == "equilibrium" or kind in sensors:
             row_slices[kind] = slice(j, j + block.rows(n))
             j += block.rows(n)
-    shared = [(MEASUREMENTS[kind].OFFSET, n) for kind in sensors if MEASUREMENTS[kind].OFFSET]
+    shared = [(MEASUREMENTS[kind].OFFSET, offset_pattern(kind, n).shape[1]) for kind in sensors
+              if MEASUREMENTS[kind].OFFSET]
     shared += [(g, GROUPS[g].size(n)) for g in estimate]
     shared_slices, ns = {}, 0
     for name, size in shared:
@@ -212,7 +218,8 @@ def equation_count(n: int, lam: int, sensors, estimate=()) -> dict:
     """
     sensors = tuple(sensors)
     per = MEASUREMENTS["equilibrium"].equations(n) + sum(MEASUREMENTS[x].equations(n) for x in sensors)
-    shared = sum(n for x in sensors if MEASUREMENTS[x].OFFSET) + sum(GROUPS[g].size(n) for g in estimate)
+    shared = (sum(offset_pattern(x, n).shape[1] for x in sensors if MEASUREMENTS[x].OFFSET)
+              + sum(GROUPS[g].size(n) for g in estimate))
     eqs, unk = lam * per, 6 * lam + shared
     min_lam = None if per <= 6 else max(1, math.ceil(shared / (per - 6)))
     return {"per_set": per, "equations": eqs, "unknowns": unk, "shared": shared, "min_lambda": min_lam,

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..io.logs import MIN_LAMBDA, LogError, MeasurementLog
 from ..statics import check_split
-from .blocks import DEFAULT_SENSORS, GROUPS, MEASUREMENTS, BlockInput
+from .blocks import DEFAULT_SENSORS, GROUPS, MEASUREMENTS, BlockInput, offset_pattern
 from .blocks import swivel_axis
 from .layout import make_layout
 from .sparse import BorderedPattern
@@ -111,7 +111,7 @@ def _readings(log: MeasurementLog, layout) -> tuple[dict, dict]:
                            f"log may leave out the columns of a sensor the robot does not have; then do not select "
                            "it)", source=log.source, column=block.row_names(log.n)[0])
         sets[kind] = np.array(data[1:])
-        start[kind] = np.zeros_like(data[:1]) if block.OFFSET else np.array(data[:1])
+        start[kind] = np.zeros_like(data[:1]) if block.OFFSET in ("sigma0", "l0") else np.array(data[:1])
     return sets, start
 
 
@@ -119,11 +119,11 @@ def _constant_columns(problem, A, readings) -> np.ndarray:
     """The point-independent entries of the unweighted A (N, m, ns) of ``problem``, in place: -I
     for each block's offset (sigma^0, l^0; Eqs. 18-19) and the columns of the groups that do not
     come through the kinematics (the winch scales: -Delta l*)."""
-    i = np.arange(problem.n)
     for kind, rows in problem.row_slices.items():
         offset = MEASUREMENTS[kind].OFFSET
         if offset in problem.shared_slices:
-            A[:, rows.start + i, problem.shared_slices[offset].start + i] = -1.0
+            r, c = np.nonzero(offset_pattern(kind, problem.n))
+            A[:, rows.start + r, problem.shared_slices[offset].start + c] = -1.0
     inp = BlockInput(robot=problem.robot, state=None, lead=(A.shape[0],), shared={}, readings=readings)
     for g in problem.estimate:
         for kind, rows in problem.row_slices.items():
@@ -229,8 +229,11 @@ class CalibrationProblem:
 
     def x_from_guess(self, guess) -> np.ndarray:
         """X_guess for this problem from a :class:`~cdprlib.calibration.guess.CalibrationGuess`
-        (the groups at their nominal values)."""
-        return self.layout.join(self.layout.pack_shared(guess.sigma0, guess.l0), guess.poses[1:])
+        (the groups at their nominal values; the other blocks' offsets, such as the inclinometer's
+        yaw offset, fitted to the guessed poses by the block's ``offset_start``)."""
+        offsets = {MEASUREMENTS[k].OFFSET: MEASUREMENTS[k].offset_start(guess.poses[1:], self.readings[k])
+                   for k in self.row_slices if hasattr(MEASUREMENTS[k], "offset_start")}
+        return self.layout.join(self.layout.pack_shared(guess.sigma0, guess.l0, offsets), guess.poses[1:])
 
     # ---- the model
     def robot_at(self, s=None):
@@ -295,7 +298,8 @@ class CalibrationProblem:
         weights unless ``weighted`` is False. ``s`` (ns,): the shared unknowns, needed when an
         estimated group changes the pose blocks (``swivel-torque``, ``swivel-friction``; ValueError
         without); ``readings``: the blocks' readings at the poses (default: the sets 1..lam)."""
-        rates = pose_rates(self.robot, st, angular="accelerometer" in self.row_slices)
+        turns = any(k in self.row_slices for k in ("accelerometer", "inclinometer"))  # rows that read omega
+        rates = pose_rates(self.robot, st, angular=turns)
         shared = {}
         if self.layout.pointwise:
             if s is None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse
 
-from .blocks import GROUPS, MEASUREMENTS
+from .blocks import GROUPS, MEASUREMENTS, offset_pattern
 
 __all__ = ["structure", "BorderedPattern", "blocks_from_jacobian"]
 
@@ -37,7 +37,7 @@ def structure(layout) -> tuple[np.ndarray, np.ndarray]:
         block = MEASUREMENTS[kind]
         B[rows] = block.POSE_COLUMNS
         if block.OFFSET in layout.shared_slices:
-            A[rows, layout.shared_slices[block.OFFSET]] = np.eye(n, dtype=bool)
+            A[rows, layout.shared_slices[block.OFFSET]] = offset_pattern(kind, n)
         reads_tensions = any(GROUPS[h].pattern(kind, n) is not None for h in layout.pointwise)
         for g in layout.estimate:
             mask = GROUPS[g].pattern(kind, n)

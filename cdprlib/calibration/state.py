@@ -11,7 +11,8 @@ quantities the blocks depend on,
 * K = d(J^T T - W)/dq at fixed tensions (N, 6, q), the wrench (Eq. 25 contracted with the
   tensions), and from it d T / dq = -J_a^{-T} K_a, by differentiating J_a^T T = W_a;
 * omega (N, 3, q), the platform's angular velocity per unit of each variable (for the
-  accelerometer; None where the variables do not turn the platform).
+  accelerometer; None where the variables do not turn the platform), and deps, the rates
+  of the pose's angles themselves (for the inclinometer).
 
 Each block turns rates into its rows of the Jacobian (:mod:`cdprlib.calibration.blocks`).
 For the poses themselves (q = 6, :func:`pose_rates`) the rates are Eqs. (23) and (27) and
@@ -80,6 +81,9 @@ class Rates:
     omega : (N, 3, q) ndarray or None
         The platform's angular velocity per unit of each variable (base frame); None when
         the variables do not turn the platform.
+    deps : (N, 3, q) ndarray or None
+        The rates of the pose's angles phi, theta, psi per unit of each variable (omega =
+        H deps, Eq. 24); None when the variables do not turn the platform.
     cable : callable or None
         ``cable(g) -> (N, n, q)``: the rates of any scalar of cable i that depends on the
         variables only through A_i seen from its pulley frame, from its base-frame gradient
@@ -93,6 +97,7 @@ class Rates:
     dT: np.ndarray
     omega: np.ndarray | None = None
     cable: Callable | None = None
+    deps: np.ndarray | None = None
 
 
 def inv_small(M: np.ndarray) -> np.ndarray | None:
@@ -166,8 +171,9 @@ def pose_rates(robot, st: PoseState, angular: bool = False) -> Rates:
     dpsi = np.concatenate([nv, CH[:, :, 2]], axis=-1) / kin.rho_norm[..., None]  # Eq. (27)
     K = wrench_residual_jacobian(robot, kin, T, dsigma=dsig, dpsi=dpsi)  # contracted Eq. (25)
     omega = np.concatenate([np.zeros_like(H), H], axis=-1) if angular else None
+    deps = np.broadcast_to(np.eye(6)[3:], H.shape[:1] + (3, 6)) if angular else None
     return Rates(dsigma=dsig, dl=dl, K=K, dT=tension_rates(st, K), omega=omega,
-                 cable=lambda g: pose_row(g, ar, H))
+                 cable=lambda g: pose_row(g, ar, H), deps=deps)
 
 
 def pose_block_reference(robot, P, split=None) -> np.ndarray:

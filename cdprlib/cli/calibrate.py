@@ -55,7 +55,8 @@ def _noise(args, floor=None, sensors=()):
     if (args.sigma_length is None) != (args.sigma_swivel is None):
         raise CLIError("--sigma-length and --sigma-swivel go together: declare the noise of both sensors")
     sigmas = {"--sigma-length": args.sigma_length, "--sigma-swivel": args.sigma_swivel,
-              "--sigma-acc": args.sigma_acc, "--sigma-tension": args.sigma_tension}
+              "--sigma-acc": args.sigma_acc, "--sigma-tension": args.sigma_tension,
+              "--sigma-incl": args.sigma_incl, "--sigma-load-cell": args.sigma_load_cell}
     for name, v in sigmas.items():
         if v is not None and not (math.isfinite(v) and v > 0):
             raise CLIError(f"{name} must be a finite number > 0, got {v}")
@@ -64,19 +65,23 @@ def _noise(args, floor=None, sensors=()):
     from ..noise import MeasurementModel
 
     return MeasurementModel(dl_std=args.sigma_length or 0.0, dsigma_std=args.sigma_swivel or 0.0,
-                            acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0)
+                            acc_std=args.sigma_acc or 0.0, tension_std=args.sigma_tension or 0.0,
+                            incl_std=args.sigma_incl or 0.0, load_cell_std=args.sigma_load_cell or 0.0)
 
 
 def _noise_from_repeats(args, floor, sensors):
     """``--noise from-repeats``: the floor's noise of the swivel, length and accelerometer rows
-    among ``sensors``, with ``--sigma-tension`` for the load cells (the floor has none)."""
+    among ``sensors``, with ``--sigma-tension``, ``--sigma-incl`` and ``--sigma-load-cell`` for
+    the other sensors (the floor has none)."""
     given = [name for name, v in (("--sigma-length", args.sigma_length), ("--sigma-swivel", args.sigma_swivel),
                                   ("--sigma-acc", args.sigma_acc)) if v is not None]
     if given:
         raise CLIError(f"--noise from-repeats declares the noise floor measured from the log's repeats as the noise; "
                        f"it cannot go with {', '.join(given)}, which declare it too: give one or the other")
-    if args.sigma_tension is not None and not (math.isfinite(args.sigma_tension) and args.sigma_tension > 0):
-        raise CLIError(f"--sigma-tension must be a finite number > 0, got {args.sigma_tension}")
+    for name, v in (("--sigma-tension", args.sigma_tension), ("--sigma-incl", args.sigma_incl),
+                    ("--sigma-load-cell", args.sigma_load_cell)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise CLIError(f"{name} must be a finite number > 0, got {v}")
     if floor is None:
         raise CLIError(f"--noise from-repeats: {args.log} has no swivel columns (dsigma_i): without them the log's "
                        "near-repeated poses cannot be told, and its noise floor cannot be measured")
@@ -89,7 +94,8 @@ def _noise_from_repeats(args, floor, sensors):
     except ValueError as exc:
         raise CLIError(f"--noise from-repeats: {args.log}: {exc}; declare the noise with --sigma-length and "
                        "--sigma-swivel instead") from None
-    return replace(model, tension_std=args.sigma_tension or 0.0)
+    return replace(model, tension_std=args.sigma_tension or 0.0, incl_std=args.sigma_incl or 0.0,
+                   load_cell_std=args.sigma_load_cell or 0.0)
 
 
 def _floor(args, log):
@@ -173,12 +179,16 @@ def _unused_inputs(args, log, res) -> list[str]:
     --sigma-tension for sensors not in the fit."""
     used = set(res.sensors)
     notes = []
-    if log.acc is not None and "accelerometer" not in used:
-        notes.append("the log's accelerometer columns (acc_x, acc_y, acc_z) are not used: with swivel and length "
-                     "data the default sensors are those two; add them with --sensors "
-                     + ",".join(list(res.sensors) + ["accelerometer"]))
+    for sensor, columns in (("accelerometer", "acc_x, acc_y, acc_z"), ("inclinometer", "roll, pitch, yaw_rel"),
+                            ("load-cell", "tau_i")):
+        if sensor in log.sensors and sensor not in used:
+            notes.append(f"the log's {sensor} columns ({columns}) are not used: with swivel and length data the "
+                         "default sensors are those two; add them with --sensors "
+                         + ",".join(list(res.sensors) + [sensor]))
     for option, sensor, value in (("--sigma-acc", "accelerometer", args.sigma_acc),
-                                  ("--sigma-tension", "tension", args.sigma_tension)):
+                                  ("--sigma-tension", "tension", args.sigma_tension),
+                                  ("--sigma-incl", "inclinometer", args.sigma_incl),
+                                  ("--sigma-load-cell", "load-cell", args.sigma_load_cell)):
         if value is not None and sensor not in used:
             notes.append(f"{option} is not used: the fit has no {sensor} rows (--sensors "
                          f"{','.join(res.sensors)})")
@@ -228,7 +238,8 @@ def _print_answer(res, robot, args, log) -> None:
     rms = res.residual_rms
     labels = (("length_m", "lengths", " m"), ("swivel_rad", "swivel angles", " rad"),
               ("equilibrium", "equilibrium", ""), ("accelerometer_ms2", "accelerometer", " m/s^2"),
-              ("tension_n", "tensions", " N"))
+              ("tension_n", "tensions", " N"), ("inclinometer_rad", "inclinometer", " rad"),
+              ("load_cell_n", "load cells", " N"))
     text = ", ".join(f"{label} {rms[key]:.2e}{unit}" for key, label, unit in labels if key in rms)
     print(f"residual RMS: {text}; condition number {res.condition_number:.3g}; "
           f"consistent {res.consistent}; admissible {res.admissible} (min tension {res.min_tension:.3g} N)")

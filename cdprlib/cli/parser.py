@@ -43,7 +43,8 @@ LIBRARY_CHOICES = {
     "cdprlib.noise:F3_WEIGHT": 1e3,
     "cdprlib.noise:DECLARED_RANGE": (1e-12, 1e3),
     "cdprlib.calibration.evidence.plausibility:PLAUSIBLE": {"winch-scale": 0.05, "swivel-axis": 0.08726646259971647,
-                                                            "swivel-torque": 0.1, "swivel-friction": 0.1},
+                                                            "swivel-torque": 0.1, "swivel-friction": 0.1,
+                                                            "load-cell-offset": 30.0},
     "cdprlib.calibration.blocks.swivel_torque:PRIOR": 0.03,
     "cdprlib.calibration.blocks.swivel_friction:PRIOR": 0.03,
     "cdprlib.calibration.evidence.noise_floor:REPEAT_TOL": 1e-4,
@@ -244,7 +245,8 @@ def _add_calibrate_groups(ca) -> None:
                     help="parameter groups estimated with the start pose, comma-separated: winch-scale (one factor "
                          "per winch), swivel-axis (two tilt angles per pulley), swivel-torque (the torque a cos(phi) "
                          "+ b sin(phi) N m of each pulley's bracket, which turns it out of the cable's plane), "
-                         "swivel-friction (each pulley hinge's friction, N m); checked for identifiability first")
+                         "swivel-friction (each pulley hinge's friction, N m), load-cell-offset (one offset per load cell, "
+                         "N, with --sensors ...,load-cell); checked for identifiability first")
     ca.add_argument("--prior", action="append", metavar="GROUP=STD",
                     help="a Gaussian prior on an estimated group about its nominal values, STD in the group's unit "
                          "(relative, rad, N m), or GROUP=none for none; the fit is then the MAP, its rows weighted "
@@ -259,6 +261,7 @@ def _add_calibrate_groups(ca) -> None:
                          f"A deg written 5deg (default {plausible['swivel-axis']:.4g} rad, 5 deg); swivel-torque=T, "
                          f"each bracket torque's amplitude at most T N m (default {plausible['swivel-torque']:g}); "
                          f"swivel-friction=F, each |f_i| <= F N m (default {plausible['swivel-friction']:g}); "
+                         f"load-cell-offset=C, each |c_i| <= C N (default {plausible['load-cell-offset']:g}); "
                          "repeatable")
     ca.add_argument("--model-spread", action="store_true",
                     help="refit under the model's choices a careful user could defend (the weightings unweighted, "
@@ -280,6 +283,10 @@ def _add_calibrate_noise(ca) -> None:
     ca.add_argument("--sigma-tension", type=float, metavar="N",
                     help="declared noise (std) of each measured tension (sensor 'tension'), N; every declared "
                          f"noise is within {_C['DECLARED_RANGE'][0]:g} .. {_C['DECLARED_RANGE'][1]:g} (SI units)")
+    ca.add_argument("--sigma-incl", type=float, metavar="RAD",
+                    help="declared noise (std) of each inclinometer angle (sensor 'inclinometer'), rad")
+    ca.add_argument("--sigma-load-cell", type=float, metavar="N",
+                    help="declared noise (std) of each load-cell reading (sensor 'load-cell'), N")
     ca.add_argument("--sigma-equilibrium", type=float, metavar="N",
                     help="with the declared noise: the tolerance of the equilibrium rows (Eq. 13; N for a force "
                          "row, N m for a moment row), whose weight is its inverse (default "
@@ -313,8 +320,9 @@ def _add_calibrate(sub) -> None:
                          "JSON lists them ('excluded') and gives each remaining set's number in the log "
                          "('set_numbers'), since the output numbers the sets that remain 1..lambda'")
     ca.add_argument("--sensors", metavar="LIST",
-                    help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension (the "
-                         "equilibrium condition always); default: what the log holds (swivel,length when both)")
+                    help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension, "
+                         "inclinometer (roll, pitch, yaw_rel), load-cell (tau_i) (the equilibrium condition "
+                         "always); default: what the log holds (swivel,length when both)")
     _add_calibrate_groups(ca)
     ca.add_argument("--loss", choices=_C["LOSSES"], default="linear",
                     help="robust loss, as scipy names them (default linear: least squares)")
@@ -350,7 +358,7 @@ def _add_calibrate(sub) -> None:
     ck.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="a progress bar over the refits on stderr (default: when stderr is a terminal)")
     ck.set_defaults(func=cmd_check_log, exclude=None, start_as_set=False, sigma_acc=None, sigma_tension=None,
-                    noise=None, repeat_tol=None)
+                    sigma_incl=None, sigma_load_cell=None, noise=None, repeat_tol=None)
 
 
 def _add_imports(sub) -> None:

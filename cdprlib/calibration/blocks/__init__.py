@@ -15,12 +15,22 @@ block               rows    residual                                            
                             log ``acc_x, acc_y, acc_z``
 ``tension``         n       T(p_k) - T*_k, T of Eq. (12) (:mod:`.tension`),        ``tension_std`` N
                             the log's T columns in newtons
+``inclinometer``    3       [phi - roll*, theta - pitch*, wrap(psi - psi^0 -       ``incl_std`` rad
+                            yaw*)] (:mod:`.inclinometer`), log ``roll, pitch,
+                            yaw_rel``; psi^0 the shared yaw offset
+``load-cell``       n       T(p_k) - tau*_k, T of Eq. (12) (:mod:`.load_cell`),    ``load_cell_std`` N
+                            log ``tau_i``
 ==================  ======  =====================================================  ===================
+
+Each block with an offset (its ``OFFSET``: sigma^0, l^0, psi^0) brings that many shared
+unknowns: n for the encoders (one per cable, on its own row), 1 for the inclinometer's
+yaw (:func:`offset_pattern`).
 
 The paper's calibration is the set swivel + length + equilibrium (:data:`DEFAULT_SENSORS`
 and the equilibrium, always). *Parameter groups* (:data:`GROUPS`, ``estimate=``) add shared
 unknowns: ``winch-scale`` (:mod:`.winch_scale`), ``swivel-axis`` (:mod:`.swivel_axis`),
-``swivel-torque`` (:mod:`.swivel_torque`) and ``swivel-friction`` (:mod:`.swivel_friction`).
+``swivel-torque`` (:mod:`.swivel_torque`), ``swivel-friction`` (:mod:`.swivel_friction`) and
+``load-cell-offset`` (:mod:`.load_cell_offset`).
 Each module follows the interface of :mod:`.base`; a new sensor or group is one new module
 registered in the two tables below. Every block's Jacobian is tested against finite
 differences (tests/test_blocks.py) and, for the geometric ones, against the symbolic
@@ -37,16 +47,18 @@ References: [IMC19]_, Eqs. (13), (18)-(28).
 
 from __future__ import annotations
 
-from . import (accelerometer, equilibrium, length, swivel, swivel_axis, swivel_friction, swivel_torque, tension,
-               winch_scale)
+import numpy as np
+
+from . import (accelerometer, equilibrium, inclinometer, length, load_cell, load_cell_offset, swivel, swivel_axis,
+               swivel_friction, swivel_torque, tension, winch_scale)
 from .base import BlockInput
 
 __all__ = ["MEASUREMENTS", "SENSORS", "DEFAULT_SENSORS", "GROUPS", "PARAMETER_GROUPS", "REFUSED_GROUPS",
-           "BlockInput"]
+           "BlockInput", "offset_pattern"]
 
 #: The measurement blocks by kind, in the row order of a set.
 MEASUREMENTS = {"swivel": swivel, "length": length, "equilibrium": equilibrium, "accelerometer": accelerometer,
-                "tension": tension}
+                "tension": tension, "inclinometer": inclinometer, "load-cell": load_cell}
 
 #: The sensors of ``calibrate(sensors=...)``: the measurement blocks a user chooses (the
 #: equilibrium rows of Eq. 13 are always there), in row order.
@@ -57,7 +69,7 @@ DEFAULT_SENSORS = ("swivel", "length")
 
 #: The parameter groups of ``calibrate(estimate=...)``, in the order of the shared unknowns.
 GROUPS = {"winch-scale": winch_scale, "swivel-axis": swivel_axis, "swivel-torque": swivel_torque,
-          "swivel-friction": swivel_friction}
+          "swivel-friction": swivel_friction, "load-cell-offset": load_cell_offset}
 
 #: The groups by name, with their one-line description.
 PARAMETER_GROUPS = {name: module.DESCRIPTION for name, module in GROUPS.items()}
@@ -71,3 +83,15 @@ REFUSED_GROUPS = {
                      "column equals that of l^0_i: it is absorbed by the unknown start lengths l^0 and is not "
                      "separately identifiable",
 }
+
+
+def offset_pattern(kind: str, n: int) -> np.ndarray | None:
+    """(rows, size) bool: where the offset of the block ``kind`` enters its rows (-1 there in
+    A_k), size its number of shared unknowns; the identity (n, n) for a block without its own
+    ``offset_pattern`` (one offset per cable, on its own row); None for a block without an offset."""
+    block = MEASUREMENTS[kind]
+    if not block.OFFSET:
+        return None
+    if hasattr(block, "offset_pattern"):
+        return block.offset_pattern(n)
+    return np.eye(n, dtype=bool)
