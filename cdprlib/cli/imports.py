@@ -1,4 +1,4 @@
-"""``cdpr import-robot``, ``cdpr import-log``: other programs' files converted (:mod:`cdprlib.io.irma`).
+"""``cdpr import-robot``, ``cdpr import-log``: other programs' files converted (:mod:`cdprlib.io.irma`, :mod:`cdprlib.io.irma2025`).
 
 ``import-log`` says on stderr, besides its one line of what it wrote, how the drive ids
 were matched to the configuration's actuators when not by index, and every unsettled and
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import load_robot_arg, print_json
+from .common import CLIError, load_robot_arg, print_json
 from .outputs import check_outputs
 
 __all__ = ["cmd_import_log", "cmd_import_robot"]
@@ -31,10 +31,20 @@ def _print_report(report, args, out_path: str) -> None:
 def cmd_import_robot(args) -> int:
     """Convert another program's robot description into a robot file (TOML)."""
     from ..io.irma import read_irma_robot
+    from ..io.irma2025 import read_irma_mat_robot
     from ..robot import save_robot
 
+    gravity = getattr(args, "gravity", None)
+    if gravity is not None and args.format != "irma-mat":
+        raise CLIError("--gravity is an option of --format irma-mat only (a JSON configuration gives its gravity)")
+    if gravity is not None and len(gravity) not in (1, 3):
+        raise CLIError(f"--gravity takes 1 number (g along -z) or 3 (the vector), got {len(gravity)}")
     check_outputs([("--out", args.out)], [("the input", args.config)])
-    robot, report = read_irma_robot(args.config)  # --format irma-json: the only choice
+    if args.format == "irma-mat":
+        robot, report = read_irma_mat_robot(args.config, gravity=None if gravity is None else
+                                            gravity[0] if len(gravity) == 1 else gravity)
+    else:
+        robot, report = read_irma_robot(args.config)
     save_robot(robot, args.out)  # atomic
     print(f"cdpr import-robot: {robot.n} cables; robot file written to {args.out}", file=sys.stderr)
     _print_report(report, args, args.out)

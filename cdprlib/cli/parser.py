@@ -360,10 +360,16 @@ def _add_imports(sub) -> None:
                     "the IRMA lab's JSON configuration, 2019 or later layout (active actuators in their order, pulley "
                     "frames made orthonormal, gravity from grav_ax or gravity_axis, rotation_parametrization at the "
                     "top level or under platform); prints what was found and every key not used "
-                    "(cdprlib.io.irma). Exit status 0, or 2 on bad input (file, line and key named).")
-    ir.add_argument("--format", required=True, choices=("irma-json",), help="the input's format")
-    ir.add_argument("config", metavar="CONFIG.json", help="the robot description to convert")
+                    "(cdprlib.io.irma). --format irma-mat: the IRMA lab's 2025 robot model, a MAT v5 file holding "
+                    "the struct s (platform, pulleys; the file holds no gravity: 9.81 m/s^2 along -z is assumed "
+                    "unless --gravity is given, and said; cdprlib.io.irma2025). Exit status 0, or 2 on bad input "
+                    "(file, line and key or field named).")
+    ir.add_argument("--format", required=True, choices=("irma-json", "irma-mat"), help="the input's format")
+    ir.add_argument("config", metavar="CONFIG", help="the robot description to convert (CONFIG.json or MODEL.mat)")
     ir.add_argument("--out", required=True, metavar="ROBOT.toml", help="the robot file to write")
+    ir.add_argument("--gravity", nargs="+", type=float, metavar="G",
+                    help="irma-mat only: the gravity, g (m/s^2 along -z) or its 3 components in the base frame "
+                         "(default 9.81 along -z, an assumption the report states)")
     ir.add_argument("--json", action="store_true", help="print the report as JSON")
     ir.set_defaults(func=cmd_import_robot)
 
