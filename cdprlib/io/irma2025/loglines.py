@@ -216,10 +216,12 @@ def _check_incl_places(act_lines: np.ndarray, incl_lines: np.ndarray, N: int, so
     for k in range(min(N, M)):
         after_last = incl_lines[k] > act_lines[k, -1]
         before_next = k + 1 >= N or incl_lines[k] < act_lines[k + 1, 0]
-        if not (after_last and before_next):
-            line = int(act_lines[k, -1]) if not after_last else int(act_lines[k + 1, 0])
+        if not after_last:
+            raise IrmaFormatError(f"a type-5 line (inclinometer) within sample {k} of the {part}, before its "
+                                  "last type-3 line", source=source, line=int(incl_lines[k]))
+        if not before_next:
             raise IrmaFormatError(f"sample {k} of the {part} has no type-5 line (inclinometer) after its type-3 "
-                                  "lines", source=source, line=line)
+                                  "lines", source=source, line=int(act_lines[k + 1, 0]))
     if M != N:
         line = int(incl_lines[N]) if M > N else int(act_lines[M, 0])
         what = "a type-5 line outside any sample" if M > N else f"sample {M} of the {part} has no type-5 line"

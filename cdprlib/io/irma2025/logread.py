@@ -79,7 +79,9 @@ def read_irma_log_2025(path, robot, *, home_pose=HOME_POSE, winch_ratio=WINCH_RA
         The largest spread of the time stamps within one sample tolerated, s.
     split : sequence of int, optional
         The wrench coordinates of the model's tensions at the home pose in the report
-        (a MAT file's ``controlled``); default :func:`cdprlib.statics.default_split`.
+        (Eq. 12, :func:`cdprlib.statics.tensions`; e.g. a MAT file's ``controlled``, which
+        at a pose with zero angles are the lab's controlled pose coordinates too); default
+        :func:`cdprlib.statics.default_split`.
 
     Returns
     -------
