@@ -10,6 +10,11 @@
 * :mod:`cdprlib.io.irma` - the IRMA lab's robot configuration (JSON) and controller log,
   read into a :class:`~cdprlib.robot.Robot` and a measurement log, with a report of what
   was found and not used;
+* :mod:`cdprlib.io.irma2025` - the IRMA lab's 2025 files: the robot model of a MAT file,
+  read into a :class:`~cdprlib.robot.Robot`, and the continuous controller log, read into
+  the sample streams of its homing part and its experiment (and written from them);
+* :mod:`cdprlib.io.stream` - a continuous controller log's samples
+  (:class:`~cdprlib.io.stream.SampleStream`), before any equilibrium is picked;
 * :mod:`cdprlib.io.files` - the one way cdprlib writes a file (a temporary file in the same
   folder, then a rename: the old file or the complete new one, never a lost or half file),
   for one file or several that are written both or neither; the standard library only, so

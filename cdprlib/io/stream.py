@@ -6,7 +6,7 @@ continuous stream at a fixed rate (10 Hz in the IRMA lab's 2025 logs), in which 
 marks the equilibria. A :class:`SampleStream` holds such a stream, cable by cable, in SI
 units: what a reader of a controller's format returns (:mod:`cdprlib.io.irma2025`), what the
 simulator of such logs writes, and what the equilibrium detector reads
-(:mod:`cdprlib.io.detect`). A measurement log is made from it by picking one sample, or a
+(``cdprlib.io.detect``). A measurement log is made from it by picking one sample, or a
 window of samples, per equilibrium.
 
 Every array has the samples along axis 0, in time order (strictly increasing ``t``).

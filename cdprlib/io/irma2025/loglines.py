@@ -63,7 +63,8 @@ class Samples:
     Attributes
     ----------
     act : ndarray, shape (N, n, 14)
-        The type-3 fields of each sample, cable by cable (:data:`ACTUATOR_FIELDS`).
+        The type-3 fields of each sample, cable by cable
+        (:data:`~cdprlib.io.irma2025.constants.ACTUATOR_FIELDS`).
     incl : ndarray, shape (N, 5) or None
         The type-5 fields of each sample (angles in degrees); None without type-5 lines.
     t : ndarray, shape (N,)
