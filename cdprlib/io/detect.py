@@ -376,28 +376,56 @@ def _distance(sp: np.ndarray, targets: np.ndarray) -> np.ndarray:
     return np.abs(sp[..., None, :] - targets).max(axis=-1)
 
 
+def _monotone_matches(d: np.ndarray, tol: float) -> dict[int, int]:
+    """{plateau: target}: the most plateaus matched within tol to targets in visiting order.
+
+    A longest-common-subsequence alignment of the plateaus (rows of d, (P, K)) and the
+    targets (columns), so that a target repeated in the sequence is matched by its own
+    visit; among alignments with as many matches, the least total distance.
+    """
+    P, K = d.shape
+    best = np.zeros((P + 1, K + 1, 2))  # (matches, -distance) of the prefixes
+    for p in range(P - 1, -1, -1):
+        for j in range(K - 1, -1, -1):
+            opts = [tuple(best[p + 1, j]), tuple(best[p, j + 1])]
+            if d[p, j] <= tol:
+                opts.append((best[p + 1, j + 1, 0] + 1, best[p + 1, j + 1, 1] - d[p, j]))
+            best[p, j] = max(opts)
+    out, p, j = {}, 0, 0
+    while p < P and j < K:
+        if d[p, j] <= tol and tuple(best[p, j]) == (best[p + 1, j + 1, 0] + 1, best[p + 1, j + 1, 1] - d[p, j]):
+            out[p] = j
+            p, j = p + 1, j + 1
+        elif tuple(best[p, j]) == tuple(best[p + 1, j]):
+            p += 1
+        else:
+            j += 1
+    return out
+
+
 def _assign(held: list[np.ndarray], first: np.ndarray, targets: np.ndarray, tol: float) -> list[tuple]:
     """(target, distance, status) per plateau (module docstring, item 4)."""
     K = targets.shape[0]
-    d = [_distance(h, targets) for h in held]
-    out = [(int(np.argmin(x)), float(np.min(x)), "matched") if np.min(x) <= tol else None for x in d]
-    taken = {o[0] for o in out if o is not None}
+    d = np.array([_distance(h, targets) for h in held]).reshape(len(held), K)
+    matched = _monotone_matches(d, tol)
+    out = [(j, float(d[p, j]), "matched") if (j := matched.get(p)) is not None else None for p in range(len(held))]
+    taken = set(matched.values())
     for p, o in enumerate(out):
         if o is not None:
             continue
-        before = [x[0] for x in out[:p] if x is not None and x[2] == "matched"]
-        after = [x[0] for x in out[p + 1:] if x is not None and x[2] == "matched"]
-        lo, hi = (before[-1] if before else -1), (after[0] if after else K)
+        before = [matched[q] for q in matched if q < p]
+        after = [matched[q] for q in matched if q > p]
+        lo, hi = (max(before) if before else -1), (min(after) if after else K)
         cands = [j for j in range(lo + 1, hi) if j not in taken]
         prev = held[p - 1] if p else first
         if cands:
-            j = min(cands, key=lambda c: d[p][c])
-            if d[p][j] < 0.5 * float(np.abs(prev - targets[j]).max()):
-                out[p] = (j, float(d[p][j]), "saturated")
+            j = min(cands, key=lambda c: d[p, c])
+            if d[p, j] < 0.5 * float(np.abs(prev - targets[j]).max()):
+                out[p] = (j, float(d[p, j]), "saturated")
                 taken.add(j)
                 continue
         j = int(np.argmin(d[p]))
-        out[p] = (j, float(d[p][j]), "unmatched")
+        out[p] = (j, float(d[p, j]), "unmatched")
     return out
 
 
