@@ -282,10 +282,12 @@ def simulate_stream(robot, poses, setpoints, *, rate: float = 10.0, ramp_s: floa
 
 
 def _holds(t: np.ndarray, ends: np.ndarray, next_starts: np.ndarray, end: float) -> np.ndarray:
-    """(K, 2) the samples [start, stop) of each hold: from its ramp's end to the next ramp's start."""
+    """(K, 2) the samples [start, stop) of each hold: from its ramp's end to the next ramp's start, both included."""
     stops = np.append(next_starts, end)
     eps = 1e-9
-    return np.stack([np.searchsorted(t, ends - eps), np.searchsorted(t, stops - eps)], axis=1).astype(int)
+    out = np.stack([np.searchsorted(t, ends - eps), np.searchsorted(t, stops + eps)], axis=1).astype(int)
+    out[-1, 1] = t.size
+    return out
 
 
 def replay(log: MeasurementLog, *, rate: float = 10.0, ramp_s: float = 4.0, hold_s: float = 4.0,

@@ -14,7 +14,8 @@ equilibria. :func:`detect_equilibria` finds them from the signals themselves:
    (:data:`LENGTH_RATE_TOL`, :data:`SWIVEL_RATE_TOL`, :data:`INCL_RATE_TOL`), the rates
    being least-squares slopes over :data:`RATE_WINDOW_S`
    (:func:`cdprlib.io.motion.motion_rates`). The **settled window** of a plateau is its
-   last run of settled samples lasting at least ``settle_min_s``: the latest, hence most
+   last run of settled samples lasting at least ``settle_min_s`` within the plateau's core
+   (the samples within :data:`CORE_REL` of the band of the held value): the latest, hence most
    settled, stretch before the set-point moves on. A plateau without one is reached but
    **unsettled**: its best window (the ``settle_min_s`` stretch of least motion, measured
    in multiples of the thresholds) is reported, flagged.
@@ -55,7 +56,7 @@ from .motion import Rates, find_plateaus, motion_rates
 from .stream import SampleStream
 
 __all__ = [
-    "HOLD_REL", "MIN_HOLD_S", "RATE_WINDOW_S", "LENGTH_RATE_TOL", "SWIVEL_RATE_TOL", "INCL_RATE_TOL",
+    "HOLD_REL", "CORE_REL", "MIN_HOLD_S", "RATE_WINDOW_S", "LENGTH_RATE_TOL", "SWIVEL_RATE_TOL", "INCL_RATE_TOL",
     "SETTLE_MIN_S", "MATCH_REL", "MODES", "Equilibrium", "Unreached", "PickReport", "Detection",
     "detect_equilibria",
 ]
@@ -65,6 +66,11 @@ __all__ = [
 #: configurations differ by 10 % of the span or more; per-mille motor torques (a 2019 log)
 #: are whole numbers over a span of about 370, so 0.5 % (1.8) is above their rounding.
 HOLD_REL = 0.005
+#: The core of a plateau, a fraction of the band: the settled window lies between the first
+#: and the last sample within a tenth of the band of the held value, so that it does not
+#: reach into the slow start of the next ramp (still inside the band) when the platform has
+#: not yet responded measurably; the real logs' next ramps start with a jump of about 1 N.
+CORE_REL = 0.1
 #: The shortest plateau, s. The real plateaus last 2 s or more (within the band); a ramp's
 #: turning point, where the set-point is momentarily still, lasts far less.
 MIN_HOLD_S = 1.0
@@ -530,11 +536,14 @@ def _equilibria(stream, rates: Rates, plateaus, th: dict, mode: str) -> list[Equ
     min_w = max(1, int(round(th["settle_min_s"] / th["dt"])))
     out = []
     for a, b in plateaus:
-        s, e, ok = _settle(q, a, b, min_w)
+        held = np.median(stream.setpoint[a:b], axis=0)
+        core = np.flatnonzero((np.abs(stream.setpoint[a:b] - held) <= CORE_REL * th["hold_tol"]).all(axis=1))
+        ca, cb = (a + int(core[0]), a + int(core[-1]) + 1) if core.size else (a, b)
+        s, e, ok = _settle(q, ca, cb, min_w)
         pick = e - 1 if mode == "last" else (s + e - 1) // 2
         dur = float(stream.t[e - 1] - stream.t[s]) + th["dt"]
         out.append(Equilibrium(plateau=(a, b), window=(s, e), duration=dur, pick=pick, settled=ok,
-                               motion=_motion_at(rates, pick), setpoint=np.median(stream.setpoint[a:b], axis=0)))
+                               motion=_motion_at(rates, pick), setpoint=held))
     return out
 
 
@@ -551,7 +560,11 @@ def _with_targets(stream, eqs: list, targets: np.ndarray, tol: float) -> tuple:
     for j in range(targets.shape[0]):
         if j in reached:
             continue
-        k = int(np.argmin(dist[:, j]))
+        # where the set-point came closest, between the visits of the targets before and after
+        lo = max((e.plateau[1] for e in kept if e.status == "matched" and e.target < j), default=0)
+        hi = min((e.plateau[0] for e in kept if e.status == "matched" and e.target > j), default=stream.N)
+        lo, hi = (lo, hi) if lo < hi else (0, stream.N)
+        k = lo + int(np.argmin(dist[lo:hi, j]))
         sat = next((i for i, e in enumerate(kept) if e.target == j and e.status == "saturated"), None)
         unreached.append(Unreached(target=j, closest=k, distance=float(dist[k, j]),
                                    shortfall=targets[j] - stream.setpoint[k], saturated=sat))
@@ -565,7 +578,8 @@ def _pick_report(stream, rates: Rates, k: int, eqs: list, targets) -> PickReport
     j = d = None
     if targets is not None:
         dd = _distance(stream.setpoint[k], targets)
-        j, d = int(np.argmin(dd)), float(np.min(dd))
+        j = e.target if e is not None and e.target is not None else int(np.argmin(dd))
+        d = float(dd[j])
     return PickReport(index=k, motion=_motion_at(rates, k), equilibrium=i, offset=None if e is None else k - e.pick,
                       in_window=e is not None and e.window[0] <= k < e.window[1],
                       setpoint=stream.setpoint[k].copy(), target=j, distance=d)

@@ -127,9 +127,9 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def find_plateaus(setpoint, tol: float, min_samples: int) -> list[tuple[int, int]]:
     """The runs of samples over which the set-point holds (module docstring).
 
-    A sample belongs to a candidate run when some window of ``min_samples`` consecutive
-    samples containing it has a set-point spread (max - min, largest over the cables) of at
-    most ``tol``. Each candidate run is then cut to the
+    A candidate run is a maximal run of overlapping windows of ``min_samples`` consecutive
+    samples, each with a set-point spread (max - min, largest over the cables) of at most
+    ``tol``. Each candidate run is then cut to the
     longest stretch of samples within ``tol`` of the run's median set-point (every cable),
     so that a slow ramp chained into a run cannot widen it beyond the band.
 
@@ -154,12 +154,17 @@ def find_plateaus(setpoint, tol: float, min_samples: int) -> list[tuple[int, int
         return []
     win = sliding_window_view(sp, m, axis=0)  # (N - m + 1, n, m)
     ok = (win.max(axis=2) - win.min(axis=2)).max(axis=1) <= tol
-    covered = np.convolve(ok.astype(float), np.ones(m))[:N] > 0.5
     out = []
-    for a, b in _runs(covered):
-        ref = np.median(sp[a:b], axis=0)
-        inside = (np.abs(sp[a:b] - ref) <= tol).all(axis=1)
+    for a, b in _runs(ok):  # windows starting at a..b-1 hold: samples a..b+m-2
+        a0, b0 = a, b + m - 1
+        ref = np.median(sp[a0:b0], axis=0)
+        inside = (np.abs(sp[a0:b0] - ref) <= tol).all(axis=1)
         best = max(_runs(inside), key=lambda r: r[1] - r[0], default=None)
-        if best is not None and best[1] - best[0] >= m:
-            out.append((a + best[0], a + best[1]))
+        if best is None:
+            continue
+        start, stop = a0 + best[0], a0 + best[1]
+        if out and start < out[-1][1]:
+            start = out[-1][1]
+        if stop - start >= m:
+            out.append((start, stop))
     return out
