@@ -51,13 +51,57 @@ def cmd_import_robot(args) -> int:
     return 0
 
 
+def _picks(args) -> list[int] | None:
+    """The ``--picks`` file's sample indices, 0-based; None without it."""
+    if args.picks is None:
+        return None
+    with open(args.picks, encoding="utf-8") as fh:
+        text = fh.read()
+    try:
+        values = [int(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise CLIError(f"--picks {args.picks}: not a list of integer sample indices") from None
+    if not values:
+        raise CLIError(f"--picks {args.picks}: no sample index in the file")
+    return [v - 1 for v in values] if args.one_based else values
+
+
+def _import_log_2025(args, robot) -> int:
+    """``--format irma-log-2025``: read the run, find (or take) its equilibria, write the log."""
+    from ..io.irma2025 import read_irma_log_2025, read_targets, run_log
+    from ..io.logs import write_log
+
+    stream, _, report = read_irma_log_2025(args.log, robot, correct_winch_ratio=not args.no_winch_correction,
+                                           swivel_sign=args.swivel_sign)
+    targets = None if args.targets is None else read_targets(args.targets, robot.n)
+    log, det = run_log(stream, targets=targets, picks=_picks(args), mode=args.pick_mode,
+                       start_as_set=args.first_equilibrium == "set")
+    write_log(log, args.out)  # atomic
+    print(f"cdpr import-log: n = {log.n}, lambda = {log.lam} ({'explicit picks' if args.picks else 'detected'}; "
+          f"sensors {', '.join(log.sensors)}); measurement log written to {args.out}", file=sys.stderr)
+    for f in log.flags:
+        print(f"cdpr import-log: {f[1]}: k={f[0]} {f[2]}", file=sys.stderr)
+    if args.json:
+        print_json({"read": report.to_dict(), "detection": det.to_dict(), "out": args.out})
+    else:
+        print("\n".join(report.lines() + det.lines()))
+    return 0
+
+
 def cmd_import_log(args) -> int:
     """Convert a controller's log into a measurement log (CSV)."""
     from ..io.irma import read_irma_log
     from ..io.logs import write_log
 
-    check_outputs([("--out", args.out)], [("the input", args.log), ("--robot", args.robot), ("--config", args.config)])
+    check_outputs([("--out", args.out)], [("the input", args.log), ("--robot", args.robot), ("--config", args.config),
+                                          ("--targets", args.targets), ("--picks", args.picks)])
     robot = load_robot_arg(args)
+    if args.format == "irma-log-2025":
+        return _import_log_2025(args, robot)
+    for option, given in (("--targets", args.targets), ("--picks", args.picks),
+                          ("--no-winch-correction", args.no_winch_correction)):
+        if given:
+            raise CLIError(f"{option} goes with --format irma-log-2025")
     log, report = read_irma_log(args.log, robot, drives=args.drives, config=args.config,  # --format irma-log
                                 first_equilibrium=args.first_equilibrium)
     write_log(log, args.out)  # atomic

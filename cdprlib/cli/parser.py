@@ -394,7 +394,7 @@ def _add_imports(sub) -> None:
                     "and slack cable (a torque that pushes or is near zero) is also said on stderr and written to "
                     "the log as a flag line ('# unsettled: k=...', '# slack: k=...'). Exit status 0, or 2 on bad "
                     "input (file, line and field named).")
-    il.add_argument("--format", required=True, choices=("irma-log",), help="the input's format")
+    il.add_argument("--format", required=True, choices=("irma-log", "irma-log-2025"), help="the input's format")
     il.add_argument("log", metavar="LOG", help="the controller log to convert")
     il.add_argument("--robot", required=True, metavar="ROBOT.toml", help="robot file (TOML): its number of cables")
     il.add_argument("--out", required=True, metavar="LOG.csv", help="the measurement log to write")
@@ -412,6 +412,23 @@ def _add_imports(sub) -> None:
                          "'calibrate --start-as-set' would make it), lambda = the number of logged equilibria; "
                          "start: the paper's reading, the first logged equilibrium is the start only and p0 comes "
                          "from Eq. (15) after the fit, lambda = one fewer")
+    il.add_argument("--targets", metavar="FILE",
+                    help="irma-log-2025: the run's target set-points, a CSV of one configuration (n numbers, N) "
+                         "per line in visiting order, or the lab's MAT file of them (out.static_tensions): the "
+                         "equilibria are matched to them, and the targets never reached are said")
+    il.add_argument("--picks", metavar="FILE",
+                    help="irma-log-2025: explicit equilibria instead of the detected ones, the 0-based sample "
+                         "indices into the experiment part (numbers separated by commas, spaces or lines; "
+                         "--one-based for 1-based ones); the detection is still reported against them")
+    il.add_argument("--one-based", action="store_true", help="the --picks are 1-based")
+    il.add_argument("--pick-mode", choices=("last", "mean"), default="last",
+                    help="irma-log-2025: a detected equilibrium's value is its settled window's last sample "
+                         "(default) or the window's mean (cdprlib.io.detect)")
+    il.add_argument("--no-winch-correction", action="store_true",
+                    help="irma-log-2025: the logged cable lengths as they are (default: the counts times the "
+                         "corrected winch ratio)")
+    il.add_argument("--swivel-sign", type=int, choices=(-1, 1), default=-1,
+                    help="irma-log-2025: the model's swivel is this sign times the logged pulley angle (default -1)")
     il.add_argument("--json", action="store_true", help="print the report as JSON")
     il.set_defaults(func=cmd_import_log)
 

@@ -102,6 +102,7 @@ from .constants import (
     SWIVEL_SIGN,
     WINCH_RATIO,
 )
+from .equilibria import read_targets, run_log
 from .logread import home_references, read_irma_log_2025
 from .logreport import IrmaLog2025Report
 from .logwrite import format_irma_log_2025
@@ -126,4 +127,6 @@ __all__ = [
     "home_references",
     "read_irma_log_2025",
     "read_irma_mat_robot",
+    "read_targets",
+    "run_log",
 ]
