@@ -1,7 +1,10 @@
 """The author's formulation of the IRMA4U 2025 self-calibration runs, re-implemented as a comparator.
 
 Run: ``python experiments/irma2025_author.py --data FOLDER [--runs 27 8] [--bfgs] --out OUT.json``
-(or with the folder in the environment variable ``IRMA4U_DATA``).
+(or with the folder in the environment variable ``IRMA4U_DATA``). One BLAS thread unless
+``--blas-threads`` says otherwise (experiments/_blas.py): with the default pools the K = 27
+solve took 23 s instead of 1.5 s on a loaded 2-core machine. A few seconds without
+``--bfgs``; with it, about two minutes.
 
 The lab's 2025 runs of its 4-cable IRMA4U robot (swivel pulleys, load cells, an
 inclinometer/AHRS) come with the author's own workspace for each final run: the hand-picked
@@ -60,24 +63,31 @@ the source commit).
 
 from __future__ import annotations
 
-import argparse
-import hashlib
-import json
 import os
-import pathlib
-import platform
 import sys
-import time
-import warnings
 
-import numpy as np
-import scipy.io
-from scipy.optimize import least_squares, minimize
+if __name__ == "__main__":
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _blas import pin_blas
 
-from cdprlib.io.irma2025 import LOGGED_WINCH_RATIOS, read_irma_log_2025, read_irma_mat_robot
-from cdprlib.kinematics import dl_dp, inverse_kinematics
-from cdprlib.rotation import rotation_distance, rotation_matrix
-from cdprlib.statics import external_wrench, static_residual
+    pin_blas(sys.argv[1:])
+
+import argparse  # noqa: E402
+import hashlib  # noqa: E402
+import json  # noqa: E402
+import pathlib  # noqa: E402
+import platform  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+
+import numpy as np  # noqa: E402
+import scipy.io  # noqa: E402
+from scipy.optimize import least_squares, minimize  # noqa: E402
+
+from cdprlib.io.irma2025 import LOGGED_WINCH_RATIOS, read_irma_log_2025, read_irma_mat_robot  # noqa: E402
+from cdprlib.kinematics import dl_dp, inverse_kinematics  # noqa: E402
+from cdprlib.rotation import rotation_distance, rotation_matrix  # noqa: E402
+from cdprlib.statics import external_wrench, static_residual  # noqa: E402
 
 #: The commit of fzoffoli/UACDPR_SelfCalibration the files come from.
 SOURCE_COMMIT = "d6f1681a4f946dff3c00203bf0f95f9950878d4b"
@@ -586,6 +596,8 @@ def main(argv=None) -> int:
     ap.add_argument("--bfgs", action="store_true",
                     help="also minimise with BFGS and finite-difference gradients (fmincon's way; slow for K=27)")
     ap.add_argument("--out", required=True, help="the JSON to write")
+    ap.add_argument("--blas-threads", default="1",
+                    help="BLAS threads ('default' leaves the environment alone; the timings need 1 on 2 shared cores)")
     args = ap.parse_args(argv)
     try:
         folder = data_folder(args.data)
@@ -604,6 +616,7 @@ def main(argv=None) -> int:
     out = {"source": {"repository": SOURCE_REPOSITORY, "commit": SOURCE_COMMIT},
            "inputs": {name: sha256(folder / name) for name in input_files(args.runs)},
            "tolerances": REPRODUCTION_TOL, "python": platform.python_version(),
+           "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
            "runs": runs}
     text = json.dumps(out, indent=1, allow_nan=False, default=_json_default) + "\n"
     pathlib.Path(args.out).write_text(text, encoding="utf-8")
