@@ -4,7 +4,7 @@ Run: ``python experiments/irma2025_author.py --data FOLDER [--runs 27 8] [--bfgs
 (or with the folder in the environment variable ``IRMA4U_DATA``). One BLAS thread unless
 ``--blas-threads`` says otherwise (experiments/_blas.py): with the default pools the K = 27
 solve took 23 s instead of 1.5 s on a loaded 2-core machine. A few seconds without
-``--bfgs``; with it, about two minutes.
+``--bfgs``; with it, about a minute (BFGS alone: 46 s for K = 27, 4 s for K = 8).
 
 The lab's 2025 runs of its 4-cable IRMA4U robot (swivel pulleys, load cells, an
 inclinometer/AHRS) come with the author's own workspace for each final run: the hand-picked
