@@ -126,8 +126,9 @@ def test_swapped_cables_and_a_flipped_sign_are_inconsistent(robot, case24, mangl
     res = calibrate(robot, bad, guess=guess, max_nfev=3000)
     if mangle == "swap":
         # the solver converges, to an answer that the evidence disowns: a cable would have to
-        # push there (no answer, exit 1), and the residuals are far from the noise
-        assert res.status > 0 and not res.answered and res.admissible is False and "would have to push" in res.message
+        # push at one set (an isolated set: the answer kept, flagged, exit 3 and never 0), and
+        # the residuals are far from the noise
+        assert res.status > 0 and not res.success and res.admissible is False and "would have to push" in res.message
         assert res.consistent is False and "not consistent" in res.message
         return
     if res.answered:
@@ -369,7 +370,8 @@ def test_diagnose_from_the_solver_blocks_equals_from_the_jacobian(robot, case24)
 
 def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys, tmp_path, monkeypatch):
     """A minimum where Eq. (12) needs a negative tension (a slack cable: -0.48 N on the 2025 run)
-    is not an answer: success false, exit 1, the message naming the set and the cable."""
+    is not an answer: success false, exit 1, the message naming the set and the cable. (Here the
+    replaced check says so itself, at_p0 False; an isolated set is the next test's.)"""
     import importlib
     from cdprlib.calibration.evidence.admissibility import Admissibility
     acq, guess = case24
@@ -378,7 +380,7 @@ def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys
     def pushing(problem, s, p0, st, T_std=None):
         return Admissibility(admissible=False, min_tension=-0.48, min_tension_at=(7, 2),
                              note="not admissible: cable 2 would have to push at the pose of set k = 7 (tension "
-                                  "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
+                                  "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer", at_p0=False)
     monkeypatch.setattr(diag_mod, "admissibility", pushing)
     res = calibrate(robot, acq.to_log(), guess=guess)
     assert not res.answered and res.admissible is False
@@ -514,3 +516,23 @@ def test_tension_std_equals_the_dense_covariance_through_dT():
         Dk = np.zeros((robot.n, cov.shape[0]))
         Dk[:, :ns], Dk[:, ns + 6 * k: ns + 6 * k + 6] = E[k], D[k]
         np.testing.assert_allclose(arrow[k + 1], np.sqrt(np.diag(Dk @ cov @ Dk.T)), rtol=1e-6)
+
+
+def test_one_set_that_needs_a_pushing_cable_is_flagged_not_refused(robot, case24):
+    """A cable that would push at one measured set, p0's tensions admissible: the answer is kept,
+    flagged inadmissible (exit 3); at more than ISOLATED_SETS of the sets it is no answer."""
+    from cdprlib.calibration.evidence.admissibility import ISOLATED_SETS, admissibility
+    acq, guess = case24
+    res = calibrate(robot, acq.to_log(), guess=guess)
+    problem = __import__("cdprlib.calibration.problem", fromlist=["CalibrationProblem"]).CalibrationProblem(
+        robot, acq.to_log())
+    x = problem.x_from_guess(guess)
+    s, P = problem.split_x(x)
+    st = problem.evaluate(P, s)
+    lam = problem.lam
+    for bad, kept in ((1, True), (max(1, int(ISOLATED_SETS * lam)) + 1, False)):
+        T_std = np.full((lam + 1, robot.n), 1.0)
+        T_std[1:bad + 1, 0] = -1e6  # margin T + 3 sd < 0 at these sets only
+        adm = admissibility(problem, s, res.p0, st, T_std)
+        assert adm.admissible is False and adm.at_p0 is kept, bad
+        assert ("the answer is kept, flagged" in adm.note) is kept

@@ -12,7 +12,9 @@ uses, never one inflated by the residuals, or a corrupted log, whose residuals a
 would make every tension uncertain and every minimum admissible): the answer is not
 admissible when some tension is below -:data:`ADMISSIBILITY_Z` standard deviations; a
 negative tension within that is said, and the answer kept. Without a standard deviation
-(none could be computed) the sign alone decides.
+(none could be computed) the sign alone decides. A non-admissible answer is no answer when
+a cable pushes at p0 or at more than :data:`ISOLATED_SETS` of the measured sets; at fewer
+(an isolated set the model does not explain) it is kept, flagged ``inadmissible``.
 
 The tensions' uncertainty
 -------------------------
@@ -44,10 +46,16 @@ import numpy as np
 from ...noise import DEFAULT_NOISE, row_std
 from .covariance import problem_covariance, project_out
 
-__all__ = ["ADMISSIBILITY_Z", "Admissibility", "admissibility", "tension_jacobians", "tension_std", "admissibility_at"]
+__all__ = ["ADMISSIBILITY_Z", "ISOLATED_SETS", "Admissibility", "admissibility", "tension_jacobians", "tension_std", "admissibility_at"]
 
 #: A tension is negative beyond its uncertainty below -ADMISSIBILITY_Z standard deviations.
 ADMISSIBILITY_Z = 3.0
+#: The share of the measured sets (at least one set) at which a cable may have to push while
+#: the answer is kept, flagged (exit 3), when p0's own tensions are admissible: an isolated
+#: set that the model does not explain (on the lab's real 27-set run of 2025, 1 set, at the
+#: symmetric centre of the workspace where Eq. (12) is ill-conditioned), not a fit that is
+#: not physical as a whole (a dead winch encoder: 8 of 60 sets, p0 1.1 m off: no answer).
+ISOLATED_SETS = 0.05
 #: The central-difference steps of dT/dp (m, rad) and dT/ds.
 _H = 1e-6
 
@@ -59,7 +67,10 @@ class Admissibility:
     admissible : bool; min_tension : the smallest tension, N; min_tension_at : ``(k, cable)``,
     1-based cable, k = 0 for p0; min_tension_std : its standard deviation, N (NaN when not
     computed); note : empty when every tension is positive, else the sentence that says where
-    (and, for an admissible answer, that the negative tension is within its uncertainty).
+    (and, for an admissible answer, that the negative tension is within its uncertainty);
+    at_p0 : whether the answer is kept: the tensions at p0 itself admissible and a cable
+    pushing at no more than :data:`ISOLATED_SETS` of the measured sets (such an answer is
+    flagged ``inadmissible``: the model and those sets disagree).
     """
 
     admissible: bool
@@ -67,6 +78,7 @@ class Admissibility:
     min_tension_at: tuple
     note: str = ""
     min_tension_std: float = float("nan")
+    at_p0: bool = True
 
 
 def _tensions(problem, P, s):
@@ -147,18 +159,27 @@ def admissibility(problem, s, p0, st, T_std=None) -> Admissibility:
         k, i = np.unravel_index(int(np.argmin(z)), T.shape)
     min_tension, min_sd = float(T[k, i]), float(sd[k, i])
     admissible = finite and not (margin < 0).any()
+    bad_sets = int((margin[1:] < 0).any(axis=1).sum())
+    at_p0 = finite and not (margin[0] < 0).any() and bad_sets <= max(1, int(ISOLATED_SETS * (T.shape[0] - 1)))
     where = "at p0" if k == 0 else f"at the pose of set k = {k}"
     spread = f" +- {min_sd:.3g}" if np.isfinite(min_sd) else ""
     note = ""
-    if not admissible:
-        note = (f"not admissible: cable {i + 1} would have to push {where} (tension {min_tension:.3g}{spread} N "
-                "by Eq. (12)): a slack cable, or the wrong minimum; no answer")
+    if not at_p0:
+        many = f" (and at {bad_sets} measured sets)" if k == 0 or bad_sets > 1 else ""
+        note = (f"not admissible: cable {i + 1} would have to push {where}{many} (tension {min_tension:.3g}{spread} "
+                "N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
+    elif not admissible:
+        sets = sorted({int(x) for x in np.flatnonzero((margin < 0).any(axis=1))})
+        note = (f"not admissible at {len(sets)} measured set(s) k = {', '.join(map(str, sets))}: cable {i + 1} "
+                f"would have to push {where} (tension {min_tension:.3g}{spread} N by Eq. (12)), while p0's tensions "
+                "are admissible: the model and those sets disagree (an unsettled or slack set, a model error) or "
+                "the minimum is wrong; the answer is kept, flagged")
     elif min_tension <= 0:
         note = (f"cable {i + 1}'s tension {where} is {min_tension:.3g}{spread} N by Eq. (12), negative but within "
                 f"{ADMISSIBILITY_Z:g} standard deviations of zero: the poses do not determine it, so it is no "
                 "evidence of a pushing cable")
     return Admissibility(admissible=admissible, min_tension=min_tension, min_tension_at=(int(k), int(i) + 1),
-                         note=note, min_tension_std=min_sd)
+                         note=note, min_tension_std=min_sd, at_p0=at_p0)
 
 
 def admissibility_at(problem, x, p0, noise=None) -> Admissibility:

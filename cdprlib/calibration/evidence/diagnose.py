@@ -89,6 +89,8 @@ class Diagnostics:
     admissible, min_tension, min_tension_at, min_tension_std : the tensions judged with their
         standard deviations
         (:class:`~cdprlib.calibration.evidence.admissibility.Admissibility`).
+    admissible_p0 : whether the tensions at p0 are admissible (False: no answer; True with
+        ``admissible`` False: the answer is kept, flagged ``inadmissible``).
     notes : list of str
         One sentence per finding that the result's message should carry.
     shared_std : dict
@@ -134,6 +136,7 @@ class Diagnostics:
     notes: list = field(default_factory=list)
     shared_std: dict = field(default_factory=dict)
     p0_bias: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
+    admissible_p0: bool = True
     report: object = None
     consistency_tested: str = "fit"
     prior: dict | None = None
@@ -330,7 +333,7 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
         p_value=cons.p_value, consistent=cons.consistent, p0_std=unc.p0_std, l0_std=np.asarray(std["l0"]),
         sigma0_std=np.asarray(std["sigma0"]), uncertainty_source=unc.source, p0_std_covariance=unc.p0_cov,
         p0_std_jackknife=unc.jk_p0, admissible=adm.admissible, min_tension=adm.min_tension,
-        min_tension_at=adm.min_tension_at, min_tension_std=adm.min_tension_std, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
+        min_tension_at=adm.min_tension_at, min_tension_std=adm.min_tension_std, admissible_p0=adm.at_p0, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
         report=report, consistency_tested=cons.tested, prior=prior_doc,
     )
 
