@@ -98,10 +98,10 @@ F3_WEIGHT = DEFAULTS["equilibrium_weight"]
 
 #: The attribute of :class:`MeasurementModel` that holds the noise of each kind of measured row.
 KIND_NOISE = {"swivel": "dsigma_std", "length": "dl_std", "accelerometer": "acc_std", "tension": "tension_std",
-              "inclinometer": "incl_std", "load-cell": "load_cell_std"}
+              "inclinometer": "incl_std", "yaw": "incl_std", "load-cell": "load_cell_std"}
 
 #: The kinds whose zero noise is filled in by its default (:func:`row_std`): the encoders' are kept.
-_FILLED = ("accelerometer", "tension", "inclinometer", "load-cell")
+_FILLED = ("accelerometer", "tension", "inclinometer", "yaw", "load-cell")
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ FD_CASES = {
     "accelerometer": (("length", "accelerometer"), ()),
     "tension": (("swivel", "tension"), ()),
     "inclinometer": (("length", "inclinometer"), ()),
+    "yaw": (("swivel", "yaw"), ()),
     "load_cell": (("swivel", "load-cell"), ()),
     "winch_scale": (("swivel", "length"), ("winch-scale",)),
     "swivel_axis": (("swivel", "length", "accelerometer", "tension"), ("swivel-axis",)),
@@ -152,7 +153,7 @@ def test_geometric_block_matches_the_symbolic_derivation(module, seed, n):
 def test_the_registry_lists_every_block_once():
     """The measurement blocks in row order, the groups in shared order, each module once."""
     assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension", "inclinometer",
-                                  "load-cell"]
+                                  "yaw", "load-cell"]
     assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction", "load-cell-offset"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)

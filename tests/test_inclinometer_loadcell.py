@@ -1,5 +1,5 @@
-"""Calibration with an inclinometer (roll, pitch absolute; yaw relative, its offset a shared
-unknown) and load cells (with their offsets estimated), on simulated runs: the answer comes
+"""Calibration with an inclinometer (roll, pitch absolute; its yaw relative, a sensor of its own
+with its offset a shared unknown) and load cells (with their offsets estimated), on simulated runs: the answer comes
 back within its stated uncertainty, and the offsets are found."""
 
 from __future__ import annotations
@@ -32,7 +32,8 @@ def run():
     return robot, acq, MeasurementLog(T=log.T, dl=log.dl, dsigma=log.dsigma, incl=incl, tau=tau), offset
 
 
-@pytest.mark.parametrize("sensors", ["swivel,length,inclinometer", "length,inclinometer"])
+@pytest.mark.parametrize("sensors", ["swivel,length,inclinometer", "swivel,length,inclinometer,yaw",
+                                     "length,inclinometer,yaw"])
 def test_inclinometer_answer_is_within_its_uncertainty(run, sensors):
     robot, acq, log, _ = run
     res = calibrate(robot, log, sensors=sensors, noise=NOISE)
@@ -40,18 +41,20 @@ def test_inclinometer_answer_is_within_its_uncertainty(run, sensors):
     z = np.abs(res.p0 - acq.p0) / res.p0_std
     assert z.max() < 4.0, z
     assert res.residual_rms["inclinometer_rad"] < 3e-3
+    if "yaw" in sensors:
+        assert res.residual_rms["yaw_rad"] < 3e-3
 
 
 def test_the_inclinometer_sharpens_the_angles(run):
     robot, _, log, _ = run
     paper = calibrate(robot, log, sensors="swivel,length", noise=NOISE)
-    more = calibrate(robot, log, sensors="swivel,length,inclinometer", noise=NOISE)
+    more = calibrate(robot, log, sensors="swivel,length,inclinometer,yaw", noise=NOISE)
     assert (more.p0_std[3:] < 0.7 * paper.p0_std[3:]).all(), (more.p0_std, paper.p0_std)
 
 
 def test_load_cell_offsets_are_found(run):
     robot, acq, log, offset = run
-    res = calibrate(robot, log, sensors="swivel,length,inclinometer,load-cell", estimate="load-cell-offset",
+    res = calibrate(robot, log, sensors="swivel,length,inclinometer,yaw,load-cell", estimate="load-cell-offset",
                     noise=NOISE)
     assert res.success, res.message
     found = res.parameters["load-cell-offset"]

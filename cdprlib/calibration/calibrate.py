@@ -40,7 +40,7 @@ __all__ = ["JACOBIANS", "LOSSES", "LOSS_SCALE_MIN", "GUESSES", "EQ29_STARTS", "I
 #: Sensors whose rows are always weighted (by the declared noise, or by
 #: :data:`cdprlib.noise.DEFAULT_NOISE`): an inclinometer's and the load cells' rows are in
 #: units the encoders' rows cannot be added to unweighted.
-NEEDS_WEIGHTS = ("inclinometer", "load-cell")
+NEEDS_WEIGHTS = ("inclinometer", "yaw", "load-cell")
 
 #: The guesses by the names of ``calibrate(guess=...)`` (or a :class:`CalibrationGuess`).
 GUESSES = ("eq29", "search", "pose")

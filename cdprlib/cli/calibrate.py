@@ -179,7 +179,7 @@ def _unused_inputs(args, log, res) -> list[str]:
     --sigma-tension for sensors not in the fit."""
     used = set(res.sensors)
     notes = []
-    for sensor, columns in (("accelerometer", "acc_x, acc_y, acc_z"), ("inclinometer", "roll, pitch, yaw_rel"),
+    for sensor, columns in (("accelerometer", "acc_x, acc_y, acc_z"), ("inclinometer", "roll, pitch"),
                             ("load-cell", "tau_i")):
         if sensor in log.sensors and sensor not in used:
             notes.append(f"the log's {sensor} columns ({columns}) are not used: with swivel and length data the "
@@ -238,7 +238,7 @@ def _print_answer(res, robot, args, log) -> None:
     rms = res.residual_rms
     labels = (("length_m", "lengths", " m"), ("swivel_rad", "swivel angles", " rad"),
               ("equilibrium", "equilibrium", ""), ("accelerometer_ms2", "accelerometer", " m/s^2"),
-              ("tension_n", "tensions", " N"), ("inclinometer_rad", "inclinometer", " rad"),
+              ("tension_n", "tensions", " N"), ("inclinometer_rad", "inclinometer", " rad"), ("yaw_rad", "yaw", " rad"),
               ("load_cell_n", "load cells", " N"))
     text = ", ".join(f"{label} {rms[key]:.2e}{unit}" for key, label, unit in labels if key in rms)
     print(f"residual RMS: {text}; condition number {res.condition_number:.3g}; "

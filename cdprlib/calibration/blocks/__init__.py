@@ -15,9 +15,10 @@ block               rows    residual                                            
                             log ``acc_x, acc_y, acc_z``
 ``tension``         n       T(p_k) - T*_k, T of Eq. (12) (:mod:`.tension`),        ``tension_std`` N
                             the log's T columns in newtons
-``inclinometer``    3       [phi - roll*, theta - pitch*, wrap(psi - psi^0 -       ``incl_std`` rad
-                            yaw*)] (:mod:`.inclinometer`), log ``roll, pitch,
-                            yaw_rel``; psi^0 the shared yaw offset
+``inclinometer``    2       [phi - roll*, theta - pitch*] (:mod:`.inclinometer`),  ``incl_std`` rad
+                            log ``roll, pitch``
+``yaw``             1       wrap(psi - psi^0 - yaw*) (:mod:`.yaw`), log            ``incl_std`` rad
+                            ``yaw_rel``; psi^0 the shared yaw offset
 ``load-cell``       n       T(p_k) - tau*_k, T of Eq. (12) (:mod:`.load_cell`),    ``load_cell_std`` N
                             log ``tau_i``
 ==================  ======  =====================================================  ===================
@@ -50,7 +51,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import (accelerometer, equilibrium, inclinometer, length, load_cell, load_cell_offset, swivel, swivel_axis,
-               swivel_friction, swivel_torque, tension, winch_scale)
+               swivel_friction, swivel_torque, tension, winch_scale, yaw)
 from .base import BlockInput
 
 __all__ = ["MEASUREMENTS", "SENSORS", "DEFAULT_SENSORS", "GROUPS", "PARAMETER_GROUPS", "REFUSED_GROUPS",
@@ -58,7 +59,7 @@ __all__ = ["MEASUREMENTS", "SENSORS", "DEFAULT_SENSORS", "GROUPS", "PARAMETER_GR
 
 #: The measurement blocks by kind, in the row order of a set.
 MEASUREMENTS = {"swivel": swivel, "length": length, "equilibrium": equilibrium, "accelerometer": accelerometer,
-                "tension": tension, "inclinometer": inclinometer, "load-cell": load_cell}
+                "tension": tension, "inclinometer": inclinometer, "yaw": yaw, "load-cell": load_cell}
 
 #: The sensors of ``calibrate(sensors=...)``: the measurement blocks a user chooses (the
 #: equilibrium rows of Eq. 13 are always there), in row order.

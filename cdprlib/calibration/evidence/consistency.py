@@ -55,9 +55,9 @@ CONSISTENCY_LEVEL = 1e-3
 #: The keys of the residual RMS by kind of row (those present), and the units of each kind.
 RMS_KEYS = {"swivel": "swivel_rad", "length": "length_m", "equilibrium": "equilibrium",
             "accelerometer": "accelerometer_ms2", "tension": "tension_n", "inclinometer": "inclinometer_rad",
-            "load-cell": "load_cell_n"}
+            "yaw": "yaw_rad", "load-cell": "load_cell_n"}
 UNITS = {"swivel": "rad", "length": "m", "accelerometer": "m/s^2", "tension": "N", "inclinometer": "rad",
-         "load-cell": "N"}
+         "yaw": "rad", "load-cell": "N"}
 
 
 @dataclass(frozen=True)
