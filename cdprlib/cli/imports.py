@@ -71,8 +71,9 @@ def _import_log_2025(args, robot) -> int:
     from ..io.irma2025 import read_irma_log_2025, read_targets, run_log
     from ..io.logs import write_log
 
+    home = {} if args.home_pose is None else {"home_pose": args.home_pose}
     stream, _, report = read_irma_log_2025(args.log, robot, correct_winch_ratio=not args.no_winch_correction,
-                                           swivel_sign=args.swivel_sign)
+                                           swivel_sign=args.swivel_sign, **home)
     targets = None if args.targets is None else read_targets(args.targets, robot.n)
     log, det = run_log(stream, targets=targets, picks=_picks(args), mode=args.pick_mode,
                        start_as_set=args.first_equilibrium == "set")
@@ -98,7 +99,7 @@ def cmd_import_log(args) -> int:
     robot = load_robot_arg(args)
     if args.format == "irma-log-2025":
         return _import_log_2025(args, robot)
-    for option, given in (("--targets", args.targets), ("--picks", args.picks),
+    for option, given in (("--targets", args.targets), ("--picks", args.picks), ("--home-pose", args.home_pose),
                           ("--no-winch-correction", args.no_winch_correction)):
         if given:
             raise CLIError(f"{option} goes with --format irma-log-2025")

@@ -185,18 +185,48 @@ def _add_simulate(sub) -> None:
     sm.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                     help="a progress bar of the continuation over the set-points on stderr "
                          "(default: when stderr is a terminal)")
+    _add_simulate_stream(sm)
     sm.set_defaults(func=cmd_simulate)
+
+
+def _add_simulate_stream(sm) -> None:
+    """simulate's options of a continuous controller log (``--format irma-log-2025``)."""
+    sm.add_argument("--format", choices=("measurement", "irma-log-2025"), default="measurement",
+                    help="measurement (default): the measurement log, one line per set; irma-log-2025: a continuous "
+                         "10 Hz controller log in the IRMA lab's 2025 format (cdprlib.io.irma2025): a homing part "
+                         "at rest, a gap, then the sets as ramps and holds of the set-points, the platform settling "
+                         "(cdprlib.stream_simulation), with load cells and an inclinometer; read it with "
+                         "'cdpr import-log --format irma-log-2025'")
+    sm.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="irma-log-2025: samples per second")
+    sm.add_argument("--ramp-s", type=float, default=4.0, metavar="S", help="irma-log-2025: each ramp's duration, s")
+    sm.add_argument("--hold-s", type=float, default=4.0, metavar="S", help="irma-log-2025: each hold's duration, s")
+    sm.add_argument("--settle-tau", type=float, default=0.3, metavar="S",
+                    help="irma-log-2025: the platform's settling time constant, s")
+    sm.add_argument("--load-cell-std", type=float, default=0.0, metavar="N",
+                    help="irma-log-2025: the load cells' Gaussian noise, N")
+    sm.add_argument("--load-cell-offset", nargs="+", type=float, metavar="N",
+                    help="irma-log-2025: the load cells' offsets, n values, N (default 0)")
+    sm.add_argument("--incl-std", type=float, default=0.0, metavar="RAD",
+                    help="irma-log-2025: the inclinometer's Gaussian noise, rad")
+    sm.add_argument("--yaw-drift", type=float, default=0.0, metavar="RAD/S",
+                    help="irma-log-2025: the drift of the inclinometer's yaw, rad/s")
+    sm.add_argument("--unsettled", nargs="+", type=int, metavar="K",
+                    help="irma-log-2025: the sets (1..lambda) whose hold is cut short, so that the platform is "
+                         "still moving when the set-point moves on")
+    sm.add_argument("--home-pose", nargs=6, type=float, metavar=_POSE,
+                    help="irma-log-2025: the pose of the homing part, which the log's absolute lengths and "
+                         "swivels refer to (default: the start pose)")
 
 
 _CALIBRATE_DESCRIPTION = (
     "Calibrate the start pose from a measurement log (Eqs. 21, 15, 29). Exit status: 0 an answer that passed "
     "every check (converged, identifiable, admissible, consistent with the declared or the default noise, every "
     "estimated parameter plausible, no repeated set, the search's minimum unambiguous; the JSON has success true); 1 no "
-    "answer: not converged, not identifiable, a cable would have to push, the search found no start, or the "
+    "answer: not converged, not identifiable, a cable would have to push at p0, the search found no start, or the "
     "minimum it chose is ambiguous (reached by too few starts, or another minimum that fits as well is a different "
     "answer) (the JSON then has success and answered false, the reason in message, and null answers); 2 bad input; 3 an answer "
     "that a check of the data warns about: residuals not consistent with the noise (the model does not explain the "
-    "data: model error, or a corrupted log), an estimated parameter outside its plausible range (it has "
+    "data: model error, or a corrupted log), a cable that would have to push at a measured set only, an estimated parameter outside its plausible range (it has "
     "absorbed something else) or more than 2 standard deviations from its prior's mean (the data want more than "
     "the prior allows), or sets that repeat others exactly (copies, left out of the fit); the JSON then has "
     "success false and answered true. checks_failed "
@@ -321,8 +351,9 @@ def _add_calibrate(sub) -> None:
                          "('set_numbers'), since the output numbers the sets that remain 1..lambda'")
     ca.add_argument("--sensors", metavar="LIST",
                     help="the measurement blocks, comma-separated: swivel, length, accelerometer, tension, "
-                         "inclinometer (roll, pitch, yaw_rel), load-cell (tau_i) (the equilibrium condition "
-                         "always); default: what the log holds (swivel,length when both)")
+                         "inclinometer (roll, pitch), yaw (the inclinometer's relative yaw_rel, with an offset; it "
+                         "drifts), load-cell (tau_i) (the equilibrium condition always); default: what the log "
+                         "holds (swivel,length when both)")
     _add_calibrate_groups(ca)
     ca.add_argument("--loss", choices=_C["LOSSES"], default="linear",
                     help="robust loss, as scipy names them (default linear: least squares)")
@@ -427,6 +458,9 @@ def _add_imports(sub) -> None:
     il.add_argument("--no-winch-correction", action="store_true",
                     help="irma-log-2025: the logged cable lengths as they are (default: the counts times the "
                          "corrected winch ratio)")
+    il.add_argument("--home-pose", nargs=6, type=float, metavar=_POSE,
+                    help="irma-log-2025: the pose of the homing part, which the absolute lengths and swivels refer "
+                         "to (default: the lab's homing pose, 0 0 -0.119 0 0 0)")
     il.add_argument("--swivel-sign", type=int, choices=(-1, 1), default=-1,
                     help="irma-log-2025: the model's swivel is this sign times the logged pulley angle (default -1)")
     il.add_argument("--json", action="store_true", help="print the report as JSON")

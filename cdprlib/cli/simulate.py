@@ -28,9 +28,38 @@ def _model(args):
     )
 
 
-def _truth_text(acq, path: str) -> str:
-    """The truth of the acquisition as one JSON document, or a CLIError naming its first non-finite value."""
-    truth = acq.truth()
+def _stream_text(args, robot, acq) -> tuple[str, dict]:
+    """``--format irma-log-2025``: the acquisition as a continuous controller log, and its stream's truth."""
+    import numpy as np
+
+    from ..io.irma2025 import format_irma_log_2025
+    from ..stream_simulation import simulate_stream
+
+    home = acq.p0 if args.home_pose is None else floats(args.home_pose, "--home-pose", 6)
+    model = acq.model
+    if model.dl_std or model.dsigma_std or model.tension_std or model.acc_std:
+        print("cdpr simulate: --format irma-log-2025 reads the encoders along the platform's motion, exactly or "
+              "quantized (--quantize); --dl-std, --dsigma-std, --tension-std and --acc-std are not used",
+              file=sys.stderr)
+    quant = (model.length_resolution, model.swivel_resolution) if model.quantize else None
+    offset = None if args.load_cell_offset is None else floats(args.load_cell_offset, "--load-cell-offset", robot.n)
+    try:
+        exp, homing, truth = simulate_stream(
+            robot, acq.poses, acq.T, rate=args.rate, ramp_s=args.ramp_s, hold_s=args.hold_s,
+            settle_tau=args.settle_tau, quantization=quant, tau_noise=args.load_cell_std, tau_offset=offset, incl_noise=args.incl_std,
+            yaw_drift=args.yaw_drift, homing=(home, 6.0), unsettled=tuple(args.unsettled or ()), seed=args.seed)
+        text = format_irma_log_2025(exp, homing, robot, home_pose=home)
+    except ValueError as exc:
+        raise CLIError(f"--format irma-log-2025: {exc}") from None
+    holds = np.asarray(truth.holds).tolist()
+    return text, {"stream": {"holds": holds, "unsettled": list(truth.unsettled), "home_pose": np.asarray(home).tolist(),
+                             "rate": args.rate}}
+
+
+def _truth_text(acq, path: str, extra=None) -> str:
+    """The truth of the acquisition as one JSON document (with ``extra`` keys), or a CLIError naming
+    its first non-finite value."""
+    truth = {**acq.truth(), **(extra or {})}
     bad = non_finite(truth)
     if bad is not None:
         raise CLIError(f"the truth is not finite, {path} not written: {bad[0]} = {bad[1]!r}")
@@ -58,13 +87,15 @@ def cmd_simulate(args) -> int:
                                starts=args.starts, swivel_torque=torque,
                                swivel_friction=friction,
                                progress=sys.stderr.isatty() if args.progress is None else args.progress)
-    if args.sensors is None:
-        log = acq.to_log(source=args.out)
+    if args.format == "irma-log-2025":
+        text, extra = _stream_text(args, robot, acq)
+    elif args.sensors is None:
+        text, extra = format_log(acq.to_log(source=args.out)), {}
     else:
-        log = sensor_log(acq, robot, sensors=args.sensors, seed=args.seed, source=args.out)
-    files = [(args.out, format_log(log))]
+        text, extra = format_log(sensor_log(acq, robot, sensors=args.sensors, seed=args.seed, source=args.out)), {}
+    files = [(args.out, text)]
     if args.truth:
-        files.append((args.truth, _truth_text(acq, args.truth)))
+        files.append((args.truth, _truth_text(acq, args.truth, extra)))
     write_outputs(files)  # both or neither
     print(f"cdpr simulate: start pose {np.round(acq.p0, 6).tolist()}, smallest stability margin "
           f"{acq.margin.min():.4g}; log written to {args.out}", file=sys.stderr)

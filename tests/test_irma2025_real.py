@@ -1,0 +1,74 @@
+"""The lab's real 2025 runs, read, detected and calibrated: run only when the environment variable
+IRMA4U_DATA names the folder of the files (they are not distributed: their repository has no
+license); CI skips these tests."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+
+from cdprlib.calibration import calibrate
+from cdprlib.io.irma2025 import read_irma_log_2025, read_irma_mat_robot, read_targets, run_log
+from cdprlib.noise import MeasurementModel
+from cdprlib.rotation import rotation_matrix
+
+DATA = pathlib.Path(os.environ.get("IRMA4U_DATA", "/nonexistent"))
+pytestmark = pytest.mark.skipif(not (DATA / "sc_27_final.log").is_file(),
+                                reason="IRMA4U_DATA does not name the folder of the lab's 2025 files")
+#: The configurations whose set-point saturated short of its target (0-based), by run.
+UNREACHED = {27: [0, 9], 8: [0, 4]}
+NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3, incl_std=2e-3, load_cell_std=0.5)
+
+
+def _mat(name, *variables):
+    import scipy.io
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return scipy.io.loadmat(DATA / name, squeeze_me=True, variable_names=list(variables))
+
+
+def _geodesic_deg(a, b) -> float:
+    c = (np.trace(rotation_matrix(a[3:]) @ rotation_matrix(b[3:]).T) - 1.0) / 2.0
+    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return read_irma_mat_robot(DATA / "IRMA4U_Mar25.mat")[0]
+
+
+@pytest.fixture(scope="module", params=[27, 8])
+def run(request, robot):
+    K = request.param
+    stream, _, _ = read_irma_log_2025(DATA / f"sc_{K}_final.log", robot)
+    targets = read_targets(DATA / f"sc_control_target_{K}_final.mat", robot.n)
+    ws = _mat(f"ws_selfcalibration_{K}_final.mat", "meas_idx", "zeta_0_real")
+    return K, stream, targets, np.asarray(ws["meas_idx"], int) - 1, np.asarray(ws["zeta_0_real"], float)
+
+
+def test_one_equilibrium_per_configuration(run):
+    K, stream, targets, _, _ = run
+    log, det = run_log(stream, targets=targets)
+    assert len(det.equilibria) == K and log.lam == K  # the start also as the first set
+    assert [e.target for e in det.equilibria] == list(range(K))
+    assert sorted(u.target for u in det.unreached) == UNREACHED[K]
+    assert all(det.equilibria[u.target].status == "saturated" for u in det.unreached)
+
+
+def test_calibration_is_within_the_stated_distance_of_the_reference(robot, run):
+    K, stream, targets, author, ref = run
+    results = {}
+    for label, kw in (("detected", {}), ("author", {"picks": author})):
+        log, _ = run_log(stream, targets=targets, **kw)
+        res = calibrate(robot, log, sensors="swivel,length,inclinometer", noise=NOISE)
+        assert res.answered and res.status > 0  # exit 0 or 3
+        assert np.linalg.norm(res.p0[:3] - ref[:3]) < 0.020 and _geodesic_deg(res.p0, ref) < 3.0
+        paper = calibrate(robot, log, sensors="swivel,length", noise=NOISE)
+        assert np.linalg.norm(paper.p0[:3] - ref[:3]) < 0.030 and _geodesic_deg(paper.p0, ref) < 6.0
+        results[label] = res.p0
+    assert np.linalg.norm(results["detected"][:3] - results["author"][:3]) < 0.010
