@@ -130,47 +130,40 @@ def _fit_sensors(args, log) -> tuple:
     return DEFAULT_SENSORS if all(x in have for x in DEFAULT_SENSORS) else have
 
 
+def _group_values(texts, option: str, form: str, value):
+    """{group: value(text)} of the ``GROUP=VALUE`` words of ``option``; CLIError naming ``form``
+    for a malformed one (``value`` raises ValueError; the library checks the group and the value)."""
+    out = {}
+    for text in texts:
+        name, eq, raw = text.partition("=")
+        if not eq or not name.strip():
+            raise CLIError(f"{option} takes {form}, got {text!r}")
+        try:
+            out[name.strip()] = value(raw.strip())
+        except ValueError:
+            raise CLIError(f"{option} takes {form}, got {text!r}") from None
+    return out
+
+
+def _limit(text: str) -> float:
+    """A plausible limit: a number, or degrees with a ``deg`` suffix (in rad)."""
+    return float(text[:-3]) * math.pi / 180.0 if text.endswith("deg") else float(text)
+
+
 def _plausible(args):
-    """{group: limit} of ``--plausible GROUP=LIMIT`` (a ``deg`` suffix for degrees), or None;
-    CLIError for a malformed one (the library checks the group and the value)."""
+    """{group: limit} of ``--plausible GROUP=LIMIT`` (a ``deg`` suffix for degrees), or None."""
     if not args.plausible:
         return None
-    limits = {}
-    for text in args.plausible:
-        name, eq, value = text.partition("=")
-        value = value.strip()
-        scale = 1.0
-        if value.endswith("deg"):
-            value, scale = value[:-3], math.pi / 180.0
-        try:
-            limits[name.strip()] = float(value) * scale
-        except ValueError:
-            raise CLIError(f"--plausible takes GROUP=LIMIT (e.g. winch-scale=0.05, swivel-axis=5deg), got {text!r}") \
-                from None
-        if not eq:
-            raise CLIError(f"--plausible takes GROUP=LIMIT (e.g. winch-scale=0.05, swivel-axis=5deg), got {text!r}")
-    return limits
+    return _group_values(args.plausible, "--plausible", "GROUP=LIMIT (e.g. winch-scale=0.05, swivel-axis=5deg)",
+                         _limit)
 
 
 def _prior(args):
-    """{group: std or None} of ``--prior GROUP=STD`` (``none`` for no prior), or None; CLIError for
-    a malformed one (the library checks the group and the value)."""
+    """{group: std or None} of ``--prior GROUP=STD`` (``none`` for no prior), or None."""
     if not args.prior:
         return None
-    out = {}
-    for text in args.prior:
-        name, eq, value = text.partition("=")
-        value = value.strip()
-        if not eq or not name.strip():
-            raise CLIError(f"--prior takes GROUP=STD or GROUP=none (e.g. swivel-torque=0.03), got {text!r}")
-        if value.lower() == "none":
-            out[name.strip()] = None
-            continue
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise CLIError(f"--prior takes GROUP=STD or GROUP=none (e.g. swivel-torque=0.03), got {text!r}") from None
-    return out
+    return _group_values(args.prior, "--prior", "GROUP=STD or GROUP=none (e.g. swivel-torque=0.03)",
+                         lambda v: None if v.lower() == "none" else float(v))
 
 
 def _unused_inputs(args, log, res) -> list[str]:
