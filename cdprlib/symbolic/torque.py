@@ -223,6 +223,12 @@ def _moment_statements() -> list[Statement]:
         ("kappa", lambda: _zero(derived_stiffness() - mm.stiffness, ang),
          "-dM/d delta (0) = T r (1 + cos psi) s / ||rho|| = kappa (sympy's derivative of M)"),
     ]
+    return _timed(checks)
+
+
+def _timed(checks) -> list:
+    """A :class:`Statement` for each ``(name, check, text)``: the check run and timed (it returns
+    whether the identity holds)."""
     out = []
     for name, fn, text in checks:
         t0 = time.perf_counter()
@@ -321,13 +327,7 @@ def _balance_statements() -> list[Statement]:
         ("d delta (pulley_torque's formulas)", formulas,
          "sympy's derivatives of atan2(N, D) equal the formulas of pulley_torque.misalignment_partials"),
     ]
-    out = []
-    for name, fn, text in checks:
-        t0 = time.perf_counter()
-        ok = bool(fn())
-        out.append(Statement(name, SYMBOLIC, ok, text if ok else f"{name}: the identity does not hold",
-                             time.perf_counter() - t0))
-    return out
+    return _timed(checks)
 
 
 def symbolic_statements() -> list[Statement]:
