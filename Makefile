@@ -49,7 +49,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search irma2025 clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -292,6 +292,15 @@ $(BUILT): $(BOOK_OUT)/.inputs-stamp $(BOOK_OUT)/.extensions-stamp $(BOOK_SOURCES
 	@touch $@
 
 book: $(BUILT)
+
+# --- the lab's 2025 runs --------------------------------------------------------------------
+#
+# experiments/irma2025_accuracy.py reads files that are not distributed (their repository has
+# no license): it is not part of `results`, and its committed outputs are what the chapter
+# reads. IRMA4U_DATA names the folder of the files; the script records their sha256.
+irma2025: venv
+	@test -n "$(IRMA4U_DATA)" || { echo "error: give IRMA4U_DATA=FOLDER, the folder of the lab's 2025 files"; exit 1; }
+	$(VPY) experiments/irma2025_accuracy.py --data "$(IRMA4U_DATA)"
 
 # --- other ---------------------------------------------------------------------------------
 

@@ -12,6 +12,7 @@ parts:
       - file: lambda_sweep
       - file: experiments
       - file: real_robot
+      - file: irma2025
       - file: sensors
       - file: own_robot
       - file: uncertainty

@@ -3,6 +3,8 @@
 * :mod:`cdprlib.io.logs` - the measurement log, the CSV file an acquisition (Sec. 4 of
   [IMC19]_) writes and the calibration reads (:class:`~cdprlib.io.logs.MeasurementLog`,
   :func:`~cdprlib.io.logs.read_log`, :func:`~cdprlib.io.logs.write_log`);
+* :mod:`cdprlib.io.logcolumns` - the log's columns and their groups;
+  :mod:`cdprlib.io.logparse` - reading its text;
 * :mod:`cdprlib.io.logflags` - a log's flags, the comment lines that mark a set as
   unsettled or a cable as slack; :mod:`cdprlib.io.logerrors` - the log's error and warning;
 * :mod:`cdprlib.io.sets` - choosing a log's sets (:func:`~cdprlib.io.sets.without_sets`:
@@ -14,7 +16,9 @@
   read into a :class:`~cdprlib.robot.Robot`, and the continuous controller log, read into
   the sample streams of its homing part and its experiment (and written from them);
 * :mod:`cdprlib.io.stream` - a continuous controller log's samples
-  (:class:`~cdprlib.io.stream.SampleStream`), before any equilibrium is picked;
+  (:class:`~cdprlib.io.stream.SampleStream`), before any equilibrium is picked, and the log of
+  its picked equilibria (:func:`~cdprlib.io.stream.stream_to_log`); :mod:`cdprlib.io.detect`
+  finds them (:mod:`cdprlib.io.motion`: the plateaus and the rates);
 * :mod:`cdprlib.io.files` - the one way cdprlib writes a file (a temporary file in the same
   folder, then a rename: the old file or the complete new one, never a lost or half file),
   for one file or several that are written both or neither; the standard library only, so
