@@ -34,6 +34,7 @@ FD_CASES = {
     "swivel_torque": (("swivel", "length"), ("swivel-torque",)),
     "swivel_friction": (("swivel", "length"), ("swivel-torque", "swivel-friction")),
     "load_cell_offset": (("swivel", "load-cell"), ("load-cell-offset",)),
+    "inclinometer_mount": (("swivel", "inclinometer"), ("inclinometer-mount",)),
 }
 
 #: geometric measurement block -> the key of its pose Jacobian in cdprlib.symbolic.numeric.reference.
@@ -67,7 +68,8 @@ def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
                                    swivel_axis=rng.uniform(-0.05, 0.05, 2 * n),
                                    swivel_torque=rng.uniform(-0.01, 0.01, 2 * n),
                                    swivel_friction=rng.uniform(0.0, 0.005, n),
-                                   load_cell_offset=rng.normal(0, 5.0, n))
+                                   load_cell_offset=rng.normal(0, 5.0, n),
+                                   inclinometer_mount=rng.uniform(-0.05, 0.05, 2))
     x = problem.join_x(s, P)
     if not np.isfinite(problem.residual(x)).all():  # e.g. a pulley's torque above a slack cable's restoring one
         return None
@@ -127,6 +129,22 @@ def test_swivel_torque_rows_match_finite_differences_with_tilted_pulleys(seed, n
     assert (np.abs(J - D) / scale).max() < 1e-5
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds, n=st.integers(2, 5))
+def test_mounted_inclinometer_rows_match_finite_differences(seed, n):
+    """With the inclinometer-mount group, the inclinometer rows read the angles of R R_m, which
+    depend on every angle of the pose: the whole Jacobian, pose and shared columns, against
+    central differences, with the yaw row (unchanged by the mount) there too."""
+    case = _random_problem(seed, n, ("swivel", "length", "inclinometer", "yaw"), ("inclinometer-mount",))
+    assume(case is not None)
+    problem, x = case
+    J = problem.jacobian(x).toarray()
+    D = _central(problem, x, list(range(problem.size)))
+    assert np.isfinite(D).all()
+    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)
+    assert (np.abs(J - D) / scale).max() < 1e-5
+
+
 @pytest.mark.parametrize("module", sorted(SYMBOLIC))
 @settings(max_examples=10, deadline=None)
 @given(seed=seeds, n=st.integers(2, 5))
@@ -154,7 +172,8 @@ def test_the_registry_lists_every_block_once():
     """The measurement blocks in row order, the groups in shared order, each module once."""
     assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension", "inclinometer",
                                   "yaw", "load-cell"]
-    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction", "load-cell-offset"]
+    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction", "load-cell-offset",
+                           "inclinometer-mount"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
 

@@ -50,9 +50,9 @@ WEIGHTINGS = ("unweighted", "default-noise", "scaled")
 SCALED = {"length_m": 1e-3, "swivel_rad": math.radians(0.1), "weight_fraction": 0.01}
 #: The prior of each group when it is refitted: the size a careful user would defend for a
 #: robot built to its drawings (winch factor 2 %, swivel axis 2 deg, pulley torque and hinge
-#: friction 0.03 N m, a load cell's offset 10 N).
+#: friction 0.03 N m, a load cell's offset 10 N, the inclinometer's mounting angles 2 deg).
 MODEL_PRIORS = {"winch-scale": 0.02, "swivel-axis": math.radians(2.0), "swivel-torque": 0.03,
-                "swivel-friction": 0.03, "load-cell-offset": 10.0}
+                "swivel-friction": 0.03, "load-cell-offset": 10.0, "inclinometer-mount": math.radians(2.0)}
 
 
 #: Changes of p0 below these (m, rad) are rounding, not the model's: they never dominate.

@@ -25,7 +25,8 @@ def structure(layout) -> tuple[np.ndarray, np.ndarray]:
     """The masks (A (m, ns), B (m, 6)) of the entries of A_k and B_k that can be nonzero.
 
     From the blocks: each measurement block's offset (sigma^0, l^0: diagonal on its own rows),
-    each group's ``pattern``, and each measurement block's ``POSE_COLUMNS``. Rows that a
+    each group's ``pattern``, and each measurement block's ``POSE_COLUMNS`` (or its
+    ``pose_columns(estimate)``, when the estimated groups change it). Rows that a
     group with point-dependent columns changes (the swivel rows of ``swivel-torque``, through
     the tensions in kappa) depend on every parameter of a group that changes the geometry (a
     tension depends on every cable): there those groups' columns are full.
@@ -35,7 +36,7 @@ def structure(layout) -> tuple[np.ndarray, np.ndarray]:
     B = np.zeros((layout.m, 6), bool)
     for kind, rows in layout.row_slices.items():
         block = MEASUREMENTS[kind]
-        B[rows] = block.POSE_COLUMNS
+        B[rows] = block.pose_columns(layout.estimate) if hasattr(block, "pose_columns") else block.POSE_COLUMNS
         if block.OFFSET in layout.shared_slices:
             A[rows, layout.shared_slices[block.OFFSET]] = offset_pattern(kind, n)
         reads_tensions = any(GROUPS[h].pattern(kind, n) is not None for h in layout.pointwise)

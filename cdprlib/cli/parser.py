@@ -44,7 +44,8 @@ LIBRARY_CHOICES = {
     "cdprlib.noise:DECLARED_RANGE": (1e-12, 1e3),
     "cdprlib.calibration.evidence.plausibility:PLAUSIBLE": {"winch-scale": 0.05, "swivel-axis": 0.08726646259971647,
                                                             "swivel-torque": 0.1, "swivel-friction": 0.1,
-                                                            "load-cell-offset": 30.0},
+                                                            "load-cell-offset": 30.0,
+                                                            "inclinometer-mount": 0.08726646259971647},
     "cdprlib.calibration.blocks.swivel_torque:PRIOR": 0.03,
     "cdprlib.calibration.blocks.swivel_friction:PRIOR": 0.03,
     "cdprlib.calibration.evidence.noise_floor:REPEAT_TOL": 1e-4,
@@ -276,7 +277,8 @@ def _add_calibrate_groups(ca) -> None:
                          "per winch), swivel-axis (two tilt angles per pulley), swivel-torque (the torque a cos(phi) "
                          "+ b sin(phi) N m of each pulley's bracket, which turns it out of the cable's plane), "
                          "swivel-friction (each pulley hinge's friction, N m), load-cell-offset (one offset per load cell, "
-                         "N, with --sensors ...,load-cell); checked for identifiability first")
+                         "N, with --sensors ...,load-cell), inclinometer-mount (the inclinometer's mounting rotation "
+                         "Rx(alpha) Ry(beta) on the platform, rad, with --sensors ...,inclinometer); checked for identifiability first")
     ca.add_argument("--prior", action="append", metavar="GROUP=STD",
                     help="a Gaussian prior on an estimated group about its nominal values, STD in the group's unit "
                          "(relative, rad, N m), or GROUP=none for none; the fit is then the MAP, its rows weighted "
@@ -292,6 +294,8 @@ def _add_calibrate_groups(ca) -> None:
                          f"each bracket torque's amplitude at most T N m (default {plausible['swivel-torque']:g}); "
                          f"swivel-friction=F, each |f_i| <= F N m (default {plausible['swivel-friction']:g}); "
                          f"load-cell-offset=C, each |c_i| <= C N (default {plausible['load-cell-offset']:g}); "
+                         f"inclinometer-mount=A, abs(alpha), abs(beta) <= A rad, or A deg written 5deg (default "
+                         f"{plausible['inclinometer-mount']:.4g} rad, 5 deg); "
                          "repeatable")
     ca.add_argument("--model-spread", action="store_true",
                     help="refit under the model's choices a careful user could defend (the weightings unweighted, "

@@ -16,7 +16,8 @@ block               rows    residual                                            
 ``tension``         n       T(p_k) - T*_k, T of Eq. (12) (:mod:`.tension`),        ``tension_std`` N
                             the log's T columns in newtons
 ``inclinometer``    2       [phi - roll*, theta - pitch*] (:mod:`.inclinometer`),  ``incl_std`` rad
-                            log ``roll, pitch``
+                            log ``roll, pitch``; the angles of R R_m with the
+                            ``inclinometer-mount`` group
 ``yaw``             1       wrap(psi - psi^0 - yaw*) (:mod:`.yaw`), log            ``incl_std`` rad
                             ``yaw_rel``; psi^0 the shared yaw offset
 ``load-cell``       n       T(p_k) - tau*_k, T of Eq. (12) (:mod:`.load_cell`),    ``load_cell_std`` N
@@ -30,8 +31,9 @@ yaw (:func:`offset_pattern`).
 The paper's calibration is the set swivel + length + equilibrium (:data:`DEFAULT_SENSORS`
 and the equilibrium, always). *Parameter groups* (:data:`GROUPS`, ``estimate=``) add shared
 unknowns: ``winch-scale`` (:mod:`.winch_scale`), ``swivel-axis`` (:mod:`.swivel_axis`),
-``swivel-torque`` (:mod:`.swivel_torque`), ``swivel-friction`` (:mod:`.swivel_friction`) and
-``load-cell-offset`` (:mod:`.load_cell_offset`).
+``swivel-torque`` (:mod:`.swivel_torque`), ``swivel-friction`` (:mod:`.swivel_friction`),
+``load-cell-offset`` (:mod:`.load_cell_offset`) and ``inclinometer-mount``
+(:mod:`.inclinometer_mount`).
 Each module follows the interface of :mod:`.base`; a new sensor or group is one new module
 registered in the two tables below. Every block's Jacobian is tested against finite
 differences (tests/test_blocks.py) and, for the geometric ones, against the symbolic
@@ -50,8 +52,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import (accelerometer, equilibrium, inclinometer, length, load_cell, load_cell_offset, swivel, swivel_axis,
-               swivel_friction, swivel_torque, tension, winch_scale, yaw)
+from . import (accelerometer, equilibrium, inclinometer, inclinometer_mount, length, load_cell, load_cell_offset,
+               swivel, swivel_axis, swivel_friction, swivel_torque, tension, winch_scale, yaw)
 from .base import BlockInput
 
 __all__ = ["MEASUREMENTS", "SENSORS", "DEFAULT_SENSORS", "GROUPS", "PARAMETER_GROUPS", "REFUSED_GROUPS",
@@ -70,7 +72,8 @@ DEFAULT_SENSORS = ("swivel", "length")
 
 #: The parameter groups of ``calibrate(estimate=...)``, in the order of the shared unknowns.
 GROUPS = {"winch-scale": winch_scale, "swivel-axis": swivel_axis, "swivel-torque": swivel_torque,
-          "swivel-friction": swivel_friction, "load-cell-offset": load_cell_offset}
+          "swivel-friction": swivel_friction, "load-cell-offset": load_cell_offset,
+          "inclinometer-mount": inclinometer_mount}
 
 #: The groups by name, with their one-line description.
 PARAMETER_GROUPS = {name: module.DESCRIPTION for name, module in GROUPS.items()}

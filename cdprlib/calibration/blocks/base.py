@@ -18,7 +18,8 @@ of what a sensor reads at the pose p_k, minus the reading. Its module defines
   the rates of the primitive quantities (:class:`cdprlib.calibration.state.Rates`), (N, rows, q);
   with the pose rates it is the block's part of B_k in Eq. (22);
 * ``POSE_COLUMNS``: which of the 6 pose coordinates its rows can depend on (the sparsity):
-  (6,) for all its rows alike, or (rows, 6) row by row.
+  (6,) for all its rows alike, or (rows, 6) row by row; a block whose sparsity an
+  estimated group changes also defines ``pose_columns(estimate)`` (:mod:`.inclinometer`).
 
 A *parameter group* (``estimate=``) adds shared unknowns to Eq. (21). Its module defines
 ``NAME``, ``DESCRIPTION``, ``size(n)``, ``nominal(n)``, ``check(sensors)`` (ValueError when
