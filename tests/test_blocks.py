@@ -7,14 +7,19 @@ tests/test_architecture.py checks that no module of the package is left out.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
+import sympy as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from cdprlib.calibration import CalibrationProblem
-from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS
+from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS, inclinometer, inclinometer_mount
 from cdprlib.kinematics import inverse_kinematics
+from cdprlib.rotation import angles_from_rotation, angular_velocity_map, rotation_matrix
+from cdprlib.symbolic import model
 from cdprlib.io.logs import MeasurementLog
 from cdprlib.symbolic.numeric import reference
 from strategies import make_random_robot, random_poses, seeds, well_conditioned
@@ -143,6 +148,32 @@ def test_mounted_inclinometer_rows_match_finite_differences(seed, n):
     assert np.isfinite(D).all()
     scale = np.maximum(np.abs(D).max(axis=0), 1e-3)
     assert (np.abs(J - D) / scale).max() < 1e-5
+
+
+def test_mounted_inclinometer_matches_the_symbolic_derivation():
+    """phi(R R_m), theta(R R_m) derived with sympy from the convention of cdprlib.symbolic.model
+    (R = Rx Ry Rz, R_m = Rx(alpha) Ry(beta), phi = atan2(-M[1, 2], M[2, 2]), theta = asin(M[0, 2])):
+    the block's readings, its pose rates (angle_rates of omega = H) and the group's columns at
+    random points equal the lambdified derivatives to rounding."""
+    alpha, beta = sp.symbols("alpha beta", real=True)
+    M = model.rotation_matrix(*model.EPS) * model.rot_x(alpha) * model.rot_y(beta)
+    angles = sp.Matrix([sp.atan2(-M[1, 2], M[2, 2]), sp.asin(M[0, 2])])
+    args = (*model.EPS, alpha, beta)
+    value, deriv = sp.lambdify(args, angles, "numpy"), sp.lambdify(args, angles.jacobian(sp.Matrix(args)), "numpy")
+    rng = np.random.default_rng(5)
+    eps, mount = rng.uniform(-0.6, 0.6, (20, 3)), rng.uniform(-0.1, 0.1, (20, 2))
+    R = rotation_matrix(eps)
+    Mn = R @ inclinometer.mount_rotation(mount)
+    pose = inclinometer.angle_rates(Mn, angular_velocity_map(eps))
+    for k in range(len(eps)):
+        inp = SimpleNamespace(state=SimpleNamespace(kin=SimpleNamespace(R=R[k:k + 1])),
+                              shared={inclinometer_mount.NAME: mount[k]})
+        cols = inclinometer_mount.point_columns(inp, "inclinometer")[0]
+        ref = np.array(deriv(*eps[k], *mount[k]), float)
+        np.testing.assert_allclose(pose[k], ref[:, :3], atol=1e-12)
+        np.testing.assert_allclose(cols, ref[:, 3:], atol=1e-12)
+        np.testing.assert_allclose(angles_from_rotation(Mn[k])[:2],
+                                   np.array(value(*eps[k], *mount[k]), float).ravel(), atol=1e-12)
 
 
 @pytest.mark.parametrize("module", sorted(SYMBOLIC))
