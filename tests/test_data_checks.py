@@ -127,7 +127,8 @@ def test_swivel_tilt_is_the_angle_between_the_axes(paper_robot):
 
 def test_plausible_limits_checked():
     assert plausible_limits() == PLAUSIBLE == {"winch-scale": 0.05, "swivel-axis": math.radians(5), "swivel-torque": 0.1,
-                                               "swivel-friction": 0.1}
+                                               "swivel-friction": 0.1, "load-cell-offset": 30.0,
+                                               "inclinometer-mount": math.radians(5)}
     assert plausible_limits({"winch-scale": 0.2})["winch-scale"] == 0.2
     for bad in ({"winch": 0.1}, {"winch-scale": 0.0}, {"winch-scale": math.nan}, {"swivel-axis": True}):
         with pytest.raises(ValueError, match="plausible"):
