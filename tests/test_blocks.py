@@ -7,14 +7,19 @@ tests/test_architecture.py checks that no module of the package is left out.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
+import sympy as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from cdprlib.calibration import CalibrationProblem
-from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS
+from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS, inclinometer, inclinometer_mount
 from cdprlib.kinematics import inverse_kinematics
+from cdprlib.rotation import angles_from_rotation, angular_velocity_map, rotation_matrix
+from cdprlib.symbolic import model
 from cdprlib.io.logs import MeasurementLog
 from cdprlib.symbolic.numeric import reference
 from strategies import make_random_robot, random_poses, seeds, well_conditioned
@@ -34,6 +39,7 @@ FD_CASES = {
     "swivel_torque": (("swivel", "length"), ("swivel-torque",)),
     "swivel_friction": (("swivel", "length"), ("swivel-torque", "swivel-friction")),
     "load_cell_offset": (("swivel", "load-cell"), ("load-cell-offset",)),
+    "inclinometer_mount": (("swivel", "inclinometer"), ("inclinometer-mount",)),
 }
 
 #: geometric measurement block -> the key of its pose Jacobian in cdprlib.symbolic.numeric.reference.
@@ -67,7 +73,8 @@ def _random_problem(seed: int, n: int, sensors, groups, sets: int = 3):
                                    swivel_axis=rng.uniform(-0.05, 0.05, 2 * n),
                                    swivel_torque=rng.uniform(-0.01, 0.01, 2 * n),
                                    swivel_friction=rng.uniform(0.0, 0.005, n),
-                                   load_cell_offset=rng.normal(0, 5.0, n))
+                                   load_cell_offset=rng.normal(0, 5.0, n),
+                                   inclinometer_mount=rng.uniform(-0.05, 0.05, 2))
     x = problem.join_x(s, P)
     if not np.isfinite(problem.residual(x)).all():  # e.g. a pulley's torque above a slack cable's restoring one
         return None
@@ -127,6 +134,48 @@ def test_swivel_torque_rows_match_finite_differences_with_tilted_pulleys(seed, n
     assert (np.abs(J - D) / scale).max() < 1e-5
 
 
+@settings(max_examples=15, deadline=None)
+@given(seed=seeds, n=st.integers(2, 5))
+def test_mounted_inclinometer_rows_match_finite_differences(seed, n):
+    """With the inclinometer-mount group, the inclinometer rows read the angles of R R_m, which
+    depend on every angle of the pose: the whole Jacobian, pose and shared columns, against
+    central differences, with the yaw row (unchanged by the mount) there too."""
+    case = _random_problem(seed, n, ("swivel", "length", "inclinometer", "yaw"), ("inclinometer-mount",))
+    assume(case is not None)
+    problem, x = case
+    J = problem.jacobian(x).toarray()
+    D = _central(problem, x, list(range(problem.size)))
+    assert np.isfinite(D).all()
+    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)
+    assert (np.abs(J - D) / scale).max() < 1e-5
+
+
+def test_mounted_inclinometer_matches_the_symbolic_derivation():
+    """phi(R R_m), theta(R R_m) derived with sympy from the convention of cdprlib.symbolic.model
+    (R = Rx Ry Rz, R_m = Rx(alpha) Ry(beta), phi = atan2(-M[1, 2], M[2, 2]), theta = asin(M[0, 2])):
+    the block's readings, its pose rates (angle_rates of omega = H) and the group's columns at
+    random points equal the lambdified derivatives to rounding."""
+    alpha, beta = sp.symbols("alpha beta", real=True)
+    M = model.rotation_matrix(*model.EPS) * model.rot_x(alpha) * model.rot_y(beta)
+    angles = sp.Matrix([sp.atan2(-M[1, 2], M[2, 2]), sp.asin(M[0, 2])])
+    args = (*model.EPS, alpha, beta)
+    value, deriv = sp.lambdify(args, angles, "numpy"), sp.lambdify(args, angles.jacobian(sp.Matrix(args)), "numpy")
+    rng = np.random.default_rng(5)
+    eps, mount = rng.uniform(-0.6, 0.6, (20, 3)), rng.uniform(-0.1, 0.1, (20, 2))
+    R = rotation_matrix(eps)
+    Mn = R @ inclinometer.mount_rotation(mount)
+    pose = inclinometer.angle_rates(Mn, angular_velocity_map(eps))
+    for k in range(len(eps)):
+        inp = SimpleNamespace(state=SimpleNamespace(kin=SimpleNamespace(R=R[k:k + 1])),
+                              shared={inclinometer_mount.NAME: mount[k]})
+        cols = inclinometer_mount.point_columns(inp, "inclinometer")[0]
+        ref = np.array(deriv(*eps[k], *mount[k]), float)
+        np.testing.assert_allclose(pose[k], ref[:, :3], atol=1e-12)
+        np.testing.assert_allclose(cols, ref[:, 3:], atol=1e-12)
+        np.testing.assert_allclose(angles_from_rotation(Mn[k])[:2],
+                                   np.array(value(*eps[k], *mount[k]), float).ravel(), atol=1e-12)
+
+
 @pytest.mark.parametrize("module", sorted(SYMBOLIC))
 @settings(max_examples=10, deadline=None)
 @given(seed=seeds, n=st.integers(2, 5))
@@ -154,7 +203,8 @@ def test_the_registry_lists_every_block_once():
     """The measurement blocks in row order, the groups in shared order, each module once."""
     assert list(MEASUREMENTS) == ["swivel", "length", "equilibrium", "accelerometer", "tension", "inclinometer",
                                   "yaw", "load-cell"]
-    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction", "load-cell-offset"]
+    assert list(GROUPS) == ["winch-scale", "swivel-axis", "swivel-torque", "swivel-friction", "load-cell-offset",
+                           "inclinometer-mount"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
 
