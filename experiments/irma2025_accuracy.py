@@ -20,6 +20,8 @@ the run's targets) and each method:
 * ``all``: swivel, length, roll and pitch, the relative yaw and the load cells;
 * ``all + offsets``: the same, estimating the load cells' offsets (the one parameter group
   the load cells make identifiable, checked by the library before the fit);
+* ``+inclinometer + mount``, ``all + offsets + mount``: estimating the inclinometer's mounting
+  rotation too (its roll and pitch about the platform's axes);
 
 the calibration (declared noise :data:`NOISE`, the library's default guess) is compared
 with the lab's reference start pose, stored (``zeta_0_real``) and fully converged (the
@@ -77,6 +79,8 @@ METHODS = {
     "+load cells": ("swivel,length,load-cell", ()),
     "all": ("swivel,length,inclinometer,yaw,load-cell", ()),
     "all + offsets": ("swivel,length,inclinometer,yaw,load-cell", ("load-cell-offset",)),
+    "+inclinometer + mount": ("swivel,length,inclinometer", ("inclinometer-mount",)),
+    "all + offsets + mount": ("swivel,length,inclinometer,yaw,load-cell", ("load-cell-offset", "inclinometer-mount")),
 }
 #: Calls per calibration for its solve time (the median is reported).
 REPEATS = 5
