@@ -187,6 +187,9 @@ def row_of(res, refs: dict, t: float, spread) -> dict:
     row["spread_largest"] = spread.largest if spread else ""
     for kind, v in res.residual_rms.items():
         row[f"rms_{kind}"] = float(v)
+    for g, v in res.parameters.items():  # the estimated groups: offsets in N, the mount in deg
+        v = np.degrees(v) if g == "inclinometer-mount" else np.asarray(v)
+        row[f"param_{g}"] = " ".join(f"{x:.4g}" for x in v)
     row["p0"] = " ".join(f"{x:.6f}" for x in p0)
     return row
 

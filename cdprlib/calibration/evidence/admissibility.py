@@ -165,7 +165,7 @@ def admissibility(problem, s, p0, st, T_std=None) -> Admissibility:
     spread = f" +- {min_sd:.3g}" if np.isfinite(min_sd) else ""
     note = ""
     if not at_p0:
-        many = f" (and at {bad_sets} measured sets)" if k == 0 or bad_sets > 1 else ""
+        many = f" (a cable pushes at {bad_sets} of the measured sets)" if bad_sets > 1 or (k == 0 and bad_sets) else ""
         note = (f"not admissible: cable {i + 1} would have to push {where}{many} (tension {min_tension:.3g}{spread} "
                 "N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
     elif not admissible:
