@@ -89,12 +89,15 @@ COVER = 2.0
 
 
 def input_files(data: pathlib.Path) -> list[pathlib.Path]:
-    """The files the study reads, in a fixed order."""
-    names = ["IRMA4U_Mar25.mat"]
+    """The files the study reads, in a fixed order (the robot model next to the logs or in the
+    repository's ``libs/config/``)."""
+    import irma2025_author as author  # the comparator, next to this script
+
+    files = [author.robot_file(data)]
     for K in RUNS:
-        names += [f"sc_{K}_final.log", f"sc_control_target_{K}_final.mat", f"ws_selfcalibration_{K}_final.mat",
-                  f"sc_{K}_final_parsed.mat"]
-    return [data / n for n in names]
+        files += [data / name for name in (f"sc_{K}_final.log", f"sc_control_target_{K}_final.mat",
+                                           f"ws_selfcalibration_{K}_final.mat", f"sc_{K}_final_parsed.mat")]
+    return files
 
 
 def sha256(path: pathlib.Path) -> str:
@@ -293,7 +296,7 @@ def main(argv=None) -> int:
     prov = Provenance("irma2025_accuracy", script=__file__, params={"runs": list(RUNS), "inputs": inputs})
     if prov.is_fresh(outs) and not args.force:
         return 0
-    robot, robot_report = read_irma_mat_robot(data / "IRMA4U_Mar25.mat")
+    robot, robot_report = read_irma_mat_robot(files[0])
     rows, summaries = [], []
     for K in RUNS:
         print(f"irma2025_accuracy: run {K} ...", file=sys.stderr)

@@ -145,9 +145,17 @@ def log_file(K: int) -> str:
     return f"sc_{K}_final.log"
 
 
+def robot_file(folder) -> pathlib.Path:
+    """The lab's robot model in ``folder``: next to the logs, or where the repository keeps it
+    (``libs/config/``), so that a checkout of the repository serves as the folder."""
+    folder = pathlib.Path(folder)
+    here = folder / ROBOT_FILE
+    return here if here.is_file() else folder / "libs" / "config" / ROBOT_FILE
+
+
 def load_robot(folder):
     """The robot model of the lab's MAT file (:func:`cdprlib.io.irma2025.read_irma_mat_robot`)."""
-    robot, _ = read_irma_mat_robot(pathlib.Path(folder) / ROBOT_FILE)
+    robot, _ = read_irma_mat_robot(robot_file(folder))
     return robot
 
 
@@ -614,7 +622,8 @@ def main(argv=None) -> int:
               f"{est['vs_X_sol']['start_deg']:.2e} deg; all poses {est['vs_X_sol']['all_mm']:.2e} mm, "
               f"{est['vs_X_sol']['all_deg']:.2e} deg; {est['time_s']:.2f} s")
     out = {"source": {"repository": SOURCE_REPOSITORY, "commit": SOURCE_COMMIT},
-           "inputs": {name: sha256(folder / name) for name in input_files(args.runs)},
+           "inputs": {name: sha256(robot_file(folder) if name == ROBOT_FILE else folder / name)
+                      for name in input_files(args.runs)},
            "tolerances": REPRODUCTION_TOL, "python": platform.python_version(),
            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
            "runs": runs}

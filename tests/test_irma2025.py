@@ -421,7 +421,8 @@ real = pytest.mark.skipif(not DATA, reason="IRMA4U_DATA does not name the folder
 
 @pytest.fixture(scope="module")
 def real_robot():
-    return read_irma_mat_robot(pathlib.Path(DATA) / "IRMA4U_Mar25.mat")
+    path = pathlib.Path(DATA) / "IRMA4U_Mar25.mat"  # next to the logs, or where the repository keeps it
+    return read_irma_mat_robot(path if path.is_file() else pathlib.Path(DATA) / "libs" / "config" / path.name)
 
 
 @real

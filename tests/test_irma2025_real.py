@@ -39,7 +39,8 @@ def _geodesic_deg(a, b) -> float:
 
 @pytest.fixture(scope="module")
 def robot():
-    return read_irma_mat_robot(DATA / "IRMA4U_Mar25.mat")[0]
+    path = DATA / "IRMA4U_Mar25.mat"  # next to the logs, or where the repository keeps it
+    return read_irma_mat_robot(path if path.is_file() else DATA / "libs" / "config" / path.name)[0]
 
 
 @pytest.fixture(scope="module", params=[27, 8])
