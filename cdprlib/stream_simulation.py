@@ -1,8 +1,8 @@
 r"""Continuous controller logs, simulated: ramps between set-points, a settling platform, sensors at a steady rate.
 
 :func:`simulate_stream` turns a sequence of K equilibria (their poses and the set-points
-that hold them, e.g. :attr:`cdprlib.acquisition.Acquisition.poses` and
-:attr:`~cdprlib.acquisition.Acquisition.T` of :func:`cdprlib.acquisition.simulate_acquisition`)
+that hold them, e.g. the ``poses`` and
+``T`` of an :class:`~cdprlib.acquisition.Acquisition` from :func:`cdprlib.acquisition.simulate_acquisition`)
 into the continuous stream a controller like the IRMA lab's 2025 one would log
 (:class:`cdprlib.io.stream.SampleStream`), with the truth needed to test the equilibrium
 detector (:mod:`cdprlib.io.detect`). :func:`replay` does the same for a per-equilibrium

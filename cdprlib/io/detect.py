@@ -179,7 +179,7 @@ class PickReport:
     index : int
         The pick, 0-based.
     motion : dict
-        The motion there, as :attr:`Equilibrium.motion`.
+        The motion there, as :class:`Equilibrium`'s ``motion``.
     equilibrium : int or None
         The index (into ``Detection.equilibria``) of the equilibrium whose plateau holds
         it; None outside every plateau (the set-point was moving).

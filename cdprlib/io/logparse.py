@@ -57,7 +57,7 @@ def csv_rows(text: str, source: str | None):
 
 
 def comments(rows, source: str | None) -> tuple[str, list, tuple | None, int]:
-    """The ``# tension_unit:`` of the comment lines (:data:`UNSTATED` without one), the flags
+    """The ``# tension_unit:`` of the comment lines (:data:`~cdprlib.io.logcolumns.UNSTATED` without one), the flags
     with their lines, ``[(line, (k, kind, text))]``, the header ``(line, fields)`` (None
     without one) and the number of data lines after it."""
     unit, unit_line = UNSTATED, None
