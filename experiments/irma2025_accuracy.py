@@ -42,14 +42,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import hashlib
 import io
 import json
 import os
 import pathlib
 import sys
 import time
-import warnings
 
 import numpy as np
 
@@ -61,9 +59,9 @@ from cdprlib.calibration import calibrate  # noqa: E402
 from cdprlib.calibration.model_spread import model_spread  # noqa: E402
 from cdprlib.io.irma2025 import read_irma_log_2025, read_irma_mat_robot, read_targets, run_log  # noqa: E402
 from cdprlib.noise import MeasurementModel  # noqa: E402
-from cdprlib.rotation import rotation_matrix  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 from _provenance import RESULTS, Provenance  # noqa: E402
+import irma2025_author as author  # noqa: E402  (the comparator, next to this script)
 
 #: The source of the files.
 SOURCE = "github.com/fzoffoli/UACDPR_SelfCalibration @ d6f1681a4f946dff3c00203bf0f95f9950878d4b"
@@ -91,8 +89,6 @@ COVER = 2.0
 def input_files(data: pathlib.Path) -> list[pathlib.Path]:
     """The files the study reads, in a fixed order (the robot model next to the logs or in the
     repository's ``libs/config/``)."""
-    import irma2025_author as author  # the comparator, next to this script
-
     files = [author.robot_file(data)]
     for K in RUNS:
         files += [data / name for name in (f"sc_{K}_final.log", f"sc_control_target_{K}_final.mat",
@@ -100,25 +96,14 @@ def input_files(data: pathlib.Path) -> list[pathlib.Path]:
     return files
 
 
-def sha256(path: pathlib.Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def geodesic_deg(a, b) -> float:
-    """The angle of R(a) R(b)^T, degrees (a, b: poses (6,) or their angles)."""
-    Ra, Rb = rotation_matrix(np.asarray(a, float)[-3:]), rotation_matrix(np.asarray(b, float)[-3:])
-    return float(np.degrees(np.arccos(np.clip((np.trace(Ra @ Rb.T) - 1.0) / 2.0, -1.0, 1.0))))
-
-
-def workspace(data: pathlib.Path, K: int) -> dict:
-    """The author's picks (0-based) and the stored reference of run K."""
-    import scipy.io
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # scipy's notice about the unreadable MATLAB object
-        ws = scipy.io.loadmat(data / f"ws_selfcalibration_{K}_final.mat", squeeze_me=True,
-                              variable_names=["meas_idx", "zeta_0_real"])
-    return {"picks": np.asarray(ws["meas_idx"], int) - 1, "reference": np.asarray(ws["zeta_0_real"], float)}
+def errors(p0, refs: dict) -> dict:
+    """``err_<ref>_mm`` and ``err_<ref>_deg`` of the pose p0 (6,) against each reference pose
+    (position distance, and the geodesic angle of R_est R_ref^T: :func:`irma2025_author.pose_distance`)."""
+    out = {}
+    for name, ref in refs.items():
+        d = author.pose_distance(p0, ref)
+        out[f"err_{name}_mm"], out[f"err_{name}_deg"] = d["distance_mm"], d["geodesic_deg"]
+    return out
 
 
 def reproduction(data: pathlib.Path, K: int, robot, stream) -> dict:
@@ -178,9 +163,7 @@ def row_of(res, refs: dict, t: float, spread) -> dict:
     status = 0 if res.success else (3 if res.answered else 1)
     row = {"exit": status, "checks": " ".join(res.checks_failed), "time_s": round(t, 4)}
     p0 = np.asarray(res.p0, float)
-    for name, ref in refs.items():
-        row[f"err_{name}_mm"] = float(np.linalg.norm(p0[:3] - ref[:3]) * 1e3)
-        row[f"err_{name}_deg"] = geodesic_deg(p0, ref)
+    row.update(errors(p0, refs))
     std = np.asarray(res.p0_std, float)
     row["std_mm"] = float(np.linalg.norm(std[:3]) * 1e3)
     row["std_deg"] = float(np.degrees(np.linalg.norm(std[3:])))
@@ -197,7 +180,7 @@ def row_of(res, refs: dict, t: float, spread) -> dict:
     return row
 
 
-def run_methods(robot, log, refs: dict, K: int, picks: str, author) -> list[dict]:
+def run_methods(robot, log, refs: dict, K: int, picks: str) -> list[dict]:
     """The rows of every method on one log."""
     rows = []
     for label, (sensors, estimate) in METHODS.items():
@@ -213,25 +196,26 @@ def run_methods(robot, log, refs: dict, K: int, picks: str, author) -> list[dict
     return rows
 
 
-def study_run(data: pathlib.Path, robot, K: int, author) -> tuple[list[dict], dict]:
+def study_run(data: pathlib.Path, robot, K: int) -> tuple[list[dict], dict]:
     """All rows of run K and its summary."""
-    ws = workspace(data, K)
+    ws = author.load_workspace(data, K)  # read once, for the picks, the reference and the comparator
+    picks0 = ws["meas_idx"] - 1  # the author's picks, 0-based
     stream, homing, report = read_irma_log_2025(data / f"sc_{K}_final.log", robot)
     targets = read_targets(data / f"sc_control_target_{K}_final.mat", robot.n)
-    lab = author.lab_reference(data, K, robot=robot)
-    refs = {"stored": ws["reference"], "converged": np.asarray(lab["converged"]["pose"], float)}
-    rows, summary = [], {"K": K, "reference_stored": ws["reference"].tolist(),
+    lab = author.lab_reference(data, K, robot=robot, ws=ws)
+    refs = {"stored": ws["zeta_0_real"], "converged": np.asarray(lab["converged"]["pose"], float)}
+    gap = author.pose_distance(refs["converged"], refs["stored"])
+    rows, summary = [], {"K": K, "reference_stored": refs["stored"].tolist(),
                          "reference_converged": refs["converged"].tolist(),
-                         "reference_gap_mm": float(np.linalg.norm(refs["converged"][:3] - ws["reference"][:3]) * 1e3),
-                         "reference_gap_deg": geodesic_deg(refs["converged"], ws["reference"]),
+                         "reference_gap_mm": gap["distance_mm"], "reference_gap_deg": gap["geodesic_deg"],
                          "reference_stored_vs_file": lab["stored_vs_file_max"],
                          "reference_steps": {m: lab[m]["steps"] for m in ("stored", "converged")},
                          "samples": {"homing": homing.N, "experiment": stream.N}}
     summary["reproduction"] = reproduction(data, K, robot, stream)
     p0s = {}
-    for picks, kw in (("author", {"picks": ws["picks"]}), ("detected", {})):
+    for picks, kw in (("author", {"picks": picks0}), ("detected", {})):
         log, det = run_log(stream, targets=targets, **kw)
-        idx = ws["picks"] if picks == "author" else det.picks
+        idx = picks0 if picks == "author" else det.picks
         summary[f"detection_{picks}"] = {"equilibria": len(det.equilibria), "settled": int(det.settled.sum()),
                                          "unreached": [int(u.target) for u in det.unreached],
                                          "unsettled_flags": len(log.flags), "motion": motion(det, picks),
@@ -240,20 +224,19 @@ def study_run(data: pathlib.Path, robot, K: int, author) -> tuple[list[dict], di
             summary["detection_lines"] = det.lines()
         incl = calibrate(robot, log, sensors=METHODS["+inclinometer"][0], noise=NOISE)
         summary[f"yaw_drift_{picks}"] = yaw_drift(stream, idx, incl, log)
-        new = run_methods(robot, log, refs, K, picks, author)
+        new = run_methods(robot, log, refs, K, picks)
         rows += new
         p0s[picks] = {r["method"]: np.array([float(x) for x in r["p0"].split()]) for r in new}
     summary["author_vs_detected_mm"] = {m: float(np.linalg.norm(p0s["author"][m][:3] - p0s["detected"][m][:3]) * 1e3)
                                         for m in METHODS}
-    est = author.author_estimate(data, K, robot=robot)
+    est = author.author_estimate(data, K, robot=robot, ws=ws)
     p0 = np.asarray(est["start_pose"], float)
     solve = est["solves"]["least_squares"]
     eq = author.equilibrium_residuals(robot, p0)
     rows.append({"run": K, "picks": "author", "method": "author's formulation",
                  "sensors": "load-cell,length,swivel,inclinometer,yaw (no equilibrium rows)", "estimate": "",
                  "exit": "", "checks": "", "time_s": round(float(solve["time_s"]), 4),
-                 **{f"err_{n}_{u}": v for n, ref in refs.items()
-                    for u, v in (("mm", float(np.linalg.norm(p0[:3] - ref[:3]) * 1e3)), ("deg", geodesic_deg(p0, ref)))},
+                 **errors(p0, refs),
                  "f3_p0_nm": float(eq["F3_norm"][0]), "p0": " ".join(f"{x:.6f}" for x in p0)})
     summary["author"] = {"reproduced": est["reproduced"], "vs_X_sol": solve["vs_X_sol"],
                          "time_s": solve["time_s"], "stored_time_s": est["comp_time_file_s"],
@@ -289,10 +272,8 @@ def main(argv=None) -> int:
     missing = [f.name for f in files if not f.is_file()]
     if missing:
         ap.error(f"{data}: missing {', '.join(missing)}")
-    import irma2025_author as author  # the comparator, next to this script
-
     outs = [RESULTS / "irma2025_accuracy.csv", RESULTS / "irma2025_accuracy.json"]
-    inputs = {f.name: sha256(f) for f in files}  # the files by content: their folder is the user's
+    inputs = {f.name: author.sha256(f) for f in files}  # the files by content: their folder is the user's
     prov = Provenance("irma2025_accuracy", script=__file__, params={"runs": list(RUNS), "inputs": inputs})
     if prov.is_fresh(outs) and not args.force:
         return 0
@@ -300,7 +281,7 @@ def main(argv=None) -> int:
     rows, summaries = [], []
     for K in RUNS:
         print(f"irma2025_accuracy: run {K} ...", file=sys.stderr)
-        r, s = study_run(data, robot, K, author)
+        r, s = study_run(data, robot, K)
         rows += r
         summaries.append(s)
     write_csv(outs[0], rows)
