@@ -14,7 +14,7 @@ import pytest
 from cdprlib.calibration import calibrate
 from cdprlib.io.irma2025 import read_irma_log_2025, read_irma_mat_robot, read_targets, run_log
 from cdprlib.noise import MeasurementModel
-from cdprlib.rotation import rotation_matrix
+from cdprlib.rotation import rotation_distance
 
 DATA = pathlib.Path(os.environ.get("IRMA4U_DATA", "/nonexistent"))
 pytestmark = pytest.mark.skipif(not (DATA / "sc_27_final.log").is_file(),
@@ -33,8 +33,8 @@ def _mat(name, *variables):
 
 
 def _geodesic_deg(a, b) -> float:
-    c = (np.trace(rotation_matrix(a[3:]) @ rotation_matrix(b[3:]).T) - 1.0) / 2.0
-    return float(np.degrees(np.arccos(np.clip(c, -1.0, 1.0))))
+    """The geodesic angle of R(a) R(b)^T, degrees, of two poses (6,)."""
+    return float(np.degrees(rotation_distance(np.asarray(a, float)[3:], np.asarray(b, float)[3:])))
 
 
 @pytest.fixture(scope="module")
