@@ -117,30 +117,26 @@ def test_block_jacobian_matches_finite_differences(module, seed, n):
     assert err.max() < 1e-5, (module, float(err.max()))
 
 
-@settings(max_examples=15, deadline=None)
-@given(seed=seeds, n=st.integers(2, 5))
-def test_swivel_torque_rows_match_finite_differences_with_tilted_pulleys(seed, n):
-    """With the swivel-torque group, the swivel rows depend on the pose also through the
-    misalignment delta (the tensions and the geometry in kappa): the whole Jacobian, pose and
-    shared columns, against central differences, with the swivel-axis tilts estimated too (their
-    rates of kappa go through Rates.cable of the tilts)."""
-    case = _random_problem(seed, n, ("swivel", "length", "tension"), ("swivel-axis", "swivel-torque", "swivel-friction"))
-    assume(case is not None)
-    problem, x = case
-    J = problem.jacobian(x).toarray()
-    D = _central(problem, x, list(range(problem.size)))
-    assert np.isfinite(D).all()
-    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)
-    assert (np.abs(J - D) / scale).max() < 1e-5
+#: Problems whose rows depend on the pose in more ways than one block's Jacobian shows, checked
+#: whole (pose and shared columns): with swivel-torque the swivel rows depend on the pose also
+#: through the misalignment delta (the tensions and the geometry in kappa), with the swivel-axis
+#: tilts estimated too (their rates of kappa go through Rates.cable of the tilts); with
+#: inclinometer-mount the inclinometer rows read the angles of R R_m, which depend on every angle
+#: of the pose, with the yaw row (unchanged by the mount) there too.
+WHOLE_CASES = {
+    "swivel-torque, tilted pulleys": (("swivel", "length", "tension"),
+                                      ("swivel-axis", "swivel-torque", "swivel-friction")),
+    "mounted inclinometer": (("swivel", "length", "inclinometer", "yaw"), ("inclinometer-mount",)),
+}
 
 
+@pytest.mark.parametrize("case_name", sorted(WHOLE_CASES))
 @settings(max_examples=15, deadline=None)
 @given(seed=seeds, n=st.integers(2, 5))
-def test_mounted_inclinometer_rows_match_finite_differences(seed, n):
-    """With the inclinometer-mount group, the inclinometer rows read the angles of R R_m, which
-    depend on every angle of the pose: the whole Jacobian, pose and shared columns, against
-    central differences, with the yaw row (unchanged by the mount) there too."""
-    case = _random_problem(seed, n, ("swivel", "length", "inclinometer", "yaw"), ("inclinometer-mount",))
+def test_whole_jacobian_matches_finite_differences(case_name, seed, n):
+    """The whole Jacobian of the problems of WHOLE_CASES, pose and shared columns, against central
+    differences on random robots (n = 2..5)."""
+    case = _random_problem(seed, n, *WHOLE_CASES[case_name])
     assume(case is not None)
     problem, x = case
     J = problem.jacobian(x).toarray()
