@@ -52,6 +52,8 @@ __all__ = [
     "START_CACHE_SIZE",
     "follow_equilibria",
     "SAME_EQUILIBRIUM_TOL",
+    "tangent_step",
+    "accepted_step",
 ]
 
 
@@ -171,7 +173,7 @@ def start_equilibrium(robot, T0, start_pose=None, starts: int = 400, seed: int =
     return p
 
 
-def _tangent_step(robot, P, T_from, T_to) -> np.ndarray:
+def tangent_step(robot, P, T_from, T_to) -> np.ndarray:
     """First-order predictor steps dp (B, 6) from equilibria P (B, 6) at T_from to T_to (B, n):
     K(p, T_from) dp + J(p)^T (T_to - T_from) = 0 (module docstring); zero where K is singular."""
     kin = inverse_kinematics(robot, P, check=False)
@@ -189,7 +191,7 @@ def _tangent_step(robot, P, T_from, T_to) -> np.ndarray:
         return out
 
 
-def _accepted(sol, pred, dp) -> np.ndarray:
+def accepted_step(sol, pred, dp) -> np.ndarray:
     """The continuation's test of a step (module docstring): converged, and moved by at most
     half the predicted step from the prediction (else the solver landed on another branch)."""
     moved = np.abs(sol.poses - pred).max(-1)
@@ -206,10 +208,10 @@ def _continuation_step(robot, p, Ta, Tb, k, tol, max_halvings, what) -> np.ndarr
         step = min(frac, 1.0 - done)
         T_from = Ta + done * (Tb - Ta)
         T_to = Tb if done + step >= 1.0 else Ta + (done + step) * (Tb - Ta)
-        dp = _tangent_step(robot, p[None], T_from[None], T_to[None])
+        dp = tangent_step(robot, p[None], T_from[None], T_to[None])
         pred = p[None] + dp
         sol = solve_static(robot, T_to, pred, tol=tol)
-        if bool(_accepted(sol, pred, dp)[0]):
+        if bool(accepted_step(sol, pred, dp)[0]):
             p = sol.poses[0]
             done += step
             if done >= 1.0 - 1e-15:
@@ -253,11 +255,11 @@ def _steps(robot, T, prev, rows, tol):
     ok = same & np.isfinite(prev).all(-1)
     if live.any():
         r = rows[live]
-        dp = _tangent_step(robot, prev[live], T[r - 1], T[r])
+        dp = tangent_step(robot, prev[live], T[r - 1], T[r])
         pred = prev[live] + dp
         sol = solve_static(robot, T[r], pred, tol=tol)
         q[live] = sol.poses
-        ok[live] = _accepted(sol, pred, dp)
+        ok[live] = accepted_step(sol, pred, dp)
     return q, ok
 
 
@@ -282,12 +284,12 @@ def _homotopy(robot, T_base, base, T_to, tol, max_halvings):
         end = tau[act] + s >= 1.0 - 1e-15
         T_from = T_base + tau[act, None] * dT[act]
         T_step = np.where(end[:, None], T_to[act], T_base + (tau[act] + s)[:, None] * dT[act])
-        dp = _tangent_step(robot, P[act], T_from, T_step)
+        dp = tangent_step(robot, P[act], T_from, T_step)
         pred = P[act] + dp
         # a step whose corrector needs many iterations lands far from its prediction and
         # would fail the test anyway: it is halved after _HOMOTOPY_ITER instead
         sol = solve_static(robot, T_step, pred, tol=tol, max_iter=_HOMOTOPY_ITER)
-        acc = _accepted(sol, pred, dp)
+        acc = accepted_step(sol, pred, dp)
         i = act[acc]
         P[i] = sol.poses[acc]
         tau[i] = np.where(end[acc], 1.0, tau[i] + s[acc])
