@@ -35,7 +35,7 @@ from .solver import METHODS, SOLVERS
 from .start_pose import start_pose as solve_start_pose  # `start_pose` is an argument of calibrate
 
 __all__ = ["JACOBIANS", "LOSSES", "LOSS_SCALE_MIN", "GUESSES", "EQ29_STARTS", "IRLS_MAX_ROUNDS", "IRLS_TOL",
-           "NEEDS_WEIGHTS", "calibrate"]
+           "NEEDS_WEIGHTS", "calibrate", "calibration_problem"]
 
 #: Sensors whose rows are always weighted (by the declared noise, or by
 #: :data:`cdprlib.noise.DEFAULT_NOISE`): an inclinometer's and the load cells' rows are in
@@ -210,7 +210,8 @@ def _f3_weight(noise, weights, equilibrium_std) -> float:
     return 1.0 / float(equilibrium_std)
 
 
-def _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight=F3_WEIGHT, prior=None) -> CalibrationProblem:
+def calibration_problem(robot, log, split=None, weights=None, noise=None, sensors=None, estimate=(), f3_weight=F3_WEIGHT,
+                        prior=None) -> CalibrationProblem:
     """The problem of the chosen blocks, weighted by ``weights`` or, with a declared noise, by it
     (and ``f3_weight`` on the F3 rows), with the prior of its groups (:func:`cdprlib.calibration.prior.make_prior`;
     a prior needs rows in units of their noise: without weights or a declared noise, the
@@ -381,7 +382,7 @@ def calibrate(
     plausible_limits(plausible)  # checked before any work
     if isinstance(log, (str, os.PathLike)):
         log = read_log(log, robot=robot)
-    problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)  # checks the log
+    problem = calibration_problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)  # checks the log
     repeats, set_numbers = repeated_sets(log), None
     if repeats:
         logged = log
@@ -396,7 +397,7 @@ def calibrate(
         if isinstance(guess, CalibrationGuess) and guess.poses.shape[0] == logged.lam + 1:
             guess = CalibrationGuess(T=guess.T[rows], poses=guess.poses[rows], sigma0=guess.sigma0, l0=guess.l0,
                                      margin=guess.margin[rows], source=guess.source)
-        problem = _problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)
+        problem = calibration_problem(robot, log, split, weights, noise, sensors, estimate, f3_weight, prior)
     tg = time.perf_counter()
     guess, search = _guess(robot, log, problem, guess, guess_T0, start_pose, starts, seed, progress, noise)
     x0 = problem.x_from_guess(guess)
