@@ -1,0 +1,17 @@
+"""Planning the acquisition: the set-points that reach a stated accuracy of p0 in few sets, safely.
+
+* :mod:`cdprlib.planning.setpoints`: the candidate set-points, their equilibria and the safety of
+  a move (tension limits, continuation without a jump, stability, swivel clearance, box);
+* :mod:`cdprlib.planning.information`: each candidate set's information and the predicted
+  covariance of p0 of a selection (the calibration's covariance, summed set by set);
+* :mod:`cdprlib.planning.greedy`: the greedy sequential design, :func:`plan_acquisition`, and
+  its :class:`Plan`.
+"""
+
+from .greedy import MAX_SETS, Plan, PlanError, Target, TimeModel, plan_acquisition
+from .information import DesignModel, design_model, selection_covariance, set_information
+from .setpoints import MIN_CLEARANCE, Move, SafetyLimits, candidate_equilibria, candidate_pool, check_poses, move
+
+__all__ = ["MAX_SETS", "Plan", "PlanError", "Target", "TimeModel", "plan_acquisition", "DesignModel", "design_model",
+           "selection_covariance", "set_information", "MIN_CLEARANCE", "Move", "SafetyLimits", "candidate_equilibria",
+           "candidate_pool", "check_poses", "move"]

@@ -1,0 +1,231 @@
+r"""Safe set-points for a planned acquisition: the candidates, their equilibria, and the moves between them.
+
+A planned acquisition is a sequence of tension set-points T_1, ..., T_K visited from the
+start tensions T0, the controller moving linearly from one to the next (the moves of Sec. 4
+are such straight lines, one cable at a time). A set-point is *safe* (:func:`check_poses`,
+:func:`move`) when
+
+* every tension of the straight move to it lies within the limits (the limits are a box, so
+  the end points suffice);
+* the platform follows the move quasi-statically: the equilibrium at each intermediate
+  set-point is reached by continuation from the previous one, and is stable under tension
+  control (:func:`cdprlib.continuation.follow_equilibria`; a fold of the branch, where the
+  real platform would jump, is refused);
+* the equilibrium reached is the set-point's own (:func:`candidate_equilibria`, reached
+  from the start): a set-point whose equilibrium depends on the way there has more than one
+  stable equilibrium, and is refused as ambiguous;
+* every cable stays clear of its swivel axis (:func:`cdprlib.design.axis_clearance` at least
+  ``min_clearance``) and the platform's reference point inside the workspace box, all
+  along the move.
+
+The candidates (:func:`candidate_pool`) are the corners of the tension box (every cable at
+its lower or upper limit), the set-points of the Sec. 4 design (each cable alone at
+``levels`` tensions, the others at T0) and ``random`` set-points drawn (seeded) in the box,
+each of their tensions at a limit with probability ``snap``; the planner chooses among them.
+The set-points on the faces of the box inform most: on the paper's robot, against the
+std of its lambda = 60 schedule, a plan from 200 uniform random candidates needed 27 sets,
+with the corners and the Sec. 4 set-points added 22, and with half the random tensions
+snapped to a limit 17 (the planning study measures it). Their equilibria are found
+all at once, from the start pose (:func:`candidate_equilibria`).
+
+Frames and units: poses [x, y, z, phi, theta, chi] in the base frame (m, rad), tensions N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..continuation import AcquisitionError, accepted_step, follow_equilibria, tangent_step, tension_vector
+from ..design import axis_clearance
+from ..equilibria import solve_static, stability
+from ..kinematics import KinematicsError
+
+__all__ = ["SafetyLimits", "candidate_pool", "candidate_equilibria", "check_poses", "Move", "move",
+           "MIN_CLEARANCE", "SUBSTEPS", "MAX_CORNER_CABLES"]
+
+#: The default smallest angle between a cable (D_i -> A_i) and its swivel axis, rad: near 0
+#: the swivel angle of Eq. (3) is singular.
+MIN_CLEARANCE = math.radians(10.0)
+#: Intermediate set-points at which a move is checked (the continuation may take more).
+SUBSTEPS = 4
+#: The box's corners are candidates up to this many cables (2^n of them).
+MAX_CORNER_CABLES = 8
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    """What a planned set-point must respect (module docstring).
+
+    Attributes
+    ----------
+    tension_min, tension_max : (n,) the tension limits per cable, N, 0 < min < max.
+    box : ((3,), (3,)) lower and upper corner of the workspace box for the platform's
+        reference point P in the base frame, m, or None (no box).
+    min_clearance : the smallest angle between a cable and its swivel axis, rad.
+    """
+
+    tension_min: np.ndarray
+    tension_max: np.ndarray
+    box: tuple | None = None
+    min_clearance: float = MIN_CLEARANCE
+
+    @classmethod
+    def make(cls, n: int, tension_min, tension_max, box=None, min_clearance: float = MIN_CLEARANCE):
+        """Checked limits for n cables (ValueError naming what is wrong); scalars are broadcast."""
+        lo = tension_vector(np.broadcast_to(np.asarray(tension_min, float), (n,)), "tension_min", n)
+        hi = tension_vector(np.broadcast_to(np.asarray(tension_max, float), (n,)), "tension_max", n)
+        if not (hi > lo).all():
+            j = int(np.flatnonzero(~(hi > lo))[0])
+            raise ValueError(f"tension_max must exceed tension_min: cable {j + 1} has {lo[j]:g} .. {hi[j]:g} N")
+        if box is not None:
+            b_lo, b_hi = (np.asarray(v, float).reshape(3) for v in box)
+            if not (np.isfinite(b_lo).all() and np.isfinite(b_hi).all() and (b_hi > b_lo).all()):
+                raise ValueError(f"the box needs finite corners with lower < upper, got {b_lo.tolist()} .. {b_hi.tolist()}")
+            box = (b_lo, b_hi)
+        if not (isinstance(min_clearance, (int, float)) and 0.0 <= min_clearance < math.pi / 2):
+            raise ValueError(f"min_clearance must be an angle in [0, pi/2) rad, got {min_clearance!r}")
+        return cls(lo, hi, box, float(min_clearance))
+
+    def holds_tensions(self, T) -> np.ndarray:
+        """(...,) bool: each set-point of T (..., n) within the limits (to 1e-9 N)."""
+        T = np.asarray(T, float)
+        return ((T >= self.tension_min - 1e-9) & (T <= self.tension_max + 1e-9)).all(-1)
+
+
+def candidate_pool(T0, limits: SafetyLimits, *, levels: int = 6, random: int = 300, snap: float = 0.5,
+                   seed: int = 0) -> np.ndarray:
+    """The candidate set-points, (C, n) N (module docstring).
+
+    The 2^n corners of the box of the limits (for n <= :data:`MAX_CORNER_CABLES`), each cable
+    alone at ``levels`` tensions evenly spaced from its lower to its upper limit (the others
+    at T0), then ``random`` set-points uniform in the box (``numpy.random.default_rng(seed)``),
+    each tension moved to its lower or upper limit (even odds) with probability ``snap``.
+    Duplicates and T0 itself are dropped, order kept.
+    """
+    if not 0.0 <= snap <= 1.0:
+        raise ValueError(f"snap must be a probability in [0, 1], got {snap!r}")
+    T0 = np.asarray(T0, float)
+    n = T0.size
+    rows = []
+    if n <= MAX_CORNER_CABLES:
+        bits = (np.arange(2 ** n)[:, None] >> np.arange(n)[None, :]) & 1
+        rows.extend(np.where(bits == 1, limits.tension_max[None, :], limits.tension_min[None, :]))
+    for j in range(n):
+        for t in np.linspace(limits.tension_min[j], limits.tension_max[j], max(int(levels), 2)):
+            row = T0.copy()
+            row[j] = t
+            rows.append(row)
+    rng = np.random.default_rng(seed)
+    span = limits.tension_max - limits.tension_min
+    inner = limits.tension_min + rng.uniform(size=(int(random), n)) * span
+    at_limit = rng.uniform(size=inner.shape) < snap
+    upper = rng.uniform(size=inner.shape) < 0.5
+    rows.extend(np.where(at_limit, np.where(upper, limits.tension_max, limits.tension_min), inner))
+    pool = np.asarray(rows, float).reshape(-1, n)
+    _, first = np.unique(np.round(pool, 9), axis=0, return_index=True)
+    keep = np.sort(first)
+    pool = pool[keep]
+    return pool[~np.all(np.abs(pool - T0) <= 1e-12, axis=1)]
+
+
+def candidate_equilibria(robot, T0, p0, pool, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+    """The equilibrium of each candidate set-point, reached from the start: (poses (C, 6), ok (C,)).
+
+    One batched solve of Eq. (9) (:func:`cdprlib.equilibria.solve_static`) from the
+    first-order prediction from p0 (the start pose, at T0), accepted as the continuation
+    accepts a step (converged, and within half the predicted step of the prediction) and
+    when stable under tension control; else the continuation along the straight move from
+    T0 (:func:`cdprlib.continuation.follow_equilibria`). ``ok`` is False where neither
+    reaches a stable equilibrium (a fold on the way: the set-point is not reachable).
+    """
+    pool = np.asarray(pool, float)
+    p0 = np.asarray(p0, float)
+    T0 = np.asarray(T0, float)
+    start = np.broadcast_to(p0, pool.shape[:1] + (6,))
+    dp = tangent_step(robot, start, np.broadcast_to(T0, pool.shape), pool)
+    pred = start + dp
+    sol = solve_static(robot, pool, pred, tol=tol)
+    ok = accepted_step(sol, pred, dp) & np.isfinite(sol.poses).all(-1)
+    poses = sol.poses.copy()
+    if ok.any():
+        idx = np.flatnonzero(ok)
+        for i, T in zip(idx, pool[idx]):
+            ok[i] = bool(stability(robot, poses[i][None, :], T)[2][0])
+    for i in np.flatnonzero(~ok):
+        try:
+            path = T0[None, :] + np.linspace(0.0, 1.0, SUBSTEPS + 1)[:, None] * (pool[i] - T0)[None, :]
+            poses[i] = follow_equilibria(robot, path, p0, tol=tol)[0][-1]
+            ok[i] = True
+        except (AcquisitionError, KinematicsError, np.linalg.LinAlgError):
+            poses[i] = np.nan
+    return poses, ok
+
+
+def check_poses(robot, poses, limits: SafetyLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pose checks of a set-point, batched: (clear (B,) bool, inside (B,) bool, clearance (B,) rad).
+
+    poses : (B, 6). clearance is the smallest angle between a cable and its swivel axis
+    (:func:`cdprlib.design.axis_clearance` per pose); clear where it is at least
+    ``limits.min_clearance``; inside where P lies in ``limits.box`` (always without a box).
+    """
+    poses = np.asarray(poses, float).reshape(-1, 6)
+    clearance = np.array([axis_clearance(robot, p[None, :]).min() for p in poses])
+    clear = clearance >= limits.min_clearance
+    if limits.box is None:
+        inside = np.ones(poses.shape[0], bool)
+    else:
+        lo, hi = limits.box
+        inside = ((poses[:, :3] >= lo) & (poses[:, :3] <= hi)).all(-1)
+    return clear, inside, clearance
+
+
+@dataclass(frozen=True)
+class Move:
+    """A straight move of the set-points and what the platform does along it.
+
+    Attributes
+    ----------
+    ok : whether the move is safe (module docstring); reason : why not ("" when ok).
+    pose : (6,) the equilibrium reached at the end (NaN when lost).
+    margin : the smallest stability margin along the move (smallest Hessian eigenvalue of
+        the potential, :func:`cdprlib.continuation.follow_equilibria`), N m or N.
+    clearance : the smallest cable-to-swivel-axis angle along the move, rad.
+    """
+
+    ok: bool
+    reason: str
+    pose: np.ndarray
+    margin: float
+    clearance: float
+
+
+def move(robot, T_from, p_from, T_to, limits: SafetyLimits, expected=None, substeps: int = SUBSTEPS,
+         tol: float = 1e-10) -> Move:
+    """The straight move from set-point T_from (n,), at the equilibrium p_from (6,), to T_to (n,).
+
+    Checked at ``substeps`` evenly spaced set-points (the continuation refines as it needs),
+    each equilibrium stable, clear of the swivel axes and in the box. ``expected`` (6,): the
+    set-point's own equilibrium (:func:`candidate_equilibria`); the move is refused as
+    ambiguous when it ends elsewhere (by more than 1e-6 in any coordinate, m or rad).
+    """
+    T_from, T_to = np.asarray(T_from, float), np.asarray(T_to, float)
+    nan = np.full(6, np.nan)
+    if not limits.holds_tensions(T_to):
+        return Move(False, "a tension outside the limits", nan, math.nan, math.nan)
+    path = T_from[None, :] + np.linspace(0.0, 1.0, int(substeps) + 1)[:, None] * (T_to - T_from)[None, :]
+    try:
+        poses, margin = follow_equilibria(robot, path, np.asarray(p_from, float), tol=tol)
+    except (AcquisitionError, KinematicsError, np.linalg.LinAlgError) as exc:
+        return Move(False, f"the platform would jump or lose stability ({exc})", nan, math.nan, math.nan)
+    clear, inside, clearance = check_poses(robot, poses[1:], limits)
+    m, c = float(margin[1:].min()), float(clearance.min())
+    if not clear.all():
+        return Move(False, f"a cable within {math.degrees(c):.3g} deg of its swivel axis", poses[-1], m, c)
+    if not inside.all():
+        return Move(False, "the platform would leave the box", poses[-1], m, c)
+    if expected is not None and not (np.abs(poses[-1] - expected) <= 1e-6).all():
+        return Move(False, "another equilibrium than the set-point's own (ambiguous set-point)", poses[-1], m, c)
+    return Move(True, "", poses[-1], m, c)
