@@ -9,6 +9,9 @@
   unsettled or a cable as slack; :mod:`cdprlib.io.logerrors` - the log's error and warning;
 * :mod:`cdprlib.io.sets` - choosing a log's sets (:func:`~cdprlib.io.sets.without_sets`:
   leaving some out);
+* :mod:`cdprlib.io.plan` - the acquisition plan, the CSV file of the tension set-points a
+  controller visits in order (:func:`~cdprlib.io.plan.read_plan`,
+  :func:`~cdprlib.io.plan.write_plan`);
 * :mod:`cdprlib.io.irma` - the IRMA lab's robot configuration (JSON) and controller log,
   read into a :class:`~cdprlib.robot.Robot` and a measurement log, with a report of what
   was found and not used;
