@@ -20,7 +20,8 @@ equilibria quasi-statically (each one by continuation from the previous one, and
 checked stable), and :func:`simulate_acquisition` puts both together with an optional,
 seeded :class:`~cdprlib.noise.MeasurementModel` and returns an :class:`Acquisition` (the truth and the
 measurements); :meth:`Acquisition.to_log` gives the measurement log of
-:mod:`cdprlib.io.logs`.
+:mod:`cdprlib.io.logs`. :func:`simulate_acquisition` also follows any other path of
+set-points (``setpoints=``, e.g. an acquisition plan of :mod:`cdprlib.io.plan`), the same way.
 
 The start pose and the continuation (:func:`~cdprlib.continuation.start_equilibrium`,
 :func:`~cdprlib.continuation.follow_equilibria`) are in :mod:`cdprlib.continuation`; the
@@ -142,7 +143,8 @@ class Acquisition:
 
     Attributes
     ----------
-    T : (lam + 1, n) commanded tension set-points, N (row 0 = T0).
+    T : (lam + 1, n) commanded tension set-points, N (row 0 = T0): the schedule of Sec. 4, or
+        the set-points given to :func:`simulate_acquisition` (then lam is their number of sets).
     T_actual : (lam + 1, n) tensions the platform actually settled under (= T without a
         set-point error).
     poses : (lam + 1, 6) true equilibria [x, y, z, phi, theta, chi] (m, rad); row 0 = p0.
@@ -289,9 +291,9 @@ def noisy_log(acq: "Acquisition", model: MeasurementModel, seed=0):
 
 def simulate_acquisition(
     robot,
-    T0,
-    Tm,
-    lam,
+    T0=None,
+    Tm=None,
+    lam=None,
     model: MeasurementModel | None = None,
     seed: int | None = 0,
     start_pose=None,
@@ -301,14 +303,21 @@ def simulate_acquisition(
     progress: bool = False,
     swivel_torque=None,
     swivel_friction=None,
+    setpoints=None,
 ) -> Acquisition:
-    """Simulate the acquisition procedure of Sec. 4 on ``robot``.
+    """Simulate the acquisition procedure of Sec. 4 on ``robot``, or one along given set-points.
+
+    The set-points are those of Sec. 4 (:func:`tension_schedule` of T0, Tm, lam) or, with
+    ``setpoints``, any path: the platform follows them in order, quasi-statically (the
+    controller moves linearly from each row to the next), and a measurement set is recorded
+    at every row k >= 1. Everything else (the tension error, the start equilibrium, the
+    continuation, the pulleys' torques and friction, the measurement) is the same.
 
     Parameters
     ----------
     robot : Robot
-    T0, Tm : (n,) start and maximum tensions, N (Tm > T0 > 0).
-    lam : number of measurement sets, a positive multiple of 2n.
+    T0, Tm : (n,) start and maximum tensions, N (Tm > T0 > 0); None with ``setpoints``.
+    lam : number of measurement sets, a positive multiple of 2n; None with ``setpoints``.
     model : optional :class:`MeasurementModel` (default: ideal measurements).
     seed : seed of the measurement model's random draws.
     start_pose : (6,) optional; picks the start equilibrium when T0 has several stable
@@ -326,20 +335,24 @@ def simulate_acquisition(
     swivel_friction : optional (n,) friction torques f_i >= 0 (N m) of the pulleys' hinges: moving
         into a set, pulley i stops short of its balance by f_i (:func:`cdprlib.pulley_torque.friction_torque`),
         or stays where it was when its net torque there is within +-f_i (set by set: ``_with_friction``).
+    setpoints : optional (K + 1, n) tension set-points, N, finite and > 0, K >= 1 (e.g. an
+        acquisition plan, :func:`cdprlib.io.plan.read_plan`): row 0 is the start tensions,
+        rows 1..K the sets, in the order visited; a row may repeat the previous one (the
+        platform keeps its pose). Instead of T0, Tm and lam, which must then be None.
 
     Returns
     -------
     Acquisition
+        Its arrays have K + 1 rows (``lam`` = K with ``setpoints``). Its :meth:`~Acquisition.to_log`
+        is a valid measurement log for K >= 3 (:data:`cdprlib.io.logs.MIN_LAMBDA`).
 
     Raises
     ------
-    ValueError (lam, tensions), AcquisitionError naming k (no unique stable start, a lost
-    or unstable equilibrium).
+    ValueError (lam, tensions, set-points; T0, Tm, lam given with ``setpoints``),
+    AcquisitionError naming k (no unique stable start, a lost or unstable equilibrium).
     """
     model = MeasurementModel() if model is None else model
-    T = tension_schedule(T0, Tm, lam)
-    if T.shape[1] != robot.n:
-        raise ValueError(f"T0 has {T.shape[1]} values, the robot has {robot.n} cables")
+    T = _commanded(robot, T0, Tm, lam, setpoints)
     rng_T = _streams(seed)[0]
     T_act = T.copy()
     if model.tension_std > 0:
@@ -375,6 +388,34 @@ def simulate_acquisition(
         T=T, T_actual=T_act, poses=poses, sigma=sigma, l=l, dl=dl, dsigma=dsigma, margin=margin,
         model=model, seed=seed, swivel_torque=torque, swivel_friction=friction,
     )
+
+
+def _commanded(robot, T0, Tm, lam, setpoints) -> np.ndarray:
+    """The (K + 1, n) commanded set-points, N: ``tension_schedule(T0, Tm, lam)`` or the checked
+    ``setpoints`` (exactly one of the two given); ValueError otherwise."""
+    if setpoints is None:
+        if T0 is None or Tm is None or lam is None:
+            raise ValueError("simulate_acquisition needs T0, Tm and lam (the schedule of Sec. 4) or setpoints")
+        T = tension_schedule(T0, Tm, lam)
+        if T.shape[1] != robot.n:
+            raise ValueError(f"T0 has {T.shape[1]} values, the robot has {robot.n} cables")
+        return T
+    given = [name for name, v in (("T0", T0), ("Tm", Tm), ("lam", lam)) if v is not None]
+    if given:
+        raise ValueError(f"setpoints replace T0, Tm and lam; {', '.join(given)} given too: pass one or the other")
+    try:
+        T = np.array(setpoints, dtype=float, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"setpoints must be an array of numbers, N ({exc})") from None
+    if T.ndim != 2 or T.shape[0] < 2 or T.shape[1] != robot.n:
+        raise ValueError(f"setpoints must have shape (K + 1, n) = (K + 1, {robot.n}) with K >= 1 (the start row "
+                         f"and at least one set), got {T.shape}")
+    bad = ~np.isfinite(T) | ~(T > 0)
+    if bad.any():
+        k, i = (int(x) for x in np.argwhere(bad)[0])
+        raise ValueError(f"setpoints must be finite and > 0 N (a slack cable is not modelled): row k = {k}, "
+                         f"cable {i + 1} is {float(T[k, i])!r}")
+    return T
 
 
 def _with_friction(sigma, plane, kappa, a, b, friction) -> np.ndarray:

@@ -14,6 +14,7 @@ from cdprlib import continuation as contmod
 from cdprlib.continuation import AcquisitionError, follow_equilibria, start_equilibrium
 from cdprlib.noise import MeasurementModel
 from cdprlib.acquisition import simulate_acquisition, tension_schedule
+from cdprlib.io.logs import format_log
 from cdprlib.equilibria import Equilibrium, static_equilibria
 from cdprlib.kinematics import inverse_kinematics
 from cdprlib.statics import wrench_residual
@@ -291,3 +292,58 @@ def test_simulation_rejects_wrong_sizes(robot):
         simulate_acquisition(robot, [40.0, 40.0], [80.0, 80.0], 8)
     with pytest.raises(ValueError, match="multiple of 2n"):
         simulate_acquisition(robot, T0, TM, 10)
+
+
+# ------------------------------------------------------------ explicit set-points (a plan)
+
+_ACQ_ARRAYS = ("T", "T_actual", "poses", "sigma", "l", "dl", "dsigma", "margin")
+
+
+def test_setpoints_of_the_schedule_give_the_same_acquisition(robot):
+    """The set-points of Sec. 4 passed explicitly: every array bit-identical, noise and pulleys included."""
+    kw = dict(model=MeasurementModel(dl_std=1e-4, dsigma_std=1e-3, tension_std=0.5), seed=4,
+              swivel_torque=[0.01, -0.02, 0.0, 0.01, 0.02, 0.0], swivel_friction=[0.005, 0.0, 0.01])
+    a = simulate_acquisition(robot, T0, TM, 12, **kw)
+    b = simulate_acquisition(robot, setpoints=tension_schedule(T0, TM, 12), **kw)
+    for name in _ACQ_ARRAYS:
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert b.lam == 12 and b.truth() == a.truth()
+    assert format_log(b.to_log()) == format_log(a.to_log())
+
+
+def test_setpoints_along_another_path(robot):
+    """Two cables at once, a repeated row, a way back that is not the way out: equilibria at every row."""
+    T = np.array([T0, [55.0, 45.0, 40.0], [55.0, 45.0, 40.0], [70.0, 45.0, 60.0], [40.0, 65.0, 50.0], T0])
+    a = simulate_acquisition(robot, setpoints=T)
+    assert a.lam == 5 and a.poses.shape == (6, 6) and a.dl.shape == (6, 3)
+    np.testing.assert_array_equal(a.T, T)
+    kin = inverse_kinematics(robot, a.poses)
+    assert np.abs(wrench_residual(robot, kin, T)).max() < 1e-8
+    np.testing.assert_array_equal(a.poses[2], a.poses[1])  # a repeated set-point keeps the pose
+    np.testing.assert_allclose(a.poses[5], a.p0, atol=1e-9)  # back at T0: the start pose (unique, stable)
+    assert (a.margin > 0).all() and not a.dl[0].any() and not a.dsigma[0].any()
+    log = a.to_log(source="plan")
+    np.testing.assert_array_equal(log.T, T)
+    np.testing.assert_array_equal(log.dl, a.dl)
+    assert log.lam == 5
+
+
+def test_setpoints_are_checked(robot):
+    good = tension_schedule(T0, TM, 6)
+    with pytest.raises(ValueError, match="setpoints replace T0, Tm and lam; T0, Tm, lam given too"):
+        simulate_acquisition(robot, T0, TM, 6, setpoints=good)
+    with pytest.raises(ValueError, match="setpoints replace T0, Tm and lam; lam given too"):
+        simulate_acquisition(robot, lam=6, setpoints=good)
+    with pytest.raises(ValueError, match="needs T0, Tm and lam"):
+        simulate_acquisition(robot, T0, TM)
+    for bad in (good[:, :2], good[:1], good[0], np.zeros((3, 3, 1))):
+        with pytest.raises(ValueError, match=r"shape \(K \+ 1, n\) = \(K \+ 1, 3\)"):
+            simulate_acquisition(robot, setpoints=bad)
+    for value, where in ((np.nan, "row k = 2, cable 3 is nan"), (-5.0, "row k = 2, cable 3 is -5.0"),
+                         (0.0, "row k = 2, cable 3 is 0.0")):
+        bad = good.copy()
+        bad[2, 2] = value
+        with pytest.raises(ValueError, match=where):
+            simulate_acquisition(robot, setpoints=bad)
+    with pytest.raises(ValueError, match="array of numbers"):
+        simulate_acquisition(robot, setpoints=[[40.0, "x", 40.0], [41.0, 40.0, 40.0]])
