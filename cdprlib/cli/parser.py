@@ -60,7 +60,7 @@ _PRIOR = {key.rpartition(".")[2].partition(":")[0]: value for key, value in LIBR
 #: (-1.2e-05, -inf, -nan, -1.) it takes for options.
 _ARGPARSE_NEGATIVE = re.compile(r"^-\d+$|^-\d*\.\d+$")
 #: Options whose value is a file or folder name, never a number.
-_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex", "--config"})
+_PATH_OPTIONS = frozenset({"--robot", "--log", "--out", "--truth", "--latex", "--config", "--plan"})
 _POSE = ("X", "Y", "Z", "PHI", "THETA", "CHI")
 
 
@@ -153,10 +153,15 @@ def _add_simulate(sub) -> None:
     starts = _C["simulate_acquisition(starts)"]
     sm = sub.add_parser("simulate", help="simulate the acquisition of Sec. 4 and write a measurement log (CSV)")
     sm.add_argument("--robot", required=True, help="robot file (TOML)")
-    sm.add_argument("--T0", required=True, nargs="+", type=float, metavar="T", help="start tensions, N")
-    sm.add_argument("--Tm", required=True, nargs="+", type=float, metavar="T", help="maximum tensions, N")
-    sm.add_argument("--lambda", dest="lam", required=True, type=int_in("lambda", 1, MAX_LAMBDA), metavar="L",
+    sm.add_argument("--T0", nargs="+", type=float, metavar="T", help="start tensions, N (with --Tm and --lambda, "
+                    "unless --plan)")
+    sm.add_argument("--Tm", nargs="+", type=float, metavar="T", help="maximum tensions, N")
+    sm.add_argument("--lambda", dest="lam", type=int_in("lambda", 1, MAX_LAMBDA), metavar="L",
                     help=f"number of measurement sets, a multiple of 2n, at most {MAX_LAMBDA}")
+    sm.add_argument("--plan", metavar="PLAN.csv",
+                    help="the tension set-points to visit instead of the schedule of --T0, --Tm, --lambda: a plan "
+                         "file (cdprlib.io.plan: columns k,T_1..T_n in N, row k = 0 the start, a set measured at "
+                         "every later row)")
     sm.add_argument("--seed", type=_SEED, default=0, help="seed of the measurement errors (default 0)")
     sm.add_argument("--start-pose", nargs=6, type=float, metavar=_POSE,
                     help="picks the start equilibrium when T0 has several stable ones")
@@ -207,6 +212,9 @@ def _add_simulate_stream(sm) -> None:
                     help="irma-log-2025: the load cells' Gaussian noise, N")
     sm.add_argument("--load-cell-offset", nargs="+", type=float, metavar="N",
                     help="irma-log-2025: the load cells' offsets, n values, N (default 0)")
+    sm.add_argument("--incl-offset", nargs=3, type=float, metavar=("ROLL", "PITCH", "YAW"),
+                    help="irma-log-2025: the inclinometer's offsets of roll, pitch and yaw, rad (default 0; the "
+                         "yaw is read relative to the homing part's, so its offset cancels)")
     sm.add_argument("--incl-std", type=float, default=0.0, metavar="RAD",
                     help="irma-log-2025: the inclinometer's Gaussian noise, rad")
     sm.add_argument("--yaw-drift", type=float, default=0.0, metavar="RAD/S",
