@@ -46,7 +46,7 @@ def _read(args, robot):
     return log, kept
 
 
-def _noise(args, floor=None, sensors=()):
+def declared_noise(args, floor=None, sensors=()):
     """The declared noise of ``--sigma-*``, or of ``--noise from-repeats`` (the ``floor`` of the log
     for its ``sensors`` in the fit), a MeasurementModel, or None; CLIError for bad values, for
     conflicting options, and when the floor cannot be measured for a sensor of the fit (why)."""
@@ -158,7 +158,7 @@ def _plausible(args):
                          _limit)
 
 
-def _prior(args):
+def prior_values(args):
     """{group: std or None} of ``--prior GROUP=STD`` (``none`` for no prior), or None."""
     if not args.prior:
         return None
@@ -275,7 +275,7 @@ def cmd_calibrate(args) -> int:
     start = None if args.start_pose is None else floats(args.start_pose, "--start-pose", 6)
     print(f"cdpr calibrate: {args.log}: n = {log.n}, lambda = {log.lam}", file=sys.stderr)
     floor = _floor(args, log)
-    noise = _noise(args, floor, _fit_sensors(args, log))
+    noise = declared_noise(args, floor, _fit_sensors(args, log))
     floor_json = None if floor is None else floor.to_dict()
     if not (math.isfinite(args.loss_scale) and args.loss_scale >= LOSS_SCALE_MIN):
         raise CLIError(f"--loss-scale must be a finite number >= {LOSS_SCALE_MIN:g} (standard deviations of the noise; "
@@ -286,7 +286,7 @@ def cmd_calibrate(args) -> int:
                         f_scale=args.loss_scale,
                         progress=sys.stderr.isatty() if args.progress is None else args.progress,
                         sensors=args.sensors, estimate=args.estimate or (), equilibrium_std=args.sigma_equilibrium,
-                        plausible=_plausible(args), prior=_prior(args))
+                        plausible=_plausible(args), prior=prior_values(args))
     except SearchError as exc:  # no answer, not bad input: exit 1, and the JSON says why
         print(f"cdpr calibrate: NO ANSWER: {exc}", file=sys.stderr)
         if args.json:
@@ -374,7 +374,7 @@ def cmd_check_log(args) -> int:
     print(f"cdpr check-log: {args.log}: n = {log.n}, lambda = {log.lam}: refitting every labelling of the cables",
           file=sys.stderr)
     check = wiring_check(robot, log, factor=args.factor, guess=args.guess, start_pose=start, seed=args.seed,
-                         noise=_noise(args), progress=sys.stderr.isatty() if args.progress is None else args.progress)
+                         noise=declared_noise(args), progress=sys.stderr.isatty() if args.progress is None else args.progress)
     own = check.as_logged
     if args.json:
         print_json(check.to_json())

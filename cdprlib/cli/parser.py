@@ -21,6 +21,7 @@ from .common import FGS_MAX_RESIDUAL, FGS_TOL, MAX_LAMBDA, MAX_STARTS
 from .derive import cmd_derive
 from .imports import cmd_import_log, cmd_import_robot
 from .model import cmd_fgs, cmd_ik, cmd_static
+from .plan import cmd_plan
 from .simulate import cmd_simulate
 
 __all__ = ["LIBRARY_CHOICES", "build_parser", "int_in", "positional_negatives"]
@@ -313,8 +314,8 @@ def _add_calibrate_groups(ca) -> None:
                          "check model_uncertainty (exit 3) when it dominates p0_std. For real logs: a few refits")
 
 
-def _add_calibrate_noise(ca) -> None:
-    """The options of the declared noise: ``--sigma-*``, or ``--noise from-repeats`` (the log's noise floor)."""
+def _add_sigmas(ca) -> None:
+    """The declared noise of each sensor, ``--sigma-*`` (calibrate's and plan's)."""
     ca.add_argument("--sigma-length", type=float, metavar="M",
                     help="declared noise (std) of each cable-length increment, m: weights the fit, standardizes "
                          "the residuals and gives the uncertainty (with --sigma-swivel)")
@@ -329,6 +330,59 @@ def _add_calibrate_noise(ca) -> None:
                     help="declared noise (std) of each inclinometer angle (sensor 'inclinometer'), rad")
     ca.add_argument("--sigma-load-cell", type=float, metavar="N",
                     help="declared noise (std) of each load-cell reading (sensor 'load-cell'), N")
+
+
+def _add_plan(sub) -> None:
+    pl = sub.add_parser("plan", help="plan the acquisition: safe set-points that reach a p0 target in few sets",
+                        description="Choose tension set-points, one after the other, until the predicted std of the "
+                        "start pose meets --target-p0-std (cdprlib.planning): each a stable equilibrium reached by "
+                        "continuation from the previous one, within the tension limits, clear of the swivel axes and "
+                        "inside the box. Exit 0: the target is met (or, with --log, the next set-point is proposed or "
+                        "the acquisition can stop); 3: the plan or proposal is written but the target cannot be met "
+                        "within the limits (the report gives the best std reached); 1: no safe plan can start; "
+                        "2: bad input.")
+    pl.add_argument("--robot", required=True, help="robot file (TOML)")
+    pl.add_argument("--T0", nargs="+", type=float, metavar="T", help="start tensions, N (with --log: the log's)")
+    pl.add_argument("--tension-min", nargs="+", type=float, required=True, metavar="T",
+                    help="the lowest tension of each cable, N (one value for all)")
+    pl.add_argument("--tension-max", nargs="+", type=float, required=True, metavar="T",
+                    help="the highest tension of each cable, N (one value for all)")
+    pl.add_argument("--box", nargs=6, type=float, metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
+                    help="the workspace box of the platform's reference point, base frame, m")
+    pl.add_argument("--min-clearance", type=float, default=10.0, metavar="DEG",
+                    help="the smallest angle between a cable and its swivel axis, deg (default 10)")
+    pl.add_argument("--target-p0-std", nargs=2, type=float, required=True, metavar=("M", "RAD"),
+                    help="the largest std of a position coordinate (m) and of an angle (rad) of p0")
+    pl.add_argument("--sensors", metavar="LIST", default="swivel,length",
+                    help="the calibration's sensors, among swivel, length, accelerometer, tension (default "
+                         "swivel,length)")
+    pl.add_argument("--estimate", metavar="LIST", help="parameter groups the calibration will estimate")
+    pl.add_argument("--prior", action="append", metavar="GROUP=STD", help="as calibrate's")
+    _add_sigmas(pl)
+    pl.add_argument("--settle-s", type=float, default=4.0, metavar="S", help="seconds to settle per set (default 4)")
+    pl.add_argument("--s-per-newton", type=float, default=0.05, metavar="S",
+                    help="seconds per newton of the largest tension change of a move (default 0.05)")
+    pl.add_argument("--max-sets", type=int_in("max-sets", 1, MAX_LAMBDA), default=120, metavar="K",
+                    help="the largest number of sets (default 120)")
+    pl.add_argument("--candidates", type=int_in("candidates", 0, 100000), default=300, metavar="C",
+                    help="random candidate set-points (default 300; the box's corners and the one-cable set-points "
+                         "are always candidates)")
+    pl.add_argument("--seed", type=_SEED, default=0, help="seed of the random candidates (default 0)")
+    pl.add_argument("--start-pose", nargs=6, type=float, metavar=_POSE,
+                    help="picks the start equilibrium when T0 has several stable ones")
+    pl.add_argument("--log", metavar="PARTIAL.csv",
+                    help="sequential mode: the sets measured so far (a measurement log in N); propose the next "
+                         "set-point, or say that the target is met and the acquisition can stop")
+    pl.add_argument("--out", metavar="PLAN.csv",
+                    help="the plan file to write (k,T_1..T_n; with --log: the log's set-points and the next one)")
+    pl.add_argument("--report", metavar="REPORT.json", help="the report file to write (JSON)")
+    pl.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    pl.set_defaults(func=cmd_plan, noise=None)
+
+
+def _add_calibrate_noise(ca) -> None:
+    """The options of the declared noise: ``--sigma-*``, or ``--noise from-repeats`` (the log's noise floor)."""
+    _add_sigmas(ca)
     ca.add_argument("--sigma-equilibrium", type=float, metavar="N",
                     help="with the declared noise: the tolerance of the equilibrium rows (Eq. 13; N for a force "
                          "row, N m for a moment row), whose weight is its inverse (default "
@@ -488,6 +542,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     _add_model_commands(sub)
     _add_simulate(sub)
+    _add_plan(sub)
     _add_calibrate(sub)
     _add_imports(sub)
     return p

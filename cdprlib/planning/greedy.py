@@ -49,7 +49,7 @@ from ..noise import MeasurementModel, row_std
 from .information import design_model, selection_covariance
 from .setpoints import SafetyLimits, candidate_equilibria, candidate_pool, check_poses, move
 
-__all__ = ["Target", "TimeModel", "Plan", "PlanError", "plan_acquisition", "MAX_SETS", "TRIES"]
+__all__ = ["Target", "TimeModel", "Plan", "PlanningError", "plan_acquisition", "MAX_SETS", "TRIES"]
 
 #: The default largest number of sets of a plan.
 MAX_SETS = 120
@@ -57,7 +57,7 @@ MAX_SETS = 120
 TRIES = 40
 
 
-class PlanError(ValueError):
+class PlanningError(ValueError):
     """No plan can start: the start is unsafe or not unique, or no candidate set-point is safe."""
 
 
@@ -148,7 +148,7 @@ class Plan:
             "met": self.met, "reason": self.reason,
             "p0_predicted": v(self.poses[0]), "p0_std": v(self.std_p0), "p0_bias": v(self.bias_p0),
             "p0_rmse": v(self.rmse_p0),
-            "ratio_to_target": float(np.max(self.rmse_p0 / self.target.scale)),
+            "ratio_to_target": v([np.max(self.rmse_p0 / self.target.scale)])[0],
             "acquisition_time_s": self.seconds,
             "min_swivel_clearance_rad": float(self.clearances.min()) if self.clearances.size else None,
             "min_stability_margin": float(self.margins.min()) if self.margins.size else None,
@@ -166,20 +166,20 @@ def _score(dm, S, Om, cand, scale, ridge) -> np.ndarray:
 
 
 def _start(robot, T0, limits, start_pose):
-    """(T0 (n,), p0 (6,)): the checked start tensions and the start pose; PlanError when unsafe."""
+    """(T0 (n,), p0 (6,)): the checked start tensions and the start pose; PlanningError when unsafe."""
     T0 = tension_vector(T0, "T0", robot.n)
     if not limits.holds_tensions(T0):
-        raise PlanError(f"T0 = {T0.tolist()} N is outside the tension limits")
+        raise PlanningError(f"T0 = {T0.tolist()} N is outside the tension limits")
     try:
         p0 = start_equilibrium(robot, T0, start_pose=start_pose)
     except (AcquisitionError, ValueError) as exc:
-        raise PlanError(f"no unique stable start pose at T0: {exc}") from None
+        raise PlanningError(f"no unique stable start pose at T0: {exc}") from None
     clear, inside, c = check_poses(robot, p0, limits)
     if not clear[0]:
-        raise PlanError(f"at the start pose a cable is {math.degrees(c[0]):.3g} deg from its swivel axis "
+        raise PlanningError(f"at the start pose a cable is {math.degrees(c[0]):.3g} deg from its swivel axis "
                         f"(limit {math.degrees(limits.min_clearance):.3g} deg)")
     if not inside[0]:
-        raise PlanError(f"the start pose {np.round(p0[:3], 4).tolist()} m is outside the box")
+        raise PlanningError(f"the start pose {np.round(p0[:3], 4).tolist()} m is outside the box")
     return T0, p0
 
 
@@ -192,7 +192,7 @@ def _measured_path(robot, T0, p0, measured, limits):
     try:
         poses, margin = follow_equilibria(robot, np.vstack([T0, T]), p0, what="measured set-point")
     except AcquisitionError as exc:
-        raise PlanError(f"the measured set-points cannot be followed from the start: {exc}") from None
+        raise PlanningError(f"the measured set-points cannot be followed from the start: {exc}") from None
     return T, poses[1:], margin[1:], check_poses(robot, poses[1:], limits)[2]
 
 
@@ -279,7 +279,7 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
 
     Returns
     -------
-    Plan. Raises PlanError when no plan can start (unsafe or ambiguous start, no safe
+    Plan. Raises PlanningError when no plan can start (unsafe or ambiguous start, no safe
     candidate), ValueError for bad arguments.
     """
     if isinstance(max_sets, bool) or not isinstance(max_sets, (int, np.integer)) or max_sets < 1:
@@ -292,7 +292,7 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     clear, inside, _ = check_poses(robot, np.where(ok[:, None], poses, p0[None, :]), limits)
     safe = ok & clear & inside
     if not safe.any():
-        raise PlanError(f"none of the {pool.shape[0]} candidate set-points is safe at its own equilibrium")
+        raise PlanningError(f"none of the {pool.shape[0]} candidate set-points is safe at its own equilibrium")
     k0 = T_meas.shape[0]
     pool, poses = np.vstack([T_meas, pool[safe]]), np.vstack([P_meas, poses[safe]])
     calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
@@ -316,6 +316,10 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     met = bool(chosen) and bool((rmse <= target.scale).all())
     if not met and reason == "target met":
         reason = "the target is met by the std alone, not with the bias"
+    bound = dm.whole.std_p0 / target.scale
+    if not met and max_new is None and not (bound <= 1.0).all():
+        reason = (f"{reason}: the target cannot be met within the limits; with every one of the {int(safe.sum())} safe "
+                  f"candidates once the std would be {float(np.nanmax(bound)):.3g} times the target")
     return Plan(T=T, poses=np.vstack([p0, poses[chosen]]), measured=k0, target=target, cov_p0=cov, std_p0=std,
                 bias_p0=bias, rmse_p0=rmse, met=met, reason=reason, margins=np.asarray(state["margins"], float),
                 clearances=np.asarray(state["clearances"], float), seconds=time_model.seconds(T),
