@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..continuation import AcquisitionError, follow_equilibria, start_equilibrium, tension_vector
-from ..noise import MeasurementModel, row_std
+from ..noise import MeasurementModel
 from .information import design_model, selection_covariance
 from .setpoints import SafetyLimits, candidate_equilibria, candidate_pool, check_poses, move
 

@@ -131,37 +131,50 @@ def candidate_pool(T0, limits: SafetyLimits, *, levels: int = 6, random: int = 3
     return pool[~np.all(np.abs(pool - T0) <= 1e-12, axis=1)]
 
 
-def candidate_equilibria(robot, T0, p0, pool, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+def candidate_equilibria(robot, T0, p0, pool, tol: float = 1e-10, max_halvings: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """The equilibrium of each candidate set-point, reached from the start: (poses (C, 6), ok (C,)).
 
-    One batched solve of Eq. (9) (:func:`cdprlib.equilibria.solve_static`) from the
-    first-order prediction from p0 (the start pose, at T0), accepted as the continuation
-    accepts a step (converged, and within half the predicted step of the prediction) and
-    when stable under tension control; else the continuation along the straight move from
-    T0 (:func:`cdprlib.continuation.follow_equilibria`). ``ok`` is False where neither
-    reaches a stable equilibrium (a fold on the way: the set-point is not reachable).
+    All the candidates move together along their straight moves from T0 (a batched
+    continuation): each takes steps of its own size, 1/:data:`SUBSTEPS` of its move at first,
+    each step a first-order prediction (:func:`cdprlib.continuation.tangent_step`) and a solve
+    of Eq. (9) (:func:`cdprlib.equilibria.solve_static`, one batched call for all the
+    candidates at each round), accepted as the continuation accepts one
+    (:func:`cdprlib.continuation.accepted_step`). A refused step is halved, an accepted one
+    doubles the next (up to the first size), as in :func:`cdprlib.continuation.follow_equilibria`;
+    a candidate that needs a step below 2^-max_halvings of the first is lost (a fold on
+    the way: the set-point is not reachable from the start). Every end pose is checked
+    stable under tension control; ``ok`` is False (and the pose NaN) where none is reached.
     """
     pool = np.asarray(pool, float)
-    p0 = np.asarray(p0, float)
     T0 = np.asarray(T0, float)
-    start = np.broadcast_to(p0, pool.shape[:1] + (6,))
-    dp = tangent_step(robot, start, np.broadcast_to(T0, pool.shape), pool)
-    pred = start + dp
-    sol = solve_static(robot, pool, pred, tol=tol)
-    ok = accepted_step(sol, pred, dp) & np.isfinite(sol.poses).all(-1)
-    poses = sol.poses.copy()
-    if ok.any():
-        idx = np.flatnonzero(ok)
-        for i, T in zip(idx, pool[idx]):
-            ok[i] = bool(stability(robot, poses[i][None, :], T)[2][0])
-    for i in np.flatnonzero(~ok):
-        try:
-            path = T0[None, :] + np.linspace(0.0, 1.0, SUBSTEPS + 1)[:, None] * (pool[i] - T0)[None, :]
-            poses[i] = follow_equilibria(robot, path, p0, tol=tol)[0][-1]
-            ok[i] = True
-        except (AcquisitionError, KinematicsError, np.linalg.LinAlgError):
-            poses[i] = np.nan
-    return poses, ok
+    C = pool.shape[0]
+    P = np.broadcast_to(np.asarray(p0, float), (C, 6)).copy()
+    t = np.zeros(C)
+    h0 = 1.0 / SUBSTEPS
+    h = np.full(C, h0)
+    lost = np.zeros(C, bool)
+    dT = pool - T0[None, :]
+    while True:
+        idx = np.flatnonzero((t < 1.0) & ~lost)
+        if idx.size == 0:
+            break
+        t_to = np.minimum(t[idx] + h[idx], 1.0)
+        T_from = T0[None, :] + t[idx, None] * dT[idx]
+        T_to = T0[None, :] + t_to[:, None] * dT[idx]
+        dp = tangent_step(robot, P[idx], T_from, T_to)
+        pred = P[idx] + dp
+        sol = solve_static(robot, T_to, pred, tol=tol)
+        good = accepted_step(sol, pred, dp) & np.isfinite(sol.poses).all(-1)
+        P[idx[good]], t[idx[good]] = sol.poses[good], t_to[good]
+        h[idx[good]] = np.minimum(2.0 * h[idx[good]], h0)
+        h[idx[~good]] *= 0.5
+        lost[idx[~good]] = h[idx[~good]] < h0 * 2.0 ** -max_halvings
+    ok = ~lost
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        ok[idx] = stability(robot, P[idx], pool[idx])[2]  # T (B, n): each pose under its own set-point
+    P[~ok] = np.nan
+    return P, ok
 
 
 def check_poses(robot, poses, limits: SafetyLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

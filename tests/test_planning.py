@@ -1,0 +1,207 @@
+"""The acquisition planner (cdprlib.planning): its predictions against direct computations, and its safety checks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cdprlib.acquisition import simulate_acquisition, tension_schedule
+from cdprlib.calibration import calibrate
+from cdprlib.calibration.evidence.covariance import shared_covariance
+from cdprlib.continuation import follow_equilibria, start_equilibrium
+from cdprlib.noise import MeasurementModel
+from cdprlib.planning import (PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria, candidate_pool,
+                              check_poses, design_model, move, plan_acquisition, set_information)
+
+NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
+T0 = np.array([40.0, 40.0, 40.0])
+
+
+@pytest.fixture(scope="module")
+def paper_plan(paper_robot):
+    limits = SafetyLimits.make(3, 40.0, 80.0)
+    return plan_acquisition(paper_robot, T0, limits, NOISE, Target(1.5e-3, 1.5e-3), random=60)
+
+
+def _verify_safe(robot, plan, limits):
+    """An independent check of a plan: the set-points followed one after the other by the
+    sequential continuation (the simulator's path), each pose stable, clear and in the box."""
+    acq = simulate_acquisition(robot, setpoints=plan.T)
+    assert np.abs(acq.poses - plan.poses).max() < 1e-7
+    assert (acq.margin[1:] > 0).all()
+    assert limits.holds_tensions(plan.T).all()
+    clear, inside, _ = check_poses(robot, acq.poses, limits)
+    assert clear.all() and inside.all()
+    # every straight move, refined: the poses along each one clear and inside too
+    for a, b in zip(plan.T[:-1], plan.T[1:]):
+        path = a[None, :] + np.linspace(0, 1, 9)[:, None] * (b - a)[None, :]
+        poses, margin = follow_equilibria(robot, path, acq.poses[np.flatnonzero((plan.T == a).all(1))[0]])
+        c2, i2, _ = check_poses(robot, poses, limits)
+        assert c2.all() and i2.all() and (margin > 0).all()
+
+
+def test_set_information_sums_to_the_calibration_covariance(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    T = tension_schedule(T0, 2 * T0, 12)
+    P, _ = follow_equilibria(paper_robot, T, p0)
+    dm = design_model(paper_robot, T0, p0, T[1:], P[1:], NOISE)
+    # the sum of the per-set terms is the one covariance path's S and covariance
+    cov_s, S = shared_covariance(dm.A, dm.B, dm.whole.row_std)
+    S_k, Om_k = set_information(dm.A, dm.B, dm.whole.row_std)
+    np.testing.assert_allclose(S_k.sum(0), S, rtol=1e-10, atol=1e-12 * np.abs(S).max())
+    np.testing.assert_allclose(dm.covariance(np.arange(12)), dm.whole.cov_p0, rtol=1e-8,
+                               atol=1e-10 * np.abs(dm.whole.cov_p0).max())
+
+
+def test_plan_prediction_matches_the_calibration_of_its_log(paper_robot, paper_plan):
+    """The report's p0 std is what calibrate reports for the plan's own (simulated) log."""
+    acq = simulate_acquisition(paper_robot, setpoints=paper_plan.T)
+    res = calibrate(paper_robot, acq.to_log(), noise=NOISE)
+    np.testing.assert_allclose(paper_plan.rmse_p0, res.p0_std, rtol=1e-6)  # std and bias in quadrature, as calibrate reports
+    rep = paper_plan.report()
+    assert rep["sets"] == paper_plan.T.shape[0] - 1
+    assert rep["met"] is True and rep["reason"] == "target met"
+    assert max(rep["p0_rmse"]) <= 1.5e-3
+    np.testing.assert_allclose(rep["acquisition_time_s"], TimeModel().seconds(paper_plan.T))
+    steps = np.abs(np.diff(paper_plan.T, axis=0)).max(1)
+    assert rep["acquisition_time_s"] == pytest.approx(4.0 * steps.size + 0.05 * steps.sum())
+    assert rep["tension_range_N"][0] == pytest.approx(paper_plan.T[1:].min(0).tolist())
+    assert rep["min_swivel_clearance_rad"] == pytest.approx(paper_plan.clearances.min())
+
+
+def test_plan_is_safe_by_an_independent_check(paper_robot, paper_plan):
+    _verify_safe(paper_robot, paper_plan, SafetyLimits.make(3, 40.0, 80.0))
+
+
+def test_no_repeated_setpoint(paper_plan):
+    T = np.round(paper_plan.T[1:], 9)
+    assert len(np.unique(T, axis=0)) == T.shape[0]
+
+
+def test_box_reroutes_the_plan(paper_robot):
+    """A box whose face cuts through the candidates' poses: the plan keeps inside it."""
+    p0 = start_equilibrium(paper_robot, T0)
+    free = SafetyLimits.make(3, 40.0, 80.0)
+    pool = candidate_pool(T0, free, random=60)
+    poses, ok = candidate_equilibria(paper_robot, T0, p0, pool)
+    lo, hi = np.full(3, -50.0), np.full(3, 50.0)
+    med = np.median(poses[ok, 0])
+    if med > p0[0]:
+        hi[0] = max(med, p0[0] + 1e-3)  # a face through the middle of the candidates, the start inside
+    else:
+        lo[0] = min(med, p0[0] - 1e-3)
+    limits = SafetyLimits.make(3, 40.0, 80.0, box=(lo, hi))
+    plan = plan_acquisition(paper_robot, T0, limits, NOISE, Target(1.5e-3, 1.5e-3), random=60, max_sets=40)
+    assert plan.pool_safe < 0.8 * plan.pool_size  # a good part of the candidates is outside
+    _verify_safe(paper_robot, plan, limits)
+
+
+def test_start_outside_the_box_or_too_close_to_an_axis_is_refused(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    box = (p0[:3] + 0.1, p0[:3] + 0.2)
+    with pytest.raises(PlanningError, match="outside the box"):
+        plan_acquisition(paper_robot, T0, SafetyLimits.make(3, 40, 80, box=box), NOISE, Target(1e-3, 1e-3))
+    with pytest.raises(PlanningError, match="swivel axis"):
+        plan_acquisition(paper_robot, T0, SafetyLimits.make(3, 40, 80, min_clearance=math.radians(85)), NOISE,
+                         Target(1e-3, 1e-3))
+    with pytest.raises(PlanningError, match="outside the tension limits"):
+        plan_acquisition(paper_robot, T0, SafetyLimits.make(3, 45, 80), NOISE, Target(1e-3, 1e-3))
+
+
+def test_clearance_limit_is_kept(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    c0 = check_poses(paper_robot, p0, SafetyLimits.make(3, 40, 80))[2][0]
+    limits = SafetyLimits.make(3, 40.0, 80.0, min_clearance=c0 - math.radians(1.0))
+    plan = plan_acquisition(paper_robot, T0, limits, NOISE, Target(3e-3, 3e-3), random=60, max_sets=30)
+    assert plan.pool_safe < plan.pool_size
+    assert (plan.clearances >= limits.min_clearance).all()
+    _verify_safe(paper_robot, plan, limits)
+
+
+def test_slack_or_inverted_limits_are_refused():
+    with pytest.raises(ValueError):
+        SafetyLimits.make(3, 0.0, 80.0)  # a slack cable
+    with pytest.raises(ValueError):
+        SafetyLimits.make(3, -5.0, 80.0)
+    with pytest.raises(ValueError, match="must exceed"):
+        SafetyLimits.make(3, 80.0, 40.0)
+    with pytest.raises(ValueError):
+        SafetyLimits.make(3, 40.0, 80.0, box=([0, 0, 0], [0, 1, 1]))
+    with pytest.raises(ValueError):
+        Target(0.0, 1e-3)
+    with pytest.raises(ValueError):
+        Target(1e-3, float("nan"))
+
+
+def test_move_refuses_a_jump_an_ambiguous_end_and_tensions_out_of_limits(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    wide = SafetyLimits.make(3, 0.5, 400.0)
+    # out of the limits
+    assert not move(paper_robot, T0, p0, np.array([40.0, 40.0, 90.0]), SafetyLimits.make(3, 40, 80)).ok
+    # an end pose other than the set-point's own: ambiguous
+    mv = move(paper_robot, T0, p0, np.array([60.0, 40.0, 40.0]), wide, expected=p0)
+    assert not mv.ok and "ambiguous" in mv.reason
+    # a set-point whose equilibrium is lost on the way (a fold: the platform would jump)
+    mv = move(paper_robot, T0, p0, np.array([0.5, 400.0, 0.5]), SafetyLimits.make(3, 0.5, 400.0, min_clearance=0.0))
+    assert not mv.ok and "jump" in mv.reason and np.isnan(mv.pose).all()
+
+
+def test_plan_routes_around_unreachable_setpoints(paper_robot):
+    """With limits so wide that many set-points lose the equilibrium, the plan uses only reachable ones."""
+    limits = SafetyLimits.make(3, 5.0, 400.0, min_clearance=0.0)
+    plan = plan_acquisition(paper_robot, T0, limits, NOISE, Target(1.5e-3, 1.5e-3), random=60, max_sets=30)
+    assert plan.pool_safe < plan.pool_size
+    _verify_safe(paper_robot, plan, limits)
+
+
+def test_unreachable_candidates_are_dropped(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    wide = SafetyLimits.make(3, 0.5, 400.0)
+    pool = candidate_pool(T0, wide, random=20)
+    poses, ok = candidate_equilibria(paper_robot, T0, p0, pool)
+    assert ok.any()
+    assert np.isnan(poses[~ok]).all()
+    # each reachable one is reached by the continuation along its straight move
+    for i in np.flatnonzero(ok)[:5]:
+        path = T0[None, :] + np.linspace(0, 1, 5)[:, None] * (pool[i] - T0)[None, :]
+        np.testing.assert_allclose(follow_equilibria(paper_robot, path, p0)[0][-1], poses[i], atol=1e-8)
+
+
+def test_unmeetable_target_says_so_with_the_best_std(paper_robot):
+    limits = SafetyLimits.make(3, 40.0, 80.0)
+    plan = plan_acquisition(paper_robot, T0, limits, NOISE, Target(1e-6, 1e-6), random=40, max_sets=10)
+    assert not plan.met
+    assert "cannot be met within the limits" in plan.reason
+    rep = plan.report()
+    assert all(v > 1e-6 for v in rep["pool"]["p0_std_all_safe"][:3])
+    assert rep["sets"] == 10
+
+
+def test_sequential_continues_a_measured_acquisition(paper_robot):
+    limits = SafetyLimits.make(3, 40.0, 80.0)
+    acq = simulate_acquisition(paper_robot, T0, 2 * T0, 12)
+    nxt = plan_acquisition(paper_robot, T0, limits, NOISE, Target(1e-4, 1e-4), measured=acq.T[1:], max_new=1)
+    assert nxt.measured == 12 and nxt.sets == 13
+    np.testing.assert_array_equal(nxt.T[:13], acq.T)
+    assert "proposed" in nxt.reason
+    done = plan_acquisition(paper_robot, T0, limits, NOISE, Target(1.0, 1.0), measured=acq.T[1:], max_new=1)
+    assert done.met and done.sets == 12
+
+
+def test_estimated_group_changes_the_plan(paper_robot):
+    """With winch-scale estimated, the same target needs more sets (or is not met)."""
+    limits = SafetyLimits.make(3, 40.0, 80.0)
+    base = plan_acquisition(paper_robot, T0, limits, NOISE, Target(2e-3, 2e-3), random=40, max_sets=60)
+    ws = plan_acquisition(paper_robot, T0, limits, NOISE, Target(2e-3, 2e-3), random=40, max_sets=60,
+                          estimate=("winch-scale",))
+    assert base.met
+    assert ws.sets > base.sets or not ws.met
+    assert np.all(ws.std_p0 >= 0)
+
+
+def test_bad_sensors_refused(paper_robot):
+    with pytest.raises(ValueError, match="sensors"):
+        plan_acquisition(paper_robot, T0, SafetyLimits.make(3, 40, 80), NOISE, Target(1e-3, 1e-3),
+                         sensors=("swivel", "inclinometer"))
