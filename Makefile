@@ -16,7 +16,9 @@
 #                 bench-startup` experiments/bench_startup.py --write (the `cdpr`
 #                 command's startup as whole processes, see below), `make bench-search`
 #                 experiments/bench_search_random.py (the tension-free search on random
-#                 robots at lambda = 60; a few minutes)
+#                 robots at lambda = 60; a few minutes), `make bench-plan`
+#                 experiments/bench_plan.py --write (the planner's next set-point after
+#                 60 measured sets, in process and as a whole `cdpr plan` process)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -49,7 +51,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search irma2025 clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search bench-plan irma2025 clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -172,6 +174,13 @@ $(eval $(call result,real_robot_study,real_robot_variants.csv real_robot_residua
 $(eval $(call result,sensors_study,sensors_identifiability.csv sensors_virtual_prototype.csv \
   sensors_real_robot.csv sensors_study.meta.json,$(ROBOT) $(PAPER) $(REAL)/grab33.toml $(REAL)/grab33_log.csv))
 
+# SIMULATED: the acquisition planned against a p0 target (cdprlib.planning) beside the schedule of
+# Sec. 4, each checked by 200 noisy simulations, on the paper robot, the 4-cable example and the
+# GRAB geometry; the sequential mode, the criteria, a parameter group, and random robots of
+# 2 to 5 cables (about 15 min)
+$(eval $(call result,planning_study,planning_study.csv planning_study.json planning_study.meta.json,\
+  $(ROBOT) $(EXAMPLE) $(REAL)/grab33.toml))
+
 # Measurements, not derived results: the timings of experiments/bench_calibration.py (the
 # lambda-sweep chapter shows them as "another moment, on a less loaded machine"). They
 # describe the machine at one moment as much as the code, so a code change does not
@@ -193,9 +202,16 @@ MEASURED_STARTUP := $(R)/bench_startup.csv $(R)/bench_startup.meta.json
 $(MEASURED_STARTUP) &: | $(STAMP)
 	$(VPY) experiments/bench_startup.py --write
 
+# And for the planner's sequential mode (the next set-point after 60 measured sets, as a library
+# call and as a whole `cdpr plan --log` process; about half a minute): made when missing,
+# measured again with `make bench-plan`.
+MEASURED_PLAN := $(R)/bench_plan.json $(R)/bench_plan.meta.json
+$(MEASURED_PLAN) &: | $(STAMP)
+	$(VPY) experiments/bench_plan.py --write
+
 # Tracked files: never deleted by make, even when their recipe fails or is interrupted
 # (the scripts write atomically; derive_check.py writes its files on failure on purpose).
-.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(MEASURED_STARTUP) $(CONVERTED)
+.PRECIOUS: $(RESULTS) $(MEASURED) $(MEASURED_GUESS) $(MEASURED_STARTUP) $(MEASURED_PLAN) $(CONVERTED)
 
 results: $(RESULTS) $(CONVERTED)
 
@@ -321,6 +337,9 @@ bench-startup: venv
 
 bench-search: venv
 	$(VPY) experiments/bench_search_random.py
+
+bench-plan: venv
+	$(VPY) experiments/bench_plan.py --write
 
 clean:
 	rm -rf $(BOOK_OUT) .pytest_cache .hypothesis *.egg-info $(DEPS_MK)

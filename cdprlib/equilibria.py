@@ -233,7 +233,8 @@ def _field_names(cls) -> tuple[str, ...]:
 
 
 def stability(robot, poses, T, tol: float = 1e-9):
-    """Stability of equilibria (module docstring) at ``poses`` (B, 6) under tensions T (n,).
+    """Stability of equilibria (module docstring) at ``poses`` (B, 6) under tensions T (n,), or
+    T (B, n): each pose under its own tensions.
 
     Returns
     -------

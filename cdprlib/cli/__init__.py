@@ -17,6 +17,7 @@ subcommand writes are never one of its inputs, and each is written atomically
 * :mod:`cdprlib.cli.model` - ``ik``, ``static``, ``fgs``;
 * :mod:`cdprlib.cli.derive` - ``derive``;
 * :mod:`cdprlib.cli.simulate` - ``simulate``;
+* :mod:`cdprlib.cli.plan` - ``plan``;
 * :mod:`cdprlib.cli.calibrate` - ``calibrate``;
 * :mod:`cdprlib.cli.imports` - ``import-robot``, ``import-log``.
 """

@@ -51,6 +51,11 @@ LIBRARY_CHOICES = {
     "cdprlib.calibration.blocks.swivel_friction:PRIOR": 0.03,
     "cdprlib.calibration.evidence.noise_floor:REPEAT_TOL": 1e-4,
     "cdprlib.calibration.evidence.noise_floor:MIN_DOF": 2,
+    "cdprlib.planning.greedy:MAX_SETS": 120,
+    "cdprlib.planning.greedy:plan_acquisition(random)": 300,
+    "cdprlib.planning.greedy:TimeModel(settle_s)": 4.0,
+    "cdprlib.planning.greedy:TimeModel(s_per_newton)": 0.05,
+    "cdprlib.planning.setpoints:MIN_CLEARANCE": 0.17453292519943295,
 }
 _C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items() if not key.endswith(":PRIOR")}
 #: The groups' default priors, by module name.
@@ -349,8 +354,9 @@ def _add_plan(sub) -> None:
                     help="the highest tension of each cable, N (one value for all)")
     pl.add_argument("--box", nargs=6, type=float, metavar=("XMIN", "YMIN", "ZMIN", "XMAX", "YMAX", "ZMAX"),
                     help="the workspace box of the platform's reference point, base frame, m")
-    pl.add_argument("--min-clearance", type=float, default=10.0, metavar="DEG",
-                    help="the smallest angle between a cable and its swivel axis, deg (default 10)")
+    clearance = round(_C["MIN_CLEARANCE"] * 180.0 / 3.141592653589793, 9)
+    pl.add_argument("--min-clearance", type=float, default=clearance, metavar="DEG",
+                    help=f"the smallest angle between a cable and its swivel axis, deg (default {clearance:g})")
     pl.add_argument("--target-p0-std", nargs=2, type=float, required=True, metavar=("M", "RAD"),
                     help="the largest std of a position coordinate (m) and of an angle (rad) of p0")
     pl.add_argument("--sensors", metavar="LIST", default="swivel,length",
@@ -359,14 +365,16 @@ def _add_plan(sub) -> None:
     pl.add_argument("--estimate", metavar="LIST", help="parameter groups the calibration will estimate")
     pl.add_argument("--prior", action="append", metavar="GROUP=STD", help="as calibrate's")
     _add_sigmas(pl)
-    pl.add_argument("--settle-s", type=float, default=4.0, metavar="S", help="seconds to settle per set (default 4)")
-    pl.add_argument("--s-per-newton", type=float, default=0.05, metavar="S",
-                    help="seconds per newton of the largest tension change of a move (default 0.05)")
-    pl.add_argument("--max-sets", type=int_in("max-sets", 1, MAX_LAMBDA), default=120, metavar="K",
-                    help="the largest number of sets (default 120)")
-    pl.add_argument("--candidates", type=int_in("candidates", 0, 100000), default=300, metavar="C",
-                    help="random candidate set-points (default 300; the box's corners and the one-cable set-points "
-                         "are always candidates)")
+    pl.add_argument("--settle-s", type=float, default=_C["TimeModel(settle_s)"], metavar="S",
+                    help=f"seconds to settle per set (default {_C['TimeModel(settle_s)']:g})")
+    pl.add_argument("--s-per-newton", type=float, default=_C["TimeModel(s_per_newton)"], metavar="S",
+                    help="seconds per newton of the largest tension change of a move (default "
+                         f"{_C['TimeModel(s_per_newton)']:g})")
+    pl.add_argument("--max-sets", type=int_in("max-sets", 1, MAX_LAMBDA), default=_C["MAX_SETS"], metavar="K",
+                    help=f"the largest number of sets (default {_C['MAX_SETS']})")
+    pl.add_argument("--candidates", type=int_in("candidates", 0, 100000), default=_C["plan_acquisition(random)"],
+                    metavar="C", help=f"random candidate set-points (default {_C['plan_acquisition(random)']}; the "
+                                      "box's corners and the one-cable set-points are always candidates)")
     pl.add_argument("--seed", type=_SEED, default=0, help="seed of the random candidates (default 0)")
     pl.add_argument("--start-pose", nargs=6, type=float, metavar=_POSE,
                     help="picks the start equilibrium when T0 has several stable ones")

@@ -8,10 +8,10 @@
   its :class:`Plan`.
 """
 
-from .greedy import MAX_SETS, Plan, PlanningError, Target, TimeModel, plan_acquisition
+from .greedy import CRITERIA, MAX_SETS, Plan, PlanningError, Target, TimeModel, evaluate_setpoints, plan_acquisition
 from .information import DesignModel, design_model, selection_covariance, set_information
 from .setpoints import MIN_CLEARANCE, Move, SafetyLimits, candidate_equilibria, candidate_pool, check_poses, move
 
-__all__ = ["MAX_SETS", "Plan", "PlanningError", "Target", "TimeModel", "plan_acquisition", "DesignModel", "design_model",
+__all__ = ["CRITERIA", "MAX_SETS", "Plan", "PlanningError", "Target", "TimeModel", "evaluate_setpoints", "plan_acquisition", "DesignModel", "design_model",
            "selection_covariance", "set_information", "MIN_CLEARANCE", "Move", "SafetyLimits", "candidate_equilibria",
            "candidate_pool", "check_poses", "move"]

@@ -17,7 +17,8 @@ The design is greedy and sequential, the way the robot moves (:func:`plan_acquis
    (:func:`~cdprlib.planning.information.design_model`);
 3. from the current set-point, every unused candidate is scored by the predicted cov(p0)
    with it added, each coordinate on its own scale: the sum of (std_i / target_i)^2 (the
-   trace of the scaled covariance, an A-optimal criterion). The best one whose move from the
+   trace of the scaled covariance, an A-optimal criterion; or the largest of them,
+   :data:`CRITERIA`). The best one whose move from the
    current set-point is safe (:func:`~cdprlib.planning.setpoints.move`: continuation,
    stability, no jump, swivel clearance, box) is taken; the others are tried in order of
    score;
@@ -49,7 +50,8 @@ from ..noise import MeasurementModel
 from .information import design_model, selection_covariance
 from .setpoints import SafetyLimits, candidate_equilibria, candidate_pool, check_poses, move
 
-__all__ = ["Target", "TimeModel", "Plan", "PlanningError", "plan_acquisition", "MAX_SETS", "TRIES"]
+__all__ = ["Target", "TimeModel", "Plan", "PlanningError", "plan_acquisition", "evaluate_setpoints", "MAX_SETS",
+           "TRIES", "CRITERIA"]
 
 #: The default largest number of sets of a plan.
 MAX_SETS = 120
@@ -158,11 +160,18 @@ class Plan:
         }
 
 
-def _score(dm, S, Om, cand, scale, ridge) -> np.ndarray:
-    """(C,) the criterion sum_i (std_i / scale_i)^2 of the chosen sets (S, Om) plus each candidate."""
+#: The criteria a candidate is scored by (module docstring): ``"trace"``, the sum of
+#: (std_i / target_i)^2 (A-optimal on the target's scales); ``"worst"``, the largest
+#: (std_i / target_i)^2 (plus 1e-3 times the sum, to break ties).
+CRITERIA = ("trace", "worst")
+
+
+def _score(dm, S, Om, cand, scale, ridge, criterion: str = "trace") -> np.ndarray:
+    """(C,) the criterion of the chosen sets (S, Om) plus each candidate (:data:`CRITERIA`)."""
     cov = selection_covariance(S[None] + dm.S[cand], Om[None] + dm.Om[cand], dm.M, dm.cov_start,
                                dm.prior_information, ridge)
-    return np.einsum("kii->k", cov / np.outer(scale, scale)[None])
+    d = np.einsum("kii->ki", cov) / (scale ** 2)[None, :]
+    return d.sum(-1) if criterion == "trace" else d.max(-1) + 1e-3 * d.sum(-1)
 
 
 def _start(robot, T0, limits, start_pose):
@@ -196,7 +205,7 @@ def _measured_path(robot, T0, p0, measured, limits):
     return T, poses[1:], margin[1:], check_poses(robot, poses[1:], limits)[2]
 
 
-def _greedy(robot, dm, pool, pool_poses, usable, state, target, limits, max_sets, bias_check):
+def _greedy(robot, dm, pool, pool_poses, usable, state, target, limits, max_sets, bias_check, criterion):
     """The greedy loop (module docstring, step 3-4). ``state``: dict with the current set-point
     "T", pose "p", chosen pool indices "chosen", "margins", "clearances"; updated in place.
     Returns the reason it stopped."""
@@ -214,7 +223,7 @@ def _greedy(robot, dm, pool, pool_poses, usable, state, target, limits, max_sets
         cand = np.flatnonzero(usable)
         if cand.size == 0:
             return "no candidate set-point left"
-        order = cand[np.argsort(_score(dm, S, Om, cand, scale, ridge), kind="stable")]
+        order = cand[np.argsort(_score(dm, S, Om, cand, scale, ridge, criterion), kind="stable")]
         for c in order[:TRIES]:
             mv = move(robot, state["T"], state["p"], pool[c], limits, expected=pool_poses[c])
             if mv.ok:
@@ -258,7 +267,8 @@ def _prediction(robot, T0, p0, T, poses, calib):
 def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, target: Target, *,
                      sensors=("swivel", "length"), estimate=(), prior=None, time_model: TimeModel | None = None,
                      max_sets: int = MAX_SETS, measured=None, max_new: int | None = None, levels: int = 6,
-                     random: int = 300, snap: float = 0.5, seed: int = 0, start_pose=None) -> Plan:
+                     random: int = 300, snap: float = 0.5, seed: int = 0, start_pose=None,
+                     criterion: str = "trace") -> Plan:
     """Plan the acquisition (module docstring).
 
     Parameters
@@ -276,6 +286,7 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     max_new : optional, the largest number of set-points to add (1: the next set-point only).
     levels, random, snap, seed : the candidates (:func:`~cdprlib.planning.setpoints.candidate_pool`).
     start_pose : (6,) optional, picks the start equilibrium when T0 has several stable ones.
+    criterion : how candidates are scored, :data:`CRITERIA` (default ``"trace"``).
 
     Returns
     -------
@@ -284,6 +295,8 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     """
     if isinstance(max_sets, bool) or not isinstance(max_sets, (int, np.integer)) or max_sets < 1:
         raise ValueError(f"max_sets must be an integer >= 1, got {max_sets!r}")
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
     time_model = TimeModel() if time_model is None else time_model
     T0, p0 = _start(robot, T0, limits, start_pose)
     T_meas, P_meas, m_meas, c_meas = _measured_path(robot, T0, p0, [] if measured is None else measured, limits)
@@ -298,6 +311,8 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
     dm = design_model(robot, T0, p0, pool, poses, **calib)
     usable = np.r_[np.zeros(k0, bool), np.ones(pool.shape[0] - k0, bool)]
+    if k0:  # a candidate already measured is not measured again
+        usable[k0:] &= ~(np.abs(pool[k0:, None, :] - T_meas[None, :, :]).max(-1) <= 1e-9).any(1)
     state = {"T": T_meas[-1] if k0 else T0, "p": P_meas[-1] if k0 else p0, "chosen": list(range(k0)),
              "margins": list(m_meas), "clearances": list(c_meas), "refused": {}}
 
@@ -306,7 +321,7 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
         return bool((np.sqrt(std ** 2 + bias ** 2) <= target.scale).all())
 
     cap = max_sets if max_new is None else min(max_sets, k0 + int(max_new))
-    reason = _greedy(robot, dm, pool, poses, usable, state, target, limits, cap, bias_ok)
+    reason = _greedy(robot, dm, pool, poses, usable, state, target, limits, cap, bias_ok, criterion)
     if reason.startswith("the target is not met") and cap < max_sets:
         reason = f"{max_new} set-point(s) proposed; the target is not met yet"
     chosen = state["chosen"]
@@ -325,3 +340,43 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
                 clearances=np.asarray(state["clearances"], float), seconds=time_model.seconds(T),
                 pool_size=int(ok.size), pool_safe=int(safe.sum()), pool_std=dm.whole.std_p0,
                 refused=state["refused"])
+
+
+def evaluate_setpoints(robot, T, limits: SafetyLimits, model: MeasurementModel, target: Target, *,
+                       sensors=("swivel", "length"), estimate=(), prior=None, time_model: TimeModel | None = None,
+                       start_pose=None) -> Plan:
+    """A given acquisition (such as the Sec. 4 schedule) judged as a plan is: its prediction and safety.
+
+    T : (K + 1, n) set-points, N, row 0 the start. Each move is followed and checked as the
+    planner checks its own (:func:`~cdprlib.planning.setpoints.move`); an unsafe move is
+    counted in ``refused`` by its reason (the plan is then not ``met``), a lost equilibrium
+    raises PlanningError. The other arguments as for :func:`plan_acquisition`; ``measured``
+    is K (every set given).
+    """
+    T = np.asarray(T, float)
+    if T.ndim != 2 or T.shape[1] != robot.n or T.shape[0] < 2:
+        raise ValueError(f"T must have shape (K + 1, {robot.n}) with K >= 1, got {T.shape}")
+    time_model = TimeModel() if time_model is None else time_model
+    T0, p0 = _start(robot, T[0], limits, start_pose)
+    poses, margins, clearances, unsafe = [p0], [], [], {}
+    for k in range(1, T.shape[0]):
+        mv = move(robot, T[k - 1], poses[-1], T[k], limits)
+        if not np.isfinite(mv.pose).all():
+            raise PlanningError(f"set-point k = {k} cannot be reached from k = {k - 1}: {mv.reason}")
+        if not mv.ok:
+            key = mv.reason.split(" (")[0]
+            unsafe[key] = unsafe.get(key, 0) + 1
+        poses.append(mv.pose)
+        margins.append(mv.margin)
+        clearances.append(mv.clearance)
+    poses = np.asarray(poses)
+    calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
+    cov, std, bias = _prediction(robot, T0, p0, T[1:], poses[1:], calib)
+    rmse = np.sqrt(std ** 2 + bias ** 2)
+    within = bool((rmse <= target.scale).all())
+    reason = ("target met" if within else "the target is not met") + ("" if not unsafe else
+                                                                       f"; unsafe moves: {unsafe}")
+    return Plan(T=T, poses=poses, measured=T.shape[0] - 1, target=target, cov_p0=cov, std_p0=std, bias_p0=bias,
+                rmse_p0=rmse, met=within and not unsafe, reason=reason, margins=np.asarray(margins),
+                clearances=np.asarray(clearances), seconds=time_model.seconds(T), pool_size=0, pool_safe=0,
+                pool_std=np.full(6, np.nan), refused=unsafe)
