@@ -317,6 +317,7 @@ book: $(BUILT)
 irma2025: venv
 	@test -n "$(IRMA4U_DATA)" || { echo "error: give IRMA4U_DATA=FOLDER, the folder of the lab's 2025 files"; exit 1; }
 	$(VPY) experiments/irma2025_accuracy.py --data "$(IRMA4U_DATA)"
+	$(VPY) experiments/planning_irma4u.py --data "$(IRMA4U_DATA)"
 
 # --- other ---------------------------------------------------------------------------------
 

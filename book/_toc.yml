@@ -18,6 +18,7 @@ parts:
       - file: uncertainty
       - file: identifiability
       - file: pulley_orientation
+      - file: planning
       - file: convergence_basin
   # The API reference: generated from the docstrings (autodoc, numpydoc); see
   # reference/index.rst.

@@ -58,7 +58,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 from _provenance import RESULTS, Provenance  # noqa: E402
 from _random_robots import UnusableSpec, build_case, draw_specs  # noqa: E402
 import cdprlib  # noqa: E402
-from cdprlib.acquisition import simulate_acquisition, tension_schedule  # noqa: E402
+from cdprlib.acquisition import sensor_log, simulate_acquisition, tension_schedule  # noqa: E402
 from cdprlib.calibration import calibrate  # noqa: E402
 from cdprlib.continuation import AcquisitionError  # noqa: E402
 from cdprlib.noise import DEFAULT_NOISE, MeasurementModel  # noqa: E402
@@ -101,11 +101,15 @@ def design_summary(plan) -> dict:
 
 
 def monte_carlo(robot, T, noise, seeds, calib, label, bar) -> list[dict]:
-    """Calibrations of ``seeds`` noisy simulations along the set-points T (rows of the CSV)."""
+    """Calibrations of ``seeds`` noisy simulations along the set-points T (rows of the CSV); ``calib``
+    the calibration's options (``sensors``: the log records those, an accelerometer with the
+    noise's ``acc_std``)."""
     rows = []
     for s in range(seeds):
         acq = simulate_acquisition(robot, setpoints=T, model=noise, seed=s)
-        res = calibrate(robot, acq.to_log(), noise=noise, **calib)
+        sensors = calib.get("sensors", ("swivel", "length"))
+        log = acq.to_log() if tuple(sensors) == ("swivel", "length") else sensor_log(acq, robot, sensors, seed=s)
+        res = calibrate(robot, log, noise=noise, **calib)
         ok = bool(res.answered)
         err = res.p0 - acq.p0 if ok else np.full(6, np.nan)
         std = res.p0_std if ok else np.full(6, np.nan)
@@ -135,12 +139,12 @@ def mc_summary(rows: list[dict], target: Target, predicted) -> dict:
             "meets_within_2std_rule": bool(n and within >= WITHIN_2STD)}
 
 
-def schedule_sets_for(robot, T0, Tm, limits, noise, target, lam_max: int = 600):
+def schedule_sets_for(robot, T0, Tm, limits, noise, target, lam_max: int = 600, sensors=("swivel", "length")):
     """The smallest lam (a multiple of 2n) whose Sec. 4 schedule's prediction meets the target, or None."""
     n = robot.n
     for lam in range(2 * n, lam_max + 1, 2 * n):
         try:
-            ev = evaluate_setpoints(robot, tension_schedule(T0, Tm, lam), limits, noise, target)
+            ev = evaluate_setpoints(robot, tension_schedule(T0, Tm, lam), limits, noise, target, sensors=sensors)
         except PlanningError:
             continue
         if ev.met:
@@ -148,12 +152,12 @@ def schedule_sets_for(robot, T0, Tm, limits, noise, target, lam_max: int = 600):
     return None
 
 
-def sequential_run(robot, T0, limits, noise, target, max_steps: int = 200) -> dict:
+def sequential_run(robot, T0, limits, noise, target, max_steps: int = 200, sensors=("swivel", "length")) -> dict:
     """The sequential mode step by step: the set-points it proposes until it says stop."""
     measured = np.zeros((0, robot.n))
     steps = 0
     while steps < max_steps:
-        p = plan_acquisition(robot, T0, limits, noise, target, measured=measured, max_new=1)
+        p = plan_acquisition(robot, T0, limits, noise, target, measured=measured, max_new=1, sensors=sensors)
         if p.sets == p.measured:
             return {"sets": int(p.sets), "stopped": bool(p.met), "reason": p.reason, "T": p.T.tolist()}
         measured = p.T[1:]
@@ -161,17 +165,18 @@ def sequential_run(robot, T0, limits, noise, target, max_steps: int = 200) -> di
     return {"sets": int(measured.shape[0]), "stopped": False, "reason": "step limit", "T": None}
 
 
-def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int = 300) -> dict:
+def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int = 300,
+                 sensors=("swivel", "length")) -> dict:
     """The baseline: the planner's candidates (each safe at its own equilibrium) in a random order,
     each taken when its move from the current set-point is safe, until the target is met (the
     prediction of the sets taken, checked with the bias by ``evaluate_setpoints``)."""
-    p0 = plan_acquisition(robot, T0, limits, noise, target, max_sets=1).poses[0]
+    p0 = plan_acquisition(robot, T0, limits, noise, target, max_sets=1, sensors=sensors).poses[0]
     pool = candidate_pool(T0, limits)
     poses, ok = candidate_equilibria(robot, T0, p0, pool)
     clear, inside, _ = check_poses(robot, np.where(ok[:, None], poses, p0[None, :]), limits)
     safe = ok & clear & inside
     pool, poses = pool[safe], poses[safe]
-    dm = design_model(robot, T0, p0, pool, poses, noise)
+    dm = design_model(robot, T0, p0, pool, poses, noise, sensors=sensors)
     chosen, T, P = [], [np.asarray(T0, float)], [p0]
     for c in np.random.default_rng(seed).permutation(pool.shape[0]):
         mv = move(robot, T[-1], P[-1], pool[c], limits, expected=poses[c])
@@ -181,29 +186,36 @@ def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int 
         T.append(pool[c])
         P.append(mv.pose)
         try:
-            std = np.sqrt(np.diag(dm.covariance(chosen)))
+            std = np.sqrt(np.clip(np.diag(dm.covariance(chosen)), 0.0, None))
         except np.linalg.LinAlgError:
             continue
         if len(chosen) >= 3 and (std <= target.scale).all() and evaluate_setpoints(
-                robot, np.asarray(T), limits, noise, target).met:
+                robot, np.asarray(T), limits, noise, target, sensors=sensors).met:
             return {"sets": len(chosen), "met": True}
         if len(chosen) >= max_sets:
             break
     return {"sets": len(chosen), "met": False}
 
 
-def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True) -> tuple[dict, list[dict]]:
+def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True, sensors=("swivel", "length"),
+               design=None, start=None) -> tuple[dict, list[dict]]:
     """One robot case (module docstring): the schedule, the target, the plan, the Monte Carlo of both;
-    with ``full`` the schedule's sets for the target, the sequential run and the criteria too."""
+    with ``full`` the schedule's sets for the target, the sequential run and the criteria too;
+    ``sensors`` those of the calibration (and of the simulated logs); ``design`` (K + 1, n): other
+    set-points to compare with instead of the Sec. 4 schedule of lam, and ``start`` (n,) the start
+    tensions when they are not the lower limits T0 (the limits are [T0, Tm] either way)."""
+    kw = {"sensors": tuple(sensors)}
     n = robot.n
     T0, Tm = np.full(n, T0) if np.ndim(T0) == 0 else np.asarray(T0, float), \
         np.full(n, Tm) if np.ndim(Tm) == 0 else np.asarray(Tm, float)
     limits = SafetyLimits.make(n, T0, Tm)
-    sched = evaluate_setpoints(robot, tension_schedule(T0, Tm, lam), limits, noise, Target(1.0, 1.0))
+    T_start = T0 if start is None else np.asarray(start, float)
+    compared = tension_schedule(T0, Tm, lam) if design is None else np.asarray(design, float)
+    sched = evaluate_setpoints(robot, compared, limits, noise, Target(1.0, 1.0), **kw)
     target = Target(float(sched.rmse_p0[:3].max()), float(sched.rmse_p0[3:].max()))
-    sched = evaluate_setpoints(robot, sched.T, limits, noise, target)
+    sched = evaluate_setpoints(robot, sched.T, limits, noise, target, **kw)
     t = time.perf_counter()
-    plan = plan_acquisition(robot, T0, limits, noise, target)
+    plan = plan_acquisition(robot, T_start, limits, noise, target, **kw)
     plan_s = time.perf_counter() - t
     out = {"n": n, "T0": T0.tolist(), "Tm": Tm.tolist(), "lam": lam, "noise": noise.to_json(),
            "target": {"position_m": target.position, "angle_rad": target.angle},
@@ -211,17 +223,19 @@ def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True) -> tupl
            "pool": plan.report()["pool"]}
     rows = []
     for design, T in (("schedule", sched.T), ("plan", plan.T)):
-        r = monte_carlo(robot, T, noise, seeds, {}, {"design": design}, bar)
+        r = monte_carlo(robot, T, noise, seeds, kw, {"design": design}, bar)
         out[f"mc_{design}"] = mc_summary(r, target, (sched if design == "schedule" else plan).rmse_p0)
         rows += r
     if full:
-        out["schedule_sets_for_target"] = schedule_sets_for(robot, T0, Tm, limits, noise, target)
-        seq = sequential_run(robot, T0, limits, noise, target)
-        out["sequential"] = seq | {"same_as_plan": seq["T"] is not None and np.allclose(seq["T"], plan.T)}
-        worst = plan_acquisition(robot, T0, limits, noise, target, criterion="worst")
+        out["schedule_sets_for_target"] = (None if design is not None else
+                                           schedule_sets_for(robot, T0, Tm, limits, noise, target, **kw))
+        seq = sequential_run(robot, T_start, limits, noise, target, **kw)
+        same = seq["T"] is not None and np.shape(seq["T"]) == plan.T.shape and np.allclose(seq["T"], plan.T)
+        out["sequential"] = seq | {"same_as_plan": bool(same)}
+        worst = plan_acquisition(robot, T_start, limits, noise, target, criterion="worst", **kw)
         out["criteria"] = {"trace": {"sets": plan.sets, "met": plan.met},
                            "worst": {"sets": worst.sets, "met": worst.met},
-                           "random order": random_order(robot, T0, limits, noise, target)}
+                           "random order": random_order(robot, T_start, limits, noise, target, **kw)}
     return out, rows
 
 
