@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import re
 from dataclasses import dataclass
 
@@ -17,7 +18,7 @@ from .logcolumns import ABSOLUTE, CABLE_COLUMN, UNIT_LINE, UNIT_NAME, UNSTATED, 
 from .logerrors import LogError
 from .logflags import parse_flag
 
-__all__ = ["csv_rows", "comments", "Header", "read_header", "data_rows", "field_value"]
+__all__ = ["csv_text", "csv_rows", "comments", "Header", "read_header", "data_rows", "field_value"]
 
 #: Comment lines longer than this are cut before the csv module reads them (its field limit).
 COMMENT_CHARS = 4096
@@ -27,6 +28,24 @@ _ABSOLUTE_NAMES = frozenset(c for f in ("acc", "incl") for c in absolute_columns
 
 #: One line of a text, with its line end (\n, \r or \r\n), or the last line without one.
 _LINE = re.compile(r"[^\r\n]*(?:\r\n|\r|\n)|[^\r\n]+\Z")
+
+
+def csv_text(path, error=LogError) -> str:
+    """The text of a CSV file: its bytes read once and decoded as UTF-8.
+
+    ``error`` (a :class:`~cdprlib.io.logerrors.LogError` class) is raised, naming the file, for
+    a file that is not text (NUL bytes: a binary file) or not UTF-8 (the first bad byte).
+    OSError when the file cannot be read.
+    """
+    source = os.fspath(path)
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    if b"\x00" in raw:
+        raise error("not CSV text (it contains NUL bytes: a binary file?)", source=source)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"not CSV text (not UTF-8: byte {exc.start} is {raw[exc.start]:#04x})", source=source) from None
 
 
 def csv_rows(text: str, source: str | None):

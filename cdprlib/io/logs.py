@@ -83,7 +83,7 @@ from .logcolumns import (ABSOLUTE, ACC_COLUMNS, INCL_COLUMNS, LOG_SENSORS, NEWTO
                          absolute_columns, log_columns)
 from .logerrors import LogError, LogWarning
 from .logflags import flag_problem, format_flag, renumber_flags
-from .logparse import comments, csv_rows, data_rows, read_header
+from .logparse import comments, csv_rows, csv_text, data_rows, read_header
 
 __all__ = [
     "LogError", "LogWarning", "MeasurementLog", "MIN_LAMBDA", "NEWTON", "UNSTATED", "log_columns", "ACC_COLUMNS",
@@ -342,15 +342,7 @@ def read_log(path, robot=None, n: int | None = None) -> MeasurementLog:
     source = os.fspath(path)
     if robot is not None:
         n = robot.n
-    with open(path, "rb") as fh:
-        raw = fh.read()
-    if b"\x00" in raw:
-        raise LogError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise LogError(f"not CSV text (not UTF-8: byte {exc.start} is {raw[exc.start]:#04x})", source=source) from None
-    del raw  # the text alone is parsed: the bytes would double the memory of a large log
+    text = csv_text(path)  # the bytes are not kept: they would double the memory of a large log
     return parse_log(text, source=source, n=n)
 
 

@@ -41,7 +41,7 @@ import numpy as np
 
 from .files import atomic_write_text
 from .logerrors import LogError
-from .logparse import csv_rows, field_value
+from .logparse import csv_rows, csv_text, field_value
 
 __all__ = ["PlanError", "plan_columns", "format_plan", "write_plan", "parse_plan", "read_plan"]
 
@@ -227,13 +227,4 @@ def read_plan(path_or_text, n: int | None = None) -> np.ndarray:
     """
     if isinstance(path_or_text, str) and ("\n" in path_or_text or "\r" in path_or_text):
         return parse_plan(path_or_text, n=n)
-    source = os.fspath(path_or_text)
-    with open(path_or_text, "rb") as fh:
-        raw = fh.read()
-    if b"\x00" in raw:
-        raise PlanError("not CSV text (it contains NUL bytes: a binary file?)", source=source)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise PlanError(f"not CSV text (not UTF-8: byte {exc.start} is {raw[exc.start]:#04x})", source=source) from None
-    return parse_plan(text, source=source, n=n)
+    return parse_plan(csv_text(path_or_text, PlanError), source=os.fspath(path_or_text), n=n)
