@@ -4,15 +4,32 @@ Run: ``python experiments/irma2025_accuracy.py --data FOLDER [--force]`` (or the
 environment variable ``IRMA4U_DATA``; ``make irma2025 IRMA4U_DATA=FOLDER``).
 
 Inputs: the files of the public repository fzoffoli/UACDPR_SelfCalibration at commit
-d6f1681a4f946dff3c00203bf0f95f9950878d4b (the robot model ``IRMA4U_Mar25.mat``, the two final
-runs ``sc_27_final.log`` and ``sc_8_final.log``, their targets ``sc_control_target_<K>_final.mat``
-and the author's workspaces ``ws_selfcalibration_<K>_final.mat``). That repository has no
-license: its files are read here and never copied; the outputs hold only numbers derived
-from them, with the sha256 of every input file (``irma2025_accuracy.meta.json``).
+d6f1681a4f946dff3c00203bf0f95f9950878d4b: the robot model ``IRMA4U_Mar25.mat`` and, for each
+run of :data:`RUNS` (the table of ``experiments/_irma2025_files.py``), its log, its targets,
+the author's workspace and the author's parsed stream:
 
-For each final run (27 and 8 equilibria), each choice of the equilibria (``author``: the
-author's hand-picked samples; ``detected``: :func:`cdprlib.io.detect.detect_equilibria` with
-the run's targets) and each method:
+* ``sc_27_final``, ``sc_8_final`` (27 and 8 equilibria): ``sc_<K>_final.log``,
+  ``sc_control_target_<K>_final.mat``, ``ws_selfcalibration_<K>_final.mat``,
+  ``sc_<K>_final_parsed.mat``;
+* ``sc_27_medium_a`` (27 equilibria on another grid, another start pose):
+  ``sc_27_medium_a.log``, ``sc_control_target_27.mat`` (the same set-points as the struct
+  ``out`` of its workspace: ``targets_vs_workspace_n`` in the JSON),
+  ``sc_27_medium_a_workspace.mat`` (its picks ``meas_idx``, its reference ``zeta_0_real``),
+  ``sc_27_medium_a_parsed.mat``.
+
+Not scored: ``sc_8_medium_a`` and ``sc_8_medium_b``. The repository has no workspace for
+them, so no reference start pose and no picks: there is nothing to score a calibration
+against, and none is made up here. (``sc_8_medium_b.log`` has no inclinometer lines either,
+and ``sc_8_medium_b_parsed.mat`` holds the numbers of ``sc_8_medium_a_parsed.mat``.) The JSON
+lists them under ``unscored`` with the reason.
+
+That repository has no license: its files are read here and never copied; the outputs hold
+only numbers derived from them, with the sha256 of every input file
+(``irma2025_accuracy.meta.json``).
+
+For each run, each choice of the equilibria (``author``: the author's hand-picked samples;
+``detected``: :func:`cdprlib.io.detect.detect_equilibria` with the run's targets) and each
+method:
 
 * ``paper``: the paper's sensors, swivel + length (+ the equilibrium, always);
 * ``+inclinometer``: with the inclinometer's roll and pitch;
@@ -31,9 +48,13 @@ deviation (the calibration's own, and the total with the model spread) and wheth
 covers the error (within 2 standard deviations of the position, as a norm), the exit
 status with its checks, the residual RMS per kind, the equilibrium residual (Eq. 13) and
 the solve time (the median of :data:`REPEATS` calls, evidence included). The author's own
-formulation (``irma2025_author.author_estimate``) is one more row per run, with its picks.
+formulation (``irma2025_author.author_estimate``, on the sets the stored estimate was fit to)
+is one more row per run, with its picks; for the medium run, whose stored estimate takes the
+start pick as its first set (``irma2025_author``), the JSON also has the same formulation with
+the final runs' sets (``author.sets_2_to_K``).
 
-Outputs (``data/results/``): ``irma2025_accuracy.csv`` (one row per run, picks and method),
+Outputs (``data/results/``): ``irma2025_accuracy.csv`` (one row per run, picks and method;
+``run`` the run's name, ``K`` its number of equilibria),
 ``irma2025_accuracy.json`` (the references, the detection summaries, the author's
 reproduction), ``irma2025_accuracy.meta.json`` (provenance).
 """
@@ -65,8 +86,8 @@ import irma2025_author as author  # noqa: E402  (the comparator, next to this sc
 
 #: The source of the files.
 SOURCE = "github.com/fzoffoli/UACDPR_SelfCalibration @ d6f1681a4f946dff3c00203bf0f95f9950878d4b"
-#: The runs (their number of configurations).
-RUNS = (27, 8)
+#: The runs, by name (the ones with the author's workspace: :data:`irma2025_author.RUNS`).
+RUNS = tuple(author.RUNS)
 #: The declared noise: 0.1 mm per length, 1 mrad per swivel angle, 2 mrad per inclinometer
 #: angle, 0.5 N per load cell (the sensors' resolutions, not the model's errors).
 NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3, incl_std=2e-3, load_cell_std=0.5)
@@ -90,9 +111,8 @@ def input_files(data: pathlib.Path) -> list[pathlib.Path]:
     """The files the study reads, in a fixed order (the robot model next to the logs or in the
     repository's ``libs/config/``)."""
     files = [author.robot_file(data)]
-    for K in RUNS:
-        files += [data / name for name in (f"sc_{K}_final.log", f"sc_control_target_{K}_final.mat",
-                                           f"ws_selfcalibration_{K}_final.mat", f"sc_{K}_final_parsed.mat")]
+    for name in RUNS:
+        files += [data / f for f in author.run_spec(name).files()]
     return files
 
 
@@ -106,16 +126,16 @@ def errors(p0, refs: dict) -> dict:
     return out
 
 
-def reproduction(data: pathlib.Path, K: int, robot, stream) -> dict:
+def reproduction(data: pathlib.Path, spec, robot, stream) -> dict:
     """The largest difference between the reader's experiment stream and the author's parsed data
-    (``st`` of ``sc_<K>_final_parsed.mat``), field by field: with the reader's default lengths
+    (``st`` of the run's ``*_parsed.mat``), field by field: with the reader's default lengths
     (the integer motor counts) and with the controller's logged ratios (the author's reading)."""
     import scipy.io
 
     from cdprlib.io.irma2025 import LOGGED_WINCH_RATIOS
 
-    st = scipy.io.loadmat(data / f"sc_{K}_final_parsed.mat", squeeze_me=True, struct_as_record=False)["st"]
-    logged, _, _ = read_irma_log_2025(data / f"sc_{K}_final.log", robot, logged_ratios=LOGGED_WINCH_RATIOS)
+    st = scipy.io.loadmat(data / spec.parsed, squeeze_me=True, struct_as_record=False)["st"]
+    logged, _, _ = read_irma_log_2025(data / spec.log, robot, logged_ratios=LOGGED_WINCH_RATIOS)
 
     def gap(a, b):
         return float(np.abs(np.asarray(a, float) - np.asarray(b, float)).max())
@@ -180,15 +200,16 @@ def row_of(res, refs: dict, t: float, spread) -> dict:
     return row
 
 
-def run_methods(robot, log, refs: dict, K: int, picks: str) -> list[dict]:
-    """The rows of every method on one log."""
+def run_methods(robot, log, refs: dict, spec, picks: str) -> list[dict]:
+    """The rows of every method on one log (``spec``: the run, :class:`_irma2025_files.Run`)."""
     rows = []
     for label, (sensors, estimate) in METHODS.items():
         res, t = timed(lambda: calibrate(robot, log, sensors=sensors, estimate=estimate, noise=NOISE))
         spread = None
         if res.answered:
             spread = model_spread(robot, log, res, noise=NOISE)
-        row = {"run": K, "picks": picks, "method": label, "sensors": sensors, "estimate": ",".join(estimate),
+        row = {"run": spec.name, "K": spec.K, "picks": picks, "method": label, "sensors": sensors,
+               "estimate": ",".join(estimate),
                **row_of(res, refs, t, spread)}
         if res.answered:
             row["f3_p0_nm"] = float(author.equilibrium_residuals(robot, res.p0)["F3_norm"][0])
@@ -196,23 +217,48 @@ def run_methods(robot, log, refs: dict, K: int, picks: str) -> list[dict]:
     return rows
 
 
-def study_run(data: pathlib.Path, robot, K: int) -> tuple[list[dict], dict]:
-    """All rows of run K and its summary."""
-    ws = author.load_workspace(data, K)  # read once, for the picks, the reference and the comparator
-    picks0 = ws["meas_idx"] - 1  # the author's picks, 0-based
-    stream, homing, report = read_irma_log_2025(data / f"sc_{K}_final.log", robot)
-    targets = read_targets(data / f"sc_control_target_{K}_final.mat", robot.n)
-    lab = author.lab_reference(data, K, robot=robot, ws=ws)
-    refs = {"stored": ws["zeta_0_real"], "converged": np.asarray(lab["converged"]["pose"], float)}
-    gap = author.pose_distance(refs["converged"], refs["stored"])
-    rows, summary = [], {"K": K, "reference_stored": refs["stored"].tolist(),
-                         "reference_converged": refs["converged"].tolist(),
-                         "reference_gap_mm": gap["distance_mm"], "reference_gap_deg": gap["geodesic_deg"],
-                         "reference_stored_vs_file": lab["stored_vs_file_max"],
-                         "reference_steps": {m: lab[m]["steps"] for m in ("stored", "converged")},
-                         "samples": {"homing": homing.N, "experiment": stream.N}}
-    summary["reproduction"] = reproduction(data, K, robot, stream)
-    p0s = {}
+def targets_vs_workspace(data: pathlib.Path, spec, targets) -> float:
+    """The largest difference (N) of the run's targets (K, n) from the set-points of the struct
+    ``out`` the author's workspace holds (``static_tensions``): which targets the run was driven to."""
+    import scipy.io
+
+    out = scipy.io.loadmat(data / spec.workspace, squeeze_me=True, struct_as_record=False, variable_names=["out"])
+    return float(np.abs(np.asarray(out["out"].static_tensions, float).T - targets).max())
+
+
+def author_part(data: pathlib.Path, robot, spec, ws: dict, refs: dict) -> tuple[dict, dict]:
+    """The author's formulation on a run: its CSV row (its start pose against the references) and
+    its summary. When the stored estimate's sets are not picks 2..K (the medium run), the summary
+    also has ``sets_2_to_K``: the same formulation with the final runs' sets, against the references."""
+    est = author.author_estimate(data, spec.name, robot=robot, ws=ws)
+    p0 = np.asarray(est["start_pose"], float)
+    solve = est["solves"]["least_squares"]
+    eq = author.equilibrium_residuals(robot, p0)
+    row = {"run": spec.name, "K": spec.K, "picks": "author", "method": "author's formulation",
+           "sensors": "load-cell,length,swivel,inclinometer,yaw (no equilibrium rows)", "estimate": "",
+           "exit": "", "checks": "", "time_s": round(float(solve["time_s"]), 4),
+           **errors(p0, refs),
+           "f3_p0_nm": float(eq["F3_norm"][0]), "p0": " ".join(f"{x:.6f}" for x in p0)}
+    summary = {"reproduced": est["reproduced"], "vs_X_sol": solve["vs_X_sol"],
+               "time_s": solve["time_s"], "stored_time_s": est["comp_time_file_s"],
+               "cost_at_X_sol": est["cost_at_X_sol"], "cost": solve["cost"],
+               "residual_rms": est["residual_rms"], "weights": est["weights"],
+               "sets": est["sets"], "workspace_layout": ws["layout"],
+               "f3_p0_nm": float(eq["F3_norm"][0]),
+               "f3_poses_median_nm": float(np.median(author.equilibrium_residuals(robot, est["X"])["F3_norm"]))}
+    final_sets = np.arange(1, spec.K)
+    if not np.array_equal(est["sets"], final_sets):
+        alt = author.author_estimate(data, spec.name, robot=robot, ws=ws, sets=final_sets)
+        summary["sets_2_to_K"] = {"start_pose": alt["start_pose"], **errors(np.asarray(alt["start_pose"]), refs),
+                                  "vs_X_sol": alt["solves"]["least_squares"]["vs_X_sol"]}
+    return row, summary
+
+
+def detection_part(robot, stream, targets, picks0, refs: dict, spec) -> tuple[list[dict], dict]:
+    """The rows of every method on the author's picks and on the detected equilibria, and the
+    detection summaries (``detection_<picks>``, ``yaw_drift_<picks>``, ``detection_lines``,
+    ``author_vs_detected_mm``)."""
+    rows, summary, p0s = [], {}, {}
     for picks, kw in (("author", {"picks": picks0}), ("detected", {})):
         log, det = run_log(stream, targets=targets, **kw)
         idx = picks0 if picks == "author" else det.picks
@@ -224,28 +270,40 @@ def study_run(data: pathlib.Path, robot, K: int) -> tuple[list[dict], dict]:
             summary["detection_lines"] = det.lines()
         incl = calibrate(robot, log, sensors=METHODS["+inclinometer"][0], noise=NOISE)
         summary[f"yaw_drift_{picks}"] = yaw_drift(stream, idx, incl, log)
-        new = run_methods(robot, log, refs, K, picks)
+        new = run_methods(robot, log, refs, spec, picks)
         rows += new
         p0s[picks] = {r["method"]: np.array([float(x) for x in r["p0"].split()]) for r in new}
     summary["author_vs_detected_mm"] = {m: float(np.linalg.norm(p0s["author"][m][:3] - p0s["detected"][m][:3]) * 1e3)
                                         for m in METHODS}
-    est = author.author_estimate(data, K, robot=robot, ws=ws)
-    p0 = np.asarray(est["start_pose"], float)
-    solve = est["solves"]["least_squares"]
-    eq = author.equilibrium_residuals(robot, p0)
-    rows.append({"run": K, "picks": "author", "method": "author's formulation",
-                 "sensors": "load-cell,length,swivel,inclinometer,yaw (no equilibrium rows)", "estimate": "",
-                 "exit": "", "checks": "", "time_s": round(float(solve["time_s"]), 4),
-                 **errors(p0, refs),
-                 "f3_p0_nm": float(eq["F3_norm"][0]), "p0": " ".join(f"{x:.6f}" for x in p0)})
-    summary["author"] = {"reproduced": est["reproduced"], "vs_X_sol": solve["vs_X_sol"],
-                         "time_s": solve["time_s"], "stored_time_s": est["comp_time_file_s"],
-                         "cost_at_X_sol": est["cost_at_X_sol"], "cost": solve["cost"],
-                         "residual_rms": est["residual_rms"], "weights": est["weights"],
-                         "f3_p0_nm": float(eq["F3_norm"][0]),
-                         "f3_poses_median_nm": float(np.median(author.equilibrium_residuals(robot, est["X"])["F3_norm"]))}
-    summary["reference_f3_nm"] = {name: float(author.equilibrium_residuals(robot, ref)["F3_norm"][0])
-                                  for name, ref in refs.items()}
+    return rows, summary
+
+
+def study_run(data: pathlib.Path, robot, name: str) -> tuple[list[dict], dict]:
+    """All rows of a run (a name of :data:`RUNS`) and its summary."""
+    spec = author.run_spec(name)
+    ws = author.load_workspace(data, name)  # read once, for the picks, the reference and the comparator
+    picks0 = ws["meas_idx"] - 1  # the author's picks, 0-based
+    stream, homing, report = read_irma_log_2025(data / spec.log, robot)
+    targets = read_targets(data / spec.targets, robot.n)
+    lab = author.lab_reference(data, name, robot=robot, ws=ws)
+    refs = {"stored": ws["zeta_0_real"], "converged": np.asarray(lab["converged"]["pose"], float)}
+    gap = author.pose_distance(refs["converged"], refs["stored"])
+    summary = {"run": spec.name, "K": spec.K,
+               "files": dict(zip(("log", "targets", "workspace", "parsed"), spec.files())),
+               "reference_stored": refs["stored"].tolist(),
+               "reference_converged": refs["converged"].tolist(),
+               "reference_gap_mm": gap["distance_mm"], "reference_gap_deg": gap["geodesic_deg"],
+               "reference_stored_vs_file": lab["stored_vs_file_max"],
+               "reference_steps": {m: lab[m]["steps"] for m in ("stored", "converged")},
+               "samples": {"homing": homing.N, "experiment": stream.N},
+               "targets_vs_workspace_n": targets_vs_workspace(data, spec, targets)}
+    summary["reproduction"] = reproduction(data, spec, robot, stream)
+    rows, det_summary = detection_part(robot, stream, targets, picks0, refs, spec)
+    summary.update(det_summary)
+    row, summary["author"] = author_part(data, robot, spec, ws, refs)
+    rows.append(row)
+    summary["reference_f3_nm"] = {r: float(author.equilibrium_residuals(robot, ref)["F3_norm"][0])
+                                  for r, ref in refs.items()}
     return rows, summary
 
 
@@ -279,14 +337,15 @@ def main(argv=None) -> int:
         return 0
     robot, robot_report = read_irma_mat_robot(files[0])
     rows, summaries = [], []
-    for K in RUNS:
-        print(f"irma2025_accuracy: run {K} ...", file=sys.stderr)
-        r, s = study_run(data, robot, K)
+    for name in RUNS:
+        print(f"irma2025_accuracy: run {name} ...", file=sys.stderr)
+        r, s = study_run(data, robot, name)
         rows += r
         summaries.append(s)
     write_csv(outs[0], rows)
     doc = {"source": SOURCE, "noise": NOISE.to_json(), "cover": COVER, "repeats": REPEATS,
-           "robot": {"n": robot.n, "mass": robot.mass, "gravity": robot.gravity_vector.tolist()}, "runs": summaries}
+           "robot": {"n": robot.n, "mass": robot.mass, "gravity": robot.gravity_vector.tolist()}, "runs": summaries,
+           "unscored": author.UNSCORED}
     atomic_write_text(outs[1], json.dumps(doc, indent=2, default=float) + "\n")
     prov.write_meta(extra={"source": SOURCE, "rows": len(rows)})
     print(f"irma2025_accuracy: {len(rows)} rows written", file=sys.stderr)

@@ -1,25 +1,33 @@
 """The author's formulation of the IRMA4U 2025 self-calibration runs, re-implemented as a comparator.
 
-Run: ``python experiments/irma2025_author.py --data FOLDER [--runs 27 8] [--bfgs] --out OUT.json``
-(or with the folder in the environment variable ``IRMA4U_DATA``). One BLAS thread unless
-``--blas-threads`` says otherwise (experiments/_blas.py): with the default pools the K = 27
-solve took 23 s instead of 1.5 s on a loaded 2-core machine. A few seconds without
-``--bfgs``; with it, about a minute (BFGS alone: 46 s for K = 27, 4 s for K = 8).
+Run: ``python experiments/irma2025_author.py --data FOLDER [--runs RUN ...] [--bfgs] --out OUT.json``
+(or with the folder in the environment variable ``IRMA4U_DATA``; RUN a name of :data:`RUNS`,
+``sc_27_final``, ``sc_8_final``, ``sc_27_medium_a``, or 27, 8 for the final runs; default all).
+One BLAS thread unless ``--blas-threads`` says otherwise (experiments/_blas.py): with the
+default pools the K = 27 solve took 23 s instead of 1.5 s on a loaded 2-core machine. A few
+seconds without ``--bfgs``; with it, about a minute (BFGS alone: 46 s for K = 27, 4 s for K = 8).
 
 The lab's 2025 runs of its 4-cable IRMA4U robot (swivel pulleys, load cells, an
-inclinometer/AHRS) come with the author's own workspace for each final run: the hand-picked
-equilibria (``meas_idx``, 1-based samples of the experiment part), the measurements at those
-picks, the author's estimate of all the poses (``X_sol``) and the lab's reference start pose
-(``zeta_0_real``). The files come from the public repository fzoffoli/UACDPR_SelfCalibration at
-commit :data:`SOURCE_COMMIT`, which has no license: the files are read, never copied, and
-this module is written from a reading of the method, not from its code.
+inclinometer/AHRS) come with the author's own workspace for three runs, the two final ones
+(27 and 8 configurations) and the medium 27-configuration run ``sc_27_medium_a`` (another
+grid of targets, another start): the hand-picked equilibria (``meas_idx``, 1-based samples of
+the experiment part), the measurements at those picks, the author's estimate of all the poses
+(``X_sol``) and the lab's reference start pose (``zeta_0_real``). The run table and the
+workspace reader are in ``experiments/_irma2025_files.py``; the other logs of the repository
+(``sc_8_medium_a``, ``sc_8_medium_b``) have no workspace, so no reference and no picks, and
+are not scored (:data:`UNSCORED`). The files come from the public repository
+fzoffoli/UACDPR_SelfCalibration at commit :data:`SOURCE_COMMIT`, which has no license: the
+files are read, never copied, and this module is written from a reading of the method, not
+from its code.
 
 The author's formulation (what :func:`author_residuals` computes)
 -----------------------------------------------------------------
 * Unknowns: the K poses ``[x, y, z, phi, theta, psi]`` (R = Rx Ry Rz) of the K picks,
   the start pose first, 6K numbers. No lengths or swivel offsets are unknowns: the start
   pose's lengths and swivel angles are the model's at the start pose.
-* Residuals, for the picks k = 2..K only:
+* Residuals, for the sets k = 2..K only (the picks 2..K in the final runs; in the medium
+  run, whose stored ``X_sol`` is reproduced so, the picks 1..K-1: the start pick is a set of
+  its own and the last pick is left out, ``fit_sets`` of :func:`load_workspace`):
 
   - load cells: the model tensions at pose k minus the load cells at pick k. The model
     tensions balance the controlled pose coordinates c = (x, y, z, psi) only,
@@ -31,7 +39,8 @@ The author's formulation (what :func:`author_residuals` computes)
   - inclinometer: ``phi_k - roll_k``, ``theta_k - pitch_k`` (absolute) and
     ``psi_k - psi_1 - (yaw_k - yaw_1)`` (the yaw only by differences).
 
-  The start pick's load cells and inclinometer are not used.
+  The start pick's load cells and inclinometer are not used (in the medium run they are, as
+  those of its first set).
 * Weights: each residual divided by its kind's scale (``sensor_disturb`` of the workspace:
   10 N, 0.01 m, 1 deg for the swivels, 2 deg for the inclinometer); the cost is half the
   sum of squares.
@@ -73,32 +82,28 @@ if __name__ == "__main__":
     pin_blas(sys.argv[1:])
 
 import argparse  # noqa: E402
-import hashlib  # noqa: E402
 import json  # noqa: E402
 import pathlib  # noqa: E402
 import platform  # noqa: E402
 import time  # noqa: E402
-import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
-import scipy.io  # noqa: E402
 from scipy.optimize import least_squares, minimize  # noqa: E402
 
-from cdprlib.io.irma2025 import LOGGED_WINCH_RATIOS, read_irma_log_2025, read_irma_mat_robot  # noqa: E402
+from cdprlib.io.irma2025 import LOGGED_WINCH_RATIOS, read_irma_log_2025  # noqa: E402
 from cdprlib.kinematics import dl_dp, inverse_kinematics  # noqa: E402
 from cdprlib.rotation import rotation_distance, rotation_matrix  # noqa: E402
 from cdprlib.statics import external_wrench, static_residual  # noqa: E402
 
-#: The commit of fzoffoli/UACDPR_SelfCalibration the files come from.
-SOURCE_COMMIT = "d6f1681a4f946dff3c00203bf0f95f9950878d4b"
-SOURCE_REPOSITORY = "fzoffoli/UACDPR_SelfCalibration"
-#: The two final runs (number of configurations K).
-RUNS = (27, 8)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _irma2025_files import (  # noqa: E402,F401  (the run table and the readers, re-exported)
+    ROBOT_FILE, RUNS, SOURCE_COMMIT, SOURCE_REPOSITORY, UNSCORED, Run, data_folder, load_robot, load_workspace,
+    log_file, robot_file, run_spec, sha256, workspace_file)
+
 #: The controlled pose coordinates x, y, z, psi (the model's DependencyVect).
 CONTROLLED = (0, 1, 2, 5)
 #: The free pose coordinates phi, theta.
 FREE = (3, 4)
-ROBOT_FILE = "IRMA4U_Mar25.mat"
 #: The scales of the reference pose's residuals: lengths (m), roll and pitch (rad), yaw (rad).
 REFERENCE_SCALES = {"length": 0.01, "rollpitch": np.deg2rad(1.0), "yaw": np.deg2rad(3.0)}
 #: The reference pose's stopping rule: every residual within (1 + 0.05) of its scale, a step
@@ -109,121 +114,45 @@ REFERENCE_STOP = {"factor": 1.05, "step": 1e-4, "max_steps": 100, "guess_factor"
 REPRODUCTION_TOL = {"mm": 0.05, "deg": 0.01}
 
 
-def data_folder(folder=None) -> pathlib.Path:
-    """The folder of the lab's files: ``folder`` if given, else the environment variable IRMA4U_DATA.
-
-    Raises
-    ------
-    ValueError
-        If neither names an existing folder.
-    """
-    folder = folder if folder is not None else os.environ.get("IRMA4U_DATA")
-    if not folder:
-        raise ValueError("no data folder: pass --data FOLDER or set IRMA4U_DATA")
-    path = pathlib.Path(folder)
-    if not path.is_dir():
-        raise ValueError(f"{path}: not a folder")
-    return path
-
-
-def sha256(path) -> str:
-    """The sha256 hex digest of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def workspace_file(K: int) -> str:
-    """The name of the author's workspace of the final K-configuration run."""
-    return f"ws_selfcalibration_{K}_final.mat"
-
-
-def log_file(K: int) -> str:
-    """The name of the controller log of the final K-configuration run."""
-    return f"sc_{K}_final.log"
-
-
-def robot_file(folder) -> pathlib.Path:
-    """The lab's robot model in ``folder``: next to the logs, or where the repository keeps it
-    (``libs/config/``), so that a checkout of the repository serves as the folder."""
-    folder = pathlib.Path(folder)
-    here = folder / ROBOT_FILE
-    return here if here.is_file() else folder / "libs" / "config" / ROBOT_FILE
-
-
-def load_robot(folder):
-    """The robot model of the lab's MAT file (:func:`cdprlib.io.irma2025.read_irma_mat_robot`)."""
-    robot, _ = read_irma_mat_robot(robot_file(folder))
-    return robot
-
-
-def load_workspace(folder, K: int) -> dict:
-    """The numbers of the author's workspace of run K that this module uses.
-
-    Returns
-    -------
-    dict
-        ``meas_idx`` (K,) int, 1-based picks; ``lengths``, ``swivels`` (K, 4) at the picks;
-        ``incl`` (K, 3) roll, pitch, yaw relative to the homing (rad); ``loadcells`` (K - 1, 4)
-        at picks 2..K; the stored increments ``delta_length``, ``delta_swivel`` (K - 1, 4),
-        ``roll``, ``pitch``, ``delta_yaw`` (K - 1,); ``X_guess``, ``X_sol`` (K, 6);
-        ``zeta_0_real``, ``zita_eq_guess`` (6,); ``weights`` (the four scales of
-        ``sensor_disturb``); ``comp_time`` (s) and the stored metrics
-        ``InitialPositionErrorNorm`` (m), ``InitialOrientationError`` (deg),
-        ``angle_init_real``, ``angle_init_sol`` (rad).
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a duplicate variable name (the unreadable fmincon options)
-        ws = scipy.io.loadmat(pathlib.Path(folder) / workspace_file(K), simplify_cells=True,
-                              variable_names=["meas_idx", "cable_length_meas", "swivel_meas", "epsilon_meas",
-                                              "loadcell_meas", "delta_length_meas", "delta_swivel_meas",
-                                              "roll_meas", "pitch_meas", "delta_yaw_meas", "X_guess", "X_sol",
-                                              "zeta_0_real", "zita_eq_guess", "sensor_disturb",
-                                              "self_calib_comp_time", "InitialPositionErrorNorm",
-                                              "InitialOrientationError", "angle_init_real", "angle_init_sol"])
-    f = lambda name: np.asarray(ws[name], dtype=float)  # noqa: E731
-    sd = ws["sensor_disturb"]
-    out = {
-        "meas_idx": np.asarray(ws["meas_idx"], dtype=int).ravel(),
-        "lengths": f("cable_length_meas").T, "swivels": f("swivel_meas").T, "incl": f("epsilon_meas").T,
-        "loadcells": f("loadcell_meas").T,
-        "delta_length": f("delta_length_meas").T, "delta_swivel": f("delta_swivel_meas").T,
-        "roll": f("roll_meas").ravel(), "pitch": f("pitch_meas").ravel(), "delta_yaw": f("delta_yaw_meas").ravel(),
-        "X_guess": f("X_guess").reshape(K, 6), "X_sol": f("X_sol").reshape(K, 6),
-        "zeta_0_real": f("zeta_0_real").ravel(), "zita_eq_guess": f("zita_eq_guess").ravel(),
-        "weights": {"loadcell": float(sd["loadcell_noise"]), "length": float(sd["length_noise"]),
-                    "swivel": float(sd["swivel_noise"]), "incl": float(sd["AHRS_noise"])},
-        "comp_time": float(ws["self_calib_comp_time"]),
-    }
-    for name in ("InitialPositionErrorNorm", "InitialOrientationError", "angle_init_real", "angle_init_sol"):
-        out[name] = float(ws[name])
-    if out["meas_idx"].shape != (K,) or out["lengths"].shape != (K, 4):
-        raise ValueError(f"{workspace_file(K)}: {out['meas_idx'].size} picks, expected {K}")
-    return out
-
-
-def author_measurements(ws: dict) -> dict:
+def author_measurements(ws: dict, sets=None) -> dict:
     """The author's data from the measurements at the picks: increments relative to pick 1.
 
     Parameters
     ----------
     ws : dict
-        As :func:`load_workspace` returns (``lengths``, ``swivels``, ``incl`` at all K picks,
-        ``loadcells`` at picks 2..K).
+        As :func:`load_workspace` returns: ``lengths``, ``swivels`` (K, 4), ``incl`` (K, 3) at
+        all K picks; ``loadcells`` (M, 4) at the 0-based picks ``stored_sets`` (M,) (default:
+        picks 2..K, M = K - 1).
+    sets : array of int, optional
+        The 0-based picks that are the sets (K - 1 of them); default ``ws["fit_sets"]``, else
+        picks 2..K.
 
     Returns
     -------
     dict
-        ``delta_length``, ``delta_swivel`` (K - 1, 4); ``incl`` (K - 1, 3) = roll, pitch and
-        the yaw increment; ``loadcells`` (K - 1, 4).
+        ``delta_length`` (m), ``delta_swivel`` (rad) (K - 1, 4); ``incl`` (K - 1, 3) = roll,
+        pitch and the yaw increment (rad); ``loadcells`` (K - 1, 4) (N); ``sets`` (K - 1,).
     """
-    incl = np.array(ws["incl"][1:], dtype=float)
+    K = len(ws["lengths"])
+    default = np.arange(1, K)
+    sets = np.asarray(ws.get("fit_sets", default) if sets is None else sets, dtype=int)
+    stored = list(np.asarray(ws.get("stored_sets", default), dtype=int))
+    incl = np.array(ws["incl"][sets], dtype=float)
     incl[:, 2] -= ws["incl"][0, 2]
-    return {"delta_length": ws["lengths"][1:] - ws["lengths"][0],
-            "delta_swivel": ws["swivels"][1:] - ws["swivels"][0],
-            "incl": incl, "loadcells": np.asarray(ws["loadcells"], dtype=float)}
+    return {"delta_length": ws["lengths"][sets] - ws["lengths"][0],
+            "delta_swivel": ws["swivels"][sets] - ws["swivels"][0],
+            "incl": incl, "loadcells": np.asarray(ws["loadcells"], dtype=float)[[stored.index(k) for k in sets]],
+            "sets": sets}
+
+
+def stored_increments_gap(ws: dict) -> float:
+    """The largest difference of the workspace's stored increments, roll and pitch from the ones
+    recomputed from its measurements at the picks (at the picks ``stored_sets``)."""
+    m = author_measurements(ws, sets=ws["stored_sets"])
+    stored_incl = np.c_[ws["roll"], ws["pitch"], ws["delta_yaw"]]
+    return max(float(np.abs(m["delta_length"] - ws["delta_length"]).max()),
+               float(np.abs(m["delta_swivel"] - ws["delta_swivel"]).max()),
+               float(np.abs(m["incl"] - stored_incl).max()))
 
 
 # ------------------------------------------------------------------ statics in pose coordinates
@@ -447,8 +376,9 @@ def reference_pose(robot, lengths, incl, nominal, mode: str = "stored") -> dict:
             "cost": 0.5 * float(np.sum((F / scales) ** 2))}
 
 
-def lab_reference(data_folder, K: int, robot=None, ws=None) -> dict:
-    """The lab's reference start pose of run K, stored and fully converged.
+def lab_reference(data_folder, run, robot=None, ws=None) -> dict:
+    """The lab's reference start pose of a run (a name of :data:`RUNS`, or K for a final run),
+    stored and fully converged.
 
     Returns
     -------
@@ -460,7 +390,7 @@ def lab_reference(data_folder, K: int, robot=None, ws=None) -> dict:
     """
     folder = pathlib.Path(data_folder)
     robot = load_robot(folder) if robot is None else robot
-    ws = load_workspace(folder, K) if ws is None else ws
+    ws = load_workspace(folder, run) if ws is None else ws
     out = {}
     for mode in ("stored", "converged"):
         r = reference_pose(robot, ws["lengths"][0], ws["incl"][0], ws["zita_eq_guess"], mode)
@@ -484,23 +414,27 @@ def _pose_differences(X, X_ref) -> dict:
             "start_geodesic_deg": float(geodesic_deg(X[0, 3:], X_ref[0, 3:]))}
 
 
-def author_estimate(data_folder, K: int, robot=None, ws=None, methods=("least_squares",)) -> dict:
+def author_estimate(data_folder, run, robot=None, ws=None, methods=("least_squares",), sets=None) -> dict:
     """The author's formulation solved from the author's picks and stored measurement arrays.
 
     Parameters
     ----------
     data_folder : path
-    K : int
-        27 or 8.
+    run : str or int
+        A name of :data:`RUNS` (``sc_27_final``, ``sc_8_final``, ``sc_27_medium_a``), or K (27,
+        8) for the final run.
     methods : sequence of str
         Solvers of :func:`solve_author` to run (the first is the one reported as ``X``).
+    sets : array of int, optional
+        The 0-based picks that are the sets (:func:`author_measurements`); default the ones
+        the stored ``X_sol`` was fit to (``fit_sets`` of the workspace).
 
     Returns
     -------
     dict
-        ``X`` (K, 6) list: our solution (start pose first); ``start_pose``; ``X_sol_file``
-        (the author's); per method ``solves[m]`` with ``cost``, ``nfev``, ``time_s``,
-        ``message`` and ``vs_X_sol`` (max absolute differences: ``start_mm``, ``start_deg``,
+        ``run``, ``K``, ``sets`` (the 0-based picks of the sets); ``X`` (K, 6) list: our
+        solution (start pose first); ``start_pose``; ``X_sol_file`` (the author's); per method
+        ``solves[m]`` with ``cost``, ``nfev``, ``time_s``, ``message`` and ``vs_X_sol`` (max absolute differences: ``start_mm``, ``start_deg``,
         ``all_mm``, ``all_deg`` per coordinate; the start's distance and geodesic angle);
         ``cost_at_X_sol``, ``cost_at_guess``; ``comp_time_file`` (s); ``increments_vs_file``
         (max difference of the increments recomputed from the picks against the stored ones);
@@ -508,12 +442,9 @@ def author_estimate(data_folder, K: int, robot=None, ws=None, methods=("least_sq
     """
     folder = pathlib.Path(data_folder)
     robot = load_robot(folder) if robot is None else robot
-    ws = load_workspace(folder, K) if ws is None else ws
-    meas = author_measurements(ws)
-    stored_incl = np.c_[ws["roll"], ws["pitch"], ws["delta_yaw"]]
-    inc_diff = max(float(np.abs(meas["delta_length"] - ws["delta_length"]).max()),
-                   float(np.abs(meas["delta_swivel"] - ws["delta_swivel"]).max()),
-                   float(np.abs(meas["incl"] - stored_incl).max()))
+    ws = load_workspace(folder, run) if ws is None else ws
+    meas = author_measurements(ws, sets=sets)
+    inc_diff = stored_increments_gap(ws)
     w = ws["weights"]
     solves = {}
     for m in methods:
@@ -524,7 +455,8 @@ def author_estimate(data_folder, K: int, robot=None, ws=None, methods=("least_sq
     X = main_solve["X"]
     dif = main_solve["vs_X_sol"]
     return {
-        "K": K, "X": X.tolist(), "start_pose": X[0].tolist(), "X_sol_file": ws["X_sol"].tolist(),
+        "run": ws["run"], "K": ws["K"], "sets": meas["sets"].tolist(), "X": X.tolist(), "start_pose": X[0].tolist(),
+        "X_sol_file": ws["X_sol"].tolist(),
         "solves": {m: {k: v for k, v in s.items() if k != "X"} for m, s in solves.items()},
         "cost_at_X_sol": author_cost(robot, ws["X_sol"], meas, w), "cost_at_guess": author_cost(robot, ws["X_guess"],
                                                                                                   meas, w),
@@ -545,30 +477,33 @@ def _residual_rms(robot, X, meas) -> dict:
     return {k: float(np.sqrt(np.mean(v ** 2))) for k, v in parts.items()}
 
 
-def picks_check(data_folder, K: int, robot=None, ws=None) -> dict:
+def picks_check(data_folder, run, robot=None, ws=None) -> dict:
     """The stored arrays at the picks against the controller log read by cdprlib (max abs differences).
 
     The log is read with the controller's logged winch ratios (the author's processing); the
-    picks are 1-based samples of the experiment part.
+    picks are 1-based samples of the experiment part; the load cells are compared at the picks
+    the workspace stores them for (``stored_sets``).
     """
     folder = pathlib.Path(data_folder)
     robot = load_robot(folder) if robot is None else robot
-    ws = load_workspace(folder, K) if ws is None else ws
-    e, _, _ = read_irma_log_2025(folder / log_file(K), robot, logged_ratios=LOGGED_WINCH_RATIOS)
+    ws = load_workspace(folder, run) if ws is None else ws
+    e, _, _ = read_irma_log_2025(folder / log_file(ws["run"]), robot, logged_ratios=LOGGED_WINCH_RATIOS)
     i = ws["meas_idx"] - 1
+    lc = float(np.abs(e.tau[i[ws["stored_sets"]]] - ws["loadcells"]).max())
     return {"length_m": float(np.abs(e.length[i] - ws["lengths"]).max()),
             "swivel_rad": float(np.abs(e.swivel[i] - ws["swivels"]).max()),
             "incl_rad": float(np.abs(e.incl[i] - ws["incl"]).max()),
-            "loadcell_N": float(np.abs(e.tau[i[1:]] - ws["loadcells"]).max())}
+            "loadcell_N": lc}
 
 
-def run_summary(data_folder, K: int, methods=("least_squares",), robot=None) -> dict:
-    """Everything this module reports for run K (see the module docstring)."""
+def run_summary(data_folder, run, methods=("least_squares",), robot=None) -> dict:
+    """Everything this module reports for a run (a name of :data:`RUNS`, or K for a final run;
+    see the module docstring)."""
     folder = pathlib.Path(data_folder)
     robot = load_robot(folder) if robot is None else robot
-    ws = load_workspace(folder, K)
-    est = author_estimate(folder, K, robot=robot, ws=ws, methods=methods)
-    ref = lab_reference(folder, K, robot=robot, ws=ws)
+    ws = load_workspace(folder, run)
+    est = author_estimate(folder, run, robot=robot, ws=ws, methods=methods)
+    ref = lab_reference(folder, run, robot=robot, ws=ws)
     X = np.asarray(est["X"])
     start_file = ws["X_sol"][0]
     orient = {}
@@ -589,18 +524,19 @@ def run_summary(data_folder, K: int, methods=("least_squares",), robot=None) -> 
              "reference_stored": _equilibrium_summary(robot, ref["stored"]["pose"]),
              "reference_converged": _equilibrium_summary(robot, ref["converged"]["pose"])}
     return {"author_estimate": est, "lab_reference": ref, "orientation": orient, "equilibrium": equil,
-            "picks_vs_log": picks_check(folder, K, robot=robot, ws=ws)}
+            "picks_vs_log": picks_check(folder, run, robot=robot, ws=ws), "workspace_layout": ws["layout"]}
 
 
-def input_files(K_list) -> list[str]:
-    """The names of the input files read for the runs in ``K_list``."""
-    return [ROBOT_FILE] + [f for K in K_list for f in (workspace_file(K), log_file(K))]
+def input_files(runs) -> list[str]:
+    """The names of the input files read for the runs (names of :data:`RUNS`, or K for a final run)."""
+    return [ROBOT_FILE] + [f for r in runs for f in (workspace_file(r), log_file(r))]
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", help="folder of the lab's files (else the environment variable IRMA4U_DATA)")
-    ap.add_argument("--runs", type=int, nargs="+", default=list(RUNS), choices=RUNS)
+    ap.add_argument("--runs", nargs="+", default=list(RUNS), metavar="RUN",
+                    help=f"runs by name ({', '.join(RUNS)}) or 27, 8 for the final runs (default: all)")
     ap.add_argument("--bfgs", action="store_true",
                     help="also minimise with BFGS and finite-difference gradients (fmincon's way; slow for K=27)")
     ap.add_argument("--out", required=True, help="the JSON to write")
@@ -612,18 +548,23 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    try:
+        names = [run_spec(r).name for r in args.runs]
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     methods = ("least_squares", "bfgs") if args.bfgs else ("least_squares",)
     robot = load_robot(folder)
     runs = {}
-    for K in args.runs:
-        runs[str(K)] = run_summary(folder, K, methods=methods, robot=robot)
-        est = runs[str(K)]["author_estimate"]["solves"]["least_squares"]
-        print(f"K={K}: start pose vs X_sol {est['vs_X_sol']['start_mm']:.2e} mm, "
+    for name in names:
+        runs[name] = run_summary(folder, name, methods=methods, robot=robot)
+        est = runs[name]["author_estimate"]["solves"]["least_squares"]
+        print(f"{name}: start pose vs X_sol {est['vs_X_sol']['start_mm']:.2e} mm, "
               f"{est['vs_X_sol']['start_deg']:.2e} deg; all poses {est['vs_X_sol']['all_mm']:.2e} mm, "
               f"{est['vs_X_sol']['all_deg']:.2e} deg; {est['time_s']:.2f} s")
     out = {"source": {"repository": SOURCE_REPOSITORY, "commit": SOURCE_COMMIT},
            "inputs": {name: sha256(robot_file(folder) if name == ROBOT_FILE else folder / name)
-                      for name in input_files(args.runs)},
+                      for name in input_files(names)},
            "tolerances": REPRODUCTION_TOL, "python": platform.python_version(),
            "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
            "runs": runs}
