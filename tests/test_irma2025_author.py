@@ -167,6 +167,38 @@ def test_reference_pose_stored_rule_and_converged(square_robot):
         ia.reference_pose(robot, lengths, incl, nominal, mode="loose")
 
 
+def test_author_measurements_take_the_sets_given(square_robot):
+    # the medium run's way: the start pick is the first set (zero increments), the last pick is left out
+    robot = square_robot
+    grid = [(0.3, 0.3, 1.1, 0.01), (-0.3, 0.3, 1.1, -0.01), (-0.3, -0.3, 0.8, 0.02), (0.1, -0.2, 0.9, 0.05)]
+    poses = np.array([_equilibrium(robot, *g) for g in grid])
+    ws = _exact_run(robot, poses)
+    ws["loadcells"] = ia.pose_coordinate_tensions(robot, inverse_kinematics(robot, poses))  # at all 4 picks
+    ws["stored_sets"] = np.arange(4)
+    m = ia.author_measurements(ws, sets=np.arange(3))
+    assert m["delta_length"].shape == (3, 4) and np.abs(m["delta_length"][0]).max() == 0.0
+    np.testing.assert_array_equal(m["loadcells"], ws["loadcells"][:3])
+    np.testing.assert_array_equal(m["sets"], [0, 1, 2])
+    ws["fit_sets"] = np.arange(1, 4)  # the default: the workspace's own sets
+    np.testing.assert_array_equal(ia.author_measurements(ws)["loadcells"], ws["loadcells"][1:])
+    # the stored increments at the stored picks against the recomputed ones
+    ws.update(delta_length=ws["lengths"] - ws["lengths"][0], delta_swivel=ws["swivels"] - ws["swivels"][0],
+              roll=ws["incl"][:, 0], pitch=ws["incl"][:, 1], delta_yaw=ws["incl"][:, 2] - ws["incl"][0, 2])
+    assert ia.stored_increments_gap(ws) == 0.0
+
+
+def test_run_table():
+    assert set(ia.RUNS) == {"sc_27_final", "sc_8_final", "sc_27_medium_a"}
+    assert ia.run_spec(27) is ia.RUNS["sc_27_final"] and ia.run_spec("8").name == "sc_8_final"
+    assert ia.run_spec("sc_27_medium_a").K == 27
+    assert ia.workspace_file(27) == "ws_selfcalibration_27_final.mat"
+    for name in ia.UNSCORED:
+        with pytest.raises(ValueError, match="cannot be scored"):
+            ia.run_spec(name)
+    with pytest.raises(ValueError, match="unknown run"):
+        ia.run_spec("sc_3_final")
+
+
 def test_data_folder_errors(tmp_path, monkeypatch):
     monkeypatch.delenv("IRMA4U_DATA", raising=False)
     with pytest.raises(ValueError):
@@ -175,6 +207,7 @@ def test_data_folder_errors(tmp_path, monkeypatch):
         ia.data_folder(tmp_path / "missing")
     assert ia.data_folder(tmp_path) == tmp_path
     assert ia.main(["--out", str(tmp_path / "x.json")]) == 2
+    assert ia.main(["--data", str(tmp_path), "--runs", "sc_8_medium_b", "--out", str(tmp_path / "x.json")]) == 2
 
 
 # ----------------------------------------------------------------------------- the lab's files
@@ -185,13 +218,14 @@ def real_robot():
 
 
 @real
-@pytest.mark.parametrize("K", ia.RUNS)
-def test_real_author_estimate_reproduced(real_robot, K):
-    est = ia.author_estimate(DATA, K, robot=real_robot)
+@pytest.mark.parametrize("run", ia.RUNS)
+def test_real_author_estimate_reproduced(real_robot, run):
+    est = ia.author_estimate(DATA, run, robot=real_robot)
     d = est["solves"]["least_squares"]["vs_X_sol"]
     assert est["reproduced"]
     assert d["start_mm"] < ia.REPRODUCTION_TOL["mm"] and d["start_deg"] < ia.REPRODUCTION_TOL["deg"]
-    # found: 4e-4 mm / 7e-5 deg (start), 2e-3 mm / 5e-4 deg (all poses)
+    # found: 4e-4 mm / 7e-5 deg (start), 2e-3 mm / 5e-4 deg (all poses); the medium run 8e-4 mm / 1.4e-4 deg,
+    # 1.2e-3 mm / 3e-4 deg
     assert d["all_mm"] < 0.01 and d["all_deg"] < 0.005
     assert est["increments_vs_file"] < 1e-12
     # the stored estimate is (nearly) the minimum: its cost above ours by at most 1e-6 relative
@@ -200,13 +234,13 @@ def test_real_author_estimate_reproduced(real_robot, K):
 
 
 @real
-@pytest.mark.parametrize("K", ia.RUNS)
-def test_real_lab_reference_reproduced(real_robot, K):
-    ref = ia.lab_reference(DATA, K, robot=real_robot)
+@pytest.mark.parametrize("run", ia.RUNS)
+def test_real_lab_reference_reproduced(real_robot, run):
+    ref = ia.lab_reference(DATA, run, robot=real_robot)
     assert ref["stored_vs_file_max"] < 1e-6
     assert ref["stored"]["steps"] < ref["converged"]["steps"]
-    assert ref["distance_mm"] > 0.5  # the early stop leaves it mm away (1.9 mm and 13.5 mm)
-    ws = ia.load_workspace(DATA, K)
+    assert ref["distance_mm"] > 0.5  # the early stop leaves it mm away (1.9 mm, 13.5 mm; the medium run 0.7 mm)
+    ws = ia.load_workspace(DATA, run)
     # the workspace's own metrics from its X_sol and zeta_0_real
     start, z0 = ws["X_sol"][0], ws["zeta_0_real"]
     assert np.linalg.norm(start[:3] - z0[:3]) == pytest.approx(ws["InitialPositionErrorNorm"], abs=1e-12)
@@ -216,8 +250,8 @@ def test_real_lab_reference_reproduced(real_robot, K):
 
 @real
 def test_real_picks_match_the_logs(real_robot):
-    for K in ia.RUNS:
-        c = ia.picks_check(DATA, K, robot=real_robot)
+    for run in ia.RUNS:
+        c = ia.picks_check(DATA, run, robot=real_robot)
         assert c["length_m"] < 1e-12 and c["swivel_rad"] < 1e-12 and c["incl_rad"] < 1e-15 and c["loadcell_N"] == 0
 
 
@@ -229,4 +263,30 @@ def test_real_main_writes_provenance(tmp_path):
     assert d["source"]["commit"] == ia.SOURCE_COMMIT
     assert set(d["inputs"]) == {"IRMA4U_Mar25.mat", "ws_selfcalibration_8_final.mat", "sc_8_final.log"}
     assert all(len(v) == 64 for v in d["inputs"].values())
-    assert d["runs"]["8"]["author_estimate"]["reproduced"]
+    assert d["runs"]["sc_8_final"]["author_estimate"]["reproduced"]
+
+
+@real
+def test_real_medium_run_takes_the_start_pick_as_its_first_set(real_robot):
+    ws = ia.load_workspace(DATA, "sc_27_medium_a")
+    assert ws["layout"] == "picks 1..K" and ws["loadcells"].shape == (27, 4) and ws["delta_length"].shape == (27, 4)
+    np.testing.assert_array_equal(ws["fit_sets"], np.arange(26))
+    assert ia.stored_increments_gap(ws) < 1e-12
+    # with the final runs' sets (picks 2..K) the stored X_sol is not reproduced: its poses are one pick behind
+    alt = ia.author_estimate(DATA, "sc_27_medium_a", robot=real_robot, ws=ws, sets=np.arange(1, 27))
+    assert not alt["reproduced"] and alt["solves"]["least_squares"]["vs_X_sol"]["all_mm"] > 100.0
+    # the final runs' workspaces store picks 2..K only
+    assert ia.load_workspace(DATA, 27)["layout"] == "picks 2..K"
+
+
+@real
+def test_real_unscored_parsed_stream_is_the_other_runs():
+    a, b = (pathlib.Path(DATA) / f"sc_8_medium_{x}_parsed.mat" for x in "ab")
+    if not (a.is_file() and b.is_file()):
+        pytest.skip("the 8-configuration medium runs' parsed streams are not in the folder")
+    import scipy.io
+
+    sa, sb = (scipy.io.loadmat(f, simplify_cells=True)["st"] for f in (a, b))
+    assert set(sa) == set(sb)
+    for field in sa:
+        np.testing.assert_array_equal(sa[field], sb[field])

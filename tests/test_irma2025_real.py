@@ -19,8 +19,12 @@ from cdprlib.rotation import rotation_distance
 DATA = pathlib.Path(os.environ.get("IRMA4U_DATA", "/nonexistent"))
 pytestmark = pytest.mark.skipif(not (DATA / "sc_27_final.log").is_file(),
                                 reason="IRMA4U_DATA does not name the folder of the lab's 2025 files")
+#: The runs with the author's workspace: K, the targets' file, the workspace's file.
+RUNS = {"sc_27_final": (27, "sc_control_target_27_final.mat", "ws_selfcalibration_27_final.mat"),
+        "sc_8_final": (8, "sc_control_target_8_final.mat", "ws_selfcalibration_8_final.mat"),
+        "sc_27_medium_a": (27, "sc_control_target_27.mat", "sc_27_medium_a_workspace.mat")}
 #: The configurations whose set-point saturated short of its target (0-based), by run.
-UNREACHED = {27: [0, 9], 8: [0, 4]}
+UNREACHED = {"sc_27_final": [0, 9], "sc_8_final": [0, 4], "sc_27_medium_a": [9, 18]}
 NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3, incl_std=2e-3, load_cell_std=0.5)
 
 
@@ -43,26 +47,31 @@ def robot():
     return read_irma_mat_robot(path if path.is_file() else DATA / "libs" / "config" / path.name)[0]
 
 
-@pytest.fixture(scope="module", params=[27, 8])
+@pytest.fixture(scope="module", params=sorted(RUNS))
 def run(request, robot):
-    K = request.param
-    stream, _, _ = read_irma_log_2025(DATA / f"sc_{K}_final.log", robot)
-    targets = read_targets(DATA / f"sc_control_target_{K}_final.mat", robot.n)
-    ws = _mat(f"ws_selfcalibration_{K}_final.mat", "meas_idx", "zeta_0_real")
-    return K, stream, targets, np.asarray(ws["meas_idx"], int) - 1, np.asarray(ws["zeta_0_real"], float)
+    name = request.param
+    K, targets_file, ws_file = RUNS[name]
+    if not all((DATA / f).is_file() for f in (f"{name}.log", targets_file, ws_file)):
+        pytest.skip(f"the files of {name} are not in the folder")
+    stream, _, _ = read_irma_log_2025(DATA / f"{name}.log", robot)
+    targets = read_targets(DATA / targets_file, robot.n)
+    ws = _mat(ws_file, "meas_idx", "zeta_0_real")
+    return name, K, stream, targets, np.asarray(ws["meas_idx"], int) - 1, np.asarray(ws["zeta_0_real"], float)
 
 
 def test_one_equilibrium_per_configuration(run):
-    K, stream, targets, _, _ = run
+    name, K, stream, targets, author, _ = run
     log, det = run_log(stream, targets=targets)
     assert len(det.equilibria) == K and log.lam == K  # the start also as the first set
     assert [e.target for e in det.equilibria] == list(range(K))
-    assert sorted(u.target for u in det.unreached) == UNREACHED[K]
+    assert sorted(u.target for u in det.unreached) == UNREACHED[name]
     assert all(det.equilibria[u.target].status == "saturated" for u in det.unreached)
+    # each detected equilibrium lies after the author's pick of the configuration before it
+    assert all(author[k - 1] < e.pick for k, e in enumerate(det.equilibria) if k > 0)
 
 
 def test_calibration_is_within_the_stated_distance_of_the_reference(robot, run):
-    K, stream, targets, author, ref = run
+    _, K, stream, targets, author, ref = run
     results = {}
     for label, kw in (("detected", {}), ("author", {"picks": author})):
         log, _ = run_log(stream, targets=targets, **kw)
