@@ -228,7 +228,8 @@ def targets_vs_workspace(data: pathlib.Path, spec, targets) -> float:
 
 def author_part(data: pathlib.Path, robot, spec, ws: dict, refs: dict) -> tuple[dict, dict]:
     """The author's formulation on a run: its CSV row (its start pose against the references) and
-    its summary. When the stored estimate's sets are not picks 2..K (the medium run), the summary
+    its summary (with the workspace's own metrics of the stored estimate, ``file_metrics``: its
+    position error, mm, and the author's orientation metric, deg). When the stored estimate's sets are not picks 2..K (the medium run), the summary
     also has ``sets_2_to_K``: the same formulation with the final runs' sets, against the references."""
     est = author.author_estimate(data, spec.name, robot=robot, ws=ws)
     p0 = np.asarray(est["start_pose"], float)
@@ -244,6 +245,8 @@ def author_part(data: pathlib.Path, robot, spec, ws: dict, refs: dict) -> tuple[
                "cost_at_X_sol": est["cost_at_X_sol"], "cost": solve["cost"],
                "residual_rms": est["residual_rms"], "weights": est["weights"],
                "sets": est["sets"], "workspace_layout": ws["layout"],
+               "file_metrics": {"position_error_mm": ws["InitialPositionErrorNorm"] * 1e3,
+                                "orientation_error_deg": ws["InitialOrientationError"]},
                "f3_p0_nm": float(eq["F3_norm"][0]),
                "f3_poses_median_nm": float(np.median(author.equilibrium_residuals(robot, est["X"])["F3_norm"]))}
     final_sets = np.arange(1, spec.K)
