@@ -16,7 +16,9 @@
 #                 bench-startup` experiments/bench_startup.py --write (the `cdpr`
 #                 command's startup as whole processes, see below), `make bench-search`
 #                 experiments/bench_search_random.py (the tension-free search on random
-#                 robots at lambda = 60; a few minutes)
+#                 robots at lambda = 60; a few minutes), `make bench-irma2025
+#                 IRMA4U_DATA=FOLDER` experiments/bench_irma2025.py (the lab's 2025 runs:
+#                 reading + detection, the 27-set calibration; the files are not distributed)
 #   make clean    remove build products and caches (keeps .venv; `make distclean` removes it too)
 #
 # Variables: PYTHON (interpreter that creates .venv and runs experiments/deps.py, default
@@ -49,7 +51,7 @@ MATHJAX_JS := $(BOOK_OUT)/html/_static/mathjax/tex-chtml.js
 # each needs an anchor id="cdprlib.<module>.<name>" in a reference page.
 API_NAMES := calibrate load_robot inverse_kinematics static_equilibria solve_fgs simulate_acquisition
 
-.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search irma2025 clean distclean FORCE
+.PHONY: venv lock test results book bench bench-calibration bench-guess bench-symbolic bench-startup bench-search irma2025 bench-irma2025 clean distclean FORCE
 .DEFAULT_GOAL := venv
 
 # --- the graph: experiments -> data/results -> book --------------------------------------
@@ -301,6 +303,12 @@ book: $(BUILT)
 irma2025: venv
 	@test -n "$(IRMA4U_DATA)" || { echo "error: give IRMA4U_DATA=FOLDER, the folder of the lab's 2025 files"; exit 1; }
 	$(VPY) experiments/irma2025_accuracy.py --data "$(IRMA4U_DATA)"
+
+# The timings of the same files (a measurement, not a derived result, and not part of
+# `results`): data/results/bench_irma2025.json, with the sha256 of the files it read.
+bench-irma2025: venv
+	@test -n "$(IRMA4U_DATA)" || { echo "error: give IRMA4U_DATA=FOLDER, the folder of the lab's 2025 files"; exit 1; }
+	$(VPY) experiments/bench_irma2025.py --data "$(IRMA4U_DATA)"
 
 # --- other ---------------------------------------------------------------------------------
 

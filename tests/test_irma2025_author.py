@@ -290,3 +290,18 @@ def test_real_unscored_parsed_stream_is_the_other_runs():
     assert set(sa) == set(sb)
     for field in sa:
         np.testing.assert_array_equal(sa[field], sb[field])
+
+
+def test_bench_script_arguments_and_rows(tmp_path, monkeypatch):
+    import bench_irma2025 as bench
+
+    monkeypatch.delenv("IRMA4U_DATA", raising=False)
+    for argv in ([], ["--data", str(tmp_path)], ["--data", str(tmp_path), "--repeat", "2"]):
+        with pytest.raises(SystemExit) as exc:
+            bench.main(argv)
+        assert exc.value.code == 2
+    calls = []
+    out, times = bench.timed(lambda: calls.append(1) or len(calls), 5)
+    assert out == 6 and len(times) == 5 and len(calls) == 6  # one warm-up call, not timed
+    r = bench.row("sc_27_final", "read+detect", 27, [3.0, 1.0, 2.0])
+    assert (r["median_s"], r["min_s"], r["max_s"], r["repeat"]) == (2.0, 1.0, 3.0, 3)
