@@ -102,24 +102,25 @@ def bench_run(data: pathlib.Path, robot, name: str, repeat: int) -> list[dict]:
     return rows
 
 
-def provenance(data: pathlib.Path, files, argv, repeat: int) -> dict:
-    """Where the timings come from: inputs by content, command, versions, machine."""
+def provenance(files, args) -> dict:
+    """Where the timings come from: inputs by content (their folder is the user's: the command
+    says FOLDER), command, versions, machine."""
     return {
         "script": "experiments/bench_irma2025.py",
-        "command": " ".join(["python", "experiments/bench_irma2025.py", *argv]),
+        "command": f"python experiments/bench_irma2025.py --data FOLDER --repeat {args.repeat} "
+                   f"--blas-threads {args.blas_threads}",
         "source": SOURCE, "inputs": {f.name: author.sha256(f) for f in files},
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
         "git_commit": code_version()["git"],
         "cdprlib": cdprlib.__version__, "numpy": np.__version__, "scipy": scipy.__version__,
         "python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
         "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
-        "timing": f"wall time (time.perf_counter), median of {repeat} calls after one warm-up",
+        "timing": f"wall time (time.perf_counter), median of {args.repeat} calls after one warm-up",
         "noise": NOISE.to_json(), "sensors": SENSORS,
     }
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=os.environ.get("IRMA4U_DATA"),
                     help="the folder of the lab's 2025 files (default: $IRMA4U_DATA)")
@@ -141,7 +142,7 @@ def main(argv=None) -> int:
     cal = [r for r in rows if r["step"].startswith("calibrate")]
     met = {r["run"]: bool(r["median_s"] <= TARGET_S) for r in cal}
     doc = {"rows": rows, "target_calibrate_s": TARGET_S, "met": met,
-           "provenance": provenance(data, files, argv, args.repeat)}
+           "provenance": provenance(files, args)}
     atomic_write_text(OUT, json.dumps(doc, indent=2) + "\n")
     print(f"{'run':16s} {'step':24s} {'sets':>4s} {'median s':>9s} {'min s':>8s} {'max s':>8s}")
     for r in rows:
