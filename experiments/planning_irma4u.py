@@ -46,12 +46,13 @@ from cdprlib.io.irma2025 import read_targets  # noqa: E402
 from cdprlib.noise import DEFAULT_NOISE  # noqa: E402
 from cdprlib.studies import atomic_write_text  # noqa: E402
 from _provenance import RESULTS, Provenance  # noqa: E402
-import irma2025_author as author  # noqa: E402  (the data folder, the robot, sha256)
+import _irma2025_files as files  # noqa: E402  (the data folder, the robot, the run table, sha256)
 import planning_study as ps  # noqa: E402  (the planning case)
 
 NAME = "planning_irma4u"
 SOURCE = "github.com/fzoffoli/UACDPR_SelfCalibration @ d6f1681a4f946dff3c00203bf0f95f9950878d4b"
-TARGETS = "sc_control_target_27_final.mat"
+#: The run whose targets are the lab's design (its 27 set-points).
+RUN = "sc_27_final"
 #: Unused by the lab's design (the Sec. 4 schedule's lam in the shared case function).
 LAM = 32
 #: The sensor sets: name -> the calibration's sensors.
@@ -64,15 +65,15 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=200, help="Monte Carlo simulations per design (default 200)")
     ap.add_argument("--force", action="store_true", help="recompute even if up to date")
     args = ap.parse_args(argv)
-    folder = author.data_folder(args.data)
-    robot_path, targets_path = author.robot_file(folder), folder / TARGETS
-    inputs = {p.name: author.sha256(p) for p in (robot_path, targets_path)}
+    folder = files.data_folder(args.data)
+    robot_path, targets_path = files.robot_file(folder), folder / files.run_spec(RUN).targets
+    inputs = {p.name: files.sha256(p) for p in (robot_path, targets_path)}
     out = RESULTS / f"{NAME}.json"
     prov = Provenance(NAME, script=__file__, params={"seeds": args.seeds, "lam": LAM, "inputs": inputs})
     if not args.force and prov.is_fresh([out]):
         return 0
     t_all = time.perf_counter()
-    robot = author.load_robot(folder)
+    robot = files.load_robot(folder)
     targets = read_targets(targets_path, robot.n)
     T0, Tm = targets[0], targets.max(0)
     lo = targets.min(0)
