@@ -48,3 +48,16 @@ def paper():
     from cdprlib.paperdata import read_paper_values
 
     return read_paper_values(PAPER_VALUES)
+
+
+def run_cli(capsys, *argv):
+    """(exit status, stdout, stderr) of ``cdpr ARGV`` run in this process (argparse's bad usage as
+    its exit status)."""
+    from cdprlib.cli import main
+
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err

@@ -10,23 +10,16 @@ import pytest
 
 from cdprlib import load_robot
 from cdprlib.acquisition import tension_schedule
-from cdprlib.cli import main
 from cdprlib.io.irma2025 import read_irma_log_2025
 from cdprlib.io.logs import read_log
 from cdprlib.io.plan import write_plan
-from conftest import PAPER_ROBOT, ROOT, T0, TM
+from conftest import PAPER_ROBOT, ROOT, T0, TM, run_cli
 
 SCHEDULE = ["--T0", *map(str, T0), "--Tm", *map(str, TM), "--lambda", "12"]
 ROBOT4 = str(ROOT / "data" / "robots" / "example_4cables.toml")
 
 
-def run(capsys, *argv):
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse's bad usage
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli
 
 
 @pytest.fixture

@@ -8,23 +8,16 @@ import numpy as np
 import pytest
 
 from cdprlib.acquisition import simulate_acquisition, tension_schedule
-from cdprlib.cli import main
 from cdprlib.io.logs import format_log
 from cdprlib.io.plan import read_plan
 from cdprlib import load_robot
-from conftest import PAPER_ROBOT, T0, TM
+from conftest import PAPER_ROBOT, T0, TM, run_cli
 
 BASE = ["plan", "--robot", PAPER_ROBOT, "--tension-min", "40", "--tension-max", "80", "--sigma-length", "1e-4",
         "--sigma-swivel", "1e-3", "--candidates", "60"]
 
 
-def run(capsys, *argv):
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse's bad usage
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli
 
 
 def test_plan_meets_its_target_and_the_plan_simulates_and_calibrates(capsys, tmp_path):

@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import math
 
+import pathlib
+import sys
+
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
 
 from cdprlib.acquisition import simulate_acquisition, tension_schedule
 from cdprlib.calibration import calibrate
@@ -13,7 +17,11 @@ from cdprlib.calibration.evidence.covariance import shared_covariance
 from cdprlib.continuation import follow_equilibria, start_equilibrium
 from cdprlib.noise import MeasurementModel
 from cdprlib.planning import (PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria, candidate_pool,
-                              check_poses, design_model, move, plan_acquisition, set_information)
+                              check_poses, design_model, evaluate_setpoints, move, plan_acquisition, set_information)
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
+
+from _random_robots import UnusableSpec, build_case, robot_specs  # noqa: E402
 
 NOISE = MeasurementModel(dl_std=1e-4, dsigma_std=1e-3)
 T0 = np.array([40.0, 40.0, 40.0])
@@ -205,3 +213,27 @@ def test_bad_sensors_refused(paper_robot):
     with pytest.raises(ValueError, match="sensors"):
         plan_acquisition(paper_robot, T0, SafetyLimits.make(3, 40, 80), NOISE, Target(1e-3, 1e-3),
                          sensors=("swivel", "inclinometer"))
+
+
+@settings(max_examples=4, derandomize=True, database=None, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(spec=robot_specs())
+def test_plans_on_random_robots_are_safe_and_predict_their_calibration(spec):
+    """Random robots (2 to 5 cables, any layout and swivel axes): every planned set-point passes the
+    independent check, and the report's std is what calibrate says for the plan's own log."""
+    try:
+        case = build_case(spec)
+    except UnusableSpec:
+        return
+    limits = SafetyLimits.make(spec.n, case.T0, case.Tm)
+    sched = evaluate_setpoints(case.robot, tension_schedule(case.T0, case.Tm, spec.lam), limits, NOISE,
+                               Target(1.0, 1.0))
+    target = Target(float(sched.rmse_p0[:3].max()), float(sched.rmse_p0[3:].max()))
+    plan = plan_acquisition(case.robot, case.T0, limits, NOISE, target, random=40)
+    _verify_safe(case.robot, plan, limits)
+    if plan.met and plan.sets >= 3:
+        acq = simulate_acquisition(case.robot, setpoints=plan.T)
+        res = calibrate(case.robot, acq.to_log(), noise=NOISE)
+        np.testing.assert_allclose(plan.rmse_p0, res.p0_std, rtol=1e-4)
+    else:
+        assert plan.reason != "target met"

@@ -319,8 +319,9 @@ def _add_calibrate_groups(ca) -> None:
                          "check model_uncertainty (exit 3) when it dominates p0_std. For real logs: a few refits")
 
 
-def _add_sigmas(ca) -> None:
-    """The declared noise of each sensor, ``--sigma-*`` (calibrate's and plan's)."""
+def _add_sigmas(ca, encoders_only: bool = False) -> None:
+    """The declared noise of each sensor, ``--sigma-*`` (calibrate's; plan's without the inclinometer
+    and the load cells, which a plan cannot use yet: ``encoders_only``)."""
     ca.add_argument("--sigma-length", type=float, metavar="M",
                     help="declared noise (std) of each cable-length increment, m: weights the fit, standardizes "
                          "the residuals and gives the uncertainty (with --sigma-swivel)")
@@ -331,6 +332,9 @@ def _add_sigmas(ca) -> None:
     ca.add_argument("--sigma-tension", type=float, metavar="N",
                     help="declared noise (std) of each measured tension (sensor 'tension'), N; every declared "
                          f"noise is within {_C['DECLARED_RANGE'][0]:g} .. {_C['DECLARED_RANGE'][1]:g} (SI units)")
+    if encoders_only:
+        ca.set_defaults(sigma_incl=None, sigma_load_cell=None)
+        return
     ca.add_argument("--sigma-incl", type=float, metavar="RAD",
                     help="declared noise (std) of each inclinometer angle (sensor 'inclinometer'), rad")
     ca.add_argument("--sigma-load-cell", type=float, metavar="N",
@@ -364,7 +368,7 @@ def _add_plan(sub) -> None:
                          "swivel,length)")
     pl.add_argument("--estimate", metavar="LIST", help="parameter groups the calibration will estimate")
     pl.add_argument("--prior", action="append", metavar="GROUP=STD", help="as calibrate's")
-    _add_sigmas(pl)
+    _add_sigmas(pl, encoders_only=True)
     pl.add_argument("--settle-s", type=float, default=_C["TimeModel(settle_s)"], metavar="S",
                     help=f"seconds to settle per set (default {_C['TimeModel(settle_s)']:g})")
     pl.add_argument("--s-per-newton", type=float, default=_C["TimeModel(s_per_newton)"], metavar="S",
