@@ -14,6 +14,7 @@ import numpy as np
 
 from ...kinematics import inverse_kinematics
 from ...statics import check_split, tensions
+from ..irma.checks import slope
 from ..irma.errors import IrmaFormatError, read_text
 from ..stream import SampleStream
 from .constants import ACTUATOR_FIELDS, HOME_POSE, MAX_SPREAD, SPLIT_GAP, SWIVEL_SIGN, WINCH_RATIO
@@ -37,12 +38,6 @@ def _per_cable(value, n: int, name: str) -> np.ndarray:
     if a.shape != (n,) or not np.isfinite(a).all() or (a == 0).any():
         raise ValueError(f"{name} must be a finite nonzero number or {n} of them, got {np.asarray(value).tolist()}")
     return a
-
-
-def _slope(y: np.ndarray, x: np.ndarray) -> float | None:
-    """The least-squares slope of y over x through the origin, or None when x is all zero."""
-    xx = float(x @ x)
-    return None if xx == 0 else float(x @ y) / xx
 
 
 def read_irma_log_2025(path, robot, *, home_pose=HOME_POSE, winch_ratio=WINCH_RATIO, logged_ratios=None,
@@ -160,9 +155,10 @@ def _report(log, parts, robot, home_pose, l_home, s_home, ratio, correct, logged
     """The reader's report (see IrmaLog2025Report)."""
     home, exp = parts
     allact = np.concatenate([home.act, exp.act])
-    inferred = tuple(_slope(allact[:, i, _F["cable_length"]], allact[:, i, _F["motor_position"]])
+    # the slopes of the logged values over the counts (m/count, rad/count)
+    inferred = tuple(slope(allact[:, i, _F["motor_position"]], allact[:, i, _F["cable_length"]])
                      for i in range(robot.n))
-    swivel = tuple(_slope(allact[:, i, _F["pulley_angle"]], allact[:, i, _F["aux_position"]])
+    swivel = tuple(slope(allact[:, i, _F["aux_position"]], allact[:, i, _F["pulley_angle"]])
                    for i in range(robot.n))
     scale = tuple(None if r is None else float(w / r) for w, r in zip(ratio, inferred))
     extras = log.rows[6]
