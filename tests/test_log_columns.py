@@ -4,6 +4,8 @@ and a stream's equilibria made into a log (cdprlib.io.stream.stream_to_log)."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -102,6 +104,28 @@ def test_stream_to_log_picks_and_windows():
         stream_to_log(stream, [0, 80])
     with pytest.raises(ValueError, match="windows"):
         stream_to_log(stream, picks, windows[:, ::-1])
+
+
+def test_stream_to_log_takes_readings_computed_already():
+    """``values`` (e.g. a Detection's readings) stand for the reading at the picks or over the windows."""
+    rng = np.random.default_rng(7)
+    N, n = 60, 3
+    stream = SampleStream(t=np.arange(N) * 0.1, setpoint=rng.uniform(10, 20, (N, n)),
+                          length=rng.normal(size=(N, n)), swivel=rng.normal(size=(N, n)),
+                          incl=rng.normal(size=(N, 3)), tau=None)
+    picks = np.array([4, 20, 41, 55])
+    windows = np.stack([picks - 3, picks + 1], axis=1)
+    means = {name: None if getattr(stream, name) is None else
+             np.array([getattr(stream, name)[i:j].mean(axis=0) for i, j in windows])
+             for name in ("length", "swivel", "tau", "incl")}
+    given = stream_to_log(stream, picks, values=SimpleNamespace(**means))
+    assert format_log(given) == format_log(stream_to_log(stream, picks, windows))
+    with pytest.raises(ValueError, match="windows goes with no values"):
+        stream_to_log(stream, picks, windows, values=SimpleNamespace(**means))
+    with pytest.raises(ValueError, match="values.tau"):
+        stream_to_log(stream, picks, values=SimpleNamespace(**dict(means, tau=np.zeros((4, n)))))
+    with pytest.raises(ValueError, match=r"values.incl must have shape \(4, 3\)"):
+        stream_to_log(stream, picks, values=SimpleNamespace(**dict(means, incl=means["incl"][:3])))
 
 
 def test_stream_rejects_bad_input():

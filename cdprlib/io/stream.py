@@ -127,7 +127,7 @@ class SampleStream:
                             source=self.source, tension_unit=self.tension_unit)
 
 
-def stream_to_log(stream: SampleStream, picks, windows=None, *, flags=()) -> MeasurementLog:
+def stream_to_log(stream: SampleStream, picks, windows=None, *, flags=(), values=None) -> MeasurementLog:
     """The measurement log of the equilibria ``picks`` of ``stream``: one set per pick, the first the start.
 
     Parameters
@@ -140,6 +140,13 @@ def stream_to_log(stream: SampleStream, picks, windows=None, *, flags=()) -> Mea
         The settled window [start, stop) of each equilibrium: each reading is then the mean
         over its window (the set-point is the pick's), not the pick's sample.
     flags : the log's flags ``(k, kind, text)`` (:mod:`cdprlib.io.logflags`).
+    values : optional
+        The readings of the K equilibria, computed already (a
+        :class:`cdprlib.io.detect.Detection` has them): an object with the attributes
+        ``length``, ``swivel``, ``tau`` (K, n) and ``incl`` (K, 3), in the stream's units, each
+        None exactly when the stream lacks that sensor. They are taken as they are instead of
+        being read at ``picks`` or over ``windows`` (which must then be None); the set-points
+        are still the picks'.
 
     Returns
     -------
@@ -152,8 +159,13 @@ def stream_to_log(stream: SampleStream, picks, windows=None, *, flags=()) -> Mea
         raise ValueError(f"picks must be a non-empty 1-d array of sample indices, got {picks!r}")
     if picks.min() < 0 or picks.max() >= stream.N:
         raise ValueError(f"picks must be sample indices in 0..{stream.N - 1}, got {picks.min()}..{picks.max()}")
-    if windows is None:
-        def read(a):
+    if values is not None:
+        if windows is not None:
+            raise ValueError("windows goes with no values: the values given are the readings already")
+        read = _given_values(stream, values, picks.size)
+    elif windows is None:
+        def read(name):
+            a = getattr(stream, name)
             return None if a is None else np.array(a[picks])
     else:
         windows = np.asarray(windows, dtype=int)
@@ -161,13 +173,30 @@ def stream_to_log(stream: SampleStream, picks, windows=None, *, flags=()) -> Mea
                 or windows.max() > stream.N:
             raise ValueError(f"windows must be ({picks.size}, 2) sample ranges [start, stop) within the stream")
 
-        def read(a):
+        def read(name):
+            a = getattr(stream, name)
             return None if a is None else np.array([a[i:j].mean(axis=0) for i, j in windows])
-    length, swivel = read(stream.length), read(stream.swivel)
+    length, swivel = read("length"), read("swivel")
     return MeasurementLog(T=np.array(stream.setpoint[picks]), dl=None if length is None else length - length[0],
                           dsigma=None if swivel is None else swivel - swivel[0], source=stream.source,
-                          tension_unit=stream.tension_unit, flags=tuple(flags), incl=read(stream.incl),
-                          tau=read(stream.tau))
+                          tension_unit=stream.tension_unit, flags=tuple(flags), incl=read("incl"),
+                          tau=read("tau"))
+
+
+def _given_values(stream: SampleStream, values, K: int):
+    """The reader of stream_to_log's ``values``: name -> a copy of ``values.<name>``, checked
+    against the stream's sensors and shape (K, n) or (K, 3); ValueError otherwise."""
+    for name in ("length", "swivel", "tau", "incl"):
+        a, have = getattr(values, name), getattr(stream, name)
+        if (a is None) != (have is None):
+            raise ValueError(f"values.{name} must be given exactly when the stream has {name} readings")
+        if a is not None and np.shape(a) != (K, have.shape[1]):
+            raise ValueError(f"values.{name} must have shape ({K}, {have.shape[1]}), got {np.shape(a)}")
+
+    def read(name):
+        a = getattr(values, name)
+        return None if a is None else np.array(a, dtype=np.float64)
+    return read
 
 
 def _array(value, name: str, src) -> np.ndarray:

@@ -77,15 +77,14 @@ def run_log(stream: SampleStream, *, targets=None, picks=None, mode: str = "last
     """
     det = detect_equilibria(stream, targets=targets, picks=picks, mode=mode)
     if picks is not None:
-        idx, windows, flags = np.asarray(picks, dtype=int), None, ()
+        log = stream_to_log(stream, np.asarray(picks, dtype=int))
     else:
         if len(det.equilibria) < 2:
             raise ValueError(f"{stream.source or 'the stream'}: {len(det.equilibria)} equilibria detected, too few "
                              f"for a log" + (f" ({det.reason})" if det.reason else ""))
-        idx = det.picks
-        windows = np.array([e.window for e in det.equilibria]) if mode == "mean" else None
+        # the readings are the detection's own (at the picks, or the windows' means)
         flags = tuple((k, "unsettled", _flag_text(e)) for k, e in enumerate(det.equilibria) if not e.settled)
-    log = stream_to_log(stream, idx, windows, flags=flags)
+        log = stream_to_log(stream, det.picks, flags=flags, values=det)
     return (with_start_as_set(log) if start_as_set else log), det
 
 
