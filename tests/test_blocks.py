@@ -203,6 +203,10 @@ def test_the_registry_lists_every_block_once():
                            "inclinometer-mount"]
     modules = [m.__name__.rsplit(".", 1)[1] for m in list(MEASUREMENTS.values()) + list(GROUPS.values())]
     assert sorted(modules) == sorted(FD_CASES)
+    # the blocks whose rows read the angular rates (a wrong False would zero their rows of B_k,
+    # which the finite-difference test above would see)
+    assert all(isinstance(m.ANGULAR, bool) for m in MEASUREMENTS.values())
+    assert [k for k, m in MEASUREMENTS.items() if m.ANGULAR] == ["accelerometer", "inclinometer", "yaw"]
 
 
 @pytest.mark.parametrize("module", sorted(FD_CASES))

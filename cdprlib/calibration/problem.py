@@ -298,7 +298,7 @@ class CalibrationProblem:
         weights unless ``weighted`` is False. ``s`` (ns,): the shared unknowns, needed when an
         estimated group changes the pose blocks (``swivel-torque``, ``swivel-friction``; ValueError
         without); ``readings``: the blocks' readings at the poses (default: the sets 1..lam)."""
-        turns = any(k in self.row_slices for k in ("accelerometer", "inclinometer", "yaw"))  # rows that read omega
+        turns = any(MEASUREMENTS[k].ANGULAR for k in self.row_slices)  # rows that read the angular rates
         rates = pose_rates(self.robot, st, angular=turns)
         shared = {}
         if self.layout.pointwise:

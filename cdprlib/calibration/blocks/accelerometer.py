@@ -17,7 +17,7 @@ import numpy as np
 from ...rotation import skew
 from ...statics import specific_force
 
-__all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "COLUMNS", "rows", "equations", "row_names", "readings",
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "COLUMNS", "rows", "equations", "row_names", "readings",
            "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
@@ -26,6 +26,9 @@ KIND = "accelerometer"
 OFFSET = None
 #: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows, or None (exact rows).
 NOISE = "acc_std"
+#: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
+#: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
+ANGULAR = True
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.array([False, False, False, True, True, True])
 #: The log columns.

@@ -6,7 +6,8 @@ of what a sensor reads at the pose p_k, minus the reading. Its module defines
 * ``KIND`` (the name of its rows), ``OFFSET`` (the shared unknown it brings, its start
   value: ``"sigma0"`` for the swivel encoders, ``"l0"`` for the winch encoders, else None),
   ``NOISE`` (the attribute of :class:`cdprlib.noise.MeasurementModel` with its noise, or
-  None for exact rows);
+  None for exact rows), ``ANGULAR`` (True when ``jacobian`` reads the angular rates
+  ``rates.omega`` or ``rates.deps``, which the pose rates then include);
 * ``rows(n)`` and ``equations(n)``: its rows per set and the independent equations they
   give on the pose; ``row_names(n)``;
 * ``readings(log)``: its readings in a log, (lam + 1, rows) with row 0 the start, or None

@@ -15,7 +15,7 @@ import numpy as np
 
 from ...statics import complement
 
-__all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
            "residual", "equilibrium_jacobian", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
@@ -24,6 +24,9 @@ KIND = "equilibrium"
 OFFSET = None
 #: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows, or None (exact rows).
 NOISE = None
+#: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
+#: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
+ANGULAR = False
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 

@@ -28,7 +28,7 @@ import numpy as np
 
 from ...rotation import angles_from_rotation, skew
 
-__all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "COLUMNS", "MOUNT", "rows", "equations", "row_names",
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "COLUMNS", "MOUNT", "rows", "equations", "row_names",
            "readings", "pose_columns", "mount_rotation", "angle_rates", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
@@ -37,6 +37,9 @@ KIND = "inclinometer"
 OFFSET = None
 #: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows.
 NOISE = "incl_std"
+#: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
+#: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
+ANGULAR = True
 #: (2, 6) bool: the pose coordinate each row depends on (the sparsity of B_k): its own angle
 #: (with the mount estimated, every angle: :func:`pose_columns`).
 POSE_COLUMNS = np.eye(6, dtype=bool)[3:5]

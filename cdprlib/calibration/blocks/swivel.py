@@ -19,7 +19,7 @@ from ...fgs import wrap_angle
 from ...pulley_torque import misalignment, stiffness
 from . import swivel_torque
 
-__all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
            "swivel_residual", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
@@ -28,6 +28,9 @@ KIND = "swivel"
 OFFSET = "sigma0"
 #: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows, or None (exact rows).
 NOISE = "dsigma_std"
+#: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
+#: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
+ANGULAR = False
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from ...fgs import wrap_angle
 
-__all__ = ["KIND", "OFFSET", "NOISE", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
            "offset_pattern", "offset_start", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
@@ -29,6 +29,9 @@ KIND = "yaw"
 OFFSET = "yaw0"
 #: The attribute of :class:`cdprlib.noise.MeasurementModel` with the noise of its rows.
 NOISE = "incl_std"
+#: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
+#: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
+ANGULAR = True
 #: (1, 6) bool: the row depends on the pose's yaw psi only.
 POSE_COLUMNS = np.eye(6, dtype=bool)[5:6]
 
