@@ -100,8 +100,9 @@ F3_WEIGHT = DEFAULTS["equilibrium_weight"]
 KIND_NOISE = {"swivel": "dsigma_std", "length": "dl_std", "accelerometer": "acc_std", "tension": "tension_std",
               "inclinometer": "incl_std", "yaw": "incl_std", "load-cell": "load_cell_std"}
 
-#: The kinds whose zero noise is filled in by its default (:func:`row_std`): the encoders' are kept.
-_FILLED = ("accelerometer", "tension", "inclinometer", "yaw", "load-cell")
+#: The encoders' kinds: their noise has a quantization term, and a zero noise of theirs is kept
+#: (:func:`row_std`); every other kind's is filled in by its default.
+_ENCODERS = ("swivel", "length")
 
 
 @dataclass(frozen=True)
@@ -219,7 +220,7 @@ def paper_rows(n: int) -> dict[str, slice]:
 def _kind_std(model: MeasurementModel, kind: str, fill: bool, quantization: bool) -> float:
     """The noise standard deviation of one kind of measured row (module docstring)."""
     attr = KIND_NOISE[kind]
-    if quantization and model.quantize and kind in ("swivel", "length"):
+    if quantization and model.quantize and kind in _ENCODERS:
         q = model.swivel_resolution if kind == "swivel" else model.length_resolution
         return math.sqrt(getattr(model, attr) ** 2 + q ** 2 / 6.0)
     v = float(getattr(model, attr))
@@ -237,8 +238,9 @@ def row_std(rows: dict, m: int, model: MeasurementModel | None = None, *, fill: 
         or :func:`paper_rows`).
     m : the number of rows of a set.
     model : the noise; None: :data:`DEFAULT_NOISE`.
-    fill : replace a zero standard deviation of the accelerometer or the load cells by its
-        default (:data:`DEFAULTS`); always when ``model`` is None. The encoders' are kept.
+    fill : replace a zero standard deviation of a kind other than the encoders' (swivel,
+        length) by its default (:data:`DEFAULTS`); always when ``model`` is None. The
+        encoders' are kept.
     quantization : with ``model.quantize``, add the encoders' average quantization
         variance q^2/6 to the swivel and length rows (module docstring); without it they
         are ``dsigma_std`` and ``dl_std`` alone.
@@ -248,7 +250,7 @@ def row_std(rows: dict, m: int, model: MeasurementModel | None = None, *, fill: 
     sd = np.zeros(m)
     for kind, sl in rows.items():
         if kind != "equilibrium":
-            sd[sl] = _kind_std(model, kind, fill and kind in _FILLED, quantization)
+            sd[sl] = _kind_std(model, kind, fill and kind not in _ENCODERS, quantization)
     return sd
 
 

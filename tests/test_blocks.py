@@ -17,7 +17,10 @@ from hypothesis import strategies as st
 
 from cdprlib.calibration import CalibrationProblem
 from cdprlib.calibration.blocks import GROUPS, MEASUREMENTS, inclinometer, inclinometer_mount
+from cdprlib.calibration.calibrate import NEEDS_WEIGHTS
+from cdprlib.calibration.evidence.consistency import RMS_KEYS, UNITS
 from cdprlib.kinematics import inverse_kinematics
+from cdprlib.noise import KIND_NOISE
 from cdprlib.rotation import angles_from_rotation, angular_velocity_map, rotation_matrix
 from cdprlib.symbolic import model
 from cdprlib.io.logs import MeasurementLog
@@ -207,6 +210,18 @@ def test_the_registry_lists_every_block_once():
     # which the finite-difference test above would see)
     assert all(isinstance(m.ANGULAR, bool) for m in MEASUREMENTS.values())
     assert [k for k, m in MEASUREMENTS.items() if m.ANGULAR] == ["accelerometer", "inclinometer", "yaw"]
+
+
+def test_the_tables_by_kind_are_the_blocks_attributes():
+    """The tables of the modules that the blocks cannot be read from (cdprlib.noise is below the
+    blocks) agree with the blocks; those derived from them keep the names the JSON uses."""
+    assert KIND_NOISE == {k: m.NOISE for k, m in MEASUREMENTS.items() if m.NOISE is not None}
+    assert NEEDS_WEIGHTS == ("inclinometer", "yaw", "load-cell")
+    assert UNITS == {"swivel": "rad", "length": "m", "accelerometer": "m/s^2", "tension": "N", "inclinometer": "rad",
+                     "yaw": "rad", "load-cell": "N"}
+    assert RMS_KEYS == {"swivel": "swivel_rad", "length": "length_m", "equilibrium": "equilibrium",
+                        "accelerometer": "accelerometer_ms2", "tension": "tension_n",
+                        "inclinometer": "inclinometer_rad", "yaw": "yaw_rad", "load-cell": "load_cell_n"}
 
 
 @pytest.mark.parametrize("module", sorted(FD_CASES))

@@ -24,6 +24,7 @@ import numpy as np
 from ..io.logs import read_log
 from ..io.sets import repeated_sets, without_sets
 from ..noise import DECLARED_RANGE, DEFAULT_NOISE, F3_WEIGHT, MeasurementModel, check_declared, row_std, row_weights
+from .blocks import MEASUREMENTS
 from .evidence import diagnose, plausible_limits, precheck
 from .guess import CalibrationGuess, initial_guess
 from .jacobians import STRATEGIES
@@ -39,8 +40,9 @@ __all__ = ["JACOBIANS", "LOSSES", "LOSS_SCALE_MIN", "GUESSES", "EQ29_STARTS", "I
 
 #: Sensors whose rows are always weighted (by the declared noise, or by
 #: :data:`cdprlib.noise.DEFAULT_NOISE`): an inclinometer's and the load cells' rows are in
-#: units the encoders' rows cannot be added to unweighted.
-NEEDS_WEIGHTS = ("inclinometer", "yaw", "load-cell")
+#: units the encoders' rows cannot be added to unweighted. The blocks whose ``NEEDS_WEIGHTS``
+#: is True, in row order.
+NEEDS_WEIGHTS = tuple(kind for kind, block in MEASUREMENTS.items() if block.NEEDS_WEIGHTS)
 
 #: The guesses by the names of ``calibrate(guess=...)`` (or a :class:`CalibrationGuess`).
 GUESSES = ("eq29", "search", "pose")

@@ -167,14 +167,16 @@ def prior_values(args):
 
 
 def _unused_inputs(args, log, res) -> list[str]:
-    """What the user gave that the calibration did not use: the log's accelerometer columns
-    (by default they are used only without swivel or length data) and --sigma-acc /
-    --sigma-tension for sensors not in the fit."""
+    """What the user gave that the calibration did not use: the log's columns of a sensor other
+    than the default ones (accelerometer, inclinometer, load cells: by default they are used
+    only without swivel or length data) and the --sigma-* of sensors not in the fit."""
+    from ..calibration.blocks import DEFAULT_SENSORS, MEASUREMENTS
+
     used = set(res.sensors)
     notes = []
-    for sensor, columns in (("accelerometer", "acc_x, acc_y, acc_z"), ("inclinometer", "roll, pitch"),
-                            ("load-cell", "tau_i")):
-        if sensor in log.sensors and sensor not in used:
+    for sensor in log.sensors:
+        if sensor not in DEFAULT_SENSORS and sensor not in used:
+            columns = ", ".join(MEASUREMENTS[sensor].row_names(log.n))  # the columns its block reads
             notes.append(f"the log's {sensor} columns ({columns}) are not used: with swivel and length data the "
                          "default sensors are those two; add them with --sensors "
                          + ",".join(list(res.sensors) + [sensor]))

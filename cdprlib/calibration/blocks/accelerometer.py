@@ -17,8 +17,8 @@ import numpy as np
 from ...rotation import skew
 from ...statics import specific_force
 
-__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "COLUMNS", "rows", "equations", "row_names", "readings",
-           "residual", "jacobian"]
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "UNIT", "NEEDS_WEIGHTS", "POSE_COLUMNS", "COLUMNS", "rows",
+           "equations", "row_names", "readings", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "accelerometer"
@@ -29,6 +29,11 @@ NOISE = "acc_std"
 #: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
 #: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
 ANGULAR = True
+#: The unit of its rows and of their noise.
+UNIT = "m/s^2"
+#: True when its rows are weighted even without a declared noise (by the default one): their
+#: unit cannot be added to the encoders' unweighted (``NEEDS_WEIGHTS`` of the calibration).
+NEEDS_WEIGHTS = False
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.array([False, False, False, True, True, True])
 #: The log columns.

@@ -7,7 +7,10 @@ of what a sensor reads at the pose p_k, minus the reading. Its module defines
   value: ``"sigma0"`` for the swivel encoders, ``"l0"`` for the winch encoders, else None),
   ``NOISE`` (the attribute of :class:`cdprlib.noise.MeasurementModel` with its noise, or
   None for exact rows), ``ANGULAR`` (True when ``jacobian`` reads the angular rates
-  ``rates.omega`` or ``rates.deps``, which the pose rates then include);
+  ``rates.omega`` or ``rates.deps``, which the pose rates then include), ``UNIT`` (of its
+  rows and their noise, e.g. ``"rad"``; None for the mixed units of the equilibrium rows),
+  ``NEEDS_WEIGHTS`` (True when its rows are weighted even without a declared noise, their
+  unit being one the encoders' rows cannot be added to unweighted);
 * ``rows(n)`` and ``equations(n)``: its rows per set and the independent equations they
   give on the pose; ``row_names(n)``;
 * ``readings(log)``: its readings in a log, (lam + 1, rows) with row 0 the start, or None

@@ -15,8 +15,8 @@ import numpy as np
 
 from ...statics import complement
 
-__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
-           "residual", "equilibrium_jacobian", "jacobian"]
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "UNIT", "NEEDS_WEIGHTS", "POSE_COLUMNS", "rows", "equations",
+           "row_names", "readings", "residual", "equilibrium_jacobian", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "equilibrium"
@@ -27,6 +27,11 @@ NOISE = None
 #: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
 #: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
 ANGULAR = False
+#: The unit of its rows: None, mixed (N for a force row, N m for a moment row).
+UNIT = None
+#: True when its rows are weighted even without a declared noise (by the default one): their
+#: unit cannot be added to the encoders' unweighted (``NEEDS_WEIGHTS`` of the calibration).
+NEEDS_WEIGHTS = False
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 

@@ -28,8 +28,9 @@ import numpy as np
 
 from ...rotation import angles_from_rotation, skew
 
-__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "COLUMNS", "MOUNT", "rows", "equations", "row_names",
-           "readings", "pose_columns", "mount_rotation", "angle_rates", "residual", "jacobian"]
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "UNIT", "NEEDS_WEIGHTS", "POSE_COLUMNS", "COLUMNS", "MOUNT",
+           "rows", "equations", "row_names", "readings", "pose_columns", "mount_rotation", "angle_rates", "residual",
+           "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "inclinometer"
@@ -40,6 +41,11 @@ NOISE = "incl_std"
 #: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
 #: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
 ANGULAR = True
+#: The unit of its rows and of their noise.
+UNIT = "rad"
+#: True when its rows are weighted even without a declared noise (by the default one): their
+#: unit cannot be added to the encoders' unweighted (``NEEDS_WEIGHTS`` of the calibration).
+NEEDS_WEIGHTS = True
 #: (2, 6) bool: the pose coordinate each row depends on (the sparsity of B_k): its own angle
 #: (with the mount estimated, every angle: :func:`pose_columns`).
 POSE_COLUMNS = np.eye(6, dtype=bool)[3:5]

@@ -19,8 +19,8 @@ from ...fgs import wrap_angle
 from ...pulley_torque import misalignment, stiffness
 from . import swivel_torque
 
-__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
-           "swivel_residual", "residual", "jacobian"]
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "UNIT", "NEEDS_WEIGHTS", "POSE_COLUMNS", "rows", "equations",
+           "row_names", "readings", "swivel_residual", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "swivel"
@@ -31,6 +31,11 @@ NOISE = "dsigma_std"
 #: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
 #: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
 ANGULAR = False
+#: The unit of its rows and of their noise.
+UNIT = "rad"
+#: True when its rows are weighted even without a declared noise (by the default one): their
+#: unit cannot be added to the encoders' unweighted (``NEEDS_WEIGHTS`` of the calibration).
+NEEDS_WEIGHTS = False
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 

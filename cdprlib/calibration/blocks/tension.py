@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
-           "residual", "jacobian"]
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "UNIT", "NEEDS_WEIGHTS", "POSE_COLUMNS", "rows", "equations",
+           "row_names", "readings", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "tension"
@@ -24,6 +24,11 @@ NOISE = "tension_std"
 #: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
 #: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
 ANGULAR = False
+#: The unit of its rows and of their noise.
+UNIT = "N"
+#: True when its rows are weighted even without a declared noise (by the default one): their
+#: unit cannot be added to the encoders' unweighted (``NEEDS_WEIGHTS`` of the calibration).
+NEEDS_WEIGHTS = False
 #: (6,) bool: the pose coordinates its rows can depend on (the sparsity of B_k).
 POSE_COLUMNS = np.ones(6, bool)
 

@@ -20,8 +20,8 @@ import numpy as np
 
 from ...fgs import wrap_angle
 
-__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "POSE_COLUMNS", "rows", "equations", "row_names", "readings",
-           "offset_pattern", "offset_start", "residual", "jacobian"]
+__all__ = ["KIND", "OFFSET", "NOISE", "ANGULAR", "UNIT", "NEEDS_WEIGHTS", "POSE_COLUMNS", "rows", "equations",
+           "row_names", "readings", "offset_pattern", "offset_start", "residual", "jacobian"]
 
 #: The name of the block's rows (a key of :data:`cdprlib.calibration.blocks.MEASUREMENTS`).
 KIND = "yaw"
@@ -32,6 +32,11 @@ NOISE = "incl_std"
 #: True when its rows read the pose's angular rates (``rates.omega``, ``rates.deps``), which
 #: :func:`cdprlib.calibration.state.pose_rates` computes only when asked (``angular``).
 ANGULAR = True
+#: The unit of its rows and of their noise.
+UNIT = "rad"
+#: True when its rows are weighted even without a declared noise (by the default one): their
+#: unit cannot be added to the encoders' unweighted (``NEEDS_WEIGHTS`` of the calibration).
+NEEDS_WEIGHTS = True
 #: (1, 6) bool: the row depends on the pose's yaw psi only.
 POSE_COLUMNS = np.eye(6, dtype=bool)[5:6]
 

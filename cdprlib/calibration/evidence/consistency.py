@@ -39,6 +39,7 @@ import numpy as np
 import scipy.special
 
 from ...noise import F3_WEIGHT, row_std
+from ..blocks import MEASUREMENTS
 from ..schur import normal_equations, schur_step
 
 __all__ = ["OUTLIER_THRESHOLD", "CONSISTENCY_LEVEL", "RMS_KEYS", "UNITS", "Consistency", "chi2_tail",
@@ -52,12 +53,22 @@ OUTLIER_THRESHOLD = 4.0
 #: is at least this.
 CONSISTENCY_LEVEL = 1e-3
 
-#: The keys of the residual RMS by kind of row (those present), and the units of each kind.
-RMS_KEYS = {"swivel": "swivel_rad", "length": "length_m", "equilibrium": "equilibrium",
-            "accelerometer": "accelerometer_ms2", "tension": "tension_n", "inclinometer": "inclinometer_rad",
-            "yaw": "yaw_rad", "load-cell": "load_cell_n"}
-UNITS = {"swivel": "rad", "length": "m", "accelerometer": "m/s^2", "tension": "N", "inclinometer": "rad",
-         "yaw": "rad", "load-cell": "N"}
+
+def _rms_key(kind: str, unit: str | None) -> str:
+    """The key of a kind's residual RMS: its name and its unit's letters and digits, lower case
+    (``length_m``, ``accelerometer_ms2``, ``load_cell_n``); the name alone without a unit."""
+    if unit is None:
+        return kind
+    return kind.replace("-", "_") + "_" + "".join(c for c in unit.lower() if c.isalnum())
+
+
+#: The units of each measured kind of row, from its block's ``UNIT``
+#: (:data:`cdprlib.calibration.blocks.MEASUREMENTS`).
+UNITS = {kind: block.UNIT for kind, block in MEASUREMENTS.items() if block.UNIT is not None}
+#: The keys of the residual RMS by kind of row (those present): ``swivel_rad``, ``length_m``,
+#: ``equilibrium``, ``accelerometer_ms2``, ``tension_n``, ``inclinometer_rad``, ``yaw_rad``,
+#: ``load_cell_n``.
+RMS_KEYS = {kind: _rms_key(kind, block.UNIT) for kind, block in MEASUREMENTS.items()}
 
 
 @dataclass(frozen=True)
