@@ -203,6 +203,9 @@ def test_declared_noise_weights_the_fit_and_passes_the_chi_square(robot, case60)
     assert res.uncertainty_source in ("declared noise", "jackknife")
     d = res.evidence
     assert d.dof == 3 * (60 - 2) and 0.001 <= d.p_value <= 1.0
+    assert d.kept is True
+    with pytest.warns(DeprecationWarning, match="named kept"):
+        assert d.admissible_p0 is True  # the former name
     # ten times less noise declared than there is: inconsistent, reported, still an answer
     res2 = calibrate(robot, noisy_log(acq, noise, 11), guess=guess, noise=MeasurementModel(dl_std=1e-5,
                                                                                           dsigma_std=1e-4))
@@ -371,7 +374,7 @@ def test_diagnose_from_the_solver_blocks_equals_from_the_jacobian(robot, case24)
 def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys, tmp_path, monkeypatch):
     """A minimum where Eq. (12) needs a negative tension (a slack cable: -0.48 N on the 2025 run)
     is not an answer: success false, exit 1, the message naming the set and the cable. (Here the
-    replaced check says so itself, at_p0 False; an isolated set is the next test's.)"""
+    replaced check says so itself, kept False; an isolated set is the next test's.)"""
     import importlib
     from cdprlib.calibration.evidence.admissibility import Admissibility
     acq, guess = case24
@@ -380,7 +383,7 @@ def test_an_answer_that_needs_a_pushing_cable_is_no_answer(robot, case24, capsys
     def pushing(problem, s, p0, st, T_std=None):
         return Admissibility(admissible=False, min_tension=-0.48, min_tension_at=(7, 2),
                              note="not admissible: cable 2 would have to push at the pose of set k = 7 (tension "
-                                  "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer", at_p0=False)
+                                  "-0.48 N by Eq. (12)): a slack cable, or the wrong minimum; no answer", kept=False)
     monkeypatch.setattr(diag_mod, "admissibility", pushing)
     res = calibrate(robot, acq.to_log(), guess=guess)
     assert not res.answered and res.admissible is False
@@ -534,5 +537,7 @@ def test_one_set_that_needs_a_pushing_cable_is_flagged_not_refused(robot, case24
         T_std = np.full((lam + 1, robot.n), 1.0)
         T_std[1:bad + 1, 0] = -1e6  # margin T + 3 sd < 0 at these sets only
         adm = admissibility(problem, s, res.p0, st, T_std)
-        assert adm.admissible is False and adm.at_p0 is kept, bad
+        assert adm.admissible is False and adm.kept is kept, bad
+        with pytest.warns(DeprecationWarning, match="named kept"):
+            assert adm.at_p0 is kept  # the former name
         assert ("the answer is kept, flagged" in adm.note) is kept

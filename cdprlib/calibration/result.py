@@ -311,7 +311,7 @@ def _outcome(rec, sp, diag, finite: bool) -> tuple[str, bool, np.ndarray, float]
         return (f"{rec.message}; but the start pose from sigma0, l0 (Eq. 15) did not converge: {sp.message}", False,
                 canonical_pose(sp.x), sp.residual_norm)
     message, answered = f"{rec.message} (start pose by Eq. (15): |F| = {sp.residual_norm:.2e})", True
-    if diag is not None and not (diag.identifiable and diag.admissible_p0):
+    if diag is not None and not (diag.identifiable and diag.kept):
         answered = False  # not determined, or a cable would have to push at p0: no answer
     if not finite:
         answered, message = False, message + "; but the answer has non-finite numbers"

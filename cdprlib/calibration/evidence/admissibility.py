@@ -39,6 +39,7 @@ E_0) cov(s) (D_0 M + E_0)^T + D_0 cov_start D_0^T).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,9 +69,10 @@ class Admissibility:
     1-based cable, k = 0 for p0; min_tension_std : its standard deviation, N (NaN when not
     computed); note : empty when every tension is positive, else the sentence that says where
     (and, for an admissible answer, that the negative tension is within its uncertainty);
-    at_p0 : whether the answer is kept: the tensions at p0 itself admissible and a cable
+    kept : whether the answer is kept: the tensions at p0 itself admissible and a cable
     pushing at no more than :data:`ISOLATED_SETS` of the measured sets (such an answer is
-    flagged ``inadmissible``: the model and those sets disagree).
+    flagged ``inadmissible``: the model and those sets disagree); ``at_p0`` is its former,
+    deprecated name.
     """
 
     admissible: bool
@@ -78,7 +80,13 @@ class Admissibility:
     min_tension_at: tuple
     note: str = ""
     min_tension_std: float = float("nan")
-    at_p0: bool = True
+    kept: bool = True
+
+    @property
+    def at_p0(self) -> bool:
+        """Deprecated name of ``kept`` (a DeprecationWarning)."""
+        warnings.warn("Admissibility.at_p0 is deprecated: it is named kept", DeprecationWarning, stacklevel=2)
+        return self.kept
 
 
 def _tensions(problem, P, s):
@@ -160,11 +168,11 @@ def admissibility(problem, s, p0, st, T_std=None) -> Admissibility:
     min_tension, min_sd = float(T[k, i]), float(sd[k, i])
     admissible = finite and not (margin < 0).any()
     bad_sets = int((margin[1:] < 0).any(axis=1).sum())
-    at_p0 = finite and not (margin[0] < 0).any() and bad_sets <= max(1, int(ISOLATED_SETS * (T.shape[0] - 1)))
+    kept = finite and not (margin[0] < 0).any() and bad_sets <= max(1, int(ISOLATED_SETS * (T.shape[0] - 1)))
     where = "at p0" if k == 0 else f"at the pose of set k = {k}"
     spread = f" +- {min_sd:.3g}" if np.isfinite(min_sd) else ""
     note = ""
-    if not at_p0:
+    if not kept:
         many = f" (a cable pushes at {bad_sets} of the measured sets)" if bad_sets > 1 or (k == 0 and bad_sets) else ""
         note = (f"not admissible: cable {i + 1} would have to push {where}{many} (tension {min_tension:.3g}{spread} "
                 "N by Eq. (12)): a slack cable, or the wrong minimum; no answer")
@@ -179,7 +187,7 @@ def admissibility(problem, s, p0, st, T_std=None) -> Admissibility:
                 f"{ADMISSIBILITY_Z:g} standard deviations of zero: the poses do not determine it, so it is no "
                 "evidence of a pushing cable")
     return Admissibility(admissible=admissible, min_tension=min_tension, min_tension_at=(int(k), int(i) + 1),
-                         note=note, min_tension_std=min_sd, at_p0=at_p0)
+                         note=note, min_tension_std=min_sd, kept=kept)
 
 
 def admissibility_at(problem, x, p0, noise=None) -> Admissibility:

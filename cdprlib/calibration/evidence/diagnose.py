@@ -34,6 +34,7 @@ values, the standard deviations under the declared or the default noise) complet
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -89,8 +90,10 @@ class Diagnostics:
     admissible, min_tension, min_tension_at, min_tension_std : the tensions judged with their
         standard deviations
         (:class:`~cdprlib.calibration.evidence.admissibility.Admissibility`).
-    admissible_p0 : whether the tensions at p0 are admissible (False: no answer; True with
-        ``admissible`` False: the answer is kept, flagged ``inadmissible``).
+    kept : whether the answer is kept: the tensions at p0 admissible and a cable pushing at
+        no more than :data:`~cdprlib.calibration.evidence.admissibility.ISOLATED_SETS` of the
+        measured sets (False: no answer; True with ``admissible`` False: the answer is kept,
+        flagged ``inadmissible``); ``admissible_p0`` is its former, deprecated name.
     notes : list of str
         One sentence per finding that the result's message should carry.
     shared_std : dict
@@ -136,10 +139,16 @@ class Diagnostics:
     notes: list = field(default_factory=list)
     shared_std: dict = field(default_factory=dict)
     p0_bias: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
-    admissible_p0: bool = True
+    kept: bool = True
     report: object = None
     consistency_tested: str = "fit"
     prior: dict | None = None
+
+    @property
+    def admissible_p0(self) -> bool:
+        """Deprecated name of ``kept`` (a DeprecationWarning)."""
+        warnings.warn("Diagnostics.admissible_p0 is deprecated: it is named kept", DeprecationWarning, stacklevel=2)
+        return self.kept
 
 
 def _weakest_sentence(problem, parts: dict) -> str:
@@ -333,7 +342,8 @@ def diagnose(problem, x, jac, p0, noise: MeasurementModel | None = None, blocks=
         p_value=cons.p_value, consistent=cons.consistent, p0_std=unc.p0_std, l0_std=np.asarray(std["l0"]),
         sigma0_std=np.asarray(std["sigma0"]), uncertainty_source=unc.source, p0_std_covariance=unc.p0_cov,
         p0_std_jackknife=unc.jk_p0, admissible=adm.admissible, min_tension=adm.min_tension,
-        min_tension_at=adm.min_tension_at, min_tension_std=adm.min_tension_std, admissible_p0=adm.at_p0, notes=notes, shared_std=unc.shared_std, p0_bias=unc.p0_bias,
+        min_tension_at=adm.min_tension_at, min_tension_std=adm.min_tension_std, kept=adm.kept, notes=notes,
+        shared_std=unc.shared_std, p0_bias=unc.p0_bias,
         report=report, consistency_tested=cons.tested, prior=prior_doc,
     )
 
