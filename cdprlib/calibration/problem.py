@@ -99,7 +99,7 @@ def check_log(robot, log) -> None:
 
 def _readings(log: MeasurementLog, layout) -> tuple[dict, dict]:
     """Each measurement block's readings for the sets 1..lam (lam, rows) and for the start row
-    k = 0 (1, rows; the increments are zero there by definition); LogError for a missing one."""
+    k = 0 (1, rows; the increments are zero there, as the log checks); LogError for a missing one."""
     sets, start = {}, {}
     for kind in layout.row_slices:
         block = MEASUREMENTS[kind]
@@ -111,7 +111,7 @@ def _readings(log: MeasurementLog, layout) -> tuple[dict, dict]:
                            f"log may leave out the columns of a sensor the robot does not have; then do not select "
                            "it)", source=log.source, column=block.row_names(log.n)[0])
         sets[kind] = np.array(data[1:])
-        start[kind] = np.zeros_like(data[:1]) if block.OFFSET in ("sigma0", "l0") else np.array(data[:1])
+        start[kind] = np.array(data[:1])
     return sets, start
 
 
