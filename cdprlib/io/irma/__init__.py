@@ -139,6 +139,8 @@ One per job; the names above are exported here.
   slack cables, modes, near-duplicate equilibria, the conversion against the transmission
   ratios and the units of those;
 * :mod:`cdprlib.io.irma.reports` - the two reports, as text and as a dict;
+* :mod:`cdprlib.io.irma.textformat` - numbers as text (6 significant digits, ``n/a``), for
+  the reports and the controllers' formats;
 * :mod:`cdprlib.io.irma.constants` - the formats' constants, and the row of a logged
   equilibrium in each reading;
 * :mod:`cdprlib.io.irma.errors` - :class:`IrmaFormatError`, and the reading of a file

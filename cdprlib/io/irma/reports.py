@@ -16,16 +16,9 @@ import numpy as np
 
 from .checks import PULLEY_UNITS
 from .constants import G0, SLACK_TORQUE, TENSION_UNIT, TORQUE_CONTROL, log_row
+from .textformat import g6, or_na
 
 __all__ = ["IrmaRobotReport", "IrmaLogReport"]
-
-
-def _g(x: float) -> str:
-    return f"{x:.6g}"
-
-
-def _opt(x, fmt: str = ".6g") -> str:
-    return "n/a" if x is None else format(x, fmt)
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,8 +106,8 @@ class IrmaRobotReport:
         unit = (units[0].replace(" per count", "/count") + " by the value" if len(units) == 1 and units != ["unknown"]
                 else "per count, turns or rad")
         out.append("  transmission ratios (kept for the log check): winch "
-                   + ", ".join(f"{_g(r)}" for r in self.winch_ratio) + " m/count; pulley "
-                   + ", ".join(f"{_g(r)}" for r in self.pulley_ratio) + f" {unit} (import-log --config tells the "
+                   + ", ".join(f"{g6(r)}" for r in self.winch_ratio) + " m/count; pulley "
+                   + ", ".join(f"{g6(r)}" for r in self.pulley_ratio) + f" {unit} (import-log --config tells the "
                    "unit from the log)")
         out.append(f"  not used ({len(self.unmapped)} key(s)):")
         out += [f"    {key}: {why}" for key, why in self.unmapped]
@@ -257,7 +250,7 @@ class IrmaLogReport:
         k, drive, line = self.max_speed_at
         out = [
             f"IRMA controller log {self.source}: {self.n_lines} lines, {len(self.timestamps)} logged equilibria "
-            f"(t = {_g(self.timestamps[0])} .. {_g(self.timestamps[-1])} s) -> k = 0..{self.lam}, n = {n}",
+            f"(t = {g6(self.timestamps[0])} .. {g6(self.timestamps[-1])} s) -> k = 0..{self.lam}, n = {n}",
             f"  first equilibrium = {self.first_equilibrium}: {self.reading()}; every k below is a row of "
             "the log written",
             "  cables 1.." + str(n) + " = drives " + ", ".join(map(str, self.drive_ids))
@@ -269,17 +262,17 @@ class IrmaLogReport:
         out += [
             f"  T = motor torque as logged, {TENSION_UNIT} (negative pulls; not newtons); "
             "dl, dsigma relative to the first logged equilibrium (k = 0)",
-            f"  speeds: largest |speed| {_g(self.max_speed)} counts/s ("
+            f"  speeds: largest |speed| {g6(self.max_speed)} counts/s ("
             + ("" if self.max_cable_speed is None else f"cable speed {self.max_cable_speed:.3g} mm/s; ")
             + f"k = {k}, drive {drive}, line {line}); "
-            + ("all below" if self.max_speed <= self.speed_limit else "ABOVE") + f" {_g(self.speed_limit)} counts/s",
+            + ("all below" if self.max_speed <= self.speed_limit else "ABOVE") + f" {g6(self.speed_limit)} counts/s",
         ]
         out += self._flag_lines()
         out.append("  operating modes: " + ", ".join(map(str, self.modes))
                    + (" (torque control)" if self.modes == (TORQUE_CONTROL,) else "")
                    + "; states: " + ", ".join(map(str, self.states)))
         tl, ta = self.duplicate_tolerance
-        out.append(f"  near-duplicate equilibria (|dl| <= {_g(tl)} m and |dsigma| <= {_g(ta)} rad from the logged "
+        out.append(f"  near-duplicate equilibria (|dl| <= {g6(tl)} m and |dsigma| <= {g6(ta)} rad from the logged "
                    f"one before): {len(self.near_duplicates)} of {len(self.timestamps) - 1}"
                    + ("" if self.first_equilibrium == "start" else " (row 1 repeats row 0 by construction: "
                       "not counted)"))
@@ -287,7 +280,7 @@ class IrmaLogReport:
             out.append(f"    k = {nd.k} (logged equilibrium e = {nd.equilibrium}; step: {nd.step}): max |dl| "
                        f"{nd.max_dl:.2e} m, max |dsigma| {nd.max_dsigma:.2e} rad")
         out.append("  controller's conversion (slope in the log): "
-                   + "; ".join(f"drive {d}: {_opt(w)} m/count, {_opt(p)} rad/count"
+                   + "; ".join(f"drive {d}: {or_na(w)} m/count, {or_na(p)} rad/count"
                                for d, (w, p) in zip(self.drive_ids, self.controller_ratio)))
         if self.ratio_checks is None:
             out.append("  transmission ratios: no configuration given, not checked")
@@ -304,10 +297,10 @@ class IrmaLogReport:
                     f", log/stored = {rc.stored_factor:.6g}"
                 act = "" if rc.actuator in (None, rc.drive_id) else f" (actuator {rc.actuator})"
                 unit = "" if rc.unit_from in ("", "the log") else f" (stored in {rc.stored_unit}: by {rc.unit_from})"
-                out.append(f"    drive {rc.drive_id}{act} {rc.quantity}: config {_g(rc.config_ratio)}{unit}, log "
-                           f"{_opt(rc.log_ratio)}{rel}{fac}; largest mismatch {rc.max_mismatch:.3e} "
+                out.append(f"    drive {rc.drive_id}{act} {rc.quantity}: config {g6(rc.config_ratio)}{unit}, log "
+                           f"{or_na(rc.log_ratio)}{rel}{fac}; largest mismatch {rc.max_mismatch:.3e} "
                            f"({100 * rc.relative_mismatch:.3g} % of the increment, k = {rc.at_k}); "
-                           f"log's own rounding {_opt(rc.fit_residual, '.1e')}")
+                           f"log's own rounding {or_na(rc.fit_residual, '.1e')}")
         out += [f"  warning: {w}" for w in self.warnings]
         return out
 
@@ -325,13 +318,13 @@ class IrmaLogReport:
 
     def _flag_lines(self) -> list[str]:
         """The unsettled and slack readings, one line each."""
-        out = [f"  unsettled readings (|motor speed| above {_g(self.speed_limit)} counts/s): "
+        out = [f"  unsettled readings (|motor speed| above {g6(self.speed_limit)} counts/s): "
                + (str(len(self.unsettled)) if self.unsettled else "none")]
         for u in self.unsettled:
             speed = "" if u.cable_speed is None else f"cable speed {u.cable_speed:.3g} mm/s, "
             out.append(f"    k = {u.k} (logged equilibrium e = {u.equilibrium}): cable {u.cable} (drive {u.drive_id}, "
-                       f"line {u.line}): {speed}{_g(u.speed)} counts/s")
-        out.append(f"  slack cable readings (a torque that pushes, >= 0, or pulls less than {_g(self.slack_torque)} "
+                       f"line {u.line}): {speed}{g6(u.speed)} counts/s")
+        out.append(f"  slack cable readings (a torque that pushes, >= 0, or pulls less than {g6(self.slack_torque)} "
                    "per mille): "
                    + (str(len(self.slack)) if self.slack else "none"))
         for c in self.slack:

@@ -5,11 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from ..irma.textformat import or_na
+
 __all__ = ["IrmaLog2025Report"]
 
 
 def _v(values, fmt: str = ".6g") -> str:
-    return "n/a" if values is None else "(" + ", ".join("n/a" if x is None else format(x, fmt) for x in values) + ")"
+    return "n/a" if values is None else "(" + ", ".join(or_na(x, fmt) for x in values) + ")"
 
 
 def _counts(d: dict) -> str:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..irma.textformat import g6
 from ..stream import SampleStream
 from .constants import HOME_POSE, SWIVEL_RATIO, SWIVEL_SIGN, WINCH_RATIO
 from .logread import home_references
@@ -17,11 +18,6 @@ __all__ = ["format_irma_log_2025"]
 
 #: The motor-encoder count of a length equal to the model's at the homing pose.
 COUNT_OFFSET = -10_000_000
-
-
-def _g(x: float) -> str:
-    """A number as the controller prints it: 6 significant digits."""
-    return format(float(x), ".6g")
 
 
 def _time(t: float) -> str:
@@ -125,11 +121,11 @@ def format_irma_log_2025(experiment: SampleStream, homing: SampleStream, robot, 
             ts = _time(t[k])
             for i in range(n):
                 out.append(",".join(["3", ts, str(i), "9", f"{counts[k, i]:.0f}", f"{speed[k, i]:.0f}", "0",
-                                     _g(counts[k, i] * logged[i]), _g(speed[k, i] * logged[i]), _g(tau[k, i]),
-                                     _g(stream.setpoint[k, i]), f"{aux[k, i]:.0f}", str(state), _g(angle[k, i])]))
+                                     g6(counts[k, i] * logged[i]), g6(speed[k, i] * logged[i]), g6(tau[k, i]),
+                                     g6(stream.setpoint[k, i]), f"{aux[k, i]:.0f}", str(state), g6(angle[k, i])]))
             if with_incl:
                 roll, pitch, yaw = np.rad2deg(stream.incl[k])
-                out.append(",".join(["5", ts, _g(roll), _g(pitch), _g(yaw + yaw_offset_deg)]))
+                out.append(",".join(["5", ts, g6(roll), g6(pitch), g6(yaw + yaw_offset_deg)]))
             if extras and state == 1:
                 out.append(",".join(["6", ts] + ["0"] * 10))
     return "\n".join(out) + "\n"
