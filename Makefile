@@ -180,7 +180,7 @@ $(eval $(call result,sensors_study,sensors_identifiability.csv sensors_virtual_p
 # SIMULATED: the acquisition planned against a p0 target (cdprlib.planning) beside the schedule of
 # Sec. 4, each checked by 200 noisy simulations, on the paper robot, the 4-cable example and the
 # GRAB geometry; the sequential mode, the criteria, a parameter group, and random robots of
-# 2 to 5 cables (about 15 min)
+# 2 to 5 cables (about 30 min)
 $(eval $(call result,planning_study,planning_study.csv planning_study.json planning_study.meta.json,\
   $(ROBOT) $(EXAMPLE) $(REAL)/grab33.toml))
 

@@ -295,7 +295,7 @@ def random_robots(seeds, bar) -> tuple[list[dict], list[dict]]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=200, help="Monte Carlo simulations per design (default 200)")
-    ap.add_argument("--random-seeds", type=int, default=200, help="the same on the random robots (default 200)")
+    ap.add_argument("--random-seeds", type=int, default=100, help="the same on the random robots (default 100)")
     ap.add_argument("--force", action="store_true", help="recompute even if up to date")
     args = ap.parse_args(argv)
     csv_out, json_out = RESULTS / f"{NAME}.csv", RESULTS / f"{NAME}.json"
