@@ -222,9 +222,9 @@ def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True, sensors
            "schedule": design_summary(sched), "plan": design_summary(plan) | {"planning_s": plan_s},
            "pool": plan.report()["pool"]}
     rows = []
-    for design, T in (("schedule", sched.T), ("plan", plan.T)):
-        r = monte_carlo(robot, T, noise, seeds, kw, {"design": design}, bar)
-        out[f"mc_{design}"] = mc_summary(r, target, (sched if design == "schedule" else plan).rmse_p0)
+    for which, T in (("schedule", sched.T), ("plan", plan.T)):
+        r = monte_carlo(robot, T, noise, seeds, kw, {"design": which}, bar)
+        out[f"mc_{which}"] = mc_summary(r, target, (sched if which == "schedule" else plan).rmse_p0)
         rows += r
     if full:
         out["schedule_sets_for_target"] = (None if design is not None else
