@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import sys
 import time
@@ -55,8 +56,11 @@ SOURCE = "github.com/fzoffoli/UACDPR_SelfCalibration @ d6f1681a4f946dff3c00203bf
 RUN = "sc_27_final"
 #: Unused by the lab's design (the Sec. 4 schedule's lam in the shared case function).
 LAM = 32
-#: The sensor sets: name -> the calibration's sensors.
-SENSORS = {"paper": ("swivel", "length"), "with an accelerometer": ("swivel", "length", "accelerometer")}
+#: The variants: name -> (the calibration's sensors, the swivel clearance in deg or None for the
+#: planner's default).
+SENSORS = {"paper": (("swivel", "length"), None),
+           "paper, clearance 20 deg": (("swivel", "length"), 20.0),
+           "with an accelerometer": (("swivel", "length", "accelerometer"), None)}
 
 
 def main(argv=None) -> int:
@@ -80,9 +84,9 @@ def main(argv=None) -> int:
     doc = {"source": SOURCE, "T0": T0.tolist(), "tension_min": lo.tolist(), "tension_max": Tm.tolist(),
            "lab_design_sets": int(targets.shape[0] - 1), "sensors": {}}
     bar = tqdm(total=2 * args.seeds * len(SENSORS), desc=NAME, unit="cal", file=sys.stderr, dynamic_ncols=True)
-    for name, sensors in SENSORS.items():
+    for name, (sensors, clearance) in SENSORS.items():
         res, _ = ps.robot_case(robot, lo, Tm, LAM, DEFAULT_NOISE, args.seeds, bar, sensors=sensors, design=targets,
-                               start=T0)
+                               start=T0, min_clearance=None if clearance is None else math.radians(clearance))
         doc["sensors"][name] = res | {"sensor_list": list(sensors)}
     bar.close()
     atomic_write_text(out, json.dumps(doc, indent=1, allow_nan=False) + "\n")

@@ -86,6 +86,8 @@ NOISES = {"paper encoders": PAPER_ENCODERS, "default": DEFAULT_NOISE}
 RANDOM_PER_N, RANDOM_SEED, HARD = 3, 2026, 0.25
 #: A coordinate's Monte Carlo "within 2 target std" share that counts as meeting the target.
 WITHIN_2STD = 0.9
+#: The share of a Monte Carlo's calibrations that must give an answer for a design to meet its target.
+ANSWERED = 0.95
 
 
 def _v(a) -> list:
@@ -122,20 +124,25 @@ def monte_carlo(robot, T, noise, seeds, calib, label, bar) -> list[dict]:
 
 
 def mc_summary(rows: list[dict], target: Target, predicted) -> dict:
-    """The Monte Carlo against the prediction and the target: empirical RMS error per coordinate,
-    its ratio to the predicted one, the share within 2 target std, and the verdicts (the
-    sampling allowance of an RMS over N draws, 2 sqrt(1 / (2 N)), is stated)."""
-    E = np.array([[r[f"err_{c}"] for c in COMP] for r in rows if r["answered"]], float)
-    n = E.shape[0]
+    """The Monte Carlo against the prediction and the target: empirical RMS error per coordinate
+    (over the calibrations that answered), its ratio to the predicted one, the share of the
+    components within 2 target std (a calibration that gave no answer counts as outside), and the
+    verdicts: the target is met when at least :data:`ANSWERED` of the calibrations answered and
+    every coordinate's RMS is within the target up to the sampling allowance of an RMS over N
+    draws, 2 sqrt(1 / (2 N))."""
+    E = np.array([[r[f"err_{c}"] for c in COMP] for r in rows if r["answered"]], float).reshape(-1, 6)
+    n, total = E.shape[0], len(rows)
     rms = np.sqrt(np.mean(E ** 2, axis=0)) if n else np.full(6, np.nan)
     allow = 2.0 * math.sqrt(1.0 / (2.0 * max(n, 1)))
     ratio = rms / np.asarray(predicted, float)
-    within = (np.abs(E) <= 2.0 * target.scale[None, :]).mean() if n else math.nan
-    return {"calibrations": len(rows), "answered": n, "success": int(sum(r["success"] for r in rows)),
+    within = float((np.abs(E) <= 2.0 * target.scale[None, :]).sum() / (6.0 * total)) if total else math.nan
+    answered = n / total if total else math.nan
+    return {"calibrations": total, "answered": n, "answered_share": answered,
+            "success": int(sum(r["success"] for r in rows)),
             "rms_error": _v(rms), "rms_over_predicted": _v(ratio), "sampling_allowance": allow,
             "prediction_matches": bool(n and (np.abs(ratio - 1.0) <= allow + 0.05).all()),
-            "share_within_2_target_std": float(within),
-            "meets_target": bool(n and (rms <= target.scale * (1.0 + allow)).all()),
+            "share_within_2_target_std": within,
+            "meets_target": bool(n and answered >= ANSWERED and (rms <= target.scale * (1.0 + allow)).all()),
             "meets_within_2std_rule": bool(n and within >= WITHIN_2STD)}
 
 
@@ -198,17 +205,18 @@ def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int 
 
 
 def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True, sensors=("swivel", "length"),
-               design=None, start=None) -> tuple[dict, list[dict]]:
+               design=None, start=None, min_clearance=None) -> tuple[dict, list[dict]]:
     """One robot case (module docstring): the schedule, the target, the plan, the Monte Carlo of both;
     with ``full`` the schedule's sets for the target, the sequential run and the criteria too;
     ``sensors`` those of the calibration (and of the simulated logs); ``design`` (K + 1, n): other
     set-points to compare with instead of the Sec. 4 schedule of lam, and ``start`` (n,) the start
-    tensions when they are not the lower limits T0 (the limits are [T0, Tm] either way)."""
+    tensions when they are not the lower limits T0 (the limits are [T0, Tm] either way);
+    ``min_clearance`` (rad) instead of the planner's default swivel clearance."""
     kw = {"sensors": tuple(sensors)}
     n = robot.n
     T0, Tm = np.full(n, T0) if np.ndim(T0) == 0 else np.asarray(T0, float), \
         np.full(n, Tm) if np.ndim(Tm) == 0 else np.asarray(Tm, float)
-    limits = SafetyLimits.make(n, T0, Tm)
+    limits = SafetyLimits.make(n, T0, Tm, **({} if min_clearance is None else {"min_clearance": min_clearance}))
     T_start = T0 if start is None else np.asarray(start, float)
     compared = tension_schedule(T0, Tm, lam) if design is None else np.asarray(design, float)
     sched = evaluate_setpoints(robot, compared, limits, noise, Target(1.0, 1.0), **kw)
@@ -218,6 +226,7 @@ def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True, sensors
     plan = plan_acquisition(robot, T_start, limits, noise, target, **kw)
     plan_s = time.perf_counter() - t
     out = {"n": n, "T0": T0.tolist(), "Tm": Tm.tolist(), "lam": lam, "noise": noise.to_json(),
+           "min_clearance_rad": limits.min_clearance,
            "target": {"position_m": target.position, "angle_rad": target.angle},
            "schedule": design_summary(sched), "plan": design_summary(plan) | {"planning_s": plan_s},
            "pool": plan.report()["pool"]}
