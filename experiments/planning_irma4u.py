@@ -21,9 +21,11 @@ judged as a plan and its target, the plan, a Monte Carlo of both designs (``--se
 default 200), the sequential run and the criteria, at the default noise (0.1 mm, 1 mrad), with the paper's
 sensors and with an accelerometer for the inclinometer the robot carries (the planner's
 sensors are those a simulated log records; an accelerometer of 0.01 m/s^2 reads the tilt to
-about 1 mrad).
+about 1 mrad), and with the paper's sensors and a swivel clearance of 20 deg instead of the
+planner's default (at the default, the plan's sets come near the swivel axes and many of its
+calibrations do not answer).
 
-Output: ``data/results/planning_irma4u.json`` (per sensor set, the case's summary as in the
+Output: ``data/results/planning_irma4u.json`` (per variant, the case's summary as in the
 planning study) and ``data/results/planning_irma4u.meta.json`` (provenance, the inputs'
 sha256).
 """
