@@ -94,6 +94,23 @@ def _central(problem, x, cols, h=1e-6) -> np.ndarray:
     return D
 
 
+def _fd_error(problem, x, cols, J, rows=slice(None)) -> float:
+    """The largest difference between J (rows x cols) and central differences, per column relative
+    to the column's largest derivative (at least 1e-3). Where a strongly curved point (a pulley
+    near its torque balance's limit) leaves the truncation error of h = 1e-6 above the tolerance,
+    h = 1e-7 is tried as well: an analytic Jacobian that is right agrees better with the smaller
+    step (truncation falls like h^2), a wrong one does not."""
+    best = np.inf
+    for h in (1e-6, 1e-7):
+        D = _central(problem, x, cols, h=h)[rows]
+        assert np.isfinite(D).all()
+        scale = np.maximum(np.abs(D).max(axis=0), 1e-3)  # per column
+        best = min(best, float((np.abs(J - D) / scale).max()))
+        if best < 1e-5:
+            break
+    return best
+
+
 @pytest.mark.parametrize("module", sorted(FD_CASES))
 @settings(max_examples=15, deadline=None)
 @given(seed=seeds, n=st.integers(2, 5))
@@ -113,11 +130,8 @@ def test_block_jacobian_matches_finite_differences(module, seed, n):
         sl = problem.row_slices[_kind(module)]
         rows = (np.arange(problem.lam)[:, None] * problem.m + np.arange(sl.start, sl.stop)[None, :]).ravel()
         J = J[rows]
-    D = _central(problem, x, cols)[rows]
-    assert np.isfinite(D).all()
-    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)  # per column
-    err = np.abs(J - D) / scale
-    assert err.max() < 1e-5, (module, float(err.max()))
+    err = _fd_error(problem, x, cols, J, rows)
+    assert err < 1e-5, (module, err)
 
 
 #: Problems whose rows depend on the pose in more ways than one block's Jacobian shows, checked
@@ -143,10 +157,8 @@ def test_whole_jacobian_matches_finite_differences(case_name, seed, n):
     assume(case is not None)
     problem, x = case
     J = problem.jacobian(x).toarray()
-    D = _central(problem, x, list(range(problem.size)))
-    assert np.isfinite(D).all()
-    scale = np.maximum(np.abs(D).max(axis=0), 1e-3)
-    assert (np.abs(J - D) / scale).max() < 1e-5
+    err = _fd_error(problem, x, list(range(problem.size)), J)
+    assert err < 1e-5, (case_name, err)
 
 
 def test_mounted_inclinometer_matches_the_symbolic_derivation():
