@@ -277,8 +277,9 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     limits : :class:`~cdprlib.planning.setpoints.SafetyLimits` (tensions, box, swivel clearance).
     model : the declared noise of the calibration (:class:`cdprlib.noise.MeasurementModel`).
     target : :class:`Target`, the largest std of p0's position (m) and orientation (rad).
-    sensors, estimate, prior : those of the calibration to come (``calibrate(sensors=,
-        estimate=, prior=)``; sensors among :data:`cdprlib.planning.information.PLAN_SENSORS`).
+    sensors, estimate, prior
+        Those of the calibration to come (its ``sensors``, ``estimate`` and ``prior``); the
+        sensors among :data:`cdprlib.planning.information.PLAN_SENSORS`.
     time_model : :class:`TimeModel` (default: 4 s per set, 0.05 s per N).
     max_sets : the largest number of sets (measured ones included).
     measured : (K0, n) optional, the set-points already measured, in order (sequential mode:
