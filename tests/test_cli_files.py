@@ -10,20 +10,14 @@ import pathlib
 import pytest
 
 from cdprlib.cli import main
-from conftest import PAPER_ROBOT
+from conftest import PAPER_ROBOT, run_cli
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 REAL = ROOT / "data" / "real" / "grab33_2019"
 SIM = ["--T0", "40", "40", "40", "--Tm", "80", "80", "80", "--lambda", "12", "--starts", "50"]
 
 
-def run(capsys, *argv):
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli
 
 
 @pytest.fixture()

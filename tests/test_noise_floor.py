@@ -22,10 +22,9 @@ from cdprlib import load_robot
 from cdprlib.acquisition import sensor_log, simulate_acquisition
 from cdprlib.calibration.evidence import REPEAT_TOL, noise_floor
 from cdprlib.calibration.evidence.noise_floor import MIN_DOF, near_repeats, reading_rows
-from cdprlib.cli import main
 from cdprlib.io.logs import MeasurementLog, read_log, with_start_as_set, write_log
 from cdprlib.io.sets import without_sets
-from conftest import PAPER_ROBOT, ROOT, T0, TM
+from conftest import PAPER_ROBOT, ROOT, T0, TM, run_cli
 
 REAL = ROOT / "data" / "real" / "grab33_2019"
 #: one count of the GRAB prototype's pulley encoders (2^18 counts per turn), rad
@@ -272,13 +271,7 @@ def test_the_real_run_groups_do_not_hang_on_the_tolerance(grab):
 
 # ------------------------------------------------------------------ the command
 
-def run(capsys, *argv):
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+run = run_cli
 
 
 def test_cli_from_repeats_on_the_real_run(capsys, monkeypatch):
