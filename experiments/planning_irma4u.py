@@ -22,8 +22,8 @@ default 200), the sequential run and the criteria, at the default noise (0.1 mm,
 sensors and with an accelerometer for the inclinometer the robot carries (the planner's
 sensors are those a simulated log records; an accelerometer of 0.01 m/s^2 reads the tilt to
 about 1 mrad), and with the paper's sensors and a swivel clearance of 20 deg instead of the
-planner's default (at the default, the plan's sets come near the swivel axes and many of its
-calibrations do not answer).
+planner's default of 10 deg (what a wider clearance costs in sets, and whether the
+calibrations answer either way).
 
 Output: ``data/results/planning_irma4u.json`` (per variant, the case's summary as in the
 planning study) and ``data/results/planning_irma4u.meta.json`` (provenance, the inputs'

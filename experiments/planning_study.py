@@ -62,8 +62,8 @@ from cdprlib.acquisition import sensor_log, simulate_acquisition, tension_schedu
 from cdprlib.calibration import calibrate  # noqa: E402
 from cdprlib.continuation import AcquisitionError  # noqa: E402
 from cdprlib.noise import DEFAULT_NOISE, MeasurementModel  # noqa: E402
-from cdprlib.planning import (PlanningError, SafetyLimits, Target, candidate_equilibria, candidate_pool,  # noqa: E402
-                              check_poses, design_model, evaluate_setpoints, move, plan_acquisition)
+from cdprlib.planning import (PlanningError, SafetyLimits, Target, design_model, determined,  # noqa: E402
+                              evaluate_setpoints, move, plan_acquisition, safe_candidates)
 from cdprlib.studies import atomic_write_text  # noqa: E402
 
 NAME = "planning_study"
@@ -98,7 +98,7 @@ def design_summary(plan) -> dict:
     """The prediction, size, time and margins of a plan or an evaluated schedule."""
     rep = plan.report()
     return {k: rep[k] for k in ("sets", "met", "reason", "p0_std", "p0_bias", "p0_rmse", "ratio_to_target",
-                                "acquisition_time_s", "min_swivel_clearance_rad", "min_stability_margin",
+                                "acquisition_time_s", "min_swivel_clearance_rad", "min_stability_margin", "min_tension_z",
                                 "tension_range_N", "refused_moves")} | {"T": plan.T.tolist()}
 
 
@@ -174,18 +174,18 @@ def sequential_run(robot, T0, limits, noise, target, max_steps: int = 200, senso
 
 def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int = 300,
                  sensors=("swivel", "length")) -> dict:
-    """The baseline: the planner's candidates (each safe at its own equilibrium) in a random order,
+    """The baseline: the planner's candidates (each safe at its own equilibrium, its pose and
+    tensions determined by its readings) in a random order,
     each taken when its move from the current set-point is safe, until the target is met (the
     prediction of the sets taken, checked with the bias by ``evaluate_setpoints``)."""
     p0 = plan_acquisition(robot, T0, limits, noise, target, max_sets=1, sensors=sensors).poses[0]
-    pool = candidate_pool(T0, limits)
-    poses, ok = candidate_equilibria(robot, T0, p0, pool)
-    clear, inside, _ = check_poses(robot, np.where(ok[:, None], poses, p0[None, :]), limits)
-    safe = ok & clear & inside
-    pool, poses = pool[safe], poses[safe]
+    pool, poses, _ = safe_candidates(robot, T0, p0, limits)
     dm = design_model(robot, T0, p0, pool, poses, noise, sensors=sensors)
+    usable = determined(dm, limits.min_tension_z)[0]
     chosen, T, P = [], [np.asarray(T0, float)], [p0]
     for c in np.random.default_rng(seed).permutation(pool.shape[0]):
+        if not usable[c]:
+            continue
         mv = move(robot, T[-1], P[-1], pool[c], limits, expected=poses[c])
         if not mv.ok:
             continue

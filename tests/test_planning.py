@@ -16,8 +16,10 @@ from cdprlib.calibration import calibrate
 from cdprlib.calibration.evidence.covariance import shared_covariance
 from cdprlib.continuation import follow_equilibria, start_equilibrium
 from cdprlib.noise import MeasurementModel
-from cdprlib.planning import (PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria, candidate_pool,
-                              check_poses, design_model, evaluate_setpoints, move, plan_acquisition, set_information)
+from cdprlib.planning import (POSE_DETERMINACY, PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria,
+                              candidate_pool, check_poses, design_model, evaluate_setpoints, move, plan_acquisition,
+                              pose_determinacy, safe_candidates, set_information, tension_determinacy)
+from cdprlib.planning.setpoints import MOVE_KINDS
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
 
@@ -183,7 +185,7 @@ def test_unmeetable_target_says_so_with_the_best_std(paper_robot):
     assert not plan.met
     assert "cannot be met within the limits" in plan.reason
     rep = plan.report()
-    assert all(v > 1e-6 for v in rep["pool"]["p0_std_all_safe"][:3])
+    assert all(v > 1e-6 for v in rep["pool"]["p0_std_all_usable"][:3])
     assert rep["sets"] == 10
 
 
@@ -231,9 +233,84 @@ def test_plans_on_random_robots_are_safe_and_predict_their_calibration(spec):
     target = Target(float(sched.rmse_p0[:3].max()), float(sched.rmse_p0[3:].max()))
     plan = plan_acquisition(case.robot, case.T0, limits, NOISE, target, random=40)
     _verify_safe(case.robot, plan, limits)
+    if plan.sets:  # every planned set's own readings determine its pose and its tensions
+        dm = design_model(case.robot, plan.T[0], plan.poses[0], plan.T[1:], plan.poses[1:], NOISE)
+        assert (pose_determinacy(dm) >= POSE_DETERMINACY).all()
+        assert (tension_determinacy(dm) >= limits.min_tension_z).all()
+        np.testing.assert_allclose(plan.tension_z, tension_determinacy(dm), rtol=1e-9)
     if plan.met and plan.sets >= 3:
         acq = simulate_acquisition(case.robot, setpoints=plan.T)
         res = calibrate(case.robot, acq.to_log(), noise=NOISE)
         np.testing.assert_allclose(plan.rmse_p0, res.p0_std, rtol=1e-4)
     else:
         assert plan.reason != "target met"
+
+
+def test_tension_determinacy_against_a_sampled_pose_error(paper_robot):
+    """The std of Eq. (12)'s tensions that a set's own readings leave, against sampling: reading
+    errors e ~ N(0, C_k) (scaled small), the pose moved by the least-squares step -B_k^+ e, and the
+    tensions evaluated there by the model itself."""
+    p0 = start_equilibrium(paper_robot, T0)
+    pool = np.array([[60.0, 40.0, 40.0], [40.0, 80.0, 55.0], [80.0, 80.0, 40.0]])
+    poses, ok = candidate_equilibria(paper_robot, T0, p0, pool)
+    assert ok.all()
+    dm = design_model(paper_robot, T0, p0, pool, poses, NOISE)
+    z = tension_determinacy(dm)
+    pb = dm.problem
+    s, P = pb.split_x(dm.x)
+    w = np.ones((pb.lam, pb.m)) if pb.w is None else pb.w
+    rng = np.random.default_rng(3)
+    eps = 1e-3  # small errors: the linear regime
+    for k in range(pool.shape[0]):
+        e = rng.normal(size=(4000, pb.m)) * (eps * w[k] * dm.row_sd)[None, :]
+        dp = -(np.linalg.pinv(dm.B[k]) @ e.T).T
+        T_k = pb.evaluate(P[k][None, :] + dp, s).T  # (4000, n)
+        sd = T_k.std(axis=0) / eps
+        np.testing.assert_allclose(pool[k], pb.evaluate(P[k][None, :], s).T[0], rtol=1e-6)
+        np.testing.assert_allclose(z[k], (pool[k] / sd).min(), rtol=0.06)
+
+
+def test_pose_determinacy_sees_an_undetermined_pose_and_ignores_units(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    pool = np.array([[60.0, 40.0, 40.0], [40.0, 80.0, 55.0], [80.0, 80.0, 40.0]])
+    poses, _ = candidate_equilibria(paper_robot, T0, p0, pool)
+    dm = design_model(paper_robot, T0, p0, pool, poses, NOISE)
+    d = pose_determinacy(dm)
+    assert (d > POSE_DETERMINACY).all()
+    # a unit change of a pose coordinate (mm for m) scales its column: the determinacy is the same
+    B = dm.B.copy()
+    B[:, :, 0] *= 1e-3
+    np.testing.assert_allclose(pose_determinacy(type(dm)(**{**dm.__dict__, "B": B})), d, rtol=1e-9)
+    # a direction no row sees (two columns proportional): not determined
+    B[:, :, 1] = 2.0 * B[:, :, 0]
+    assert (pose_determinacy(type(dm)(**{**dm.__dict__, "B": B})) < 1e-12).all()
+
+
+def test_undetermined_candidates_are_not_used(paper_robot):
+    """A tension determinacy no candidate reaches leaves no usable candidate: no set is planned and
+    the plan says so; 0 turns the check off."""
+    high = SafetyLimits.make(3, 40.0, 80.0, min_tension_z=1e12)
+    plan = plan_acquisition(paper_robot, T0, high, NOISE, Target(1.5e-3, 1.5e-3), random=20)
+    assert plan.sets == 0 and not plan.met and plan.pool_determined == 0 and plan.pool_safe > 0
+    assert plan.reason.startswith("no candidate set-point left")
+    off = plan_acquisition(paper_robot, T0, SafetyLimits.make(3, 40.0, 80.0, min_tension_z=0.0), NOISE,
+                           Target(1.5e-3, 1.5e-3), random=20)
+    assert off.met and off.pool_determined == off.pool_safe
+    with pytest.raises(ValueError, match="min_tension_z"):
+        SafetyLimits.make(3, 40.0, 80.0, min_tension_z=-1.0)
+
+
+def test_safe_candidates_and_move_kinds(paper_robot):
+    p0 = start_equilibrium(paper_robot, T0)
+    everything, _ = candidate_equilibria(paper_robot, T0, p0, candidate_pool(T0, SafetyLimits.make(3, 40.0, 80.0),
+                                                                                  random=30))
+    hi = np.full(3, 50.0)
+    hi[2] = max(float(np.median(everything[np.isfinite(everything[:, 2]), 2])), p0[2] + 1e-3)  # a face through them
+    limits = SafetyLimits.make(3, 40.0, 80.0, box=(np.full(3, -50.0), hi))
+    pool, poses, drawn = safe_candidates(paper_robot, T0, p0, limits, random=30)
+    assert 0 < pool.shape[0] < drawn
+    clear, inside, _ = check_poses(paper_robot, poses, limits)
+    assert clear.all() and inside.all()
+    mv = move(paper_robot, T0, p0, np.array([90.0, 40.0, 40.0]), limits)
+    assert not mv.ok and mv.kind == MOVE_KINDS[0]
+    assert move(paper_robot, T0, p0, pool[0], limits).kind == ""

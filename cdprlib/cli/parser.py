@@ -56,6 +56,7 @@ LIBRARY_CHOICES = {
     "cdprlib.planning.greedy:TimeModel(settle_s)": 4.0,
     "cdprlib.planning.greedy:TimeModel(s_per_newton)": 0.05,
     "cdprlib.planning.setpoints:MIN_CLEARANCE": 0.17453292519943295,
+    "cdprlib.planning.setpoints:MIN_TENSION_Z": 1.0,
 }
 _C = {key.rpartition(":")[2]: value for key, value in LIBRARY_CHOICES.items() if not key.endswith(":PRIOR")}
 #: The groups' default priors, by module name.
@@ -361,6 +362,10 @@ def _add_plan(sub) -> None:
     clearance = round(_C["MIN_CLEARANCE"] * 180.0 / 3.141592653589793, 9)
     pl.add_argument("--min-clearance", type=float, default=clearance, metavar="DEG",
                     help=f"the smallest angle between a cable and its swivel axis, deg (default {clearance:g})")
+    pl.add_argument("--min-tension-z", type=float, default=_C["MIN_TENSION_Z"], metavar="Z",
+                    help="the smallest tension determinacy of a set: each cable's tension at least Z times the std "
+                         "its own readings leave it (below 1 the statics barely fixes the tensions and the "
+                         f"calibration may not converge; 0: no check; default {_C['MIN_TENSION_Z']:g})")
     pl.add_argument("--target-p0-std", nargs=2, type=float, required=True, metavar=("M", "RAD"),
                     help="the largest std of a position coordinate (m) and of an angle (rad) of p0")
     pl.add_argument("--sensors", metavar="LIST", default="swivel,length",

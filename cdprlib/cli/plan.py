@@ -55,8 +55,11 @@ def _inputs(args, robot):
     box = None if args.box is None else (floats(args.box[:3], "--box"), floats(args.box[3:], "--box"))
     if not (math.isfinite(args.min_clearance) and 0.0 <= args.min_clearance < 90.0):
         raise CLIError(f"--min-clearance must be an angle in [0, 90) deg, got {args.min_clearance}")
+    if not (math.isfinite(args.min_tension_z) and args.min_tension_z >= 0.0):
+        raise CLIError(f"--min-tension-z must be a finite number >= 0, got {args.min_tension_z}")
     limits = SafetyLimits.make(n, _per_cable(args.tension_min, "--tension-min", n),
-                               _per_cable(args.tension_max, "--tension-max", n), box, math.radians(args.min_clearance))
+                               _per_cable(args.tension_max, "--tension-max", n), box, math.radians(args.min_clearance),
+                               args.min_tension_z)
     target = Target(*(float(v) for v in args.target_p0_std))
     for name, v in (("--settle-s", args.settle_s), ("--s-per-newton", args.s_per_newton)):
         if not (math.isfinite(v) and v >= 0):
@@ -98,7 +101,9 @@ def _print_summary(plan, rep, args) -> None:
           f"{plan.seconds:.0f} s", file=sys.stderr)
     if rep["min_swivel_clearance_rad"] is not None:
         print(f"cdpr plan: smallest swivel clearance {math.degrees(rep['min_swivel_clearance_rad']):.3g} deg, smallest "
-              f"stability margin {rep['min_stability_margin']:.4g}", file=sys.stderr)
+              f"stability margin {rep['min_stability_margin']:.4g}, smallest tension determinacy "
+              f"{'not finite' if rep['min_tension_z'] is None else format(rep['min_tension_z'], '.3g')}",
+              file=sys.stderr)
     if args.out:
         print(f"cdpr plan: plan written to {args.out}", file=sys.stderr)
 

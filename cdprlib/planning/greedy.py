@@ -11,10 +11,16 @@ The design is greedy and sequential, the way the robot moves (:func:`plan_acquis
    (:func:`cdprlib.continuation.start_equilibrium`), and the candidate set-points with their
    own equilibria (:func:`~cdprlib.planning.setpoints.candidate_pool`,
    :func:`~cdprlib.planning.setpoints.candidate_equilibria`); a candidate whose equilibrium is
-   not reachable, not clear of the swivel axes or outside the box is dropped;
+   not reachable, not clear of the swivel axes or outside the box is dropped
+   (:func:`~cdprlib.planning.setpoints.safe_candidates`);
 2. each candidate's information at its equilibrium, under the declared noise, the sensors
    and the estimated groups of the calibration to come
-   (:func:`~cdprlib.planning.information.design_model`);
+   (:func:`~cdprlib.planning.information.design_model`); a candidate whose pose or tensions
+   its own readings barely determine (:func:`~cdprlib.planning.information.pose_determinacy`
+   below :data:`~cdprlib.planning.information.POSE_DETERMINACY`,
+   :func:`~cdprlib.planning.information.tension_determinacy` below ``limits.min_tension_z``)
+   is dropped too: the linear prediction does not see what such a set does to the
+   calibration at noisy poses (no convergence, no identifiability, a pushing cable);
 3. from the current set-point, every unused candidate is scored by the predicted cov(p0)
    with it added, each coordinate on its own scale: the sum of (std_i / target_i)^2 (the
    trace of the scaled covariance, an A-optimal criterion; or the largest of them,
@@ -47,8 +53,8 @@ import numpy as np
 
 from ..continuation import AcquisitionError, follow_equilibria, start_equilibrium, tension_vector
 from ..noise import MeasurementModel
-from .information import design_model, selection_covariance
-from .setpoints import SafetyLimits, candidate_equilibria, candidate_pool, check_poses, move
+from .information import design_model, determined, selection_covariance, tension_determinacy
+from .setpoints import SafetyLimits, check_poses, move, safe_candidates
 
 __all__ = ["Target", "TimeModel", "Plan", "PlanningError", "plan_acquisition", "evaluate_setpoints", "MAX_SETS",
            "TRIES", "CRITERIA"]
@@ -111,8 +117,11 @@ class Plan:
     met : the target holds (rmse_p0 within target.scale); reason : why the planning stopped.
     margins, clearances : (K,) the smallest stability margin and swivel clearance (rad) along
         the move into each set (the measured rows: at their equilibria).
-    pool_size, pool_safe : candidates, and those safe at their own equilibrium; pool_std :
-        (6,) the std with every safe candidate once (the best this pool reaches), or NaN.
+    tension_z : (K,) each set's tension determinacy
+        (:func:`~cdprlib.planning.information.tension_determinacy`).
+    pool_size, pool_safe, pool_determined : candidates, those safe at their own equilibrium,
+        and of those the ones whose pose and tensions are determined; pool_std : (6,) the std with
+        every usable candidate once (the best this pool reaches), or NaN.
     refused : reasons a move was refused, with their counts.
     """
 
@@ -133,6 +142,8 @@ class Plan:
     pool_safe: int
     pool_std: np.ndarray
     refused: dict = field(default_factory=dict)
+    tension_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    pool_determined: int = 0
 
     @property
     def sets(self) -> int:
@@ -154,8 +165,10 @@ class Plan:
             "acquisition_time_s": self.seconds,
             "min_swivel_clearance_rad": float(self.clearances.min()) if self.clearances.size else None,
             "min_stability_margin": float(self.margins.min()) if self.margins.size else None,
+            "min_tension_z": v([self.tension_z.min()])[0] if self.tension_z.size else None,
             "tension_range_N": [v(T.min(0)), v(T.max(0))] if T.size else None,
-            "pool": {"candidates": self.pool_size, "safe": self.pool_safe, "p0_std_all_safe": v(self.pool_std)},
+            "pool": {"candidates": self.pool_size, "safe": self.pool_safe, "determined": self.pool_determined,
+                     "p0_std_all_usable": v(self.pool_std)},
             "refused_moves": dict(self.refused),
         }
 
@@ -228,7 +241,7 @@ def _greedy(robot, dm, pool, pool_poses, usable, state, target, limits, max_sets
             mv = move(robot, state["T"], state["p"], pool[c], limits, expected=pool_poses[c])
             if mv.ok:
                 break
-            refused[mv.reason.split(" (")[0]] = refused.get(mv.reason.split(" (")[0], 0) + 1
+            refused[mv.kind] = refused.get(mv.kind, 0) + 1
         else:
             return f"no safe move from set {len(state['chosen'])} among the {min(TRIES, order.size)} best candidates"
         usable[c] = False
@@ -252,16 +265,18 @@ def _met(dm, chosen, scale, bias_check) -> bool:
 
 
 def _prediction(robot, T0, p0, T, poses, calib):
-    """(cov (6, 6), std (6,), bias (6,)) of the calibration of the set-points T (K, n) at the
-    equilibria poses (K, 6), by the calibration's covariance path; NaN where not identifiable."""
+    """(cov (6, 6), std (6,), bias (6,), tension_z (K,)) of the calibration of the set-points
+    T (K, n) at the equilibria poses (K, 6), by the calibration's covariance path; NaN where
+    not identifiable."""
     nan = np.full(6, np.nan)
     try:
         dm = design_model(robot, T0, p0, T, poses, **calib)
         cov = dm.whole.cov_p0
         bias = dm.bias()
+        z = tension_determinacy(dm)
     except (np.linalg.LinAlgError, ValueError):
-        return np.full((6, 6), np.nan), nan, nan
-    return cov, np.sqrt(np.clip(np.diag(cov), 0.0, None)), bias
+        return np.full((6, 6), np.nan), nan, nan, np.full(np.shape(T)[0], np.nan)
+    return cov, np.sqrt(np.clip(np.diag(cov), 0.0, None)), bias, z
 
 
 def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, target: Target, *,
@@ -301,24 +316,29 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     time_model = TimeModel() if time_model is None else time_model
     T0, p0 = _start(robot, T0, limits, start_pose)
     T_meas, P_meas, m_meas, c_meas = _measured_path(robot, T0, p0, [] if measured is None else measured, limits)
-    pool = candidate_pool(T0, limits, levels=levels, random=random, snap=snap, seed=seed)
-    poses, ok = candidate_equilibria(robot, T0, p0, pool)
-    clear, inside, _ = check_poses(robot, np.where(ok[:, None], poses, p0[None, :]), limits)
-    safe = ok & clear & inside
-    if not safe.any():
-        raise PlanningError(f"none of the {pool.shape[0]} candidate set-points is safe at its own equilibrium")
-    k0 = T_meas.shape[0]
-    pool, poses = np.vstack([T_meas, pool[safe]]), np.vstack([P_meas, poses[safe]])
+    pool, poses, drawn = safe_candidates(robot, T0, p0, limits, levels=levels, random=random, snap=snap, seed=seed)
+    if pool.shape[0] == 0:
+        raise PlanningError(f"none of the {drawn} candidate set-points is safe at its own equilibrium")
+    k0, n_safe = T_meas.shape[0], pool.shape[0]
+    pool, poses = np.vstack([T_meas, pool]), np.vstack([P_meas, poses])
     calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
     dm = design_model(robot, T0, p0, pool, poses, **calib)
-    usable = np.r_[np.zeros(k0, bool), np.ones(pool.shape[0] - k0, bool)]
+    fixed, z = determined(dm, limits.min_tension_z)
+    usable = np.r_[np.zeros(k0, bool), fixed[k0:]]
     if k0:  # a candidate already measured is not measured again
         usable[k0:] &= ~(np.abs(pool[k0:, None, :] - T_meas[None, :, :]).max(-1) <= 1e-9).any(1)
     state = {"T": T_meas[-1] if k0 else T0, "p": P_meas[-1] if k0 else p0, "chosen": list(range(k0)),
              "margins": list(m_meas), "clearances": list(c_meas), "refused": {}}
+    predicted = {}  # the prediction of a selection, by its chosen indices (the last one is the plan's)
+
+    def prediction(chosen):
+        key = tuple(chosen)
+        if key not in predicted:
+            predicted[key] = _prediction(robot, T0, p0, pool[list(key)], poses[list(key)], calib)
+        return predicted[key]
 
     def bias_ok(chosen):
-        _, std, bias = _prediction(robot, T0, p0, pool[chosen], poses[chosen], calib)
+        _, std, bias, _ = prediction(chosen)
         return bool((np.sqrt(std ** 2 + bias ** 2) <= target.scale).all())
 
     cap = max_sets if max_new is None else min(max_sets, k0 + int(max_new))
@@ -327,20 +347,28 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
         reason = f"{max_new} set-point(s) proposed; the target is not met yet"
     chosen = state["chosen"]
     T = np.vstack([T0, pool[chosen]])
-    cov, std, bias = _prediction(robot, T0, p0, pool[chosen], poses[chosen], calib)
+    cov, std, bias, _ = prediction(chosen)
     rmse = np.sqrt(std ** 2 + bias ** 2)
     met = bool(chosen) and bool((rmse <= target.scale).all())
     if not met and reason == "target met":
         reason = "the target is met by the std alone, not with the bias"
-    bound = dm.whole.std_p0 / target.scale
-    if not met and max_new is None and not (bound <= 1.0).all():
-        reason = (f"{reason}: the target cannot be met within the limits; with every one of the {int(safe.sum())} safe "
+    every = np.flatnonzero(usable | (np.arange(pool.shape[0]) < k0))
+    try:
+        pool_std = np.sqrt(np.clip(np.diag(dm.covariance(every)), 0.0, None))
+    except np.linalg.LinAlgError:
+        pool_std = np.full(6, np.nan)
+    bound = pool_std / target.scale
+    if every.size == 0:
+        reason = (f"{reason}: none of the {n_safe} safe candidates has its pose and tensions determined by its own "
+                  f"readings (tension determinacy at least {limits.min_tension_z:g})")
+    elif not met and max_new is None and not (bound <= 1.0).all():
+        reason = (f"{reason}: the target cannot be met within the limits; with every one of the {every.size} usable "
                   f"candidates once the std would be {float(np.nanmax(bound)):.3g} times the target")
     return Plan(T=T, poses=np.vstack([p0, poses[chosen]]), measured=k0, target=target, cov_p0=cov, std_p0=std,
                 bias_p0=bias, rmse_p0=rmse, met=met, reason=reason, margins=np.asarray(state["margins"], float),
                 clearances=np.asarray(state["clearances"], float), seconds=time_model.seconds(T),
-                pool_size=int(ok.size), pool_safe=int(safe.sum()), pool_std=dm.whole.std_p0,
-                refused=state["refused"])
+                pool_size=drawn, pool_safe=n_safe, pool_std=pool_std, refused=state["refused"],
+                tension_z=z[chosen], pool_determined=int(fixed[k0:].sum()))
 
 
 def evaluate_setpoints(robot, T, limits: SafetyLimits, model: MeasurementModel, target: Target, *,
@@ -365,14 +393,13 @@ def evaluate_setpoints(robot, T, limits: SafetyLimits, model: MeasurementModel, 
         if not np.isfinite(mv.pose).all():
             raise PlanningError(f"set-point k = {k} cannot be reached from k = {k - 1}: {mv.reason}")
         if not mv.ok:
-            key = mv.reason.split(" (")[0]
-            unsafe[key] = unsafe.get(key, 0) + 1
+            unsafe[mv.kind] = unsafe.get(mv.kind, 0) + 1
         poses.append(mv.pose)
         margins.append(mv.margin)
         clearances.append(mv.clearance)
     poses = np.asarray(poses)
     calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
-    cov, std, bias = _prediction(robot, T0, p0, T[1:], poses[1:], calib)
+    cov, std, bias, z = _prediction(robot, T0, p0, T[1:], poses[1:], calib)
     rmse = np.sqrt(std ** 2 + bias ** 2)
     within = bool((rmse <= target.scale).all())
     reason = ("target met" if within else "the target is not met") + ("" if not unsafe else
@@ -380,4 +407,4 @@ def evaluate_setpoints(robot, T, limits: SafetyLimits, model: MeasurementModel, 
     return Plan(T=T, poses=poses, measured=T.shape[0] - 1, target=target, cov_p0=cov, std_p0=std, bias_p0=bias,
                 rmse_p0=rmse, met=within and not unsafe, reason=reason, margins=np.asarray(margins),
                 clearances=np.asarray(clearances), seconds=time_model.seconds(T), pool_size=0, pool_safe=0,
-                pool_std=np.full(6, np.nan), refused=unsafe)
+                pool_std=np.full(6, np.nan), refused=unsafe, tension_z=z)

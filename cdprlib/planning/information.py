@@ -32,16 +32,24 @@ import numpy as np
 
 from ..acquisition import Acquisition, sensor_log, unwrapped_sigma
 from ..calibration.calibrate import calibration_problem
+from ..calibration.evidence.admissibility import tension_jacobians
 from ..calibration.evidence.bias import second_order_bias
 from ..calibration.evidence.covariance import problem_covariance, project_out
+from ..calibration.evidence.identifiability import IDENTIFIABILITY_TOL
 from ..kinematics import inverse_kinematics
 from ..noise import MeasurementModel, row_std
 
-__all__ = ["set_information", "selection_covariance", "DesignModel", "design_model", "ideal_acquisition", "PLAN_SENSORS"]
+__all__ = ["set_information", "selection_covariance", "DesignModel", "design_model", "ideal_acquisition",
+           "tension_determinacy", "pose_determinacy", "determined", "POSE_DETERMINACY", "PLAN_SENSORS"]
 
 #: The sensors a plan can use: those a simulated log records from the set-points and poses
 #: (:data:`cdprlib.acquisition.LOG_SENSORS`).
 PLAN_SENSORS = ("swivel", "length", "accelerometer", "tension")
+#: The smallest pose determinacy of a usable candidate (:func:`pose_determinacy`): ten times
+#: the calibration's identifiability limit, since the calibration judges it at poses the
+#: noise has moved. On the lab's IRMA4U geometry a planned set at 1.3e-6 (the others above
+#: 9e-5) made the calibration not identifiable or not converged in half the simulations.
+POSE_DETERMINACY = 10.0 * IDENTIFIABILITY_TOL
 
 
 def set_information(A, B, row_sd) -> tuple[np.ndarray, np.ndarray]:
@@ -164,3 +172,55 @@ def design_model(robot, T0, p0, pool, pool_poses, model: MeasurementModel, senso
     scale = float(np.median(np.einsum("kii->k", S))) / max(problem.ns, 1)
     return DesignModel(S=S, Om=Om, M=whole.M, cov_start=whole.cov_start, prior_information=info, scale=scale,
                        problem=problem, x=x, A=A, B=B, whole=whole, row_sd=sd)
+
+
+def tension_determinacy(dm: DesignModel) -> np.ndarray:
+    r"""(C,) how well each candidate's own readings determine its tensions: min_i T_i / std(T_i).
+
+    T_i is cable i's tension of Eq. (12) at the candidate's equilibrium (its set-point) and
+    std(T_i) the standard deviation its pose's own uncertainty gives it, with the shared
+    unknowns known: delta p_k = B_k^+ e_k, delta T_k = D_k delta p_k (D_k = dT/dp_k,
+    :func:`cdprlib.calibration.evidence.admissibility.tension_jacobians`), so that
+    var(T_k) = diag(D_k B_k^+ C_k B_k^{+T} D_k^T), C_k the weighted rows' noise covariance
+    (the first term of :func:`cdprlib.calibration.evidence.admissibility.tension_std`: the
+    calibration's std is at least this). Below 1 the statics barely fixes the tensions there
+    (J_a of Eq. 12 near singular): the pose a tiny reading error allows makes a cable push,
+    and the equilibrium rows F3 (Eq. 13) are strongly curved; the planner refuses such
+    candidates (``SafetyLimits.min_tension_z`` of :class:`cdprlib.planning.setpoints.SafetyLimits`).
+    Infinite where no tension varies with the readings; NaN where Eq. (12) is not defined.
+    """
+    problem = dm.problem
+    s, P = problem.split_x(dm.x)
+    st = problem.evaluate(P, s)
+    if st is None:
+        return np.full(P.shape[0], np.nan)
+    D, _ = tension_jacobians(problem, P, s)  # (C, n, 6)
+    w = np.ones((problem.lam, problem.m)) if problem.w is None else problem.w
+    U = D @ np.linalg.pinv(dm.B)  # (C, n, m)
+    sd = np.sqrt(np.einsum("knm,km,knm->kn", U, (w * dm.row_sd[None, :]) ** 2, U))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(sd > 0, np.asarray(st.T, float) / sd, np.inf)
+    return z.min(-1)
+
+
+def pose_determinacy(dm: DesignModel) -> np.ndarray:
+    """(C,) how well each candidate's own readings and equilibrium rows fix its pose: the smallest
+    singular value of its weighted pose block B_k (Eq. 22) with unit-norm columns, relative
+    to the largest (the scaling of :func:`cdprlib.calibration.evidence.identifiability.identifiability`,
+    for one set). Near 0 some motion of the platform there changes neither a reading nor the
+    equilibrium: the calibration is then not identifiable, or does not converge, at the
+    noisy poses. The planner uses candidates at :data:`POSE_DETERMINACY` or above.
+    """
+    B = np.asarray(dm.B, float)
+    norms = np.linalg.norm(B, axis=1, keepdims=True)
+    Bs = np.divide(B, norms, out=np.zeros_like(B), where=norms > 0)
+    sv = np.linalg.svd(Bs, compute_uv=False)
+    return np.divide(sv[:, -1], sv[:, 0], out=np.zeros(B.shape[0]), where=sv[:, 0] > 0)
+
+
+def determined(dm: DesignModel, min_tension_z: float) -> tuple[np.ndarray, np.ndarray]:
+    """(usable (C,) bool, tension_z (C,)): the candidates whose own readings determine their pose
+    (:func:`pose_determinacy` at least :data:`POSE_DETERMINACY`) and their tensions
+    (:func:`tension_determinacy` at least ``min_tension_z``), and the tension determinacy."""
+    z = tension_determinacy(dm)
+    return (z >= min_tension_z) & (pose_determinacy(dm) >= POSE_DETERMINACY), z

@@ -43,12 +43,17 @@ from ..design import axis_clearance
 from ..equilibria import solve_static, stability
 from ..kinematics import KinematicsError
 
-__all__ = ["SafetyLimits", "candidate_pool", "candidate_equilibria", "check_poses", "Move", "move",
-           "MIN_CLEARANCE", "SUBSTEPS", "MAX_CORNER_CABLES"]
+__all__ = ["SafetyLimits", "candidate_pool", "candidate_equilibria", "safe_candidates", "check_poses", "Move", "move",
+           "MIN_CLEARANCE", "MIN_TENSION_Z", "SUBSTEPS", "MAX_CORNER_CABLES", "MOVE_KINDS"]
 
 #: The default smallest angle between a cable (D_i -> A_i) and its swivel axis, rad: near 0
 #: the swivel angle of Eq. (3) is singular.
 MIN_CLEARANCE = math.radians(10.0)
+#: The default smallest tension determinacy of a set (``SafetyLimits.min_tension_z``).
+#: On a random 5-cable robot whose plan took sets below 1 (down to 0.26), 14 % of the
+#: simulated calibrations gave no answer (most did not converge within the iteration limit)
+#: and half were flagged inadmissible (the planning chapter of the book).
+MIN_TENSION_Z = 1.0
 #: Intermediate set-points at which a move is checked (the continuation may take more).
 SUBSTEPS = 4
 #: The box's corners are candidates up to this many cables (2^n of them).
@@ -65,15 +70,20 @@ class SafetyLimits:
     box : ((3,), (3,)) lower and upper corner of the workspace box for the platform's
         reference point P in the base frame, m, or None (no box).
     min_clearance : the smallest angle between a cable and its swivel axis, rad.
+    min_tension_z : the smallest tension determinacy of a set, min_i T_i / std(T_i) with the
+        std its own readings leave (:func:`cdprlib.planning.information.tension_determinacy`);
+        0 turns the check off.
     """
 
     tension_min: np.ndarray
     tension_max: np.ndarray
     box: tuple | None = None
     min_clearance: float = MIN_CLEARANCE
+    min_tension_z: float = MIN_TENSION_Z
 
     @classmethod
-    def make(cls, n: int, tension_min, tension_max, box=None, min_clearance: float = MIN_CLEARANCE):
+    def make(cls, n: int, tension_min, tension_max, box=None, min_clearance: float = MIN_CLEARANCE,
+             min_tension_z: float = MIN_TENSION_Z):
         """Checked limits for n cables (ValueError naming what is wrong); scalars are broadcast."""
         lo = tension_vector(np.broadcast_to(np.asarray(tension_min, float), (n,)), "tension_min", n)
         hi = tension_vector(np.broadcast_to(np.asarray(tension_max, float), (n,)), "tension_max", n)
@@ -87,7 +97,10 @@ class SafetyLimits:
             box = (b_lo, b_hi)
         if not (isinstance(min_clearance, (int, float)) and 0.0 <= min_clearance < math.pi / 2):
             raise ValueError(f"min_clearance must be an angle in [0, pi/2) rad, got {min_clearance!r}")
-        return cls(lo, hi, box, float(min_clearance))
+        if isinstance(min_tension_z, bool) or not (isinstance(min_tension_z, (int, float)) and
+                                                   0.0 <= min_tension_z < math.inf):
+            raise ValueError(f"min_tension_z must be a finite number >= 0, got {min_tension_z!r}")
+        return cls(lo, hi, box, float(min_clearance), float(min_tension_z))
 
     def holds_tensions(self, T) -> np.ndarray:
         """(...,) bool: each set-point of T (..., n) within the limits (to 1e-9 N)."""
@@ -195,13 +208,35 @@ def check_poses(robot, poses, limits: SafetyLimits) -> tuple[np.ndarray, np.ndar
     return clear, inside, clearance
 
 
+def safe_candidates(robot, T0, p0, limits: SafetyLimits, *, levels: int = 6, random: int = 300, snap: float = 0.5,
+                    seed: int = 0) -> tuple[np.ndarray, np.ndarray, int]:
+    """The candidates safe at their own equilibrium: (pool (C, n) N, poses (C, 6), the number drawn).
+
+    :func:`candidate_pool` (``levels``, ``random``, ``snap``, ``seed``) from the start tensions
+    T0 (n,) at the start pose p0 (6,), each candidate's equilibrium reached from the start
+    (:func:`candidate_equilibria`), kept where it is reached, stable, clear of the swivel
+    axes and inside the box (:func:`check_poses`).
+    """
+    pool = candidate_pool(T0, limits, levels=levels, random=random, snap=snap, seed=seed)
+    poses, ok = candidate_equilibria(robot, T0, p0, pool)
+    clear, inside, _ = check_poses(robot, np.where(ok[:, None], poses, np.asarray(p0, float)[None, :]), limits)
+    safe = ok & clear & inside
+    return pool[safe], poses[safe], int(pool.shape[0])
+
+
+#: Why a move is refused (``Move.kind``), in the order :func:`move` checks.
+MOVE_KINDS = ("tension outside the limits", "jump or lost stability", "near a swivel axis", "outside the box",
+              "ambiguous set-point")
+
+
 @dataclass(frozen=True)
 class Move:
     """A straight move of the set-points and what the platform does along it.
 
     Attributes
     ----------
-    ok : whether the move is safe (module docstring); reason : why not ("" when ok).
+    ok : whether the move is safe (module docstring); reason : why not ("" when ok); kind :
+        the reason's class, one of :data:`MOVE_KINDS` ("" when ok).
     pose : (6,) the equilibrium reached at the end (NaN when lost).
     margin : the smallest stability margin along the move (smallest Hessian eigenvalue of
         the potential, :func:`cdprlib.continuation.follow_equilibria`), N m or N.
@@ -213,6 +248,7 @@ class Move:
     pose: np.ndarray
     margin: float
     clearance: float
+    kind: str = ""
 
 
 def move(robot, T_from, p_from, T_to, limits: SafetyLimits, expected=None, substeps: int = SUBSTEPS,
@@ -227,18 +263,19 @@ def move(robot, T_from, p_from, T_to, limits: SafetyLimits, expected=None, subst
     T_from, T_to = np.asarray(T_from, float), np.asarray(T_to, float)
     nan = np.full(6, np.nan)
     if not limits.holds_tensions(T_to):
-        return Move(False, "a tension outside the limits", nan, math.nan, math.nan)
+        return Move(False, "a tension outside the limits", nan, math.nan, math.nan, MOVE_KINDS[0])
     path = T_from[None, :] + np.linspace(0.0, 1.0, int(substeps) + 1)[:, None] * (T_to - T_from)[None, :]
     try:
         poses, margin = follow_equilibria(robot, path, np.asarray(p_from, float), tol=tol)
     except (AcquisitionError, KinematicsError, np.linalg.LinAlgError) as exc:
-        return Move(False, f"the platform would jump or lose stability ({exc})", nan, math.nan, math.nan)
+        return Move(False, f"the platform would jump or lose stability ({exc})", nan, math.nan, math.nan, MOVE_KINDS[1])
     clear, inside, clearance = check_poses(robot, poses[1:], limits)
     m, c = float(margin[1:].min()), float(clearance.min())
     if not clear.all():
-        return Move(False, f"a cable within {math.degrees(c):.3g} deg of its swivel axis", poses[-1], m, c)
+        return Move(False, f"a cable within {math.degrees(c):.3g} deg of its swivel axis", poses[-1], m, c, MOVE_KINDS[2])
     if not inside.all():
-        return Move(False, "the platform would leave the box", poses[-1], m, c)
+        return Move(False, "the platform would leave the box", poses[-1], m, c, MOVE_KINDS[3])
     if expected is not None and not (np.abs(poses[-1] - expected) <= 1e-6).all():
-        return Move(False, "another equilibrium than the set-point's own (ambiguous set-point)", poses[-1], m, c)
+        return Move(False, "another equilibrium than the set-point's own (ambiguous set-point)", poses[-1], m, c,
+                    MOVE_KINDS[4])
     return Move(True, "", poses[-1], m, c)
