@@ -28,6 +28,8 @@ On random robots it has never seen (``experiments/_random_robots.py``, n = 2..5,
 :data:`RANDOM_PER_N` each), at the default noise, with the target of the robot's own Sec. 4
 schedule and a target :data:`HARD` times smaller: the plan either meets its target in the
 Monte Carlo (at least 90 % of the p0 components within 2 target std) or says that it cannot.
+Where the tension determinacy check (``SafetyLimits.min_tension_z``) drops candidates, the
+hard plan is also made without it (``min_tension_z=0``) and simulated the same way.
 
 Outputs: ``data/results/planning_study.csv`` (one row per Monte Carlo calibration: case,
 design, seed, success, exit-relevant checks, the error and p0_std per coordinate),
@@ -297,6 +299,15 @@ def random_robots(seeds, bar) -> tuple[list[dict], list[dict]]:
                 rh = monte_carlo(case.robot, ph.T, DEFAULT_NOISE, seeds, {}, {"design": "plan (hard)"} | label, bar)
                 entry["hard"]["mc_plan"] = mc_summary(rh, hard, ph.rmse_p0)
                 rows += rh
+            if ph.pool_determined < ph.pool_safe:  # what the tension determinacy check changes
+                pu = plan_acquisition(case.robot, case.T0, SafetyLimits.make(n, case.T0, case.Tm, min_tension_z=0.0),
+                                      DEFAULT_NOISE, hard)
+                entry["hard"]["unchecked"] = {"plan": design_summary(pu)}
+                if pu.met:
+                    ru = monte_carlo(case.robot, pu.T, DEFAULT_NOISE, seeds, {},
+                                     {"design": "plan (hard, no tension check)"} | label, bar)
+                    entry["hard"]["unchecked"]["mc_plan"] = mc_summary(ru, hard, pu.rmse_p0)
+                    rows += ru
             out.append(entry)
     return out, rows
 
