@@ -21,9 +21,9 @@ judged as a plan and its target, the plan, a Monte Carlo of both designs (``--se
 default 200), the sequential run and the criteria, at the default noise (0.1 mm, 1 mrad), with the paper's
 sensors and with an accelerometer for the inclinometer the robot carries (the planner's
 sensors are those a simulated log records; an accelerometer of 0.01 m/s^2 reads the tilt to
-about 1 mrad), and with the paper's sensors and a swivel clearance of 20 deg instead of the
-planner's default of 10 deg (what a wider clearance costs in sets, and whether the
-calibrations answer either way).
+about 1 mrad), and with the paper's sensors without the planner's determinacy checks (each
+set's pose and tensions determined by its own readings) and with a swivel clearance of 20 deg
+instead of the planner's default of 10 deg.
 
 Output: ``data/results/planning_irma4u.json`` (per variant, the case's summary as in the
 planning study) and ``data/results/planning_irma4u.meta.json`` (provenance, the inputs'
@@ -59,10 +59,11 @@ RUN = "sc_27_final"
 #: Unused by the lab's design (the Sec. 4 schedule's lam in the shared case function).
 LAM = 32
 #: The variants: name -> (the calibration's sensors, the swivel clearance in deg or None for the
-#: planner's default).
-SENSORS = {"paper": (("swivel", "length"), None),
-           "paper, clearance 20 deg": (("swivel", "length"), 20.0),
-           "with an accelerometer": (("swivel", "length", "accelerometer"), None)}
+#: planner's default, whether the planner's determinacy checks are on).
+SENSORS = {"paper": (("swivel", "length"), None, True),
+           "paper, no determinacy checks": (("swivel", "length"), None, False),
+           "paper, clearance 20 deg": (("swivel", "length"), 20.0, True),
+           "with an accelerometer": (("swivel", "length", "accelerometer"), None, True)}
 
 
 def main(argv=None) -> int:
@@ -86,9 +87,10 @@ def main(argv=None) -> int:
     doc = {"source": SOURCE, "T0": T0.tolist(), "tension_min": lo.tolist(), "tension_max": Tm.tolist(),
            "lab_design_sets": int(targets.shape[0] - 1), "sensors": {}}
     bar = tqdm(total=2 * args.seeds * len(SENSORS), desc=NAME, unit="cal", file=sys.stderr, dynamic_ncols=True)
-    for name, (sensors, clearance) in SENSORS.items():
+    for name, (sensors, clearance, checks) in SENSORS.items():
         res, _ = ps.robot_case(robot, lo, Tm, LAM, DEFAULT_NOISE, args.seeds, bar, sensors=sensors, design=targets,
-                               start=T0, min_clearance=None if clearance is None else math.radians(clearance))
+                               start=T0, min_clearance=None if clearance is None else math.radians(clearance),
+                               checks=checks)
         doc["sensors"][name] = res | {"sensor_list": list(sensors)}
     bar.close()
     atomic_write_text(out, json.dumps(doc, indent=1, allow_nan=False) + "\n")

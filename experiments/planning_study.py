@@ -28,8 +28,8 @@ On random robots it has never seen (``experiments/_random_robots.py``, n = 2..5,
 :data:`RANDOM_PER_N` each), at the default noise, with the target of the robot's own Sec. 4
 schedule and a target :data:`HARD` times smaller: the plan either meets its target in the
 Monte Carlo (at least 90 % of the p0 components within 2 target std) or says that it cannot.
-Where the tension determinacy check (``SafetyLimits.min_tension_z``) drops candidates, the
-hard plan is also made without it (``min_tension_z=0``) and simulated the same way.
+Where the determinacy checks (``SafetyLimits.min_tension_z``, ``min_pose_determinacy``) drop
+candidates, the hard plan is also made without them (both 0) and simulated the same way.
 
 Outputs: ``data/results/planning_study.csv`` (one row per Monte Carlo calibration: case,
 design, seed, success, exit-relevant checks, the error and p0_std per coordinate),
@@ -183,7 +183,7 @@ def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int 
     p0 = plan_acquisition(robot, T0, limits, noise, target, max_sets=1, sensors=sensors).poses[0]
     pool, poses, _ = safe_candidates(robot, T0, p0, limits)
     dm = design_model(robot, T0, p0, pool, poses, noise, sensors=sensors)
-    usable = determined(dm, limits.min_tension_z)[0]
+    usable = determined(dm, limits.min_tension_z, limits.min_pose_determinacy)[0]
     chosen, T, P = [], [np.asarray(T0, float)], [p0]
     for c in np.random.default_rng(seed).permutation(pool.shape[0]):
         if not usable[c]:
@@ -207,18 +207,20 @@ def random_order(robot, T0, limits, noise, target, seed: int = 0, max_sets: int 
 
 
 def robot_case(robot, T0, Tm, lam, noise, seeds, bar, full: bool = True, sensors=("swivel", "length"),
-               design=None, start=None, min_clearance=None) -> tuple[dict, list[dict]]:
+               design=None, start=None, min_clearance=None, checks: bool = True) -> tuple[dict, list[dict]]:
     """One robot case (module docstring): the schedule, the target, the plan, the Monte Carlo of both;
     with ``full`` the schedule's sets for the target, the sequential run and the criteria too;
     ``sensors`` those of the calibration (and of the simulated logs); ``design`` (K + 1, n): other
     set-points to compare with instead of the Sec. 4 schedule of lam, and ``start`` (n,) the start
     tensions when they are not the lower limits T0 (the limits are [T0, Tm] either way);
-    ``min_clearance`` (rad) instead of the planner's default swivel clearance."""
+    ``min_clearance`` (rad) instead of the planner's default swivel clearance; without ``checks`` the
+    planner's determinacy checks are off (``min_tension_z`` and ``min_pose_determinacy`` 0)."""
     kw = {"sensors": tuple(sensors)}
     n = robot.n
     T0, Tm = np.full(n, T0) if np.ndim(T0) == 0 else np.asarray(T0, float), \
         np.full(n, Tm) if np.ndim(Tm) == 0 else np.asarray(Tm, float)
-    limits = SafetyLimits.make(n, T0, Tm, **({} if min_clearance is None else {"min_clearance": min_clearance}))
+    limits = SafetyLimits.make(n, T0, Tm, **({} if min_clearance is None else {"min_clearance": min_clearance}),
+                               **({} if checks else {"min_tension_z": 0.0, "min_pose_determinacy": 0.0}))
     T_start = T0 if start is None else np.asarray(start, float)
     compared = tension_schedule(T0, Tm, lam) if design is None else np.asarray(design, float)
     sched = evaluate_setpoints(robot, compared, limits, noise, Target(1.0, 1.0), **kw)
@@ -299,13 +301,13 @@ def random_robots(seeds, bar) -> tuple[list[dict], list[dict]]:
                 rh = monte_carlo(case.robot, ph.T, DEFAULT_NOISE, seeds, {}, {"design": "plan (hard)"} | label, bar)
                 entry["hard"]["mc_plan"] = mc_summary(rh, hard, ph.rmse_p0)
                 rows += rh
-            if ph.pool_determined < ph.pool_safe:  # what the tension determinacy check changes
-                pu = plan_acquisition(case.robot, case.T0, SafetyLimits.make(n, case.T0, case.Tm, min_tension_z=0.0),
-                                      DEFAULT_NOISE, hard)
+            if ph.pool_determined < ph.pool_safe:  # what the determinacy checks change
+                off = SafetyLimits.make(n, case.T0, case.Tm, min_tension_z=0.0, min_pose_determinacy=0.0)
+                pu = plan_acquisition(case.robot, case.T0, off, DEFAULT_NOISE, hard)
                 entry["hard"]["unchecked"] = {"plan": design_summary(pu)}
                 if pu.met:
                     ru = monte_carlo(case.robot, pu.T, DEFAULT_NOISE, seeds, {},
-                                     {"design": "plan (hard, no tension check)"} | label, bar)
+                                     {"design": "plan (hard, no determinacy checks)"} | label, bar)
                     entry["hard"]["unchecked"]["mc_plan"] = mc_summary(ru, hard, pu.rmse_p0)
                     rows += ru
             out.append(entry)

@@ -16,7 +16,7 @@ from cdprlib.calibration import calibrate
 from cdprlib.calibration.evidence.covariance import shared_covariance
 from cdprlib.continuation import follow_equilibria, start_equilibrium
 from cdprlib.noise import MeasurementModel
-from cdprlib.planning import (POSE_DETERMINACY, PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria,
+from cdprlib.planning import (MIN_POSE_DETERMINACY, PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria,
                               candidate_pool, check_poses, design_model, evaluate_setpoints, move, plan_acquisition,
                               pose_determinacy, safe_candidates, set_information, tension_determinacy)
 from cdprlib.planning.setpoints import MOVE_KINDS
@@ -235,7 +235,7 @@ def test_plans_on_random_robots_are_safe_and_predict_their_calibration(spec):
     _verify_safe(case.robot, plan, limits)
     if plan.sets:  # every planned set's own readings determine its pose and its tensions
         dm = design_model(case.robot, plan.T[0], plan.poses[0], plan.T[1:], plan.poses[1:], NOISE)
-        assert (pose_determinacy(dm) >= POSE_DETERMINACY).all()
+        assert (pose_determinacy(dm) >= MIN_POSE_DETERMINACY).all()
         assert (tension_determinacy(dm) >= limits.min_tension_z).all()
         np.testing.assert_allclose(plan.tension_z, tension_determinacy(dm), rtol=1e-9)
     if plan.met and plan.sets >= 3:
@@ -276,7 +276,7 @@ def test_pose_determinacy_sees_an_undetermined_pose_and_ignores_units(paper_robo
     poses, _ = candidate_equilibria(paper_robot, T0, p0, pool)
     dm = design_model(paper_robot, T0, p0, pool, poses, NOISE)
     d = pose_determinacy(dm)
-    assert (d > POSE_DETERMINACY).all()
+    assert (d > MIN_POSE_DETERMINACY).all()
     # a unit change of a pose coordinate (mm for m) scales its column: the determinacy is the same
     B = dm.B.copy()
     B[:, :, 0] *= 1e-3
@@ -298,6 +298,8 @@ def test_undetermined_candidates_are_not_used(paper_robot):
     assert off.met and off.pool_determined == off.pool_safe
     with pytest.raises(ValueError, match="min_tension_z"):
         SafetyLimits.make(3, 40.0, 80.0, min_tension_z=-1.0)
+    with pytest.raises(ValueError, match="min_pose_determinacy"):
+        SafetyLimits.make(3, 40.0, 80.0, min_pose_determinacy=2.0)
 
 
 def test_safe_candidates_and_move_kinds(paper_robot):

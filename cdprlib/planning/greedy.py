@@ -17,7 +17,7 @@ The design is greedy and sequential, the way the robot moves (:func:`plan_acquis
    and the estimated groups of the calibration to come
    (:func:`~cdprlib.planning.information.design_model`); a candidate whose pose or tensions
    its own readings barely determine (:func:`~cdprlib.planning.information.pose_determinacy`
-   below :data:`~cdprlib.planning.information.POSE_DETERMINACY`,
+   below ``limits.min_pose_determinacy``,
    :func:`~cdprlib.planning.information.tension_determinacy` below ``limits.min_tension_z``)
    is dropped too: the linear prediction does not see what such a set does to the
    calibration at noisy poses (no convergence, no identifiability, a pushing cable);
@@ -323,7 +323,7 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     pool, poses = np.vstack([T_meas, pool]), np.vstack([P_meas, poses])
     calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
     dm = design_model(robot, T0, p0, pool, poses, **calib)
-    fixed, z = determined(dm, limits.min_tension_z)
+    fixed, z = determined(dm, limits.min_tension_z, limits.min_pose_determinacy)
     usable = np.r_[np.zeros(k0, bool), fixed[k0:]]
     if k0:  # a candidate already measured is not measured again
         usable[k0:] &= ~(np.abs(pool[k0:, None, :] - T_meas[None, :, :]).max(-1) <= 1e-9).any(1)
@@ -360,7 +360,8 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     bound = pool_std / target.scale
     if every.size == 0:
         reason = (f"{reason}: none of the {n_safe} safe candidates has its pose and tensions determined by its own "
-                  f"readings (tension determinacy at least {limits.min_tension_z:g})")
+                  f"readings (pose determinacy at least {limits.min_pose_determinacy:g}, tension determinacy at "
+                  f"least {limits.min_tension_z:g})")
     elif not met and max_new is None and not (bound <= 1.0).all():
         reason = (f"{reason}: the target cannot be met within the limits; with every one of the {every.size} usable "
                   f"candidates once the std would be {float(np.nanmax(bound)):.3g} times the target")

@@ -35,21 +35,15 @@ from ..calibration.calibrate import calibration_problem
 from ..calibration.evidence.admissibility import tension_jacobians
 from ..calibration.evidence.bias import second_order_bias
 from ..calibration.evidence.covariance import problem_covariance, project_out
-from ..calibration.evidence.identifiability import IDENTIFIABILITY_TOL
 from ..kinematics import inverse_kinematics
 from ..noise import MeasurementModel, row_std
 
 __all__ = ["set_information", "selection_covariance", "DesignModel", "design_model", "ideal_acquisition",
-           "tension_determinacy", "pose_determinacy", "determined", "POSE_DETERMINACY", "PLAN_SENSORS"]
+           "tension_determinacy", "pose_determinacy", "determined", "PLAN_SENSORS"]
 
 #: The sensors a plan can use: those a simulated log records from the set-points and poses
 #: (:data:`cdprlib.acquisition.LOG_SENSORS`).
 PLAN_SENSORS = ("swivel", "length", "accelerometer", "tension")
-#: The smallest pose determinacy of a usable candidate (:func:`pose_determinacy`): ten times
-#: the calibration's identifiability limit, since the calibration judges it at poses the
-#: noise has moved. On the lab's IRMA4U geometry a planned set at 1.3e-6 (the others above
-#: 9e-5) made the calibration not identifiable or not converged in half the simulations.
-POSE_DETERMINACY = 10.0 * IDENTIFIABILITY_TOL
 
 
 def set_information(A, B, row_sd) -> tuple[np.ndarray, np.ndarray]:
@@ -209,7 +203,8 @@ def pose_determinacy(dm: DesignModel) -> np.ndarray:
     to the largest (the scaling of :func:`cdprlib.calibration.evidence.identifiability.identifiability`,
     for one set). Near 0 some motion of the platform there changes neither a reading nor the
     equilibrium: the calibration is then not identifiable, or does not converge, at the
-    noisy poses. The planner uses candidates at :data:`POSE_DETERMINACY` or above.
+    noisy poses. The planner uses candidates at ``SafetyLimits.min_pose_determinacy`` or above
+    (:data:`cdprlib.planning.setpoints.MIN_POSE_DETERMINACY` by default).
     """
     B = np.asarray(dm.B, float)
     norms = np.linalg.norm(B, axis=1, keepdims=True)
@@ -218,9 +213,9 @@ def pose_determinacy(dm: DesignModel) -> np.ndarray:
     return np.divide(sv[:, -1], sv[:, 0], out=np.zeros(B.shape[0]), where=sv[:, 0] > 0)
 
 
-def determined(dm: DesignModel, min_tension_z: float) -> tuple[np.ndarray, np.ndarray]:
+def determined(dm: DesignModel, min_tension_z: float, min_pose_determinacy: float) -> tuple[np.ndarray, np.ndarray]:
     """(usable (C,) bool, tension_z (C,)): the candidates whose own readings determine their pose
-    (:func:`pose_determinacy` at least :data:`POSE_DETERMINACY`) and their tensions
+    (:func:`pose_determinacy` at least ``min_pose_determinacy``) and their tensions
     (:func:`tension_determinacy` at least ``min_tension_z``), and the tension determinacy."""
     z = tension_determinacy(dm)
-    return (z >= min_tension_z) & (pose_determinacy(dm) >= POSE_DETERMINACY), z
+    return (z >= min_tension_z) & (pose_determinacy(dm) >= min_pose_determinacy), z

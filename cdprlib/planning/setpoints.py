@@ -39,12 +39,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..continuation import AcquisitionError, accepted_step, follow_equilibria, tangent_step, tension_vector
+from ..calibration.evidence.identifiability import IDENTIFIABILITY_TOL
 from ..design import axis_clearance
 from ..equilibria import solve_static, stability
 from ..kinematics import KinematicsError
 
 __all__ = ["SafetyLimits", "candidate_pool", "candidate_equilibria", "safe_candidates", "check_poses", "Move", "move",
-           "MIN_CLEARANCE", "MIN_TENSION_Z", "SUBSTEPS", "MAX_CORNER_CABLES", "MOVE_KINDS"]
+           "MIN_CLEARANCE", "MIN_TENSION_Z", "MIN_POSE_DETERMINACY", "SUBSTEPS", "MAX_CORNER_CABLES", "MOVE_KINDS"]
 
 #: The default smallest angle between a cable (D_i -> A_i) and its swivel axis, rad: near 0
 #: the swivel angle of Eq. (3) is singular.
@@ -54,6 +55,13 @@ MIN_CLEARANCE = math.radians(10.0)
 #: simulated calibrations gave no answer (most did not converge within the iteration limit)
 #: and half were flagged inadmissible (the planning chapter of the book).
 MIN_TENSION_Z = 1.0
+#: The default smallest pose determinacy of a set (``SafetyLimits.min_pose_determinacy``,
+#: :func:`cdprlib.planning.information.pose_determinacy`): ten times the calibration's
+#: identifiability limit, since the calibration judges it at poses the noise has moved. On
+#: the lab's IRMA4U geometry a plan without this check took a set at 1.3e-6 (its other sets
+#: above 9e-5), and half its simulated calibrations were not identifiable or did not
+#: converge (the planning chapter of the book).
+MIN_POSE_DETERMINACY = 10.0 * IDENTIFIABILITY_TOL
 #: Intermediate set-points at which a move is checked (the continuation may take more).
 SUBSTEPS = 4
 #: The box's corners are candidates up to this many cables (2^n of them).
@@ -73,6 +81,8 @@ class SafetyLimits:
     min_tension_z : the smallest tension determinacy of a set, min_i T_i / std(T_i) with the
         std its own readings leave (:func:`cdprlib.planning.information.tension_determinacy`);
         0 turns the check off.
+    min_pose_determinacy : the smallest pose determinacy of a set, in [0, 1]
+        (:func:`cdprlib.planning.information.pose_determinacy`); 0 turns the check off.
     """
 
     tension_min: np.ndarray
@@ -80,10 +90,11 @@ class SafetyLimits:
     box: tuple | None = None
     min_clearance: float = MIN_CLEARANCE
     min_tension_z: float = MIN_TENSION_Z
+    min_pose_determinacy: float = MIN_POSE_DETERMINACY
 
     @classmethod
     def make(cls, n: int, tension_min, tension_max, box=None, min_clearance: float = MIN_CLEARANCE,
-             min_tension_z: float = MIN_TENSION_Z):
+             min_tension_z: float = MIN_TENSION_Z, min_pose_determinacy: float = MIN_POSE_DETERMINACY):
         """Checked limits for n cables (ValueError naming what is wrong); scalars are broadcast."""
         lo = tension_vector(np.broadcast_to(np.asarray(tension_min, float), (n,)), "tension_min", n)
         hi = tension_vector(np.broadcast_to(np.asarray(tension_max, float), (n,)), "tension_max", n)
@@ -100,7 +111,10 @@ class SafetyLimits:
         if isinstance(min_tension_z, bool) or not (isinstance(min_tension_z, (int, float)) and
                                                    0.0 <= min_tension_z < math.inf):
             raise ValueError(f"min_tension_z must be a finite number >= 0, got {min_tension_z!r}")
-        return cls(lo, hi, box, float(min_clearance), float(min_tension_z))
+        if isinstance(min_pose_determinacy, bool) or not (isinstance(min_pose_determinacy, (int, float)) and
+                                                          0.0 <= min_pose_determinacy <= 1.0):
+            raise ValueError(f"min_pose_determinacy must be a number in [0, 1], got {min_pose_determinacy!r}")
+        return cls(lo, hi, box, float(min_clearance), float(min_tension_z), float(min_pose_determinacy))
 
     def holds_tensions(self, T) -> np.ndarray:
         """(...,) bool: each set-point of T (..., n) within the limits (to 1e-9 N)."""
