@@ -33,6 +33,7 @@ def test_plan_meets_its_target_and_the_plan_simulates_and_calibrates(capsys, tmp
     np.testing.assert_array_equal(T[0], T0)
     assert doc["min_swivel_clearance_rad"] >= np.radians(10.0)
     assert doc["min_stability_margin"] > 0
+    assert doc["min_tension_z"] >= 1.0 and 0 < doc["pool"]["determined"] <= doc["pool"]["safe"]
     # the plan, simulated with the declared noise and calibrated: the std the report predicted
     log, truth = tmp_path / "log.csv", tmp_path / "truth.json"
     code, _, err = run(capsys, "simulate", "--robot", PAPER_ROBOT, "--plan", plan, "--out", log, "--truth", truth)
@@ -67,6 +68,8 @@ def test_unsafe_start_exits_1(capsys, tmp_path):
     (["--T0", 40, 40, "--target-p0-std", "1e-3", "1e-3"], "--T0 takes 3 values"),
     (["--target-p0-std", "1e-3", "1e-3"], "--T0 is required"),
     (["--T0", *T0, "--target-p0-std", "1e-3", "1e-3", "--min-clearance", "95"], "--min-clearance"),
+    (["--T0", *T0, "--target-p0-std", "1e-3", "1e-3", "--min-tension-z", "-1"], "--min-tension-z"),
+    (["--T0", *T0, "--target-p0-std", "1e-3", "1e-3", "--min-tension-z", "nan"], "--min-tension-z"),
     (["--T0", *T0, "--target-p0-std", "1e-3", "1e-3", "--box", 0, 0, 0, -1, 1, 1], "box"),
     (["--T0", *T0, "--target-p0-std", "1e-3", "1e-3", "--settle-s", "-1"], "--settle-s"),
 ])
