@@ -18,6 +18,10 @@ are such straight lines, one cable at a time). A set-point is *safe* (:func:`che
   ``min_clearance``) and the platform's reference point inside the workspace box, all
   along the move.
 
+:class:`SafetyLimits` also carries the limits of the two determinacy checks (each set's pose
+and tensions determined by its own readings), which the planner applies with the
+candidates' information (:func:`cdprlib.planning.information.determined`).
+
 The candidates (:func:`candidate_pool`) are the corners of the tension box (every cable at
 its lower or upper limit), the set-points of the Sec. 4 design (each cable alone at
 ``levels`` tensions, the others at T0) and ``random`` set-points drawn (seeded) in the box,
