@@ -43,7 +43,7 @@ for _ in range(2):
 times = []
 for _ in range(repeat):
     res = cdprlib.calibrate(robot, log, guess=guess, diagnostics=False)
-    assert res.answered, res.message
+    assert getattr(res, "answered", res.success), res.message  # older checkouts have no `answered`
     times.append(res.time_s)
 print(json.dumps({"times": times, "nfev": int(res.nfev), "cost": float(res.cost)}))
 """
