@@ -17,7 +17,7 @@ from cdprlib.calibration.evidence.covariance import shared_covariance
 from cdprlib.continuation import follow_equilibria, start_equilibrium
 from cdprlib.noise import MeasurementModel
 from cdprlib.planning import (MIN_POSE_DETERMINACY, PlanningError, SafetyLimits, Target, TimeModel, candidate_equilibria,
-                              candidate_pool, check_poses, design_model, evaluate_setpoints, move, plan_acquisition,
+                              candidate_pool, check_poses, design_model, determined, evaluate_setpoints, move, plan_acquisition,
                               pose_determinacy, safe_candidates, set_information, tension_determinacy)
 from cdprlib.planning.setpoints import MOVE_KINDS
 
@@ -187,6 +187,14 @@ def test_unmeetable_target_says_so_with_the_best_std(paper_robot):
     rep = plan.report()
     assert all(v > 1e-6 for v in rep["pool"]["p0_std_all_usable"][:3])
     assert rep["sets"] == 10
+    # the best std is that of every usable candidate, the plan's own sets included: recomputed here
+    p0 = start_equilibrium(paper_robot, T0)
+    pool, poses, _ = safe_candidates(paper_robot, T0, p0, limits, random=40)
+    dm = design_model(paper_robot, T0, p0, pool, poses, NOISE)
+    fixed, _ = determined(dm, limits.min_tension_z, limits.min_pose_determinacy)
+    best = np.sqrt(np.diag(dm.covariance(np.flatnonzero(fixed))))
+    np.testing.assert_allclose(plan.pool_std, best, rtol=1e-9)
+    assert f"every one of the {int(fixed.sum())} usable candidates" in plan.reason
 
 
 def test_sequential_continues_a_measured_acquisition(paper_robot):

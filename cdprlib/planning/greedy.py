@@ -327,6 +327,7 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     usable = np.r_[np.zeros(k0, bool), fixed[k0:]]
     if k0:  # a candidate already measured is not measured again
         usable[k0:] &= ~(np.abs(pool[k0:, None, :] - T_meas[None, :, :]).max(-1) <= 1e-9).any(1)
+    every = np.flatnonzero(usable | (np.arange(pool.shape[0]) < k0))  # before the greedy loop uses them up
     state = {"T": T_meas[-1] if k0 else T0, "p": P_meas[-1] if k0 else p0, "chosen": list(range(k0)),
              "margins": list(m_meas), "clearances": list(c_meas), "refused": {}}
     predicted = {}  # the prediction of a selection, by its chosen indices (the last one is the plan's)
@@ -352,7 +353,6 @@ def plan_acquisition(robot, T0, limits: SafetyLimits, model: MeasurementModel, t
     met = bool(chosen) and bool((rmse <= target.scale).all())
     if not met and reason == "target met":
         reason = "the target is met by the std alone, not with the bias"
-    every = np.flatnonzero(usable | (np.arange(pool.shape[0]) < k0))
     try:
         pool_std = np.sqrt(np.clip(np.diag(dm.covariance(every)), 0.0, None))
     except np.linalg.LinAlgError:
