@@ -264,18 +264,19 @@ def _met(dm, chosen, scale, bias_check) -> bool:
     return bias_check(chosen) if bias_check is not None else True
 
 
-def _prediction(robot, T0, p0, T, poses, calib):
-    """(cov (6, 6), std (6,), bias (6,), tension_z (K,)) of the calibration of the set-points
-    T (K, n) at the equilibria poses (K, 6), by the calibration's covariance path; NaN where
-    not identifiable."""
+def _prediction(robot, T0, p0, T, poses, calib, tension_z: bool = False):
+    """(cov (6, 6), std (6,), bias (6,), tension_z (K,) or None) of the calibration of the
+    set-points T (K, n) at the equilibria poses (K, 6), by the calibration's covariance path;
+    each set's tension determinacy only when ``tension_z`` (a plan takes it from its pool);
+    NaN where not identifiable."""
     nan = np.full(6, np.nan)
     try:
         dm = design_model(robot, T0, p0, T, poses, **calib)
         cov = dm.whole.cov_p0
         bias = dm.bias()
-        z = tension_determinacy(dm)
+        z = tension_determinacy(dm) if tension_z else None
     except (np.linalg.LinAlgError, ValueError):
-        return np.full((6, 6), np.nan), nan, nan, np.full(np.shape(T)[0], np.nan)
+        return np.full((6, 6), np.nan), nan, nan, np.full(np.shape(T)[0], np.nan) if tension_z else None
     return cov, np.sqrt(np.clip(np.diag(cov), 0.0, None)), bias, z
 
 
@@ -400,7 +401,7 @@ def evaluate_setpoints(robot, T, limits: SafetyLimits, model: MeasurementModel, 
         clearances.append(mv.clearance)
     poses = np.asarray(poses)
     calib = {"model": model, "sensors": tuple(sensors), "estimate": tuple(estimate), "prior": prior}
-    cov, std, bias, z = _prediction(robot, T0, p0, T[1:], poses[1:], calib)
+    cov, std, bias, z = _prediction(robot, T0, p0, T[1:], poses[1:], calib, tension_z=True)
     rmse = np.sqrt(std ** 2 + bias ** 2)
     within = bool((rmse <= target.scale).all())
     reason = ("target met" if within else "the target is not met") + ("" if not unsafe else
