@@ -12,11 +12,11 @@
 from .greedy import CRITERIA, MAX_SETS, Plan, PlanningError, Target, TimeModel, evaluate_setpoints, plan_acquisition
 from .information import (DesignModel, design_model, determined, pose_determinacy,
                           selection_covariance, set_information, tension_determinacy)
-from .setpoints import (MIN_CLEARANCE, MIN_POSE_DETERMINACY, MIN_TENSION_Z, Move, SafetyLimits, candidate_equilibria, candidate_pool,
-                        check_poses, move, safe_candidates)
+from .setpoints import (MIN_CLEARANCE, MIN_POSE_DETERMINACY, MIN_TENSION_Z, Move, SafetyLimits, candidate_equilibria,
+                        candidate_pool, check_poses, move, safe_candidates)
 
 __all__ = ["CRITERIA", "MAX_SETS", "Plan", "PlanningError", "Target", "TimeModel", "evaluate_setpoints",
            "plan_acquisition", "DesignModel", "design_model", "selection_covariance", "set_information",
-           "determined", "pose_determinacy", "tension_determinacy", "MIN_CLEARANCE",
-           "MIN_POSE_DETERMINACY", "MIN_TENSION_Z", "Move", "SafetyLimits", "candidate_equilibria", "candidate_pool", "check_poses", "move",
+           "determined", "pose_determinacy", "tension_determinacy", "MIN_CLEARANCE", "MIN_POSE_DETERMINACY",
+           "MIN_TENSION_Z", "Move", "SafetyLimits", "candidate_equilibria", "candidate_pool", "check_poses", "move",
            "safe_candidates"]
